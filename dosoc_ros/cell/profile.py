@@ -1,0 +1,233 @@
+"""Cell profiles: datasheet values, the OCV table and the aging/temperature model (YAML).
+
+The effective parameters follow Appendix B.9.1 of the paper, whose correction factors
+``g`` are only named there. dosoc_ros uses these piecewise-linear factors, with
+``d = 1 - SOH``, ``cold = max(t_ref_c - T, 0)`` and ``hot = max(T - t_ref_c, 0)``::
+
+    R0    = r0_ohm      * (1 + k_r0_age d) * clip(1 + k_r0_low_t cold - k_r0_high_t hot)
+    R1    = r1_ohm      * (1 + k_r1_age d) * clip(1 + k_r1_low_t cold - k_r1_high_t hot)
+    C1    = c1_farad    * max(1 - k_c1_age d, 0.1)
+    Q_eff = capacity_ah * max(1 - k_q_age d, 0.05) * max(1 - k_q_low_t cold, 0.5)
+
+``clip`` keeps the temperature factor in [0.25, 4] (the paper's "predefined physical
+ranges"). Every coefficient is optional: absent ones mean no dependence, except
+``k_q_age`` which defaults to 1, so ``Q_eff = capacity_ah * SOH`` as the paper's causal
+SOH defines it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.cell.ocv import OcvTable
+from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
+
+_REQUIRED = (
+    "capacity_ah",
+    "r0_ohm",
+    "r1_ohm",
+    "c1_farad",
+    "temp_coeff_v_per_c",
+    "t_ref_c",
+    "ocv_soc",
+    "ocv_v",
+)
+_COEFFICIENTS = {
+    "k_r0_age": 0.0,
+    "k_r1_age": 0.0,
+    "k_c1_age": 0.0,
+    "k_q_age": 1.0,
+    "k_r0_low_t": 0.0,
+    "k_r0_high_t": 0.0,
+    "k_r1_low_t": 0.0,
+    "k_r1_high_t": 0.0,
+    "k_q_low_t": 0.0,
+}
+_TEMP_FACTOR_RANGE = (0.25, 4.0)
+
+
+class ProfileError(FileFormatError):
+    """A cell profile is missing a field or holds a value no cell can have."""
+
+
+@dataclass(frozen=True)
+class EffectiveParams:
+    """ECM parameters at given temperatures and SOH, as arrays of a common shape."""
+
+    r0_ohm: np.ndarray
+    r1_ohm: np.ndarray
+    c1_farad: np.ndarray
+    q_eff_ah: np.ndarray
+
+
+@dataclass(frozen=True)
+class CellProfile:
+    """A first-order ECM cell: nominal parameters, OCV table and correction coefficients."""
+
+    capacity_ah: float
+    r0_ohm: float
+    r1_ohm: float
+    c1_farad: float
+    temp_coeff_v_per_c: float
+    t_ref_c: float
+    ocv_soc: tuple[float, ...]
+    ocv_v: tuple[float, ...]
+    k_r0_age: float = 0.0
+    k_r1_age: float = 0.0
+    k_c1_age: float = 0.0
+    k_q_age: float = 1.0
+    k_r0_low_t: float = 0.0
+    k_r0_high_t: float = 0.0
+    k_r1_low_t: float = 0.0
+    k_r1_high_t: float = 0.0
+    k_q_low_t: float = 0.0
+    name: str = "cell"
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        for key in ("capacity_ah", "r1_ohm", "c1_farad"):
+            _require(key, getattr(self, key), positive=True)
+        _require("r0_ohm", self.r0_ohm, positive=False)
+        for key in ("temp_coeff_v_per_c", "t_ref_c", *_COEFFICIENTS):
+            _require_finite(key, getattr(self, key))
+        for key in _COEFFICIENTS:
+            if key.endswith("_t") and getattr(self, key) < 0.0:
+                raise ProfileError(f"cell profile field {key} must be >= 0, got {getattr(self, key)}")
+        try:
+            table = OcvTable(np.asarray(self.ocv_soc), np.asarray(self.ocv_v))
+        except ValueError as exc:
+            raise ProfileError(f"cell profile field ocv_soc/ocv_v: {exc}") from exc
+        object.__setattr__(self, "ocv_soc", tuple(float(x) for x in self.ocv_soc))
+        object.__setattr__(self, "ocv_v", tuple(float(x) for x in self.ocv_v))
+        object.__setattr__(self, "_ocv", table)
+
+    @property
+    def ocv(self) -> OcvTable:
+        """The OCV table as an interpolator."""
+        return self._ocv  # type: ignore[attr-defined]
+
+    def effective(self, temperature_c: np.ndarray, soh: np.ndarray) -> EffectiveParams:
+        """R0, R1, C1 and Q_eff at the given temperatures and SOH (broadcast together)."""
+        temperature_c = np.asarray(temperature_c, dtype=np.float64)
+        d = 1.0 - np.asarray(soh, dtype=np.float64)
+        cold = np.maximum(self.t_ref_c - temperature_c, 0.0)
+        hot = np.maximum(temperature_c - self.t_ref_c, 0.0)
+        cold, hot, d = np.broadcast_arrays(cold, hot, d)
+        low, high = _TEMP_FACTOR_RANGE
+        g_r0 = np.clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high)
+        g_r1 = np.clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high)
+        return EffectiveParams(
+            r0_ohm=self.r0_ohm * (1.0 + self.k_r0_age * d) * g_r0,
+            r1_ohm=self.r1_ohm * (1.0 + self.k_r1_age * d) * g_r1,
+            c1_farad=self.c1_farad * np.maximum(1.0 - self.k_c1_age * d, 0.1),
+            q_eff_ah=self.capacity_ah
+            * np.maximum(1.0 - self.k_q_age * d, 0.05)
+            * np.maximum(1.0 - self.k_q_low_t * cold, 0.5),
+        )
+
+    def terminal_voltage(
+        self,
+        soc: np.ndarray,
+        vrc_v: np.ndarray,
+        current_a: np.ndarray,
+        temperature_c: np.ndarray,
+        r0_ohm: np.ndarray,
+    ) -> np.ndarray:
+        """Measurement model: ``OCV(SOC) - V_rc - R0 I + k_T (T - T_ref)``."""
+        return (
+            self.ocv.value(soc)
+            - vrc_v
+            - r0_ohm * current_a
+            + self.temp_coeff_v_per_c * (temperature_c - self.t_ref_c)
+        )
+
+    def soc_at_voltage(
+        self,
+        voltage_v: np.ndarray,
+        current_a: np.ndarray,
+        temperature_c: np.ndarray,
+        soh: np.ndarray,
+    ) -> np.ndarray:
+        """SOC whose model voltage, with V_rc = 0, equals a measured voltage (OCV lookup)."""
+        r0 = self.effective(temperature_c, soh).r0_ohm
+        ocv = voltage_v + r0 * current_a - self.temp_coeff_v_per_c * (temperature_c - self.t_ref_c)
+        return self.ocv.inverse(ocv)
+
+    def replace(self, **changes: object) -> CellProfile:
+        """A copy with some fields changed (validated again)."""
+        data = self.to_dict()
+        data.update(changes)
+        return CellProfile(**data)
+
+    def to_dict(self) -> dict:
+        """Plain-Python form, the same keys as the YAML file."""
+        data = asdict(self)
+        data["ocv_soc"] = list(self.ocv_soc)
+        data["ocv_v"] = list(self.ocv_v)
+        return data
+
+    def save(self, path: str | Path, header: str = "") -> Path:
+        """Write the profile as YAML, atomically."""
+        data = {k: _tidy(v) for k, v in self.to_dict().items()}
+        return dump_yaml(path, data, header=header)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "cell profile") -> CellProfile:
+        """Build from a mapping; unknown or missing keys are named in the error."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ProfileError(f"{source}: unknown field(s) {unknown}; known: {sorted(known)}")
+        missing = [key for key in _REQUIRED if key not in data]
+        if missing:
+            raise ProfileError(f"{source}: missing field(s) {missing}")
+        values = {}
+        for key, value in data.items():
+            if key in ("name", "description"):
+                values[key] = str(value)
+            elif key in ("ocv_soc", "ocv_v"):
+                if not isinstance(value, (list, tuple)):
+                    raise ProfileError(f"{source}: field {key} must be a list of numbers")
+                values[key] = tuple(_as_float(f"{key}[{i}]", v, source) for i, v in enumerate(value))
+            else:
+                values[key] = _as_float(key, value, source)
+        try:
+            return cls(**values)
+        except ProfileError as exc:
+            raise ProfileError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def load(cls, path: str | Path) -> CellProfile:
+        """Load a profile from a YAML or JSON file."""
+        return cls.from_dict(load_yaml_mapping(path, "cell profile"), source=f"cell profile {path}")
+
+
+def _tidy(value: object) -> object:
+    """Numbers as plain floats with 10 significant digits, lists element-wise."""
+    if isinstance(value, list):
+        return [_tidy(v) for v in value]
+    if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool):
+        return float(f"{float(value):.10g}")
+    return value
+
+
+def _as_float(key: str, value: object, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ProfileError(f"{source}: field {key} must be a number, got {value!r}")
+    return float(value)
+
+
+def _require_finite(key: str, value: float) -> None:
+    if not np.isfinite(value):
+        raise ProfileError(f"cell profile field {key} must be finite, got {value}")
+
+
+def _require(key: str, value: float, positive: bool) -> None:
+    _require_finite(key, value)
+    if positive and value <= 0.0:
+        raise ProfileError(f"cell profile field {key} must be > 0, got {value}")
+    if not positive and value < 0.0:
+        raise ProfileError(f"cell profile field {key} must be >= 0 (a negative resistance), got {value}")

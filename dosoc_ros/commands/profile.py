@@ -1,0 +1,43 @@
+"""``dosoc profile``: write the built-in synthetic cell profiles, or check any profile file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data import synthetic
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("profile", help="write the synthetic cell profiles or validate a profile file")
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    w = actions.add_parser("synthetic", help="write cell.yaml (estimator) and cell_reference.yaml (truth)")
+    w.add_argument("-o", "--out-dir", default="params/synthetic")
+    w.set_defaults(func=write_synthetic)
+    c = actions.add_parser("check", help="load a profile and print its effective parameters")
+    c.add_argument("path")
+    c.set_defaults(func=check)
+
+
+def write_synthetic(args: argparse.Namespace) -> int:
+    out = Path(args.out_dir)
+    header = "Written by: dosoc profile synthetic -o {out}\n{what}"
+    synthetic.estimator_profile().save(
+        out / "cell.yaml",
+        header=header.format(out=out, what="Estimator cell: the paper's deliberate mismatch."),
+    )
+    synthetic.reference_profile().save(
+        out / "cell_reference.yaml", header=header.format(out=out, what="Reference (true) cell, Appendix A.")
+    )
+    print(f"dosoc profile: wrote {out / 'cell.yaml'} and {out / 'cell_reference.yaml'}")
+    return 0
+
+
+def check(args: argparse.Namespace) -> int:
+    profile = CellProfile.load(args.path)
+    print(
+        f"{args.path}: {profile.name}, {profile.capacity_ah} Ah, R0 {profile.r0_ohm} ohm, "
+        f"R1 {profile.r1_ohm} ohm, C1 {profile.c1_farad} F, OCV {profile.ocv.v_min}-{profile.ocv.v_max} V"
+    )
+    return 0

@@ -1,0 +1,123 @@
+"""NASA PCoE discharge cycles of cells B0005, B0006, B0007 and B0018.
+
+Data: B. Saha and K. Goebel, "Battery Data Set", NASA Ames Prognostics Data Repository,
+NASA Ames Research Center, 2007 (public domain). The project ships the discharge cycles
+in ``dosoc_ros/data/nasa_pcoe/`` (see its ``SOURCE.md`` for provenance and cleaning).
+
+- Current is negated once, here: the files are negative on discharge, the core is
+  positive on discharge.
+- Reference SOC (Appendix D): Coulomb counting from SOC 1 with the cycle's own measured
+  capacity, clipped to [0, 1]. It is a training target and a yardstick, never an input.
+- Causal SOH (Appendix B.2): cycle 1 is 1.0; cycle ``c`` is the measured capacity of
+  cycle ``c - 1`` over the nominal 2.0 Ah.
+- LOBO folds (section 2.2.3): three training cells, each split chronologically into its
+  first 80 % of cycles for fitting and last 20 % for validation; the fourth cell is test.
+"""
+
+from __future__ import annotations
+
+import gzip
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from dosoc_ros.data.records import Record, sample_intervals
+
+CELLS = ("B0005", "B0006", "B0007", "B0018")
+NOMINAL_CAPACITY_AH = 2.0
+FIT_FRACTION = 0.8
+_COLUMNS = ("cycle", "time_s", "voltage_v", "current_a", "temperature_c", "capacity_ah", "ambient_c")
+
+
+def data_file(name: str):
+    """Path-like handle of a shipped NASA file."""
+    return resources.files("dosoc_ros.data").joinpath("nasa_pcoe", name)
+
+
+@lru_cache(maxsize=len(CELLS))
+def _read_table(cell: str) -> np.ndarray:
+    if cell not in CELLS:
+        raise ValueError(f"unknown NASA cell {cell!r}; known: {', '.join(CELLS)}")
+    with data_file(f"{cell}_discharge.csv.gz").open("rb") as raw, gzip.open(raw, "rt") as handle:
+        table = np.loadtxt(handle, delimiter=",", skiprows=1, dtype=np.float64)
+    if table.shape[1] != len(_COLUMNS):
+        raise ValueError(f"NASA file for {cell}: expected columns {_COLUMNS}")
+    return table
+
+
+def reference_soc(time_s: np.ndarray, current_a: np.ndarray, capacity_ah: float) -> np.ndarray:
+    """Appendix D: ``clip(1 - sum_j I_j dt_j / (3600 Q_c), 0, 1)`` (current positive on discharge)."""
+    charge_ah = np.cumsum(current_a * sample_intervals(time_s)) / 3600.0
+    return np.clip(1.0 - charge_ah / capacity_ah, 0.0, 1.0)
+
+
+def load_cell(cell: str) -> list[Record]:
+    """All discharge cycles of one cell, in chronological order, with causal SOH."""
+    table = _read_table(cell)
+    cycles = table[:, 0].astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, np.diff(cycles) != 0])
+    ends = np.r_[starts[1:], len(cycles)]
+    records = []
+    previous_capacity = None
+    for start, end in zip(starts, ends, strict=True):
+        rows = table[start:end]
+        capacity = float(rows[0, 5])
+        soh = 1.0 if previous_capacity is None else previous_capacity / NOMINAL_CAPACITY_AH
+        current = -rows[:, 3]
+        records.append(
+            Record(
+                name=f"{cell}_c{int(rows[0, 0]):03d}",
+                time_s=rows[:, 1].copy(),
+                current_a=current,
+                voltage_v=rows[:, 2].copy(),
+                temperature_c=rows[:, 4].copy(),
+                soh=soh,
+                soc_true=reference_soc(rows[:, 1], current, capacity),
+                meta={
+                    "cell": cell,
+                    "cycle": int(rows[0, 0]),
+                    "capacity_ah": capacity,
+                    "ambient_c": float(rows[0, 6]),
+                },
+            )
+        )
+        previous_capacity = capacity
+    return records
+
+
+@dataclass(frozen=True)
+class LoboFold:
+    """One leave-one-battery-out fold."""
+
+    test_cell: str
+    fit: list[Record]
+    val: list[Record]
+    test: list[Record]
+
+    @property
+    def train_cells(self) -> tuple[str, ...]:
+        return tuple(c for c in CELLS if c != self.test_cell)
+
+
+def chronological_split(
+    records: list[Record], fraction: float = FIT_FRACTION
+) -> tuple[list[Record], list[Record]]:
+    """First ``fraction`` of the cycles, and the rest."""
+    n_fit = round(len(records) * fraction)
+    return records[:n_fit], records[n_fit:]
+
+
+def lobo_fold(test_cell: str) -> LoboFold:
+    """The fold that holds ``test_cell`` out."""
+    if test_cell not in CELLS:
+        raise ValueError(f"unknown NASA cell {test_cell!r}; known: {', '.join(CELLS)}")
+    fit, val = [], []
+    for cell in CELLS:
+        if cell == test_cell:
+            continue
+        cell_fit, cell_val = chronological_split(load_cell(cell))
+        fit += cell_fit
+        val += cell_val
+    return LoboFold(test_cell, fit, val, load_cell(test_cell))

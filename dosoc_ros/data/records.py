@@ -1,0 +1,163 @@
+"""Measurement records and padded batches: the one data shape the estimators consume.
+
+A :class:`Record` is one discharge record (a NASA cycle, a synthetic scenario, a CSV
+file or one ``cycle`` of it) as 1-D arrays of equal length. Current is positive on
+discharge everywhere in the core. A :class:`SequenceBatch` stacks many records into
+``(n_sequences, n_steps)`` arrays padded at the end, so the filter runs over all of
+them at once; ``length`` says how many leading samples of each row are real.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: The measured channels every record carries, in this order.
+CHANNELS = ("time_s", "current_a", "voltage_v", "temperature_c")
+
+#: Longest interval a filter or feature integrates over (Appendix B.6); longer gaps are clipped.
+MAX_DT_S = 60.0
+
+
+def sample_intervals(time_s: np.ndarray) -> np.ndarray:
+    """Backward intervals along the last axis: 0 first, then ``clip(t[k] - t[k-1], 0, MAX_DT_S)``."""
+    time_s = np.asarray(time_s, dtype=np.float64)
+    dt = np.zeros_like(time_s)
+    dt[..., 1:] = np.clip(np.diff(time_s, axis=-1), 0.0, MAX_DT_S)
+    return dt
+
+
+@dataclass(frozen=True)
+class Record:
+    """One discharge record; ``soh`` is causal (known before the record starts)."""
+
+    name: str
+    time_s: np.ndarray
+    current_a: np.ndarray
+    voltage_v: np.ndarray
+    temperature_c: np.ndarray
+    soh: float = 1.0
+    soc_true: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.time_s)
+        for key in CHANNELS[1:]:
+            if len(getattr(self, key)) != n:
+                raise ValueError(
+                    f"record {self.name!r}: {key} has {len(getattr(self, key))} samples, time_s has {n}"
+                )
+        if self.soc_true is not None and len(self.soc_true) != n:
+            raise ValueError(f"record {self.name!r}: soc_true length differs from time_s")
+        if not np.isfinite(self.soh) or self.soh <= 0.0:
+            raise ValueError(f"record {self.name!r}: soh must be positive, got {self.soh}")
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+
+@dataclass(frozen=True)
+class SequenceBatch:
+    """Records padded into ``(n_sequences, n_steps)`` arrays (padding repeats the last sample)."""
+
+    names: tuple[str, ...]
+    time_s: np.ndarray
+    current_a: np.ndarray
+    voltage_v: np.ndarray
+    temperature_c: np.ndarray
+    soh: np.ndarray
+    length: np.ndarray
+    soc_true: np.ndarray | None = None
+
+    @property
+    def n_sequences(self) -> int:
+        return self.time_s.shape[0]
+
+    @property
+    def n_steps(self) -> int:
+        return self.time_s.shape[1]
+
+    @property
+    def dt_s(self) -> np.ndarray:
+        """Sample intervals, 0 at the first sample and clipped to [0, MAX_DT_S] (Appendix B.6)."""
+        return sample_intervals(self.time_s)
+
+    @property
+    def mask(self) -> np.ndarray:
+        """True where a sample is real, False on padding."""
+        return np.arange(self.n_steps)[None, :] < self.length[:, None]
+
+    @classmethod
+    def from_records(cls, records: list[Record]) -> SequenceBatch:
+        """Stack records; padding holds the last real sample so no NaN reaches the filter."""
+        if not records:
+            raise ValueError("cannot build a batch from zero records")
+        lengths = np.array([len(r) for r in records], dtype=np.int64)
+        if lengths.min() < 1:
+            empty = [r.name for r in records if len(r) == 0]
+            raise ValueError(f"empty records: {empty}")
+        n_steps = int(lengths.max())
+
+        def stack(key: str) -> np.ndarray:
+            out = np.empty((len(records), n_steps), dtype=np.float64)
+            for row, rec in enumerate(records):
+                values = np.asarray(getattr(rec, key), dtype=np.float64)
+                out[row, : len(values)] = values
+                out[row, len(values) :] = values[-1]
+            return out
+
+        has_truth = all(r.soc_true is not None for r in records)
+        return cls(
+            names=tuple(r.name for r in records),
+            time_s=stack("time_s"),
+            current_a=stack("current_a"),
+            voltage_v=stack("voltage_v"),
+            temperature_c=stack("temperature_c"),
+            soh=np.array([r.soh for r in records], dtype=np.float64),
+            length=lengths,
+            soc_true=stack("soc_true") if has_truth else None,
+        )
+
+    def take(self, rows: np.ndarray) -> SequenceBatch:
+        """A batch of the given rows (repeats allowed), e.g. one copy per perturbation."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return SequenceBatch(
+            names=tuple(self.names[i] for i in rows),
+            time_s=self.time_s[rows],
+            current_a=self.current_a[rows],
+            voltage_v=self.voltage_v[rows],
+            temperature_c=self.temperature_c[rows],
+            soh=self.soh[rows],
+            length=self.length[rows],
+            soc_true=None if self.soc_true is None else self.soc_true[rows],
+        )
+
+    @staticmethod
+    def concat(batches: list[SequenceBatch]) -> SequenceBatch:
+        """Stack batches row-wise, padding to the longest."""
+        n_steps = max(b.n_steps for b in batches)
+
+        def grow(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([a, np.repeat(a[:, -1:], n_steps - a.shape[1], axis=1)], axis=1)
+
+        def cat(key: str) -> np.ndarray | None:
+            parts = [getattr(b, key) for b in batches]
+            if any(p is None for p in parts):
+                return None
+            return np.concatenate([grow(p) for p in parts])
+
+        return SequenceBatch(
+            names=tuple(n for b in batches for n in b.names),
+            time_s=cat("time_s"),
+            current_a=cat("current_a"),
+            voltage_v=cat("voltage_v"),
+            temperature_c=cat("temperature_c"),
+            soh=np.concatenate([b.soh for b in batches]),
+            length=np.concatenate([b.length for b in batches]),
+            soc_true=cat("soc_true"),
+        )
+
+    def unpad(self, values: np.ndarray) -> list[np.ndarray]:
+        """Split a ``(n_sequences, n_steps)`` array back into per-record 1-D arrays."""
+        return [values[i, : self.length[i]] for i in range(self.n_sequences)]

@@ -1,0 +1,257 @@
+"""The EKF of Appendix B.9, batched: every array has one entry per sequence (or cell).
+
+State ``x = [SOC, V_rc]``. At each sample ``k`` the filter predicts over
+``dt_k = t_k - t_{k-1}`` with the current ``I_k`` (positive on discharge), then corrects
+with the voltage ``V_k``::
+
+    SOC-  = clip(SOC - dt I / (3600 Q_eff))        V_rc- = a V_rc + (1 - a) R1 I
+    a     = exp(-dt / (R1 C1))                     P-    = F P F' + Q,  F = diag(1, a)
+    V^    = OCV(SOC-) - V_rc- - R0 I + k_T (T - T_ref)
+    H     = [dOCV/dSOC, -1],  S = H P- H' + r,  K = P- H' / S
+    x     = x- + K (V - V^),  SOC clipped,     P = (I - K H) P- (I - K H)' + r K K'  (Joseph)
+
+The 2x2 covariance is held as its three distinct entries so one step is a few dozen
+vectorised operations, whatever the number of sequences. The same :meth:`BatchEkf.advance`
+serves the offline tools (a loop over time, vectorised over sequences) and the nodes
+(one call per measurement, vectorised over cells).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile, EffectiveParams
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.noise import NoiseModel
+
+if TYPE_CHECKING:
+    from dosoc_ros.estimation.filter_config import FilterConfig
+
+#: SOC bounds of Appendix B.9.2 / B.9.4.
+PAPER_SOC_BOUNDS = (0.01, 0.99)
+#: Initial covariance diag(P0): SOC variance from an OCV lookup, V_rc variance (V^2).
+DEFAULT_P0 = (1.0e-3, 1.0e-4)
+
+
+@dataclass
+class EkfState:
+    """Filter state, one entry per sequence; ``p00, p01, p11`` are the covariance entries."""
+
+    soc: np.ndarray
+    vrc_v: np.ndarray
+    p00: np.ndarray
+    p01: np.ndarray
+    p11: np.ndarray
+
+    def copy(self) -> EkfState:
+        return EkfState(*(np.array(getattr(self, k)) for k in ("soc", "vrc_v", "p00", "p01", "p11")))
+
+    @property
+    def soc_std(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.p00, 0.0))
+
+    def is_valid(self) -> np.ndarray:
+        """Finite state and a positive semi-definite covariance, per sequence."""
+        finite = np.isfinite(self.soc) & np.isfinite(self.vrc_v)
+        finite &= np.isfinite(self.p00) & np.isfinite(self.p01) & np.isfinite(self.p11)
+        psd = (self.p00 >= 0.0) & (self.p11 >= 0.0) & (self.p00 * self.p11 - self.p01**2 >= -1e-18)
+        return finite & psd
+
+
+@dataclass(frozen=True)
+class EkfOutput:
+    """What one step (or, stacked over time, one run) produces, per sequence."""
+
+    soc: np.ndarray
+    soc_std: np.ndarray
+    vrc_v: np.ndarray
+    voltage_pred_v: np.ndarray
+    innovation_v: np.ndarray
+    innovation_var_v2: np.ndarray
+
+    @property
+    def nis(self) -> np.ndarray:
+        """Normalised innovation squared; about 1 on average for a consistent filter."""
+        return self.innovation_v**2 / self.innovation_var_v2
+
+
+class BatchEkf:
+    """One EKF per sequence, all advanced together."""
+
+    def __init__(
+        self,
+        profile: CellProfile,
+        noise: NoiseModel,
+        soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS,
+        p0: tuple[float, float] = DEFAULT_P0,
+    ) -> None:
+        lo, hi = soc_bounds
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"soc_bounds must satisfy 0 <= low < high <= 1, got {soc_bounds}")
+        if min(p0) <= 0.0:
+            raise ValueError(f"p0 entries must be > 0, got {p0}")
+        self.profile = profile
+        self.noise = noise
+        self.soc_bounds = (float(lo), float(hi))
+        self.p0 = (float(p0[0]), float(p0[1]))
+        self.state: EkfState | None = None
+
+    @classmethod
+    def from_config(cls, profile: CellProfile, config: FilterConfig) -> BatchEkf:
+        """An EKF with the noise, bounds and initial covariance of a Q/R file."""
+        return cls(profile, config.noise, config.soc_bounds, config.p0)
+
+    def reset(self, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0) -> EkfState:
+        """Start (or restart) every filter at ``soc0`` with the initial covariance."""
+        soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
+        shape = soc0.shape
+        self.state = EkfState(
+            soc=soc0.copy(),
+            vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
+            p00=np.full(shape, self.p0[0]),
+            p01=np.zeros(shape),
+            p11=np.full(shape, self.p0[1]),
+        )
+        return self.state
+
+    def initial_soc(
+        self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
+    ) -> np.ndarray:
+        """SOC whose model voltage (V_rc = 0) matches the first sample of each sequence."""
+        soc = self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh)
+        return np.clip(soc, *self.soc_bounds)
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> EkfOutput:
+        """Advance by one sample; the ECM parameters come from the profile at (T, SOH)."""
+        params = self.profile.effective(temperature_c, soh)
+        q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
+        return self.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
+
+    def advance(
+        self,
+        params: EffectiveParams,
+        q_soc: np.ndarray,
+        q_vrc: np.ndarray,
+        r: np.ndarray,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> EkfOutput:
+        """Predict and correct with given ECM parameters and noise (the shared kernel).
+
+        Where ``active`` is False the state is left unchanged (padding, rejected samples).
+        """
+        s = self.state
+        if s is None:
+            raise RuntimeError("BatchEkf.reset() must be called before the first step")
+        lo, hi = self.soc_bounds
+        a = np.exp(-dt_s / (params.r1_ohm * params.c1_farad))
+        soc_p = np.clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi)
+        vrc_p = a * s.vrc_v + (1.0 - a) * params.r1_ohm * current_a
+        p00 = s.p00 + q_soc
+        p01 = a * s.p01
+        p11 = a * a * s.p11 + q_vrc
+
+        ocv, h0 = self.profile.ocv.value_and_slope(soc_p)
+        v_pred = (
+            ocv
+            - vrc_p
+            - params.r0_ohm * current_a
+            + self.profile.temp_coeff_v_per_c * (temperature_c - self.profile.t_ref_c)
+        )
+        innov = voltage_v - v_pred
+        ph0 = p00 * h0 - p01
+        ph1 = p01 * h0 - p11
+        s_var = h0 * ph0 - ph1 + r
+        k0 = ph0 / s_var
+        k1 = ph1 / s_var
+        soc_u = np.clip(soc_p + k0 * innov, lo, hi)
+        vrc_u = vrc_p + k1 * innov
+
+        a00 = 1.0 - k0 * h0
+        a10 = -k1 * h0
+        a11 = 1.0 + k1
+        b00 = a00 * p00 + k0 * p01
+        b01 = a00 * p01 + k0 * p11
+        b10 = a10 * p00 + a11 * p01
+        b11 = a10 * p01 + a11 * p11
+        n00 = b00 * a00 + b01 * k0 + r * k0 * k0
+        n01 = b00 * a10 + b01 * a11 + r * k0 * k1
+        n11 = b10 * a10 + b11 * a11 + r * k1 * k1
+
+        if active is None:
+            self.state = EkfState(soc_u, vrc_u, n00, n01, n11)
+        else:
+            self.state = EkfState(
+                np.where(active, soc_u, s.soc),
+                np.where(active, vrc_u, s.vrc_v),
+                np.where(active, n00, s.p00),
+                np.where(active, n01, s.p01),
+                np.where(active, n11, s.p11),
+            )
+        return EkfOutput(
+            soc=self.state.soc,
+            soc_std=self.state.soc_std,
+            vrc_v=self.state.vrc_v,
+            voltage_pred_v=v_pred,
+            innovation_v=innov,
+            innovation_var_v2=s_var,
+        )
+
+
+def run_ekf(
+    ekf: BatchEkf,
+    batch: SequenceBatch,
+    soc0: np.ndarray | None = None,
+    theta: np.ndarray | None = None,
+) -> EkfOutput:
+    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays.
+
+    ``soc0`` defaults to the OCV of each first sample. ``theta`` (shape ``(n_sequences, k)``)
+    overrides the filter's noise per sequence, which the Q/R optimiser uses.
+    """
+    dt = batch.dt_s
+    params = ekf.profile.effective(batch.temperature_c, batch.soh[:, None])
+    noise = ekf.noise if theta is None else NoiseModel(theta)
+    q_soc, q_vrc, r = noise.covariances(batch.soh)
+    if soc0 is None:
+        soc0 = ekf.initial_soc(
+            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
+        )
+    ekf.reset(soc0)
+    mask = batch.mask
+    full = bool(mask.all())
+    outputs = []
+    for k in range(batch.n_steps):
+        step_params = EffectiveParams(
+            params.r0_ohm[:, k], params.r1_ohm[:, k], params.c1_farad[:, k], params.q_eff_ah[:, k]
+        )
+        outputs.append(
+            ekf.advance(
+                step_params,
+                q_soc,
+                q_vrc,
+                r,
+                batch.current_a[:, k],
+                batch.voltage_v[:, k],
+                batch.temperature_c[:, k],
+                dt[:, k],
+                None if full else mask[:, k],
+            )
+        )
+    return EkfOutput(
+        *(np.stack([getattr(o, f) for o in outputs], axis=1) for f in EkfOutput.__dataclass_fields__)
+    )

@@ -1,0 +1,137 @@
+"""The 14 causal residual-network features of Table A2, one sample at a time.
+
+:class:`FeatureState` advances all sequences (or cells) by one sample; :func:`compute_features`
+runs it over whole arrays. There is no second, vectorised-over-time formula, so the
+offline tools and the online nodes cannot drift apart.
+
+Definitions follow Appendix B with one documented change: ``time_norm`` uses the
+streaming form ``(t - t0) / (t - t0 + tau)`` with ``tau = TIME_NORM_SCALE_S`` (one hour)
+instead of ``tau = 1 s``, which saturates within seconds and carries no information.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.ekf import EkfOutput
+
+FEATURE_NAMES = (
+    "voltage_v",
+    "current_a",
+    "temperature_c",
+    "soh",
+    "soh_delta",
+    "time_norm",
+    "dv_dt_v_per_s",
+    "di_dt_a_per_s",
+    "discharged_ah",
+    "cumulative_wh",
+    "r_dyn_ohm",
+    "soc_do",
+    "voltage_pred_v",
+    "innovation_v",
+)
+N_FEATURES = len(FEATURE_NAMES)
+TIME_NORM_SCALE_S = 3600.0
+R_DYN_LIMIT_OHM = 5.0
+DI_DT_MIN_A_PER_S = 1e-4
+
+
+@dataclass
+class FeatureState:
+    """What the causal features remember between samples, one entry per sequence."""
+
+    elapsed_s: np.ndarray
+    prev_voltage_v: np.ndarray
+    prev_current_a: np.ndarray
+    discharged_ah: np.ndarray
+    cumulative_wh: np.ndarray
+    r_dyn_ohm: np.ndarray
+    n_seen: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> FeatureState:
+        z = np.zeros(n)
+        return cls(*(z.copy() for _ in range(6)), np.zeros(n, np.int64))
+
+    def copy(self) -> FeatureState:
+        return FeatureState(*(np.array(v) for v in self.__dict__.values()))
+
+    def reset(self, which: np.ndarray) -> None:
+        """Start a new record for the sequences where ``which`` is True."""
+        for value in self.__dict__.values():
+            value[which] = 0
+
+    def step(
+        self,
+        voltage_v: np.ndarray,
+        current_a: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        ekf: EkfOutput,
+        active: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Features of this sample, ``(n, 14)``; ``dt_s`` is the clipped backward interval."""
+        first = self.n_seen == 0
+        safe_dt = np.where(dt_s > 0.0, dt_s, 1.0)
+        dv_dt = np.where(first | (dt_s <= 0.0), 0.0, (voltage_v - self.prev_voltage_v) / safe_dt)
+        di_dt = np.where(first | (dt_s <= 0.0), 0.0, (current_a - self.prev_current_a) / safe_dt)
+        conditioned = np.abs(di_dt) > DI_DT_MIN_A_PER_S
+        ratio = dv_dt / np.where(conditioned, di_dt, 1.0)
+        r_dyn = np.where(conditioned, np.clip(ratio, -R_DYN_LIMIT_OHM, R_DYN_LIMIT_OHM), self.r_dyn_ohm)
+        elapsed = self.elapsed_s + dt_s
+        discharged = self.discharged_ah + current_a * dt_s / 3600.0
+        energy = self.cumulative_wh + voltage_v * current_a * dt_s / 3600.0
+        soh = np.broadcast_to(np.asarray(soh, dtype=np.float64), voltage_v.shape)
+        feats = np.stack(
+            [
+                voltage_v,
+                current_a,
+                temperature_c,
+                soh,
+                1.0 - soh,
+                elapsed / (elapsed + TIME_NORM_SCALE_S),
+                dv_dt,
+                di_dt,
+                discharged,
+                energy,
+                r_dyn,
+                ekf.soc,
+                ekf.voltage_pred_v,
+                ekf.innovation_v,
+            ],
+            axis=-1,
+        )
+        keep = np.ones(voltage_v.shape, dtype=bool) if active is None else np.asarray(active, bool)
+        self.elapsed_s = np.where(keep, elapsed, self.elapsed_s)
+        self.prev_voltage_v = np.where(keep, voltage_v, self.prev_voltage_v)
+        self.prev_current_a = np.where(keep, current_a, self.prev_current_a)
+        self.discharged_ah = np.where(keep, discharged, self.discharged_ah)
+        self.cumulative_wh = np.where(keep, energy, self.cumulative_wh)
+        self.r_dyn_ohm = np.where(keep, r_dyn, self.r_dyn_ohm)
+        self.n_seen = self.n_seen + keep
+        return feats
+
+
+def compute_features(batch: SequenceBatch, ekf: EkfOutput) -> np.ndarray:
+    """Features of every sample of a batch, ``(n_sequences, n_steps, 14)``."""
+    state = FeatureState.zeros(batch.n_sequences)
+    dt = batch.dt_s
+    mask = batch.mask
+    out = np.empty((batch.n_sequences, batch.n_steps, N_FEATURES))
+    for k in range(batch.n_steps):
+        step_ekf = EkfOutput(*(getattr(ekf, f)[:, k] for f in EkfOutput.__dataclass_fields__))
+        out[:, k] = state.step(
+            batch.voltage_v[:, k],
+            batch.current_a[:, k],
+            batch.temperature_c[:, k],
+            dt[:, k],
+            batch.soh,
+            step_ekf,
+            mask[:, k],
+        )
+    return out

@@ -1,0 +1,63 @@
+"""Everything that tunes the EKF beyond the cell profile, as stored in a Q/R file.
+
+A Q/R file (``params/*/qr.yaml``, written by ``dosoc train qr``) holds ``theta`` and,
+optionally, the SOC clip bounds and the initial covariance; the rest of the file
+(fitted data, validation RMSE, revision) is provenance that the filter ignores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.estimation.ekf import DEFAULT_P0, PAPER_SOC_BOUNDS
+from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Noise model, SOC bounds and initial covariance of the EKF."""
+
+    noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
+    soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS
+    p0: tuple[float, float] = DEFAULT_P0
+
+    @classmethod
+    def load(cls, path: str | Path) -> FilterConfig:
+        """Read a Q/R file; a missing or malformed ``theta`` is refused with the file named."""
+        data = load_yaml_mapping(path, "Q/R file")
+        if "theta" not in data:
+            raise FileFormatError(f"Q/R file {path}: missing field 'theta'")
+        try:
+            noise = NoiseModel(np.asarray(data["theta"], dtype=np.float64))
+            bounds = tuple(float(x) for x in data.get("soc_bounds", PAPER_SOC_BOUNDS))
+            p0 = tuple(float(x) for x in data.get("p0", DEFAULT_P0))
+        except (TypeError, ValueError) as exc:
+            raise FileFormatError(f"Q/R file {path}: {exc}") from exc
+        if len(bounds) != 2 or not 0.0 <= bounds[0] < bounds[1] <= 1.0:
+            raise FileFormatError(f"Q/R file {path}: soc_bounds must be [low, high] in [0, 1], got {bounds}")
+        if len(p0) != 2 or min(p0) <= 0.0:
+            raise FileFormatError(f"Q/R file {path}: p0 must be two positive variances, got {p0}")
+        if noise.theta.ndim != 1:
+            raise FileFormatError(f"Q/R file {path}: theta must be a flat list of 3 or 6 numbers")
+        return cls(noise, bounds, p0)
+
+    def to_dict(self) -> dict:
+        """The fields the filter reads, with Q and R spelled out for people."""
+        theta = self.noise.theta
+        q_soc, q_vrc, r = self.noise.covariances(np.asarray(1.0))
+        return {
+            "theta": [float(x) for x in theta],
+            "adaptive": bool(self.noise.adaptive),
+            "q_at_soh_1": [[float(q_soc), 0.0], [0.0, float(q_vrc)]],
+            "r_at_soh_1": float(r),
+            "soc_bounds": list(self.soc_bounds),
+            "p0": list(self.p0),
+        }
+
+    def save(self, path: str | Path, provenance: dict | None = None, header: str = "") -> Path:
+        """Write a Q/R file atomically; ``provenance`` is appended under its own keys."""
+        return dump_yaml(path, {**self.to_dict(), **(provenance or {})}, header=header)

@@ -1,0 +1,164 @@
+"""DO-EKFRes as one pipeline: EKF -> causal features -> windowed residual correction.
+
+:meth:`Pipeline.run` processes whole batches offline (tools, benchmarks, ``dosoc
+estimate``); :class:`OnlineEstimator` processes one sample at a time for N cells (the
+nodes). Both call the same :meth:`BatchEkf.advance`, :meth:`FeatureState.step` and
+residual model, and the correction is applied only once a full window of samples of the
+current record exists, so both give the same numbers for the same samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput, EkfState, run_ekf
+from dosoc_ros.estimation.features import N_FEATURES, FeatureState, compute_features
+from dosoc_ros.estimation.filter_config import FilterConfig
+
+
+class ResidualCorrector(Protocol):
+    """What the pipeline needs of a residual model (see ``estimation.residual``)."""
+
+    window: int
+
+    def correct(self, windows: np.ndarray) -> np.ndarray:
+        """Corrections ``(n,)`` for feature windows ``(n, window, 14)``, already clipped."""
+        ...
+
+
+@dataclass(frozen=True)
+class PipelineOutput:
+    """Offline results, each ``(n_sequences, n_steps)``; ``soc`` is the final estimate."""
+
+    ekf: EkfOutput
+    correction: np.ndarray
+    soc: np.ndarray
+    features: np.ndarray
+
+
+class Pipeline:
+    """A cell profile, filter settings and an optional residual model, ready to run."""
+
+    def __init__(self, profile: CellProfile, config: FilterConfig, residual: ResidualCorrector | None = None):
+        self.profile = profile
+        self.config = config
+        self.residual = residual
+
+    def make_ekf(self) -> BatchEkf:
+        return BatchEkf.from_config(self.profile, self.config)
+
+    def run(
+        self, batch: SequenceBatch, soc0: np.ndarray | None = None, batch_size: int = 4096
+    ) -> PipelineOutput:
+        """Estimate every sample of every sequence of ``batch``."""
+        ekf_out = run_ekf(self.make_ekf(), batch, soc0=soc0)
+        features = compute_features(batch, ekf_out)
+        correction = np.zeros_like(ekf_out.soc)
+        if self.residual is not None:
+            correction = self._corrections(features, batch.mask, batch_size)
+        lo, hi = self.config.soc_bounds
+        return PipelineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), features)
+
+    def _corrections(self, features: np.ndarray, mask: np.ndarray, batch_size: int) -> np.ndarray:
+        w = self.residual.window
+        correction = np.zeros(mask.shape)
+        if features.shape[1] < w:
+            return correction
+        windows = np.lib.stride_tricks.sliding_window_view(features, w, axis=1)
+        windows = np.moveaxis(windows, -1, 2)
+        seq, end = np.nonzero(mask[:, w - 1 :])
+        for start in range(0, len(seq), batch_size):
+            s, e = seq[start : start + batch_size], end[start : start + batch_size]
+            correction[s, e + w - 1] = self.residual.correct(np.ascontiguousarray(windows[s, e]))
+        return correction
+
+    def online(self, n_cells: int) -> OnlineEstimator:
+        return OnlineEstimator(self, n_cells)
+
+
+@dataclass(frozen=True)
+class OnlineOutput:
+    """One sample's estimates for every cell."""
+
+    ekf: EkfOutput
+    correction: np.ndarray
+    soc: np.ndarray
+    window_full: np.ndarray
+
+
+class OnlineEstimator:
+    """The pipeline for ``n_cells`` live streams: a filter, feature memory and window each."""
+
+    def __init__(self, pipeline: Pipeline, n_cells: int):
+        self.pipeline = pipeline
+        self.n_cells = n_cells
+        self.ekf = pipeline.make_ekf()
+        self.features = FeatureState.zeros(n_cells)
+        w = pipeline.residual.window if pipeline.residual is not None else 1
+        self.window = np.zeros((n_cells, w, N_FEATURES))
+        self.filled = np.zeros(n_cells, dtype=np.int64)
+        self.started = np.zeros(n_cells, dtype=bool)
+
+    def start_record(self, which: np.ndarray, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0) -> None:
+        """Begin a new record (a discharge cycle) for the cells in ``which``."""
+        which = np.asarray(which, dtype=bool)
+        state = self.ekf.state
+        fresh = self.ekf.reset(np.broadcast_to(soc0, (self.n_cells,)), vrc0_v)
+        if state is not None:
+            self.ekf.state = EkfState(
+                *(
+                    np.where(which, getattr(fresh, f), getattr(state, f))
+                    for f in EkfState.__dataclass_fields__
+                )
+            )
+        self.features.reset(which)
+        self.filled[which] = 0
+        self.started |= which
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> OnlineOutput:
+        """Advance the cells where ``active`` (default all) with one accepted sample each."""
+        if not self.started.all():
+            raise RuntimeError("start_record() must be called for every cell before step()")
+        active = np.ones(self.n_cells, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        ekf_out = self.ekf.step(current_a, voltage_v, temperature_c, dt_s, soh, active)
+        feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
+        self.window[active] = np.roll(self.window[active], -1, axis=1)
+        self.window[active, -1] = feats[active]
+        self.filled = np.where(active, np.minimum(self.filled + 1, self.window.shape[1]), self.filled)
+        full = self.filled >= self.window.shape[1]
+        correction = np.zeros(self.n_cells)
+        residual = self.pipeline.residual
+        if residual is not None and np.any(full & active):
+            idx = np.flatnonzero(full & active)
+            correction[idx] = residual.correct(self.window[idx])
+        lo, hi = self.pipeline.config.soc_bounds
+        return OnlineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), full)
+
+
+def load_pipeline(cell_path: str, qr_path: str | None = None, residual_path: str | None = None) -> Pipeline:
+    """The pipeline described by a cell profile, an optional Q/R file and residual model file.
+
+    Without a Q/R file the filter uses the paper's theta0; without a residual model the
+    pipeline's SOC is the DO-EKF SOC.
+    """
+    profile = CellProfile.load(cell_path)
+    config = FilterConfig.load(qr_path) if qr_path else FilterConfig()
+    residual = None
+    if residual_path:
+        from dosoc_ros.estimation.residual import load_residual  # torch only when needed
+
+        residual = load_residual(residual_path)
+    return Pipeline(profile, config, residual)

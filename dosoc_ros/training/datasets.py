@@ -1,0 +1,92 @@
+"""Training data for the offline tools: the synthetic split, a NASA LOBO fold, or CSV files.
+
+CSV files (or folders of ``*.csv``) follow the ``dosoc estimate`` schema plus a
+``soc_true`` column; each file (or each ``cycle`` of it) is one record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from dosoc_ros.data import nasa, synthetic
+from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, read_table, split_records
+from dosoc_ros.data.records import Record
+from dosoc_ros.files import FileFormatError
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """Fitting and validation records, and a description for provenance."""
+
+    train: list[Record]
+    val: list[Record]
+    description: dict
+
+
+def csv_paths(items: list[str]) -> list[Path]:
+    """Expand files and folders into CSV paths; an empty folder or missing path is an error."""
+    paths: list[Path] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(path.glob("*.csv"))
+            if not found:
+                raise FileFormatError(f"folder {path}: no *.csv files")
+            paths += found
+        elif path.is_file():
+            paths.append(path)
+        else:
+            raise FileFormatError(f"{path}: no such file or folder")
+    return paths
+
+
+def records_from_csv(items: list[str], capacity_ah: float) -> list[Record]:
+    """Records with ``soc_true`` from CSV files; a file without it is refused by name."""
+    records: list[Record] = []
+    for path in csv_paths(items):
+        table = read_table(path, required=(*REQUIRED_COLUMNS, "soc_true"))
+        recs = split_records(table, capacity_ah).records
+        if not recs:
+            raise FileFormatError(f"input {path}: no usable rows")
+        records += recs
+    return records
+
+
+def load_training_data(
+    dataset: str | None,
+    test_cell: str | None = None,
+    train_files: list[str] | None = None,
+    val_files: list[str] | None = None,
+    capacity_ah: float | None = None,
+) -> TrainingData:
+    """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands."""
+    if dataset == "synthetic":
+        split = synthetic.make_split()
+        return TrainingData(
+            split.train, split.internal_val, {"dataset": "synthetic", "seed": synthetic.DEFAULT_SEED}
+        )
+    if dataset == "nasa":
+        if test_cell is None:
+            fit = [r for c in nasa.CELLS for r in nasa.chronological_split(nasa.load_cell(c))[0]]
+            val = [r for c in nasa.CELLS for r in nasa.chronological_split(nasa.load_cell(c))[1]]
+            return TrainingData(fit, val, {"dataset": "nasa", "cells": list(nasa.CELLS)})
+        fold = nasa.lobo_fold(test_cell)
+        return TrainingData(
+            fold.fit, fold.val, {"dataset": "nasa", "test_cell": test_cell, "cells": list(fold.train_cells)}
+        )
+    if dataset is not None:
+        raise FileFormatError(f"unknown dataset {dataset!r}; use synthetic or nasa")
+    if not train_files or not val_files:
+        raise FileFormatError("give --dataset, or both --train and --val CSV files")
+    if capacity_ah is None:
+        raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
+    return TrainingData(
+        records_from_csv(train_files, capacity_ah),
+        records_from_csv(val_files, capacity_ah),
+        {
+            "dataset": "csv",
+            "train": [str(p) for p in csv_paths(train_files)],
+            "val": [str(p) for p in csv_paths(val_files)],
+        },
+    )

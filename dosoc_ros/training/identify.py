@@ -1,0 +1,146 @@
+"""Identify a first-order ECM cell profile from records that carry a reference SOC.
+
+For a grid of RC time constants ``tau`` the model
+
+    V = OCV(SOC_ref) - (R0 + R0 k_r0_age d) I - (R1 + R1 k_r1_age d) i_tau + k_T (T - T_ref)
+
+is linear in the OCV knot voltages (hat-function basis over SOC), R0, R0 k_r0_age, R1,
+R1 k_r1_age and k_T, where ``i_tau`` is the current low-passed with ``tau`` (so
+``V_rc = R1 i_tau``) and ``d = 1 - SOH``. Bounded least squares (``scipy.optimize.lsq_linear``)
+solves each ``tau``; the ``tau`` with the smallest residual wins, and ``C1 = tau / R1``.
+The OCV knots are parameterised as increments bounded at zero, so the table is
+monotonic by construction. ``k_T`` is fitted only where temperature is not
+explained by SOC (on the NASA cells it rises with discharge, so it cannot be told apart
+from the OCV slope and is fixed to 0). Rest periods and current steps are what separate
+OCV from resistance, so records should include them (the NASA cycles do).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.records import Record, SequenceBatch
+
+DEFAULT_KNOTS = np.r_[0.0, 0.02, 0.05, np.arange(0.1, 0.95, 0.05), 0.95, 0.98, 1.0]
+DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
+#: Samples whose reference SOC is at or below this carry no SOC information (Coulomb
+#: counting clipped at empty: the rest after cutoff) and are left out of the fit.
+EMPTY_SOC = 1e-6
+#: Weight of the OCV curvature penalty, per sqrt(sample). Constant-current data cannot
+#: tell an OCV offset from a resistance except through rests and current steps; a smooth
+#: OCV carries the rest voltage at full charge into the loaded part of the curve.
+DEFAULT_SMOOTHNESS = 0.01
+#: R^2 of temperature on the OCV basis above which k_T is not identifiable.
+TEMPERATURE_COLLINEARITY = 0.9
+
+
+@dataclass(frozen=True)
+class IdentifyResult:
+    profile: CellProfile
+    rmse_v: float
+    tau_s: float
+    fitted_temp_coeff: bool
+
+
+def _hat_basis(soc: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """Piecewise-linear interpolation weights: column j is the hat function of knot j."""
+    eye = np.eye(len(knots))
+    return np.stack([np.interp(soc, knots, eye[j]) for j in range(len(knots))], axis=1)
+
+
+def _curvature(knots: np.ndarray) -> np.ndarray:
+    """Rows giving the change of slope at each interior knot (a smoothness penalty)."""
+    h = np.diff(knots)
+    rows = np.zeros((len(knots) - 2, len(knots)))
+    for j in range(1, len(knots) - 1):
+        rows[j - 1, j - 1] = 1.0 / h[j - 1]
+        rows[j - 1, j] = -1.0 / h[j - 1] - 1.0 / h[j]
+        rows[j - 1, j + 1] = 1.0 / h[j]
+    return rows * np.sqrt(h[:-1] * h[1:])[:, None]
+
+
+def _low_pass(batch: SequenceBatch, tau_s: float) -> np.ndarray:
+    """Current through a first-order lag with time constant ``tau_s``, per sequence."""
+    a = np.exp(-batch.dt_s / tau_s)
+    out = np.empty_like(batch.current_a)
+    state = np.zeros(batch.n_sequences)
+    for k in range(batch.n_steps):
+        state = a[:, k] * state + (1.0 - a[:, k]) * batch.current_a[:, k]
+        out[:, k] = state
+    return out
+
+
+def identify_profile(
+    records: list[Record],
+    nominal_capacity_ah: float,
+    t_ref_c: float = 25.0,
+    knots: np.ndarray = DEFAULT_KNOTS,
+    taus_s: np.ndarray = DEFAULT_TAUS_S,
+    smoothness: float = DEFAULT_SMOOTHNESS,
+    name: str = "identified",
+) -> IdentifyResult:
+    """Fit OCV table, R0, R1, C1 (with SOH dependence) and k_T where identifiable."""
+    if not records:
+        raise ValueError("identify needs at least one record")
+    if any(r.soc_true is None for r in records):
+        missing = [r.name for r in records if r.soc_true is None][:5]
+        raise ValueError(f"identify needs a reference SOC (soc_true) in every record; missing in {missing}")
+    batch = SequenceBatch.from_records(records)
+    mask = batch.mask & (batch.soc_true > EMPTY_SOC)
+    soc = batch.soc_true[mask]
+    current = batch.current_a[mask]
+    d = np.broadcast_to(1.0 - batch.soh[:, None], mask.shape)[mask]
+    temp = batch.temperature_c[mask] - t_ref_c
+    volt = batch.voltage_v[mask]
+    # Knot voltages as v_0 plus non-negative increments: a monotonic OCV by construction.
+    cumulative = np.tril(np.ones((len(knots), len(knots))))
+    basis = _hat_basis(soc, knots) @ cumulative
+
+    temp_fit = np.linalg.lstsq(basis, temp, rcond=None)[0]
+    r2 = 1.0 - np.var(temp - basis @ temp_fit) / max(np.var(temp), 1e-12)
+    fit_kt = r2 < TEMPERATURE_COLLINEARITY
+
+    n_knots = len(knots)
+    n_extra = 4 + int(fit_kt)
+    smooth_rows = np.hstack(
+        [smoothness * np.sqrt(len(volt)) * _curvature(knots) @ cumulative, np.zeros((n_knots - 2, n_extra))]
+    )
+    best = None
+    for tau in taus_s:
+        i_tau = _low_pass(batch, float(tau))[mask]
+        columns = [basis, -current[:, None], -(current * d)[:, None], -i_tau[:, None], -(i_tau * d)[:, None]]
+        if fit_kt:
+            columns.append(temp[:, None])
+        design = np.vstack([np.hstack(columns), smooth_rows])
+        lower = np.r_[
+            0.0, np.full(n_knots - 1, 0.0), 0.0, -np.inf, 1e-5, -np.inf, *([-0.01] if fit_kt else [])
+        ]
+        upper = np.r_[np.full(n_knots, 10.0), 1.0, np.inf, 1.0, np.inf, *([0.01] if fit_kt else [])]
+        sol = lsq_linear(
+            design, np.r_[volt, np.zeros(len(smooth_rows))], bounds=(lower, upper), method="bvls"
+        )
+        rmse = float(np.sqrt(np.mean(sol.fun[: len(volt)] ** 2)))
+        if best is None or rmse < best[0]:
+            best = (rmse, float(tau), sol.x)
+    rmse, tau, x = best
+    ocv_v = cumulative @ x[:n_knots]
+    r0, r0_age, r1, r1_age = x[n_knots : n_knots + 4]
+    profile = CellProfile(
+        name=name,
+        description=f"Identified from {len(records)} records by dosoc identify (fit RMSE {1000 * rmse:.1f} mV).",
+        capacity_ah=float(nominal_capacity_ah),
+        r0_ohm=float(max(r0, 1e-6)),
+        r1_ohm=float(r1),
+        c1_farad=float(tau / r1),
+        temp_coeff_v_per_c=float(x[-1]) if fit_kt else 0.0,
+        t_ref_c=float(t_ref_c),
+        ocv_soc=tuple(float(s) for s in knots),
+        ocv_v=tuple(float(v) for v in ocv_v),
+        k_r0_age=float(r0_age / max(r0, 1e-6)),
+        k_r1_age=float(r1_age / r1),
+    )
+    return IdentifyResult(profile, rmse, tau, fit_kt)
