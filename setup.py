@@ -43,6 +43,7 @@ setup(
         "mcap",
         "mcap-ros2-support",
         "rosbags",
+        "array-api-compat",
     ],
     extras_require={
         "torch": ["torch==2.13.0"],

@@ -57,12 +57,21 @@ class OcvTable:
         idx = np.searchsorted(self.soc, soc, side="right") - 1
         return self._slopes[np.clip(idx, 0, len(self._slopes) - 1)]
 
-    def value_and_slope(self, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """OCV and its slope in one table lookup (the EKF's hot path)."""
-        soc = np.clip(soc, self.soc[0], self.soc[-1])
-        idx = np.clip(np.searchsorted(self.soc, soc, side="right") - 1, 0, len(self._slopes) - 1)
-        slope = self._slopes[idx]
-        return self.voltage_v[idx] + slope * (soc - self.soc[idx]), slope
+    def value_and_slope(self, soc: np.ndarray, xp=np) -> tuple[np.ndarray, np.ndarray]:
+        """OCV and its slope in one table lookup (the EKF's hot path).
+
+        ``xp`` is the array namespace of ``soc`` (numpy, or torch for autograd).
+        """
+        knots, volts, slopes = self._tables(xp)
+        soc = xp.clip(soc, self.soc[0], self.soc[-1])
+        idx = xp.clip(xp.searchsorted(knots, soc, side="right") - 1, 0, len(self._slopes) - 1)
+        slope = slopes[idx]
+        return volts[idx] + slope * (soc - knots[idx]), slope
+
+    def _tables(self, xp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if xp is np or getattr(xp, "__name__", "").endswith("numpy"):
+            return self.soc, self.voltage_v, self._slopes
+        return tuple(xp.asarray(a) for a in (self.soc, self.voltage_v, self._slopes))
 
     def inverse(self, voltage_v: np.ndarray | float) -> np.ndarray:
         """SOC whose OCV is ``voltage_v``, clipped to the table's SOC range.

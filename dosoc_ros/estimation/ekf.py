@@ -10,6 +10,8 @@ with the voltage ``V_k``::
     H     = [dOCV/dSOC, -1],  S = H P- H' + r,  K = P- H' / S
     x     = x- + K (V - V^),  SOC clipped,     P = (I - K H) P- (I - K H)' + r K K'  (Joseph)
 
+The kernel is written against the array API (``array_api_compat``), so the same code runs on
+numpy arrays (tools, nodes) and on torch tensors (exact gradients for the Q/R optimiser).
 The 2x2 covariance is held as its three distinct entries so one step is a few dozen
 vectorised operations, whatever the number of sequences. The same :meth:`BatchEkf.advance`
 serves the offline tools (a loop over time, vectorised over sequences) and the nodes
@@ -18,10 +20,12 @@ serves the offline tools (a loop over time, vectorised over sequences) and the n
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from array_api_compat import array_namespace
 
 from dosoc_ros.cell.profile import CellProfile, EffectiveParams
 from dosoc_ros.data.records import SequenceBatch
@@ -51,7 +55,8 @@ class EkfState:
 
     @property
     def soc_std(self) -> np.ndarray:
-        return np.sqrt(np.maximum(self.p00, 0.0))
+        xp = array_namespace(self.p00)
+        return xp.sqrt(xp.clip(self.p00, 0.0, None))
 
     def is_valid(self) -> np.ndarray:
         """Finite state and a positive semi-definite covariance, per sequence."""
@@ -158,14 +163,15 @@ class BatchEkf:
         if s is None:
             raise RuntimeError("BatchEkf.reset() must be called before the first step")
         lo, hi = self.soc_bounds
-        a = np.exp(-dt_s / (params.r1_ohm * params.c1_farad))
-        soc_p = np.clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi)
+        xp = array_namespace(s.soc, q_soc)
+        a = xp.exp(-dt_s / (params.r1_ohm * params.c1_farad))
+        soc_p = xp.clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi)
         vrc_p = a * s.vrc_v + (1.0 - a) * params.r1_ohm * current_a
         p00 = s.p00 + q_soc
         p01 = a * s.p01
         p11 = a * a * s.p11 + q_vrc
 
-        ocv, h0 = self.profile.ocv.value_and_slope(soc_p)
+        ocv, h0 = self.profile.ocv.value_and_slope(soc_p, xp)
         v_pred = (
             ocv
             - vrc_p
@@ -178,7 +184,7 @@ class BatchEkf:
         s_var = h0 * ph0 - ph1 + r
         k0 = ph0 / s_var
         k1 = ph1 / s_var
-        soc_u = np.clip(soc_p + k0 * innov, lo, hi)
+        soc_u = xp.clip(soc_p + k0 * innov, lo, hi)
         vrc_u = vrc_p + k1 * innov
 
         a00 = 1.0 - k0 * h0
@@ -196,11 +202,11 @@ class BatchEkf:
             self.state = EkfState(soc_u, vrc_u, n00, n01, n11)
         else:
             self.state = EkfState(
-                np.where(active, soc_u, s.soc),
-                np.where(active, vrc_u, s.vrc_v),
-                np.where(active, n00, s.p00),
-                np.where(active, n01, s.p01),
-                np.where(active, n11, s.p11),
+                xp.where(active, soc_u, s.soc),
+                xp.where(active, vrc_u, s.vrc_v),
+                xp.where(active, n00, s.p00),
+                xp.where(active, n01, s.p01),
+                xp.where(active, n11, s.p11),
             )
         return EkfOutput(
             soc=self.state.soc,
@@ -212,46 +218,57 @@ class BatchEkf:
         )
 
 
+def iterate_ekf(
+    ekf: BatchEkf,
+    batch: SequenceBatch,
+    soc0: np.ndarray | None = None,
+    theta: np.ndarray | None = None,
+) -> Iterator[EkfOutput]:
+    """Filter every sequence of ``batch``, yielding each time step's outputs.
+
+    ``soc0`` defaults to the OCV of each first sample. ``theta`` (shape ``(n_sequences, k)``)
+    overrides the filter's noise per sequence; a torch tensor runs the whole pass in torch,
+    so the outputs carry gradients with respect to it.
+    """
+    dt = batch.dt_s
+    params = ekf.profile.effective(batch.temperature_c, batch.soh[:, None])
+    noise = ekf.noise if theta is None else NoiseModel(theta)
+    xp = array_namespace(noise.theta)
+    q_soc, q_vrc, r = noise.covariances(xp.asarray(batch.soh))
+    if soc0 is None:
+        soc0 = ekf.initial_soc(
+            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
+        )
+    ekf.reset(soc0)
+    if xp is not array_namespace(ekf.state.soc):
+        ekf.state = EkfState(*(xp.asarray(getattr(ekf.state, f)) for f in EkfState.__dataclass_fields__))
+    mask = batch.mask
+    full = bool(mask.all())
+    for k in range(batch.n_steps):
+        step_params = EffectiveParams(
+            *(xp.asarray(getattr(params, f)[:, k]) for f in EffectiveParams.__dataclass_fields__)
+        )
+        yield ekf.advance(
+            step_params,
+            q_soc,
+            q_vrc,
+            r,
+            xp.asarray(batch.current_a[:, k]),
+            xp.asarray(batch.voltage_v[:, k]),
+            xp.asarray(batch.temperature_c[:, k]),
+            xp.asarray(dt[:, k]),
+            None if full else xp.asarray(mask[:, k]),
+        )
+
+
 def run_ekf(
     ekf: BatchEkf,
     batch: SequenceBatch,
     soc0: np.ndarray | None = None,
     theta: np.ndarray | None = None,
 ) -> EkfOutput:
-    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays.
-
-    ``soc0`` defaults to the OCV of each first sample. ``theta`` (shape ``(n_sequences, k)``)
-    overrides the filter's noise per sequence, which the Q/R optimiser uses.
-    """
-    dt = batch.dt_s
-    params = ekf.profile.effective(batch.temperature_c, batch.soh[:, None])
-    noise = ekf.noise if theta is None else NoiseModel(theta)
-    q_soc, q_vrc, r = noise.covariances(batch.soh)
-    if soc0 is None:
-        soc0 = ekf.initial_soc(
-            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
-        )
-    ekf.reset(soc0)
-    mask = batch.mask
-    full = bool(mask.all())
-    outputs = []
-    for k in range(batch.n_steps):
-        step_params = EffectiveParams(
-            params.r0_ohm[:, k], params.r1_ohm[:, k], params.c1_farad[:, k], params.q_eff_ah[:, k]
-        )
-        outputs.append(
-            ekf.advance(
-                step_params,
-                q_soc,
-                q_vrc,
-                r,
-                batch.current_a[:, k],
-                batch.voltage_v[:, k],
-                batch.temperature_c[:, k],
-                dt[:, k],
-                None if full else mask[:, k],
-            )
-        )
+    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays."""
+    outputs = list(iterate_ekf(ekf, batch, soc0, theta))
     return EkfOutput(
         *(np.stack([getattr(o, f) for o in outputs], axis=1) for f in EkfOutput.__dataclass_fields__)
     )

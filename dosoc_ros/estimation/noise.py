@@ -12,9 +12,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from array_api_compat import array_namespace, is_torch_array
 
 #: The paper's initial vector (section 2.3.2), used when no optimised Q/R file is given.
 THETA0 = (-11.5, -16.1, -7.6)
+
+
+def _is_torch(x: object) -> bool:
+    return is_torch_array(x)
 
 
 @dataclass(frozen=True)
@@ -24,10 +29,13 @@ class NoiseModel:
     theta: np.ndarray
 
     def __post_init__(self) -> None:
-        theta = np.asarray(self.theta, dtype=np.float64)
+        theta = self.theta
+        if not hasattr(theta, "__array_namespace__") and not _is_torch(theta):
+            theta = np.asarray(theta, dtype=np.float64)
+        xp = array_namespace(theta)
         if theta.ndim == 0 or theta.shape[-1] not in (3, 6):
-            raise ValueError(f"theta must have 3 or 6 entries, got shape {theta.shape}")
-        if not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must have 3 or 6 entries, got shape {tuple(theta.shape)}")
+        if not bool(xp.all(xp.isfinite(theta))):
             raise ValueError(f"theta must be finite, got {theta}")
         object.__setattr__(self, "theta", theta)
 
@@ -36,14 +44,15 @@ class NoiseModel:
         return self.theta.shape[-1] == 6
 
     def covariances(self, soh: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q_soc, q_vrc, r)`` for each sequence, given its SOH."""
+        """``(q_soc, q_vrc, r)`` for each sequence, given its SOH (same namespace as theta)."""
+        xp = array_namespace(self.theta)
+        soh = xp.asarray(soh, dtype=self.theta.dtype)
         log_q = self.theta[..., :3]
         if self.adaptive:
-            d = 1.0 - np.asarray(soh, dtype=np.float64)
-            log_q = log_q + self.theta[..., 3:] * d[..., None]
+            log_q = log_q + self.theta[..., 3:] * (1.0 - soh)[..., None]
         else:
-            log_q = np.broadcast_to(log_q, np.broadcast_shapes(log_q.shape, (*np.shape(soh), 3)))
-        q = np.exp(log_q)
+            log_q = xp.broadcast_to(log_q, np.broadcast_shapes(tuple(log_q.shape), (*soh.shape, 3)))
+        q = xp.exp(log_q)
         return q[..., 0], q[..., 1], q[..., 2]
 
     @classmethod

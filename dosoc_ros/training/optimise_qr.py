@@ -1,9 +1,10 @@
 """DO-EKF: offline optimisation of the EKF noise covariances (section 2.3.2).
 
 Adam on ``theta`` (log q_SOC, log q_Vrc, log r, and for the SOH-adaptive form three more)
-with forward finite differences. Each epoch is one batched filter pass: the training
-sequences once at ``theta`` and once per perturbed ``theta + h e_i``, plus the validation
-sequences at ``theta``, all as rows of one batch. The ``theta`` with the lowest
+with forward finite differences: each epoch is one batched filter pass over the training
+sequences once at ``theta`` and once per perturbed ``theta + h e_i``, all as rows of one
+batch, plus a pass over the validation sequences. ``grad="exact"`` replaces the differences
+with autograd through the same EKF kernel run on torch tensors. The ``theta`` with the lowest
 validation RMSE is kept; training stops after ``patience`` epochs without an improvement
 larger than ``min_delta``.
 """
@@ -15,11 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from array_api_compat import array_namespace
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
-from dosoc_ros.estimation import metrics
-from dosoc_ros.estimation.ekf import BatchEkf, run_ekf
+from dosoc_ros.estimation.ekf import BatchEkf, iterate_ekf
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import THETA0, NoiseModel
 
@@ -51,9 +52,67 @@ class QrResult:
     history: list[dict] = field(default_factory=list)
 
 
+GRAD_METHODS = ("fd", "exact")
+INIT_METHODS = ("theta0", "grid")
+#: Coarse grid for ``init="grid"``: log q_SOC, log q_Vrc, log r.
+GRID_AXES = (np.linspace(-24.0, -8.0, 9), np.linspace(-20.0, -8.0, 7), np.linspace(-12.0, -2.0, 6))
+GRID_MAX_SEQUENCES = 32
+_MAX_ROWS = 8192
+
+
 def initial_theta(adaptive: bool) -> np.ndarray:
     """The paper's theta0, with zero SOH slopes for the adaptive form."""
     return np.r_[THETA0, np.zeros(3)] if adaptive else np.array(THETA0)
+
+
+def sequence_rmse(ekf: BatchEkf, batch: SequenceBatch, soc0: np.ndarray, theta) -> np.ndarray:
+    """Per-sequence SOC RMSE for per-row ``theta`` (numpy, or torch to keep gradients)."""
+    xp = array_namespace(theta)
+    truth = xp.asarray(batch.soc_true)
+    mask = xp.asarray(batch.mask, dtype=truth.dtype)
+    sq = xp.zeros(batch.n_sequences, dtype=truth.dtype)
+    for k, out in enumerate(iterate_ekf(ekf, batch, soc0=soc0, theta=theta)):
+        sq = sq + mask[:, k] * (out.soc - truth[:, k]) ** 2
+    return xp.sqrt(sq / xp.asarray(batch.length, dtype=truth.dtype))
+
+
+def grid_start(ekf: BatchEkf, batch: SequenceBatch, soc0: np.ndarray, adaptive: bool) -> np.ndarray:
+    """The best point of :data:`GRID_AXES` on (up to 32 of) the training sequences."""
+    pick = np.unique(
+        np.linspace(0, batch.n_sequences - 1, min(GRID_MAX_SEQUENCES, batch.n_sequences)).astype(int)
+    )
+    sub, sub_soc0 = batch.take(pick), soc0[pick]
+    grid = np.stack(np.meshgrid(*GRID_AXES, indexing="ij"), axis=-1).reshape(-1, 3)
+    per_chunk = max(1, _MAX_ROWS // len(pick))
+    scores = []
+    for start in range(0, len(grid), per_chunk):
+        chunk = grid[start : start + per_chunk]
+        rows = sub.take(np.tile(np.arange(len(pick)), len(chunk)))
+        rmse = sequence_rmse(ekf, rows, np.tile(sub_soc0, len(chunk)), np.repeat(chunk, len(pick), axis=0))
+        scores.append(rmse.reshape(len(chunk), len(pick)).mean(axis=1))
+    best = grid[int(np.argmin(np.concatenate(scores)))]
+    return np.r_[best, np.zeros(3)] if adaptive else best
+
+
+def _fd_losses(ekf, train: SequenceBatch, soc0: np.ndarray, theta: np.ndarray, step: float) -> tuple:
+    """Training loss at theta and forward-difference gradient, in one batched pass."""
+    k, n = len(theta), train.n_sequences
+    rows = np.vstack([theta, theta + step * np.eye(k)])
+    rmse = sequence_rmse(
+        ekf, train.take(np.tile(np.arange(n), k + 1)), np.tile(soc0, k + 1), np.repeat(rows, n, 0)
+    )
+    losses = rmse.reshape(k + 1, n).mean(axis=1)
+    return float(losses[0]), (losses[1:] - losses[0]) / step
+
+
+def _exact_losses(ekf, train: SequenceBatch, soc0: np.ndarray, theta: np.ndarray) -> tuple:
+    """Training loss and its exact gradient by autograd through the same EKF kernel in torch."""
+    import torch
+
+    leaf = torch.tensor(theta, dtype=torch.float64, requires_grad=True)
+    loss = sequence_rmse(ekf, train, soc0, leaf.expand(train.n_sequences, -1)).mean()
+    loss.backward()
+    return float(loss.detach()), leaf.grad.numpy().copy()
 
 
 def optimise_qr(
@@ -64,57 +123,66 @@ def optimise_qr(
     config: FilterConfig | None = None,
     settings: AdamSettings | None = None,
     theta0: np.ndarray | None = None,
+    grad: str = "fd",
+    init: str = "theta0",
     progress: Callable[[dict], None] | None = None,
 ) -> QrResult:
-    """Fit ``theta`` on ``train``, selecting by RMSE on ``val`` (both need ``soc_true``)."""
+    """Fit ``theta`` on ``train``, selecting by RMSE on ``val`` (both need ``soc_true``).
+
+    ``grad``: ``"fd"`` (the paper's forward differences) or ``"exact"`` (autograd).
+    ``init``: ``"theta0"`` (the paper's start) or ``"grid"`` (best point of a coarse grid).
+    """
     settings = settings or AdamSettings()
     config = config or FilterConfig()
+    if grad not in GRAD_METHODS:
+        raise ValueError(f"grad must be one of {GRAD_METHODS}, got {grad!r}")
+    if init not in INIT_METHODS:
+        raise ValueError(f"init must be one of {INIT_METHODS}, got {init!r}")
     for name, records in (("training", train), ("validation", val)):
         if not records:
             raise ValueError(f"optimise_qr: no {name} records")
         missing = [r.name for r in records if r.soc_true is None]
         if missing:
             raise ValueError(f"optimise_qr: {name} records without soc_true: {missing[:5]}")
-    theta = np.array(initial_theta(adaptive) if theta0 is None else theta0, dtype=np.float64)
-    k = len(theta)
     train_batch = SequenceBatch.from_records(train)
     val_batch = SequenceBatch.from_records(val)
-    n_train = train_batch.n_sequences
-    batch = SequenceBatch.concat([train_batch.take(np.tile(np.arange(n_train), k + 1)), val_batch])
-    ekf = BatchEkf(profile, NoiseModel(theta), config.soc_bounds, config.p0)
-    soc0 = ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
-
-    m = np.zeros(k)
-    v = np.zeros(k)
-    best = (np.inf, theta.copy(), np.inf, 0)
-    stale = 0
-    history: list[dict] = []
+    ekf = BatchEkf(profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0)
+    soc0_train, soc0_val = (
+        ekf.initial_soc(b.voltage_v[:, 0], b.current_a[:, 0], b.temperature_c[:, 0], b.soh)
+        for b in (train_batch, val_batch)
+    )
     start = time.perf_counter()
-    epoch = 0
+    if theta0 is not None:
+        theta = np.array(theta0, dtype=np.float64)
+    elif init == "grid":
+        theta = grid_start(ekf, train_batch, soc0_train, adaptive)
+    else:
+        theta = initial_theta(adaptive)
+    k = len(theta)
+    m, v = np.zeros(k), np.zeros(k)
+    best = (np.inf, theta.copy(), np.inf, 0)
+    stale, epoch = 0, 0
+    history: list[dict] = []
     for epoch in range(1, settings.max_epochs + 1):
-        rows = np.vstack([theta, theta + settings.fd_step * np.eye(k)])
-        per_row = np.vstack(
-            [np.repeat(rows, n_train, axis=0), np.repeat(theta[None], val_batch.n_sequences, axis=0)]
-        )
-        out = run_ekf(ekf, batch, soc0=soc0, theta=per_row)
-        rmse = metrics.per_sequence(batch, out.soc)
-        losses = rmse[: (k + 1) * n_train].reshape(k + 1, n_train).mean(axis=1)
-        val_rmse = float(rmse[(k + 1) * n_train :].mean())
+        if grad == "fd":
+            train_loss, gradient = _fd_losses(ekf, train_batch, soc0_train, theta, settings.fd_step)
+        else:
+            train_loss, gradient = _exact_losses(ekf, train_batch, soc0_train, theta)
+        val_rows = np.repeat(theta[None], val_batch.n_sequences, axis=0)
+        val_rmse = float(sequence_rmse(ekf, val_batch, soc0_val, val_rows).mean())
         history.append(
-            {"epoch": epoch, "theta": theta.tolist(), "train_rmse": float(losses[0]), "val_rmse": val_rmse}
+            {"epoch": epoch, "theta": theta.tolist(), "train_rmse": train_loss, "val_rmse": val_rmse}
         )
         if progress is not None:
             progress(history[-1])
         if val_rmse < best[0] - settings.min_delta:
-            best = (val_rmse, theta.copy(), float(losses[0]), epoch)
-            stale = 0
+            best, stale = (val_rmse, theta.copy(), train_loss, epoch), 0
         else:
             stale += 1
             if stale >= settings.patience:
                 break
-        grad = (losses[1:] - losses[0]) / settings.fd_step
-        m = settings.beta1 * m + (1 - settings.beta1) * grad
-        v = settings.beta2 * v + (1 - settings.beta2) * grad**2
+        m = settings.beta1 * m + (1 - settings.beta1) * gradient
+        v = settings.beta2 * v + (1 - settings.beta2) * gradient**2
         m_hat = m / (1 - settings.beta1**epoch)
         v_hat = v / (1 - settings.beta2**epoch)
         theta = theta - settings.learning_rate * m_hat / (np.sqrt(v_hat) + settings.eps)

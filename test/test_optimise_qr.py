@@ -1,0 +1,98 @@
+"""DO-EKF covariance optimisation: gradients, selection, and the Q/R file it writes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from dosoc_ros.cli import main
+from dosoc_ros.data import synthetic
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.ekf import BatchEkf
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.noise import THETA0, NoiseModel
+from dosoc_ros.paths import params_dir
+from dosoc_ros.training.optimise_qr import AdamSettings, _exact_losses, _fd_losses, optimise_qr
+
+
+@pytest.fixture(scope="module")
+def small():
+    records = synthetic.make_scenarios(range(6))
+    return records[:4], records[4:]
+
+
+def test_exact_gradient_matches_finite_differences(small):
+    train, _ = small
+    profile = synthetic.estimator_profile()
+    batch = SequenceBatch.from_records(train)
+    ekf = BatchEkf(profile, NoiseModel.paper_default())
+    soc0 = ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
+    theta = np.array(THETA0)
+    loss_fd, grad_fd = _fd_losses(ekf, batch, soc0, theta, 1e-5)
+    loss_ex, grad_ex = _exact_losses(ekf, batch, soc0, theta)
+    assert loss_fd == pytest.approx(loss_ex, rel=1e-12)
+    np.testing.assert_allclose(grad_ex, grad_fd, rtol=2e-3, atol=1e-9)
+
+
+@pytest.mark.parametrize("kwargs", [{"grad": "fd"}, {"grad": "exact"}, {"init": "grid"}, {"adaptive": True}])
+def test_optimiser_improves_validation_and_keeps_the_best(small, kwargs):
+    train, val = small
+    result = optimise_qr(
+        synthetic.estimator_profile(), train, val, settings=AdamSettings(max_epochs=6), **kwargs
+    )
+    assert len(result.theta) == (6 if kwargs.get("adaptive") else 3)
+    vals = [h["val_rmse"] for h in result.history]
+    assert result.val_rmse == min(vals)
+    assert result.val_rmse <= vals[0]
+
+
+def test_missing_truth_is_refused(small):
+    train, val = small
+    stripped = [type(r)(r.name, r.time_s, r.current_a, r.voltage_v, r.temperature_c, r.soh) for r in val]
+    with pytest.raises(ValueError, match="soc_true"):
+        optimise_qr(synthetic.estimator_profile(), train, stripped)
+
+
+def test_train_qr_cli_writes_a_loadable_file_with_provenance(tmp_path):
+    src = tmp_path / "data"
+    src.mkdir()
+    for name, scenarios in (("train.csv", "0-2"), ("val.csv", "3-4")):
+        assert main(["data", "synthetic", "--scenarios", scenarios, "-o", str(src / name)]) == 0
+    out = tmp_path / "qr.yaml"
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    args = ["train", "qr", "--train", str(src / "train.csv"), "--val", str(src / "val.csv"), "--cell", cell]
+    assert main([*args, "--epochs", "3", "-o", str(out), "--quiet"]) == 0
+    data = yaml.safe_load(out.read_text())
+    for key in ("theta", "q_at_soh_1", "r_at_soh_1", "fitted_on", "validation_rmse", "git_revision"):
+        assert key in data
+    assert FilterConfig.load(out).noise.theta.shape == (3,)
+
+
+def test_train_qr_cli_refuses_csv_without_soc_true(tmp_path, capsys):
+    src = tmp_path / "plain.csv"
+    src.write_text("time_s,current_a,voltage_v,temperature_c\n0,1,3.7,25\n1,1,3.7,25\n")
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    args = [
+        "train",
+        "qr",
+        "--train",
+        str(src),
+        "--val",
+        str(src),
+        "--cell",
+        cell,
+        "-o",
+        str(tmp_path / "q.yaml"),
+    ]
+    assert main(args) == 2
+    assert "soc_true" in capsys.readouterr().err
+
+
+def test_empty_folder_is_refused(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    empty = str(tmp_path / "empty")
+    args = ["train", "qr", "--train", empty, "--val", empty, "--cell", cell, "-o", str(tmp_path / "q.yaml")]
+    assert main(args) == 2
+    assert "no *.csv" in capsys.readouterr().err
