@@ -139,7 +139,7 @@ def split_records(
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
         soh = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
-        discharged_prev_ah = float(np.sum(np.maximum(current, 0.0) * dt) / 3600.0)
+        discharged_prev_ah = float(discharged_ah(current, dt))
         soc_true = cols["soc_true"][keep] if table.has("soc_true") else None
         records.append(
             Record(
@@ -168,6 +168,20 @@ def _record_soh(
                 f"input {table.path}: column soh must hold a positive number in every record"
             )
         return value
+    return causal_soh(discharged_prev_ah, capacity_ah)
+
+
+def discharged_ah(current_a: np.ndarray, dt_s: np.ndarray) -> np.ndarray:
+    """Charge discharged (positive current only) in Ah, summed along the last axis."""
+    return np.sum(np.maximum(current_a, 0.0) * dt_s, axis=-1) / 3600.0
+
+
+def causal_soh(discharged_prev_ah: float | None, capacity_ah: float) -> float:
+    """SOH of a record: the charge discharged in the previous record over the capacity.
+
+    The first record (no previous one, or one that discharged nothing) has SOH 1.0. The
+    EKF node applies the same rule to the records it cuts from a live stream.
+    """
     if discharged_prev_ah is None or discharged_prev_ah <= 0.0:
         return 1.0
     return discharged_prev_ah / capacity_ah

@@ -158,16 +158,41 @@ def simulate(
     temp = np.asarray(ambient_c, dtype=np.float64).copy()
     for k in range(current_a.shape[1]):
         dt = 0.0 if k == 0 else DT_S
-        i = current_a[:, k]
-        p = profile.effective(temp, soh)
-        a = np.exp(-dt / (p.r1_ohm * p.c1_farad))
-        soc = soc - dt * i / (3600.0 * p.q_eff_ah)
-        vrc = a * vrc + (1.0 - a) * p.r1_ohm * i
-        heat_w = i * i * (p.r0_ohm + p.r1_ohm)
-        temp = temp + dt * (heat_w / _THERMAL_MASS_J_PER_K - (temp - ambient_c) / _THERMAL_TAU_S)
+        soc, vrc, temp, voltage = step_cell(profile, soc, vrc, temp, current_a[:, k], dt, soh, ambient_c)
         out["soc"][:, k], out["vrc_v"][:, k], out["temperature_c"][:, k] = soc, vrc, temp
-        out["voltage_v"][:, k] = profile.terminal_voltage(soc, vrc, i, temp, p.r0_ohm)
+        out["voltage_v"][:, k] = voltage
     return out
+
+
+def step_cell(
+    profile: CellProfile,
+    soc: np.ndarray,
+    vrc_v: np.ndarray,
+    temperature_c: np.ndarray,
+    current_a: np.ndarray,
+    dt_s: np.ndarray | float,
+    soh: np.ndarray,
+    ambient_c: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One sample of the true cell: ``(soc, vrc_v, temperature_c, voltage_v)`` after ``dt_s``.
+
+    The step :func:`simulate` repeats, public so the cell simulator node steps the same
+    model live, one sample at a time.
+    """
+    p = profile.effective(temperature_c, soh)
+    a = np.exp(-dt_s / (p.r1_ohm * p.c1_farad))
+    soc = soc - dt_s * current_a / (3600.0 * p.q_eff_ah)
+    vrc = a * vrc_v + (1.0 - a) * p.r1_ohm * current_a
+    heat_w = current_a * current_a * (p.r0_ohm + p.r1_ohm)
+    temp = temperature_c + dt_s * (
+        heat_w / _THERMAL_MASS_J_PER_K - (temperature_c - ambient_c) / _THERMAL_TAU_S
+    )
+    return soc, vrc, temp, profile.terminal_voltage(soc, vrc, current_a, temp, p.r0_ohm)
+
+
+def drive_cycle_current(rng: np.random.Generator, capacity_ah: float) -> np.ndarray:
+    """One benchmark drive cycle: 900 one-second samples of current, positive on discharge."""
+    return _current_profile(rng, capacity_ah)
 
 
 def _draw(index: int, seed: int, cell: CellProfile) -> dict:

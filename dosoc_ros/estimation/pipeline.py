@@ -91,6 +91,50 @@ class OnlineOutput:
     window_full: np.ndarray
 
 
+class FeatureWindow:
+    """Causal features of the last ``window`` samples of each cell's record, and their correction.
+
+    The half of :class:`OnlineEstimator` after the EKF. The residual node uses it on its own,
+    fed with the EKF outputs the EKF node publishes, so both nodes together compute what
+    :meth:`Pipeline.run` computes offline. The correction is zero until a window is full.
+    """
+
+    def __init__(self, residual: ResidualCorrector | None, n_cells: int):
+        self.residual = residual
+        self.features = FeatureState.zeros(n_cells)
+        w = residual.window if residual is not None else 1
+        self.window = np.zeros((n_cells, w, N_FEATURES))
+        self.filled = np.zeros(n_cells, dtype=np.int64)
+
+    def reset(self, which: np.ndarray) -> None:
+        """Begin a new record for the cells in ``which``: features and window start empty."""
+        which = np.asarray(which, dtype=bool)
+        self.features.reset(which)
+        self.filled[which] = 0
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        ekf_out: EkfOutput,
+        active: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(correction, window_full)`` per cell after one sample of the ``active`` cells."""
+        feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
+        self.window[active] = np.roll(self.window[active], -1, axis=1)
+        self.window[active, -1] = feats[active]
+        self.filled = np.where(active, np.minimum(self.filled + 1, self.window.shape[1]), self.filled)
+        full = self.filled >= self.window.shape[1]
+        correction = np.zeros(len(full))
+        if self.residual is not None and np.any(full & active):
+            idx = np.flatnonzero(full & active)
+            correction[idx] = self.residual.correct(self.window[idx])
+        return correction, full
+
+
 class OnlineEstimator:
     """The pipeline for ``n_cells`` live streams: a filter, feature memory and window each."""
 
@@ -98,11 +142,20 @@ class OnlineEstimator:
         self.pipeline = pipeline
         self.n_cells = n_cells
         self.ekf = pipeline.make_ekf()
-        self.features = FeatureState.zeros(n_cells)
-        w = pipeline.residual.window if pipeline.residual is not None else 1
-        self.window = np.zeros((n_cells, w, N_FEATURES))
-        self.filled = np.zeros(n_cells, dtype=np.int64)
+        self.windows = FeatureWindow(pipeline.residual, n_cells)
         self.started = np.zeros(n_cells, dtype=bool)
+
+    @property
+    def features(self) -> FeatureState:
+        return self.windows.features
+
+    @property
+    def window(self) -> np.ndarray:
+        return self.windows.window
+
+    @property
+    def filled(self) -> np.ndarray:
+        return self.windows.filled
 
     def start_record(self, which: np.ndarray, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0) -> None:
         """Begin a new record (a discharge cycle) for the cells in ``which``."""
@@ -116,8 +169,7 @@ class OnlineEstimator:
                     for f in EkfState.__dataclass_fields__
                 )
             )
-        self.features.reset(which)
-        self.filled[which] = 0
+        self.windows.reset(which)
         self.started |= which
 
     def step(
@@ -134,16 +186,7 @@ class OnlineEstimator:
             raise RuntimeError("start_record() must be called for every cell before step()")
         active = np.ones(self.n_cells, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         ekf_out = self.ekf.step(current_a, voltage_v, temperature_c, dt_s, soh, active)
-        feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
-        self.window[active] = np.roll(self.window[active], -1, axis=1)
-        self.window[active, -1] = feats[active]
-        self.filled = np.where(active, np.minimum(self.filled + 1, self.window.shape[1]), self.filled)
-        full = self.filled >= self.window.shape[1]
-        correction = np.zeros(self.n_cells)
-        residual = self.pipeline.residual
-        if residual is not None and np.any(full & active):
-            idx = np.flatnonzero(full & active)
-            correction[idx] = residual.correct(self.window[idx])
+        correction, full = self.windows.step(current_a, voltage_v, temperature_c, dt_s, soh, ekf_out, active)
         lo, hi = self.pipeline.config.soc_bounds
         return OnlineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), full)
 
