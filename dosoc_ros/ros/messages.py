@@ -1,0 +1,226 @@
+"""Conversions between ROS messages and the core's arrays: the one place the current sign flips.
+
+``sensor_msgs/BatteryState.current`` is negative on discharge (REP/message definition); the
+core is positive on discharge. :func:`current_to_ros` and :func:`current_from_ros` are the
+only functions that flip it, and every node goes through them.
+
+Cells: a message with an empty ``cell_voltage`` is one cell (``voltage``, ``temperature``);
+a pack message lists one entry per cell in ``cell_voltage`` / ``cell_temperature`` and all
+cells carry the pack current (series string). Arrays returned here always have one entry
+per cell, so the nodes stay vectorised over cells. Fields a source does not measure are NaN.
+
+Stamps travel as integer nanoseconds inside the nodes, so intervals between samples are
+exact; :func:`stamp_to_seconds` is for screening and display only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+NS_PER_S = 1_000_000_000
+#: Below this magnitude the current counts as idle (neither charging nor discharging), A.
+IDLE_CURRENT_A = 0.02
+
+
+def current_to_ros(current_a: np.ndarray | float) -> np.ndarray | float:
+    """Core current (positive on discharge) to the BatteryState convention (negative on discharge)."""
+    return -current_a
+
+
+def current_from_ros(current_ros_a: np.ndarray | float) -> np.ndarray | float:
+    """BatteryState current (negative on discharge) to the core convention (positive on discharge)."""
+    return -current_ros_a
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_stamp(stamp_ns: int) -> Time:
+    """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """A stamp as float seconds (sub-microsecond resolution is lost at epoch times)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_ns(time_s: float) -> int:
+    """Float seconds to integer nanoseconds, rounded to the nearest nanosecond."""
+    return round(time_s * NS_PER_S)
+
+
+def power_supply_status(current_a: float) -> int:
+    """BatteryState status from a core-sign current: discharging, charging or not charging."""
+    if not math.isfinite(current_a):
+        return BatteryState.POWER_SUPPLY_STATUS_UNKNOWN
+    if current_a > IDLE_CURRENT_A:
+        return BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
+    if current_a < -IDLE_CURRENT_A:
+        return BatteryState.POWER_SUPPLY_STATUS_CHARGING
+    return BatteryState.POWER_SUPPLY_STATUS_NOT_CHARGING
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One measurement message as core arrays, one entry per cell (current positive on discharge)."""
+
+    stamp_ns: int
+    current_a: np.ndarray
+    voltage_v: np.ndarray
+    temperature_c: np.ndarray
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.voltage_v)
+
+
+def measurement_from_msg(msg: BatteryState) -> Measurement:
+    """Read a BatteryState; a pack message (``cell_voltage`` set) gives one entry per cell.
+
+    Raises ``ValueError`` naming the problem when ``cell_temperature`` and ``cell_voltage``
+    disagree in length.
+    """
+    if len(msg.cell_voltage) == 0:
+        voltage = np.array([msg.voltage], dtype=np.float64)
+        temperature = np.array([msg.temperature], dtype=np.float64)
+    else:
+        voltage = np.asarray(msg.cell_voltage, dtype=np.float64)
+        if len(msg.cell_temperature) == 0:
+            temperature = np.full(len(voltage), float(msg.temperature))
+        elif len(msg.cell_temperature) == len(voltage):
+            temperature = np.asarray(msg.cell_temperature, dtype=np.float64)
+        else:
+            raise ValueError(
+                f"cell_temperature has {len(msg.cell_temperature)} entries, cell_voltage {len(voltage)}"
+            )
+    current = np.full(len(voltage), float(current_from_ros(msg.current)))
+    return Measurement(stamp_to_ns(msg.header.stamp), current, voltage, temperature)
+
+
+def measurement_to_msg(
+    stamp_ns: int,
+    current_a: float,
+    voltage_v: float,
+    temperature_c: float,
+    frame_id: str = "",
+) -> BatteryState:
+    """A single-cell measurement message: V, I (ROS sign), T and stamp; the rest unmeasured (NaN)."""
+    msg = BatteryState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.voltage = float(voltage_v)
+    msg.current = float(current_to_ros(current_a))
+    msg.temperature = float(temperature_c)
+    msg.charge = math.nan
+    msg.capacity = math.nan
+    msg.design_capacity = math.nan
+    msg.percentage = math.nan
+    msg.power_supply_status = power_supply_status(current_a)
+    msg.power_supply_health = BatteryState.POWER_SUPPLY_HEALTH_UNKNOWN
+    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LION
+    msg.present = True
+    return msg
+
+
+def state_msg(
+    stamp: Time,
+    soc: float,
+    current_a: float,
+    voltage_v: float,
+    temperature_c: float,
+    capacity_ah: float,
+    design_capacity_ah: float,
+    health: int = BatteryState.POWER_SUPPLY_HEALTH_UNKNOWN,
+    frame_id: str = "",
+) -> BatteryState:
+    """An estimate as BatteryState: ``percentage`` = SOC in [0, 1], ``charge`` = SOC x capacity."""
+    msg = BatteryState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.voltage = float(voltage_v)
+    msg.current = float(current_to_ros(current_a))
+    msg.temperature = float(temperature_c)
+    msg.percentage = float(soc)
+    msg.capacity = float(capacity_ah)
+    msg.design_capacity = float(design_capacity_ah)
+    msg.charge = float(soc * capacity_ah)
+    msg.power_supply_status = power_supply_status(current_a)
+    msg.power_supply_health = health
+    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LION
+    msg.present = True
+    return msg
+
+
+#: Columns of the EKF node's output array (``battery/ekf/output``), one row per cell.
+#: Stamps are exact (integers in float64); current is in the core sign (positive on discharge);
+#: ``accepted`` is 1 for a cell whose sample the filter used (0: rejected, the row repeats its state).
+EKF_COLUMNS = (
+    "stamp_sec",
+    "stamp_nanosec",
+    "record_index",
+    "accepted",
+    "soc",
+    "soc_std",
+    "vrc_v",
+    "voltage_pred_v",
+    "innovation_v",
+    "innovation_var_v2",
+    "soh",
+    "voltage_v",
+    "current_a",
+    "temperature_c",
+    "dt_s",
+    "capacity_ah",
+    "design_capacity_ah",
+    "soc_min",
+    "soc_max",
+)
+EKF_ROW_LABEL = "cell"
+EKF_COLUMN_LABEL = ",".join(EKF_COLUMNS)
+
+
+def ekf_output_msg(columns: dict[str, np.ndarray]) -> Float64MultiArray:
+    """Pack per-cell columns (every name of :data:`EKF_COLUMNS`) into a labelled 2-D array.
+
+    ``layout.dim[0]`` is the cell axis (label ``cell``), ``layout.dim[1]`` the column axis,
+    whose label lists :data:`EKF_COLUMNS` comma-separated, so a reader can check the layout.
+    """
+    table = np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in EKF_COLUMNS])
+    n_rows, n_cols = table.shape
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=EKF_ROW_LABEL, size=n_rows, stride=n_rows * n_cols),
+        MultiArrayDimension(label=EKF_COLUMN_LABEL, size=n_cols, stride=n_cols),
+    ]
+    msg.layout.data_offset = 0
+    msg.data = table.ravel().tolist()
+    return msg
+
+
+def ekf_output_from_msg(msg: Float64MultiArray) -> dict[str, np.ndarray]:
+    """Unpack :func:`ekf_output_msg`; a layout that is not this one raises ``ValueError``."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != EKF_ROW_LABEL or dims[1].label != EKF_COLUMN_LABEL:
+        labels = [d.label for d in dims]
+        raise ValueError(f"EKF output layout not understood: dim labels {labels}")
+    n_rows, n_cols = int(dims[0].size), int(dims[1].size)
+    data = np.asarray(msg.data, dtype=np.float64)
+    if len(data) != msg.layout.data_offset + n_rows * n_cols:
+        raise ValueError(f"EKF output holds {len(data)} values, layout says {n_rows} x {n_cols}")
+    table = data[msg.layout.data_offset :].reshape(n_rows, n_cols)
+    return {name: table[:, i] for i, name in enumerate(EKF_COLUMNS)}
+
+
+def stamp_from_columns(columns: dict[str, np.ndarray], row: int = 0) -> Time:
+    """The measurement stamp carried in an EKF output row."""
+    return Time(sec=int(columns["stamp_sec"][row]), nanosec=int(columns["stamp_nanosec"][row]))

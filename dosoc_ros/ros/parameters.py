@@ -1,0 +1,98 @@
+"""Parameters declared up front with descriptors, and validated with a reason.
+
+Each node lists its parameters as :class:`ParamSpec` entries. :func:`declare_parameters`
+registers one validation callback (so a bad value from a params file, ``-p`` or ``ros2
+param set`` is rejected with its reason, also at declaration) and declares every parameter
+with its description, range and read-only flag.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: default (its type is the parameter's type), description and limits."""
+
+    name: str
+    default: bool | int | float | str
+    description: str
+    read_only: bool = True
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    check: Callable[[object], str | None] | None = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.choices:
+            desc.additional_constraints = f"one of {', '.join(self.choices)}"
+        if self.low is not None and self.high is not None:
+            if isinstance(self.default, float):
+                desc.floating_point_range = [
+                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)
+                ]
+            elif isinstance(self.default, int) and not isinstance(self.default, bool):
+                desc.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+        return desc
+
+    def problem(self, value: object) -> str | None:
+        """Why ``value`` is not acceptable, or ``None``."""
+        if self.choices and value not in self.choices:
+            return f"must be one of {list(self.choices)}, got {value!r}"
+        if isinstance(value, float) and value != value:
+            return "must not be NaN"
+        return self.check(value) if self.check else None
+
+
+def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict[str, object]:
+    """Declare ``specs`` on ``node`` and return their values; a bad value raises with its reason."""
+    by_name = {s.name: s for s in specs}
+
+    def validate(params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            spec = by_name.get(param.name)
+            reason = spec.problem(param.value) if spec else None
+            if reason:
+                return SetParametersResult(successful=False, reason=f"parameter {param.name} {reason}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+    return {s.name: node.get_parameter(s.name).value for s in specs}
+
+
+def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """The ``main()`` of every node: init, construct, spin until Ctrl-C or SIGTERM, clean up.
+
+    A node that refuses to start (a bad file or parameter) prints why and returns 1.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # refused to start: say why, exit non-zero
+        if node is not None:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,218 @@
+"""``residual_node``: the BiLSTM residual correction on the EKF node's output (DO-EKFRes).
+
+Subscribes ``battery/ekf/output`` (one labelled row per cell, see
+:data:`~dosoc_ros.ros.messages.EKF_COLUMNS`), keeps the last ``window`` samples of the 14
+causal features of each cell's record (:class:`~dosoc_ros.estimation.pipeline.FeatureWindow`,
+the code :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` runs) and publishes
+``battery/state`` (BatteryState) with the measurement's stamp: ``percentage`` = corrected SOC
+in [0, 1], ``capacity`` (at the causal SOH), ``design_capacity``, ``charge``, status from the
+current and health from SOH and temperature.
+
+Until a record's window is full, or when the model file is missing or invalid, the DO-EKF
+SOC is published unchanged and ``/diagnostics`` says so (ERROR naming the file and reason
+for a bad model). The node never dies on a bad model or message.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float64MultiArray
+
+from dosoc_ros.estimation.ekf import EkfOutput
+from dosoc_ros.estimation.features import N_FEATURES
+from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector
+from dosoc_ros.paths import resolve
+from dosoc_ros.ros import diagnostics, messages, qos, topics
+from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
+
+PARAMETERS = [
+    ParamSpec(
+        "model_file",
+        "params/nasa/residual.pt",
+        "TorchScript residual model (dosoc train residual); empty: publish the DO-EKF SOC",
+    ),
+    ParamSpec(
+        "end_of_life_soh", 0.7, "power_supply_health DEAD below this SOH (capacity fade)", low=0.0, high=1.0
+    ),
+    ParamSpec(
+        "overheat_c", 60.0, "power_supply_health OVERHEAT above this temperature, degC", low=-50.0, high=200.0
+    ),
+    ParamSpec(
+        "cold_c", -20.0, "power_supply_health COLD below this temperature, degC", low=-100.0, high=100.0
+    ),
+    ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.01, high=3600.0),
+    ParamSpec("frame_id", "", "header.frame_id of battery/state (empty: none)"),
+]
+
+
+def load_model(path: str) -> tuple[ResidualCorrector | None, str | None]:
+    """The residual model at ``path``, or ``None`` and the reason it cannot be used.
+
+    A model is accepted only if it corrects a window of zeros to a finite number, so a file
+    that loads but does not fit the 14 features is refused here, not at the first sample.
+    """
+    try:
+        from dosoc_ros.estimation.residual import load_residual  # torch only when a model is used
+
+        model = load_residual(str(path))
+        probe = np.asarray(model.correct(np.zeros((1, int(model.window), N_FEATURES))), dtype=np.float64)
+    except Exception as exc:  # any failure to load or run means: fall back, say why
+        return None, f"residual model {path}: {type(exc).__name__}: {exc}"
+    if probe.shape != (1,) or not np.all(np.isfinite(probe)):
+        return None, f"residual model {path}: a zero window gives {probe!r}, expected one finite number"
+    return model, None
+
+
+class ResidualNode(Node):
+    """DO-EKFRes SOC from the EKF node's output and a TorchScript residual model."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("residual_node", **kwargs)
+        self.params = declare_parameters(self, PARAMETERS)
+        self.model: ResidualCorrector | None = None
+        self.model_error: str | None = None
+        self.model_path = str(resolve(self.params["model_file"])) if self.params["model_file"] else ""
+        if self.model_path:
+            self.model, self.model_error = load_model(self.model_path)
+        if self.model_error:
+            self.get_logger().error(f"{self.model_error}; publishing the DO-EKF SOC")
+        self.windows: FeatureWindow | None = None
+        self.record_index: np.ndarray | None = None
+        self.counters = diagnostics.StreamCounters()
+        self.corrected = 0
+        self.last_window_fill = 0
+        self.last_period_ns = self.get_clock().now().nanoseconds
+        self.state_pub = self.create_publisher(BatteryState, topics.STATE, qos.stream_qos())
+        self.diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
+        )
+        self.subscription = self.create_subscription(
+            Float64MultiArray, topics.EKF_OUTPUT, self.on_ekf_output, qos.stream_qos()
+        )
+        self.create_timer(self.params["diagnostics_period_s"], self.publish_diagnostics)
+        status = f"model {self.model_path} (window {self.model.window})" if self.model else "no model"
+        self.get_logger().info(f"residual correction on {self.subscription.topic_name}: {status}")
+
+    @property
+    def window_length(self) -> int:
+        return int(self.model.window) if self.model is not None else 1
+
+    def on_ekf_output(self, msg: Float64MultiArray) -> None:
+        """Correct one EKF output (all cells) and publish the estimate."""
+        try:
+            cols = messages.ekf_output_from_msg(msg)
+        except ValueError as exc:
+            self.counters.count(False, str(exc))
+            return
+        n = len(cols["soc"])
+        if self.windows is None or self.windows.window.shape[0] != n:
+            self.windows = FeatureWindow(self.model, n)
+            self.record_index = np.full(n, -1.0)
+        new_record = cols["record_index"] != self.record_index
+        if new_record.any():
+            self.windows.reset(new_record)
+            self.record_index = cols["record_index"].copy()
+        active = cols["accepted"] > 0.5
+        correction = self._correct(cols, active)
+        soc = np.clip(cols["soc"] + correction, cols["soc_min"], cols["soc_max"])
+        for ok in active:
+            self.counters.count(bool(ok), "not accepted by the EKF node")
+        self.state_pub.publish(self._state_msg(cols, soc, active))
+
+    def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> np.ndarray:
+        ekf = EkfOutput(*(cols[f] for f in EkfOutput.__dataclass_fields__))
+        try:
+            correction, full = self.windows.step(
+                cols["current_a"],
+                cols["voltage_v"],
+                cols["temperature_c"],
+                cols["dt_s"],
+                cols["soh"],
+                ekf,
+                active,
+            )
+        except Exception as exc:  # a model that fails at run time is dropped, not fatal
+            self.model_error = f"residual model {self.model_path} failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(f"{self.model_error}; publishing the DO-EKF SOC from now on")
+            self.model = None
+            self.windows = FeatureWindow(None, len(active))
+            self.record_index = np.full(len(active), -1.0)
+            return np.zeros(len(active))
+        self.last_window_fill = int(self.windows.filled.min())
+        self.corrected += int(np.sum(full & active)) if self.model is not None else 0
+        return correction
+
+    def _health(self, soh: float, temperature_c: float) -> int:
+        if temperature_c > self.params["overheat_c"]:
+            return BatteryState.POWER_SUPPLY_HEALTH_OVERHEAT
+        if temperature_c < self.params["cold_c"]:
+            return BatteryState.POWER_SUPPLY_HEALTH_COLD
+        if soh < self.params["end_of_life_soh"]:
+            return BatteryState.POWER_SUPPLY_HEALTH_DEAD
+        return BatteryState.POWER_SUPPLY_HEALTH_GOOD
+
+    def _state_msg(self, cols: dict[str, np.ndarray], soc: np.ndarray, active: np.ndarray) -> BatteryState:
+        """Pack view: the lowest SOC of the accepted cells; per-cell values in cell_voltage[]."""
+        idx = np.flatnonzero(active) if active.any() else np.arange(len(soc))
+        cell = int(idx[np.argmin(soc[idx])])
+        msg = messages.state_msg(
+            messages.stamp_from_columns(cols, cell),
+            float(soc[cell]),
+            float(cols["current_a"][cell]),
+            float(np.sum(cols["voltage_v"])),
+            float(np.max(cols["temperature_c"])),
+            float(cols["capacity_ah"][cell]),
+            float(cols["design_capacity_ah"][cell]),
+            self._health(float(np.min(cols["soh"])), float(np.max(cols["temperature_c"]))),
+            frame_id=self.params["frame_id"],
+        )
+        if len(soc) > 1:
+            msg.cell_voltage = [float(v) for v in cols["voltage_v"]]
+            msg.cell_temperature = [float(t) for t in cols["temperature_c"]]
+        return msg
+
+    def diagnostic_status(self) -> diagnostics.DiagnosticStatus:
+        """Model status, window fill and rates."""
+        now_ns = self.get_clock().now().nanoseconds
+        values = self.counters.period_values(max((now_ns - self.last_period_ns) * 1e-9, 1e-9))
+        values.update(
+            {
+                "model_file": self.model_path or "none",
+                "model_status": "loaded"
+                if self.model is not None
+                else (self.model_error or "not configured"),
+                "window": self.window_length,
+                "window_filled": self.last_window_fill,
+                "corrected_samples": self.corrected,
+            }
+        )
+        if self.model_error:
+            level, message = diagnostics.ERROR, f"{self.model_error}; publishing the DO-EKF SOC"
+        elif self.model is None:
+            level, message = diagnostics.WARN, "no residual model configured: publishing the DO-EKF SOC"
+        elif self.counters.accepted == 0:
+            level, message = diagnostics.OK, "waiting for EKF output"
+        elif self.last_window_fill < self.window_length:
+            level = diagnostics.OK
+            message = (
+                f"window filling ({self.last_window_fill}/{self.window_length}): publishing the DO-EKF SOC"
+            )
+        else:
+            level, message = diagnostics.OK, "correcting the DO-EKF SOC"
+        return diagnostics.make_status(f"{self.get_fully_qualified_name()}: residual", level, message, values)
+
+    def publish_diagnostics(self) -> None:
+        status = self.diagnostic_status()
+        self.diag_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
+        self.counters.next_period()
+        self.last_period_ns = self.get_clock().now().nanoseconds
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ResidualNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,76 @@
+"""Helpers for the node tests: spinning until a condition, collecting messages, offline reference."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from dosoc_ros.data.csv_table import MeasurementTable, split_records
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.ros import messages, qos
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def spin_until(executor, condition, timeout_s: float = 10.0) -> bool:
+    """Spin ``executor`` until ``condition()`` holds or ``timeout_s`` passes; the final value."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+    return bool(condition())
+
+
+def overrides(**values) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+class Collector:
+    """Subscribes to topics with the stream QoS and keeps every message, in arrival order."""
+
+    def __init__(self, node: Node, topic_types: dict[str, type], qos_profile=None):
+        self.node = node
+        self.messages: dict[str, list] = {t: [] for t in topic_types}
+        self.subscriptions = [
+            node.create_subscription(
+                msg_type,
+                topic,
+                lambda m, t=topic: self.messages[t].append(m),
+                qos_profile or qos.stream_qos(),
+            )
+            for topic, msg_type in topic_types.items()
+        ]
+
+    def count(self, topic: str) -> int:
+        return len(self.messages[topic])
+
+
+def table_from_measurements(msgs: list, record_index: np.ndarray) -> MeasurementTable:
+    """The CSV table ``dosoc estimate`` would read for these measurements (times from the first stamp)."""
+    stamps = np.array([messages.stamp_to_ns(m.header.stamp) for m in msgs], dtype=np.int64)
+    meas = [messages.measurement_from_msg(m) for m in msgs]
+    columns = {
+        "time_s": (stamps - stamps[0]) * 1e-9,
+        "current_a": np.array([m.current_a[0] for m in meas]),
+        "voltage_v": np.array([m.voltage_v[0] for m in meas]),
+        "temperature_c": np.array([m.temperature_c[0] for m in meas]),
+        "cycle": np.asarray(record_index, dtype=np.float64),
+    }
+    return MeasurementTable("stream", columns)
+
+
+def offline_soc(pipeline: Pipeline, table: MeasurementTable, limits: ScreenLimits | None = None):
+    """DO-EKF(Res) SOC of every accepted sample by the offline pipeline, records concatenated."""
+    recs = split_records(table, pipeline.profile.capacity_ah, limits)
+    batch = SequenceBatch.from_records(recs.records)
+    out = pipeline.run(batch)
+    return (
+        np.concatenate(batch.unpad(out.ekf.soc)),
+        np.concatenate(batch.unpad(out.soc)),
+        np.array([r.soh for r in recs.records]),
+    )
