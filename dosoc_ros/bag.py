@@ -120,7 +120,9 @@ class BagStats:
         return 0 if self.start_ns is None else self.end_ns - self.start_ns
 
 
-def bag_metadata(topics: Iterable[BagTopic], stats: BagStats, mcap_name: str) -> dict:
+def bag_metadata(
+    topics: Iterable[BagTopic], stats: BagStats, mcap_name: str, custom_data: dict[str, str] | None = None
+) -> dict:
     """The ``metadata.yaml`` content (format version 9) for one MCAP file."""
     start = {"nanoseconds_since_epoch": stats.start_ns or 0}
     duration = {"nanoseconds": stats.duration_ns}
@@ -146,7 +148,7 @@ def bag_metadata(topics: Iterable[BagTopic], stats: BagStats, mcap_name: str) ->
                     "message_count": stats.message_count,
                 }
             ],
-            "custom_data": None,
+            "custom_data": dict(custom_data) if custom_data else None,
             "ros_distro": ROS_DISTRO,
         }
     }
@@ -246,6 +248,8 @@ class BagWriter:
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
         self.closed = False
+        #: String pairs for ``metadata.yaml``'s ``custom_data`` (provenance, say), set before close.
+        self.custom_data: dict[str, str] = {}
 
     @property
     def stats(self) -> BagStats:
@@ -284,7 +288,10 @@ class BagWriter:
             if self.closed:
                 return self.path
             self.closed = True
-            text = _dump(bag_metadata(self._file.topics.values(), self._file.stats, self.mcap_name))
+            meta = bag_metadata(
+                self._file.topics.values(), self._file.stats, self.mcap_name, self.custom_data
+            )
+            text = _dump(meta)
             self._file.finish(text)
             self._stream.close()
             atomic_write_text(self.path / METADATA_FILE, text)

@@ -27,6 +27,7 @@ import sys
 import time
 from collections import Counter
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
@@ -70,6 +71,7 @@ PARAMETERS = {
     "topics": ([], "topics to play (empty: all)", {"type": ParameterType.PARAMETER_STRING_ARRAY}),
     "pace": ("timed", "timed (recorded spacing / rate) or keep_up (as fast as consumers keep up)", {}),
     "rate": (1.0, "speed factor for timed pacing", _real(0.01, 10000.0)),
+    "max_gap_s": (0.0, "timed: log-time gaps longer than this are shortened to it; 0: keep", _real(0.0, 1e9)),
     "max_in_flight": (
         20,
         "keep_up: messages ahead of the answers (or per acknowledged batch)",
@@ -105,6 +107,14 @@ def replay_qos(offered: tuple[Qos, ...], depth: int, reliable: bool) -> QoSProfi
     )
 
 
+def playback_offsets_ns(log_times_ns: list[int], max_gap_s: float) -> np.ndarray:
+    """When each message is due, in bag time from the first; gaps above ``max_gap_s`` (> 0) shortened."""
+    gaps = np.diff(np.asarray(log_times_ns, dtype=np.int64), prepend=log_times_ns[:1])
+    if max_gap_s > 0:
+        gaps = np.minimum(gaps, round(max_gap_s * 1e9))
+    return np.cumsum(gaps)
+
+
 class BagPlayerNode(Node):
     """Publishes a bag's messages with the chosen pacing; ``finished`` completes at the end."""
 
@@ -121,10 +131,12 @@ class BagPlayerNode(Node):
         self.max_in_flight = p["max_in_flight"]
         self.pace_timeout_s = p["pace_timeout_s"]
         self.at_end = p["at_end"]
+        self.max_gap_s = p["max_gap_s"]
         info = bag.bag_info(self.bag_path)
         wanted = set(p["topics"]) if p["topics"] else None
         self.topics = {t.name: t for t in info.topics if wanted is None or t.name in wanted}
         self.messages = list(bag.read_messages(self.bag_path, self.topics))
+        self.offsets_ns = playback_offsets_ns([m.log_time_ns for m in self.messages], self.max_gap_s)
         depth = max(DEFAULT_DEPTH, self.max_in_flight)
         self.publishers_by_topic = {
             name: self.create_publisher(
@@ -211,6 +223,8 @@ class BagPlayerNode(Node):
     def tick(self) -> None:
         """Publish every message that is due now."""
         if self.done:
+            if not self.finished.done():
+                self._finish()
             return
         now = time.monotonic()
         if self.started_at is None:
@@ -226,9 +240,8 @@ class BagPlayerNode(Node):
             self._finish()
 
     def _play_timed(self, now: float) -> None:
-        t0 = self.messages[0].log_time_ns
         elapsed_ns = (now - self.started_at) * self.rate * 1e9
-        while not self.done and self.messages[self.next_index].log_time_ns - t0 <= elapsed_ns:
+        while not self.done and self.offsets_ns[self.next_index] <= elapsed_ns:
             self._publish_next()
 
     def _play_keep_up(self) -> None:

@@ -1,0 +1,134 @@
+"""``dosoc bag``: make rosbag2 MCAP bags of NASA cycles, inspect bags, recover interrupted ones.
+
+``from-nasa`` writes one ``battery/measurement`` message (``sensor_msgs/BatteryState``, ROS
+sign: current negative on discharge; unmeasured fields NaN) and one ``battery/soc_truth``
+message (BatteryState with ``percentage`` = reference SOC, ``capacity`` = the cycle's
+measured capacity) per sample. Stamps and log times are the cycle's start time from the
+NASA index (taken as UTC) plus ``time_s``, so the cycles keep their real spacing in time.
+It needs rclpy (the messages are built and serialized by the same code the nodes use).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import sys
+
+from dosoc_ros import bag
+from dosoc_ros.commands.data import parse_range
+from dosoc_ros.data import nasa
+from dosoc_ros.files import FileFormatError
+from dosoc_ros.provenance import provenance
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bag", help="make, inspect and recover rosbag2 MCAP bags", description=__doc__)
+    which = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    n = which.add_parser("from-nasa", help="a bag of NASA discharge cycles (measurement + reference SOC)")
+    n.add_argument("--cell", required=True, choices=nasa.CELLS)
+    n.add_argument("--cycles", default="1-5", help="range such as 1-20, or all (default 1-5)")
+    n.add_argument("-o", "--output", required=True, help="bag directory to create")
+    n.add_argument("--overwrite", action="store_true", help="replace an existing bag directory")
+    n.set_defaults(func=run_from_nasa)
+    r = which.add_parser("recover", help="rewrite a bag whose recorder was killed (keeps complete chunks)")
+    r.add_argument("bag", help="bag directory")
+    r.set_defaults(func=run_recover)
+    i = which.add_parser("info", help="topics, types, QoS, counts and time span of a bag")
+    i.add_argument("bag", help="bag directory")
+    i.set_defaults(func=run_info)
+
+
+def cycle_start_ns(cell: str) -> dict[int, int]:
+    """Start time (ns since the epoch, UTC) of every discharge cycle of ``cell``."""
+    with nasa.data_file("cycles_index.csv").open("r", encoding="utf-8") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["battery_id"] == cell and r["type"] == "discharge"]
+    starts = {}
+    for row in rows:
+        when = _dt.datetime.fromisoformat(row["start_time"]).replace(tzinfo=_dt.UTC)
+        starts[int(row["cycle"])] = int(when.timestamp()) * 10**9 + when.microsecond * 1000
+    return starts
+
+
+def _ros():
+    try:
+        from rclpy.serialization import serialize_message
+
+        from dosoc_ros.ros import messages, qos, topics
+        from dosoc_ros.ros.recorder_node import offered_qos
+    except ImportError as exc:
+        raise FileFormatError(
+            f"bag from-nasa needs rclpy (pip install -r requirements-ros.txt): {exc}"
+        ) from exc
+    return serialize_message, messages, qos, topics, offered_qos
+
+
+def run_from_nasa(args: argparse.Namespace) -> int:
+    serialize_message, messages, qos, topics, offered_qos = _ros()
+    records = nasa.load_cell(args.cell)
+    wanted = parse_range(args.cycles, len(records))
+    starts = cycle_start_ns(args.cell)
+    stream = [offered_qos(qos.stream_qos())]
+    measurement, truth = f"/{topics.MEASUREMENT}", f"/{topics.SOC_TRUTH}"
+    try:
+        writer = bag.BagWriter(args.output, overwrite=args.overwrite)
+    except FileExistsError as exc:
+        raise FileFormatError(f"{exc} (or pass --overwrite)") from None
+    writer.custom_data = {
+        "dosoc_ros.source": f"NASA PCoE battery data set, cell {args.cell}, discharge cycles {args.cycles}",
+        **{f"dosoc_ros.{key}": str(value) for key, value in provenance().items()},
+    }
+    writer.add_topic(bag.BagTopic.of_type(measurement, "sensor_msgs/msg/BatteryState", stream))
+    writer.add_topic(bag.BagTopic.of_type(truth, "sensor_msgs/msg/BatteryState", stream))
+    for cycle in wanted:
+        rec = records[cycle - 1]
+        stamps = starts[cycle] + (rec.time_s * 1e9).round().astype("int64")
+        for k, stamp in enumerate(stamps.tolist()):
+            meas = messages.measurement_to_msg(
+                stamp, rec.current_a[k], rec.voltage_v[k], rec.temperature_c[k], frame_id=args.cell
+            )
+            writer.write(measurement, stamp, serialize_message(meas))
+            meas.percentage = float(rec.soc_true[k])
+            meas.capacity = float(rec.meta["capacity_ah"])
+            meas.charge = float(rec.soc_true[k] * rec.meta["capacity_ah"])
+            writer.write(truth, stamp, serialize_message(meas))
+    writer.close()
+    n = writer.stats.counts
+    print(f"dosoc bag: {len(wanted)} cycle(s) of {args.cell}, {n[measurement]} samples -> {writer.path}")
+    return 0
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    report = bag.recover_bag(args.bag)
+    if report.was_complete:
+        print(f"dosoc bag: {report.path} is complete ({report.messages} messages); nothing to recover")
+        return 0
+    counts = ", ".join(f"{t} {n}" for t, n in sorted(report.counts.items())) or "none"
+    print(
+        f"dosoc bag: {report.path}: recovered {report.messages} messages from {report.chunks} complete "
+        f"chunk(s) ({counts}); stopped at {report.stop_reason}, {report.dropped_bytes} bytes dropped",
+        file=sys.stdout,
+    )
+    return 0
+
+
+def _qos_text(topic: bag.BagTopic) -> str:
+    if not topic.offered_qos:
+        return "qos unknown"
+    return "; ".join(
+        f"{q.reliability.name.lower()}, {q.durability.name.lower()}, "
+        f"{q.history.name.lower()}{f' {q.depth}' if q.depth else ''}"
+        for q in topic.offered_qos
+    )
+
+
+def run_info(args: argparse.Namespace) -> int:
+    info = bag.bag_info(args.bag)
+    start = _dt.datetime.fromtimestamp(info.start_ns / 1e9, _dt.UTC).isoformat()
+    print(f"bag:      {info.path}")
+    print(f"start:    {start} ({info.start_ns} ns)")
+    print(f"duration: {info.duration_ns / 1e9:.3f} s")
+    print(f"messages: {info.message_count}")
+    for topic in info.topics:
+        print(f"  {topic.name}  {topic.msgtype}  {info.counts[topic.name]} msgs  [{_qos_text(topic)}]")
+    return 0
