@@ -20,6 +20,9 @@ def tree(folder: str) -> list[tuple[str, list[str]]]:
 
 NODES = {
     # Filled in as the ROS nodes land: "name": "module:function".
+    "cell_sim_node": "dosoc_ros.ros.cell_sim_node:main",
+    "ekf_node": "dosoc_ros.ros.ekf_node:main",
+    "residual_node": "dosoc_ros.ros.residual_node:main",
 }
 
 setup(

@@ -75,6 +75,8 @@ class EkfStream:
         self.soh = np.full(n_cells, 1.0 if fixed_soh is None else fixed_soh)
         self.gaps_clipped = 0
         self.pending_restart = np.zeros(n_cells, dtype=bool)
+        # Screens compare float seconds since this origin, exact to the nanosecond for months.
+        self.origin_ns: int | None = None
 
     def restart(self, which: np.ndarray) -> None:
         """Make the next accepted sample of the cells in ``which`` start a new record."""
@@ -88,7 +90,9 @@ class EkfStream:
         self, stamp_ns: int, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray
     ) -> StreamStep:
         """Process one measurement (one entry per cell, current positive on discharge)."""
-        time_s = stamp_ns / NS_PER_S
+        if self.origin_ns is None:
+            self.origin_ns = int(stamp_ns)
+        time_s = (stamp_ns - self.origin_ns) / NS_PER_S
         reasons = [
             screen.check(time_s, float(i), float(v), float(t))
             for screen, i, v, t in zip(self.screens, current_a, voltage_v, temperature_c, strict=True)
@@ -153,6 +157,7 @@ class EkfStream:
             "record_index": [int(x) for x in self.record_index],
             "record_discharged_ah": [float(x) for x in self.record_discharged_ah],
             "last_stamp_ns": [int(x) for x in self.last_stamp_ns],
+            "origin_ns": self.origin_ns,
         }
 
     def load_state_dict(self, data: dict) -> None:
@@ -176,6 +181,7 @@ class EkfStream:
             record_index = self._cell_array(data["record_index"], int)
             discharged = self._cell_array(data["record_discharged_ah"], float)
             last = self._cell_array(data["last_stamp_ns"], int)
+            origin = None if data["origin_ns"] is None else int(data["origin_ns"])
         except (KeyError, TypeError, ValueError) as exc:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
         restored = EkfState(**arrays)
@@ -188,8 +194,9 @@ class EkfStream:
             discharged,
             last,
         )
+        self.origin_ns = origin
         for screen, stamp in zip(self.screens, last, strict=True):
-            screen.last_time_s = stamp / NS_PER_S if stamp >= 0 else None
+            screen.last_time_s = (stamp - origin) / NS_PER_S if stamp >= 0 and origin is not None else None
 
     def _cell_array(self, values: list, kind: type) -> np.ndarray:
         if not isinstance(values, list) or len(values) != self.n_cells:

@@ -1,0 +1,229 @@
+"""ekf_node on bad input: dropped and counted samples, gaps, bad files and parameters, state files."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_helpers import REPO, Collector, overrides, spin_until
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float64MultiArray
+
+from dosoc_ros.data import nasa
+from dosoc_ros.data.screening import (
+    CURRENT_OUT_OF_RANGE,
+    NON_FINITE,
+    TIME_NOT_INCREASING,
+    VOLTAGE_OUT_OF_RANGE,
+)
+from dosoc_ros.files import FileFormatError
+from dosoc_ros.ros import messages, qos, topics
+from dosoc_ros.ros.ekf_node import EkfNode
+
+pytestmark = pytest.mark.ros
+T0_NS = 1_207_149_941_593_000_000
+
+
+def nasa_msgs(n: int, cycle: int = 0, t0_ns: int = T0_NS) -> list[BatteryState]:
+    rec = nasa.load_cell("B0005")[cycle]
+    return [
+        messages.measurement_to_msg(
+            t0_ns + messages.seconds_to_ns(rec.time_s[k]),
+            rec.current_a[k],
+            rec.voltage_v[k],
+            rec.temperature_c[k],
+        )
+        for k in range(n)
+    ]
+
+
+def with_fields(msg: BatteryState, stamp_ns: int | None = None, **fields) -> BatteryState:
+    out = messages.measurement_to_msg(
+        messages.stamp_to_ns(msg.header.stamp) if stamp_ns is None else stamp_ns,
+        messages.current_from_ros(msg.current),
+        msg.voltage,
+        msg.temperature,
+    )
+    for key, value in fields.items():
+        setattr(out, key, value)
+    return out
+
+
+class Rig:
+    """An EKF node, a publisher of measurements and a collector, on one executor."""
+
+    def __init__(self, ctx, **params):
+        self.ekf = EkfNode(context=ctx, parameter_overrides=overrides(diagnostics_period_s=0.05, **params))
+        self.source = rclpy.create_node("source", context=ctx)
+        self.pub = self.source.create_publisher(BatteryState, topics.MEASUREMENT, qos.stream_qos())
+        self.got = Collector(self.source, {topics.EKF_OUTPUT: Float64MultiArray})
+        self.diags: list[DiagnosticStatus] = []
+        self.source.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, lambda m: self.diags.extend(m.status), qos.diagnostics_qos()
+        )
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.ekf)
+        self.executor.add_node(self.source)
+        assert spin_until(
+            self.executor,
+            lambda: (
+                self.pub.get_subscription_count() >= 1 and self.ekf.output_pub.get_subscription_count() >= 1
+            ),
+        )
+
+    def feed(self, msgs: list[BatteryState], expect_outputs: int) -> list[dict]:
+        before = self.got.count(topics.EKF_OUTPUT)
+        for msg in msgs:
+            self.pub.publish(msg)
+        assert spin_until(self.executor, lambda: self.got.count(topics.EKF_OUTPUT) >= before + expect_outputs)
+        spin_until(self.executor, lambda: False, timeout_s=0.2)
+        return [messages.ekf_output_from_msg(m) for m in self.got.messages[topics.EKF_OUTPUT]]
+
+    def close(self) -> None:
+        for node in (self.ekf, self.source):
+            self.executor.remove_node(node)
+            node.destroy_node()
+
+
+def test_bad_samples_are_dropped_counted_and_warned_without_touching_the_filter(ros_context):
+    good = nasa_msgs(30)
+    bad = [
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 1, voltage=math.nan),
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 2, current=-math.inf),
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 3, voltage=9.0),
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 4, current=-50.0),
+        good[9],  # duplicate stamp
+        good[3],  # out of order
+    ]
+    rig = Rig(ros_context)
+    first = rig.feed(good[:10], 10)
+    mid_state = rig.ekf.stream.ekf_state.copy()
+    rig.feed(bad, 0)
+    after = rig.ekf.stream.ekf_state
+    for field in ("soc", "vrc_v", "p00", "p01", "p11"):
+        np.testing.assert_array_equal(getattr(after, field), getattr(mid_state, field))
+    outputs = rig.feed(good[10:], 20)
+    assert len(outputs) == 30  # exactly the good samples
+    screen = rig.ekf.stream.screens[0]
+    assert screen.rejected == {
+        NON_FINITE: 2,
+        VOLTAGE_OUT_OF_RANGE: 1,
+        CURRENT_OUT_OF_RANGE: 1,
+        TIME_NOT_INCREASING: 2,
+    }
+    warned = [s for s in rig.diags if s.level == DiagnosticStatus.WARN and "DO-EKF" in s.name]
+    assert warned, "no WARN diagnostic after rejected samples"
+    values = {kv.key: kv.value for kv in warned[-1].values}
+    assert values["rejected"] == "6"
+    assert values[f"rejected: {NON_FINITE}"] == "2"
+    assert spin_until(rig.executor, lambda: rig.diags[-1].level == DiagnosticStatus.OK)  # clean period: OK
+    rig.close()
+
+    # The same good samples alone give the same estimates: the bad ones left no trace.
+    ref = Rig(ros_context)
+    ref_out = ref.feed(good, 30)
+    np.testing.assert_array_equal([o["soc"][0] for o in ref_out], [o["soc"][0] for o in outputs])
+    assert first[0]["dt_s"][0] == 0.0
+    ref.close()
+
+
+def test_gaps_are_clipped_and_long_rests_start_a_record_with_causal_soh(ros_context):
+    rig = Rig(ros_context, reinit_gap_s=600.0)
+    msgs = nasa_msgs(20)
+    last_ns = messages.stamp_to_ns(msgs[-1].header.stamp)
+    gap = with_fields(msgs[-1], stamp_ns=last_ns + 70 * 10**9)
+    second = nasa_msgs(5, cycle=1, t0_ns=last_ns + 3600 * 10**9)
+    out = rig.feed([*msgs, gap, *second], 26)
+    assert out[20]["dt_s"][0] == 60.0  # 70 s clipped to the core's 60 s
+    assert rig.ekf.stream.gaps_clipped == 1
+    assert [o["record_index"][0] for o in out] == [0] * 21 + [1] * 5
+    assert out[21]["dt_s"][0] == 0.0
+    dt = np.array([o["dt_s"][0] for o in out[:21]])
+    current = np.array([o["current_a"][0] for o in out[:21]])
+    expected_soh = np.sum(np.maximum(current, 0.0) * dt) / 3600.0 / 2.0
+    assert out[21]["soh"][0] == pytest.approx(expected_soh, rel=1e-12)
+    assert out[0]["soh"][0] == 1.0
+    rig.close()
+
+
+def test_state_file_round_trip_continues_where_it_stopped(ros_context, tmp_path):
+    msgs = nasa_msgs(40)
+    state_file = tmp_path / "ekf_state.yaml"
+    whole = Rig(ros_context)
+    reference = whole.feed(msgs, 40)
+    whole.close()
+
+    first = Rig(ros_context, state_file=str(state_file))
+    assert "no state file" in first.ekf.state_note
+    first.feed(msgs[:25], 25)
+    first.close()  # destroy_node saves the state
+    assert state_file.is_file()
+    second = Rig(ros_context, state_file=str(state_file))
+    assert second.ekf.state_note.startswith("restored")
+    resumed = second.feed([msgs[3], *msgs[25:]], 15)  # an old sample is still refused after restart
+    assert second.ekf.stream.screens[0].rejected == {TIME_NOT_INCREASING: 1}
+    np.testing.assert_array_equal([o["soc"][0] for o in resumed], [o["soc"][0] for o in reference[25:]])
+    assert resumed[0]["record_index"][0] == 0 and resumed[0]["dt_s"][0] == reference[25]["dt_s"][0]
+    second.close()
+
+    state_file.write_text("filter: [unterminated\n")
+    corrupt = EkfNode(context=ros_context, parameter_overrides=overrides(state_file=str(state_file)))
+    assert "ignored" in corrupt.state_note and str(state_file) in corrupt.state_note
+    assert corrupt.stream.record_index[0] == -1  # fresh start
+    corrupt.destroy_node()
+
+
+@pytest.mark.parametrize(
+    ("params", "needle"),
+    [
+        ({"cell_file": "/nonexistent/cell.yaml"}, "/nonexistent/cell.yaml"),
+        ({"qr_file": "CORRUPT"}, "not valid YAML"),
+        ({"cell_file": "params/synthetic/cell.yaml"}, "optimised for cell profile"),
+    ],
+)
+def test_missing_corrupt_or_mismatched_filter_files_refuse_to_start(ros_context, tmp_path, params, needle):
+    if params.get("qr_file") == "CORRUPT":
+        bad = tmp_path / "qr.yaml"
+        bad.write_text("theta: [1, 2\n")
+        params = {"qr_file": str(bad)}
+    with pytest.raises(FileFormatError, match=needle):
+        EkfNode(context=ros_context, parameter_overrides=overrides(**params))
+
+
+def test_bad_parameters_are_rejected_with_a_reason(ros_context):
+    with pytest.raises(InvalidParameterValueException, match="reinit_gap_s"):
+        EkfNode(context=ros_context, parameter_overrides=overrides(reinit_gap_s=-1.0))
+    with pytest.raises(InvalidParameterValueException, match="must be one of"):
+        EkfNode(context=ros_context, parameter_overrides=overrides(measurement_qos="fastest"))
+    node = EkfNode(context=ros_context)
+    result = node.set_parameters([rclpy.parameter.Parameter("reinit_gap_s", value=10.0)])[0]
+    assert not result.successful and "read-only" in result.reason
+    assert node.set_parameters([rclpy.parameter.Parameter("nis_warn", value=4.0)])[0].successful
+    node.destroy_node()
+
+
+def test_main_exits_non_zero_naming_the_file(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dosoc_ros.ros.ekf_node",
+            "--ros-args",
+            "-p",
+            "cell_file:=/nonexistent/cell.yaml",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**__import__("os").environ, "ROS_DOMAIN_ID": "0"},
+    )
+    assert proc.returncode == 1
+    assert "/nonexistent/cell.yaml" in proc.stderr
