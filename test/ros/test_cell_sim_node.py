@@ -26,7 +26,8 @@ def test_synthetic_cell_follows_the_current_command(ros_context):
         parameter_overrides=overrides(
             source="synthetic", current_source="command", sample_period_s=1.0, rate_factor=200.0,
             timer_rate_hz=100.0, soc0=0.8, voltage_noise_v=0.0, current_noise_a=0.0, temperature_noise_c=0.0,
-            voltage_bias_max_v=0.0, current_bias_max_a=0.0, temperature_bias_max_c=0.0, wait_for_subscribers=1,
+            voltage_bias_max_v=0.0, current_bias_max_a=0.0, temperature_bias_max_c=0.0,
+            wait_for_subscribers=1,
         ),
     )  # fmt: skip
     probe = rclpy.create_node("probe", context=ros_context)
@@ -64,7 +65,7 @@ def test_nasa_source_selects_cycles_and_separates_records():
     play_gap_s = samples[boundary].play_time_s - samples[boundary - 1].play_time_s
     assert stamp_gap_s == pytest.approx(3600.0)
     assert play_gap_s < 30.0  # playback does not wait for the rest
-    with pytest.raises(ValueError, match="cycles 1..168"):
+    with pytest.raises(ValueError, match=r"cycles 1\.\.168"):
         NasaSource("B0005", first_cycle=200, last_cycle=0, record_gap_s=0.0)
 
 
