@@ -23,6 +23,9 @@ NODES = {
     "cell_sim_node": "dosoc_ros.ros.cell_sim_node:main",
     "ekf_node": "dosoc_ros.ros.ekf_node:main",
     "residual_node": "dosoc_ros.ros.residual_node:main",
+    "recorder_node": "dosoc_ros.ros.recorder_node:main",
+    "bag_player_node": "dosoc_ros.ros.bag_player_node:main",
+    "bringup": "dosoc_ros.ros.bringup:main",
 }
 
 setup(

@@ -34,12 +34,12 @@ from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
-    ParameterType,
     SetParametersResult,
 )
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosbags.interfaces import Qos
@@ -68,7 +68,7 @@ def _int(lo: int, hi: int) -> dict:
 #: name: (default, description, descriptor extras).
 PARAMETERS = {
     "bag": ("", "bag directory (relative paths also resolve under the package share)", {}),
-    "topics": ([], "topics to play (empty: all)", {"type": ParameterType.PARAMETER_STRING_ARRAY}),
+    "topics": (Parameter.Type.STRING_ARRAY, "topics to play (unset or empty: all)", {}),
     "pace": ("timed", "timed (recorded spacing / rate) or keep_up (as fast as consumers keep up)", {}),
     "rate": (1.0, "speed factor for timed pacing", _real(0.01, 10000.0)),
     "max_gap_s": (0.0, "timed: log-time gaps longer than this are shortened to it; 0: keep", _real(0.0, 1e9)),
@@ -122,7 +122,7 @@ class BagPlayerNode(Node):
         super().__init__(name, **kwargs)
         self._declare()
         self.add_on_set_parameters_callback(self._check_change)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = {name: self._value(name) for name in PARAMETERS}
         self.bag_path = resolve(p["bag"]) if p["bag"] else None
         if self.bag_path is None:
             raise FileFormatError("parameter bag: a bag directory is required")
@@ -180,7 +180,11 @@ class BagPlayerNode(Node):
     def _declare(self) -> None:
         for name, (default, text, extra) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=text, **extra))
-        self._validate([self.get_parameter(n) for n in PARAMETERS])
+        self._validate([self.get_parameter_or(n) for n in PARAMETERS])
+
+    def _value(self, name: str):
+        """A parameter's value; a typed parameter left unset (``topics``) reads as empty."""
+        return self.get_parameter_or(name, Parameter(name, Parameter.Type.STRING_ARRAY, [])).value
 
     def _validate(self, params) -> None:
         result = self._check(params)

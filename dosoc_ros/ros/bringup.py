@@ -1,0 +1,276 @@
+"""``bringup``: the whole pipeline in one process, fed by a NASA bag, with a report at the end.
+
+Nodes, all on one ``MultiThreadedExecutor`` and one context:
+
+- ``bag_player`` plays ``battery/measurement`` and ``battery/soc_truth`` from the bag as
+  fast as the pipeline keeps up (``pace: keep_up`` on ``/battery/state``);
+- ``ekf_node`` (DO-EKF: the optimised Q/R file) -> ``residual_node`` (DO-EKFRes) publish
+  ``/battery/ekf/...`` and ``/battery/state``;
+- a second ``ekf_node`` in namespace ``/theta0`` with the paper's starting covariances
+  (theta0, no Q/R file) subscribes to the same ``/battery/measurement``: the plain EKF
+  baseline runs live, not recomputed afterwards;
+- ``recorder`` writes every topic of the run to an MCAP bag.
+
+When the bag is played and every answer is in, the recorder closes its bag; the report is
+computed from that recorded bag (so it also proves the recording): SOC of each estimator
+matched to the reference SOC by header stamp, RMSE over all samples and the mean of the
+per-cycle RMSEs (cycles split where stamps jump by more than ``CYCLE_GAP_S``), and a PNG of
+the SOC traces. Arguments before ``--ros-args`` are this program's; the rest go to ROS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from dosoc_ros import bag
+from dosoc_ros.estimation.metrics import rmse
+from dosoc_ros.files import FileFormatError, atomic_write_bytes
+from dosoc_ros.paths import resolve
+from dosoc_ros.ros import topics
+from dosoc_ros.ros.bag_player_node import BagPlayerNode
+from dosoc_ros.ros.ekf_node import EkfNode
+from dosoc_ros.ros.recorder_node import RecorderNode
+from dosoc_ros.ros.residual_node import ResidualNode
+
+THETA0_NAMESPACE = "/theta0"
+#: A stamp gap longer than this separates two discharge cycles in the report.
+CYCLE_GAP_S = 600.0
+#: Estimators in the report: label -> topic whose ``percentage`` is the SOC.
+ESTIMATORS = {
+    "EKF (theta0)": f"{THETA0_NAMESPACE}/{topics.EKF_STATE}",
+    "DO-EKF": f"/{topics.EKF_STATE}",
+    "DO-EKFRes": f"/{topics.STATE}",
+}
+TRUTH = f"/{topics.SOC_TRUTH}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="bringup", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    p.add_argument("--bag", default="bags/nasa_B0005", help="NASA bag to play (default bags/nasa_B0005)")
+    p.add_argument("--cell", default="params/nasa/cell.yaml", help="cell profile YAML")
+    p.add_argument("--qr", default="params/nasa/qr.yaml", help="optimised Q/R YAML of the DO-EKF")
+    p.add_argument("--model", default="params/nasa/residual.pt", help="TorchScript residual model")
+    p.add_argument("--record", help="bag directory for the run (default out/bringup_<date>-<time>)")
+    p.add_argument("--plot", default="out/bringup_soc.png", help="PNG of the SOC traces")
+    p.add_argument("--max-in-flight", type=int, default=20, help="measurements ahead of the estimates")
+    p.add_argument("--timeout-s", type=float, default=600.0, help="give up after this long")
+    p.add_argument("--threads", type=int, default=4, help="executor threads")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    return p
+
+
+@dataclass
+class Pipeline:
+    """The nodes of one bringup run."""
+
+    player: BagPlayerNode
+    nodes: list
+    recorder: RecorderNode
+
+
+def start_nodes(args: argparse.Namespace, context: Context, record: Path) -> Pipeline:
+    """Construct every node; a bad file or parameter raises naming it."""
+
+    def params(**values) -> list[Parameter]:
+        return [Parameter(k, value=v) for k, v in values.items()]
+
+    ekf = EkfNode(context=context, parameter_overrides=params(cell_file=args.cell, qr_file=args.qr))
+    theta0 = EkfNode(
+        context=context,
+        namespace=THETA0_NAMESPACE,
+        cli_args=["--ros-args", "-r", f"{topics.MEASUREMENT}:=/{topics.MEASUREMENT}"],
+        parameter_overrides=params(cell_file=args.cell, qr_file=""),
+    )
+    residual = ResidualNode(context=context, parameter_overrides=params(model_file=args.model))
+    recorder = RecorderNode(
+        context=context,
+        parameter_overrides=params(
+            output=str(record),
+            topics=[TRUTH, f"/{topics.MEASUREMENT}", *ESTIMATORS.values(), topics.DIAGNOSTICS],
+        ),
+    )
+    player = BagPlayerNode(
+        context=context,
+        parameter_overrides=params(
+            bag=str(resolve(args.bag)),
+            topics=[f"/{topics.MEASUREMENT}", TRUTH],
+            pace="keep_up",
+            pace_topic=f"/{topics.STATE}",
+            max_in_flight=args.max_in_flight,
+        ),
+    )
+    return Pipeline(player, [ekf, theta0, residual], recorder)
+
+
+def wired(pipe: Pipeline) -> bool:
+    """Every estimator and the recorder subscribe to what the player publishes, and the recorder
+    to every estimate: playback may start without losing a message."""
+    recorded = pipe.recorder.subscriptions_by_topic
+    needed = [f"/{topics.MEASUREMENT}", TRUTH, *ESTIMATORS.values()]
+    measurement = pipe.player.publishers_by_topic[f"/{topics.MEASUREMENT}"]
+    return all(recorded.get(t) is not None for t in needed) and measurement.get_subscription_count() >= 3
+
+
+def run_pipeline(pipe: Pipeline, executor: MultiThreadedExecutor, timeout_s: float, quiet: bool) -> bool:
+    """Spin until the bag is played and the recorder holds every estimate; ``False`` on timeout."""
+    player, recorder = pipe.player, pipe.recorder
+    wiring_deadline = time.monotonic() + 30.0
+    while not wired(pipe) and time.monotonic() < wiring_deadline:
+        executor.spin_once(timeout_sec=0.02)
+    executor.add_node(player)
+    n_meas = sum(m.topic == f"/{topics.MEASUREMENT}" for m in player.messages)
+    deadline = time.monotonic() + timeout_s
+    started = time.monotonic()
+    last_print = 0.0
+
+    def complete() -> bool:
+        counts = recorder.counts
+        return player.done and all(counts.get(t, 0) >= n_meas for t in ESTIMATORS.values())
+
+    while not complete() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        if not quiet and now - last_print > 0.5:
+            last_print = now
+            done = recorder.counts.get(ESTIMATORS["DO-EKFRes"], 0)
+            rate = done / max(now - started, 1e-9)
+            print(f"\rbringup: {done}/{n_meas} samples estimated ({rate:.0f}/s)", end="", file=sys.stderr)
+    if not quiet:
+        print(file=sys.stderr)
+    return complete()
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+def soc_traces(record: Path) -> dict[str, dict[int, float]]:
+    """``percentage`` by header stamp of the truth and of every estimator in a recorded run."""
+    traces: dict[str, dict[int, float]] = {TRUTH: {}, **{t: {} for t in ESTIMATORS.values()}}
+    for message in bag.read_messages(record, topics=traces):
+        msg = bag.deserialize(message)
+        traces[message.topic][_stamp_ns(msg)] = float(msg.percentage)
+    return traces
+
+
+@dataclass(frozen=True)
+class Report:
+    """Matched samples and the RMSE of each estimator against the reference SOC."""
+
+    stamps_ns: np.ndarray
+    truth: np.ndarray
+    estimates: dict[str, np.ndarray]
+    cycles: list[np.ndarray]
+
+    def rmse(self, label: str) -> float:
+        return rmse(self.estimates[label], self.truth)
+
+    def mean_cycle_rmse(self, label: str) -> float:
+        return float(np.mean([rmse(self.estimates[label][c], self.truth[c]) for c in self.cycles]))
+
+    def table(self) -> str:
+        lines = [f"{'estimator':<14} {'RMSE %':>8} {'mean per-cycle RMSE %':>22}"]
+        for label in self.estimates:
+            lines.append(
+                f"{label:<14} {100 * self.rmse(label):8.3f} {100 * self.mean_cycle_rmse(label):22.3f}"
+            )
+        return "\n".join(lines)
+
+
+def make_report(traces: dict[str, dict[int, float]]) -> Report:
+    """Samples that the truth and every estimator have, in stamp order, split into cycles."""
+    common = set(traces[TRUTH])
+    for label_topic in ESTIMATORS.values():
+        common &= set(traces[label_topic])
+    if not common:
+        raise FileFormatError("the recorded run holds no sample with the truth and every estimate")
+    stamps = np.array(sorted(common), dtype=np.int64)
+    truth = np.array([traces[TRUTH][s] for s in stamps])
+    estimates = {label: np.array([traces[topic][s] for s in stamps]) for label, topic in ESTIMATORS.items()}
+    breaks = np.flatnonzero(np.diff(stamps) > CYCLE_GAP_S * 1e9) + 1
+    cycles = np.split(np.arange(len(stamps)), breaks)
+    return Report(stamps, truth, estimates, cycles)
+
+
+def plot_report(report: Report, path: Path, title: str) -> Path:
+    """SOC traces against discharge time (cycles placed end to end), as a PNG written atomically."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    elapsed_h = np.zeros(len(report.stamps_ns))
+    offset = 0.0
+    for cycle in report.cycles:
+        t = (report.stamps_ns[cycle] - report.stamps_ns[cycle[0]]) / 3.6e12
+        elapsed_h[cycle] = offset + t
+        offset += t[-1] + 0.05
+    fig, ax = plt.subplots(figsize=(12, 4.5), dpi=110)
+    ax.plot(elapsed_h, 100 * report.truth, color="black", lw=1.6, label="reference (Coulomb counting)")
+    for label, soc in report.estimates.items():
+        ax.plot(elapsed_h, 100 * soc, lw=0.9, label=f"{label}: RMSE {100 * report.rmse(label):.2f} %")
+    ax.set_xlabel("discharge time, cycles end to end (h)")
+    ax.set_ylabel("SOC (%)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    args = build_parser().parse_args(argv[:split])
+    record = Path(args.record or f"out/bringup_{_dt.datetime.now():%Y_%m_%d-%H_%M_%S}")
+    context = Context()
+    rclpy.init(args=["bringup", *argv[split:]], context=context)
+    executor = MultiThreadedExecutor(num_threads=args.threads, context=context)
+    pipe = None
+    try:
+        pipe = start_nodes(args, context, record)
+        for node in [*pipe.nodes, pipe.recorder]:
+            executor.add_node(node)
+        finished = run_pipeline(pipe, executor, args.timeout_s, args.quiet)
+    except (FileFormatError, OSError, ValueError) as exc:
+        print(f"bringup: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        finished = False
+    finally:
+        if pipe is not None:
+            for node in [pipe.player, *pipe.nodes, pipe.recorder]:
+                node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    if not finished:
+        print(f"bringup: stopped before the end; the run so far is in {record}", file=sys.stderr)
+        return 1
+    report = make_report(soc_traces(record))
+    print(f"bringup: {len(report.stamps_ns)} samples in {len(report.cycles)} cycle(s) of {args.bag}")
+    print(report.table())
+    plot = plot_report(report, Path(args.plot), f"{args.bag}: SOC of EKF, DO-EKF and DO-EKFRes")
+    print(f"bringup: run recorded to {record}; plot {plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
