@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Set everything up, then run the main job: estimate SOC for a shipped NASA cycle file.
+# Set everything up, then run the main job: the ROS 2 bringup plays 20 NASA B0005 discharge
+# cycles from bags/ faster than real time through the DO-EKF, the theta0 EKF and the residual
+# node, records the run to MCAP, prints the RMSE of each estimator and plots the SOC traces.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
 mkdir -p out
-.venv/bin/dosoc estimate examples/nasa_B0005_cycles.csv -o out/nasa_B0005_estimates.csv \
-  --cell params/nasa/cell.yaml --qr params/nasa/qr.yaml
+rm -rf out/bringup_nasa_B0005
+.venv/bin/bringup --bag bags/nasa_B0005 --record out/bringup_nasa_B0005 --plot out/bringup_nasa_B0005_soc.png
