@@ -1,0 +1,39 @@
+"""Settings of the residual network and its training, without importing torch.
+
+The command line reads its defaults from here, so ``dosoc --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ResidualSettings:
+    """Network and optimiser settings; the defaults are the paper's where it gives them."""
+
+    window: int = 100
+    clip: float = 0.03
+    hidden: int = 32
+    layers: int = 2
+    head: tuple[int, ...] = (128, 64)
+    learning_rate: float = 1e-4
+    max_epochs: int = 60
+    plateau_patience: int = 5
+    plateau_factor: float = 0.5
+    min_learning_rate: float = 1e-5
+    patience: int = 15
+    batch_size: int = 64
+    stride: int = 5
+    val_stride: int = 5
+    seed: int = 0
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not 0.0 < self.clip < 1.0:
+            raise ValueError(f"clip must be in (0, 1), got {self.clip}")
+        if not self.learning_rate > 0.0:
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")

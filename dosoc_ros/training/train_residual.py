@@ -1,0 +1,210 @@
+"""Training of the residual network (section 2.3.3): DO-EKF features in, SOC residual out.
+
+The paper's recipe: Adam (lr 1e-4), at most 60 epochs, ReduceLROnPlateau on the validation
+residual RMSE (patience 5, factor 0.5, floor 1e-5), early stopping after 15 epochs without
+improvement, and the weights of the best validation epoch are kept.
+
+What an epoch is, is this project's choice (the paper does not say): every ``stride``-th
+causal window of each training record, starting at a fresh random offset per record and
+epoch, so successive epochs see different windows and ``stride`` epochs cover all of them
+once on average. Stride 1 is the plain every-window epoch. Validation always uses the same
+fixed windows (every ``val_stride``-th of each validation record), so epochs compare.
+
+Runs are deterministic for a given seed and thread count: one numpy Generator orders the
+windows, ``torch.manual_seed`` initialises the weights, and deterministic algorithms are on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.estimation import metrics
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
+from dosoc_ros.training.residual_settings import ResidualSettings
+from dosoc_ros.training.windows import WindowSet
+
+#: Windows per forward pass when evaluating (no gradients, so larger is fine).
+EVAL_BATCH = 1024
+
+
+@dataclass
+class ResidualResult:
+    """The best network (by validation residual RMSE) and the training history."""
+
+    net: ResidualNet
+    val_rmse: float
+    best_epoch: int
+    epochs: int
+    seconds: float
+    n_train_windows: int
+    n_val_windows: int
+    history: list[dict] = field(default_factory=list)
+
+    def summary(self, settings: ResidualSettings) -> dict:
+        """What the model file records about its training."""
+        return {
+            "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(settings).items()},
+            "validation_residual_rmse": self.val_rmse,
+            "best_epoch": self.best_epoch,
+            "epochs_run": self.epochs,
+            "seconds": round(self.seconds, 1),
+            "train_windows_stride_1": self.n_train_windows,
+            "val_windows": self.n_val_windows,
+        }
+
+
+@contextlib.contextmanager
+def torch_settings(threads: int, seed: int) -> Iterator[None]:
+    """Thread count, seed and deterministic algorithms for one run; restored afterwards."""
+    old_threads = torch.get_num_threads()
+    old_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+    torch.manual_seed(seed)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old_threads)
+        torch.use_deterministic_algorithms(old_deterministic)
+
+
+def train_residual(
+    profile: CellProfile,
+    config: FilterConfig,
+    train: list[Record],
+    val: list[Record],
+    settings: ResidualSettings | None = None,
+    progress: Callable[[dict], None] | None = None,
+) -> ResidualResult:
+    """Fit the residual network on ``train`` windows, selecting by residual RMSE on ``val``."""
+    settings = settings or ResidualSettings()
+    start = time.perf_counter()
+    train_set = _window_set(train, "training", profile, config, settings)
+    val_set = _window_set(val, "validation", profile, config, settings)
+    val_seq, val_end = val_set.ends(settings.val_stride)
+    with torch_settings(settings.threads, settings.seed):
+        net = ResidualNet(
+            *fit_scaling(train_set.samples()),
+            window=settings.window,
+            clip=settings.clip,
+            hidden=settings.hidden,
+            layers=settings.layers,
+            head=settings.head,
+        )
+        optimiser = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
+        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+            optimiser,
+            mode="min",
+            factor=settings.plateau_factor,
+            patience=settings.plateau_patience,
+            min_lr=settings.min_learning_rate,
+        )
+        rng = np.random.default_rng(settings.seed)
+        best = (np.inf, 0, copy.deepcopy(net.state_dict()))
+        history: list[dict] = []
+        epoch = 0
+        for epoch in range(1, settings.max_epochs + 1):
+            loss = _train_epoch(net, optimiser, train_set, rng, settings)
+            val_rmse = evaluate(net, val_set, val_seq, val_end)
+            scheduler.step(val_rmse)
+            if val_rmse < best[0]:
+                best = (val_rmse, epoch, copy.deepcopy(net.state_dict()))
+            history.append(
+                {
+                    "epoch": epoch,
+                    "train_rmse": loss,
+                    "val_rmse": val_rmse,
+                    "best_val_rmse": best[0],
+                    "learning_rate": optimiser.param_groups[0]["lr"],
+                    "seconds": time.perf_counter() - start,
+                }
+            )
+            if progress is not None:
+                progress(history[-1])
+            if epoch - best[1] >= settings.patience:
+                break
+        net.load_state_dict(best[2])
+    net.eval()
+    return ResidualResult(
+        net=net,
+        val_rmse=float(best[0]),
+        best_epoch=best[1],
+        epochs=epoch,
+        seconds=time.perf_counter() - start,
+        n_train_windows=train_set.n_windows,
+        n_val_windows=len(val_seq),
+        history=history,
+    )
+
+
+def _window_set(
+    records: list[Record], name: str, profile: CellProfile, config: FilterConfig, settings: ResidualSettings
+) -> WindowSet:
+    if not records:
+        raise ValueError(f"train_residual: no {name} records")
+    windows = WindowSet.from_records(records, profile, config, settings.window, settings.clip)
+    if windows.n_windows == 0:
+        raise ValueError(
+            f"train_residual: no {name} record has the {settings.window} samples one window needs "
+            f"(longest has {int(windows.length.max())})"
+        )
+    return windows
+
+
+def _train_epoch(
+    net: ResidualNet,
+    optimiser: torch.optim.Optimizer,
+    data: WindowSet,
+    rng: np.random.Generator,
+    settings: ResidualSettings,
+) -> float:
+    """One pass over this epoch's windows in random order; returns the training RMSE."""
+    net.train()
+    seq, end = data.ends(settings.stride, rng)
+    order = rng.permutation(len(seq))
+    total, count = 0.0, 0
+    for start in range(0, len(order), settings.batch_size):
+        pick = order[start : start + settings.batch_size]
+        x, y = data.gather(seq[pick], end[pick])
+        optimiser.zero_grad(set_to_none=True)
+        loss = torch.mean((net(torch.from_numpy(x)) - torch.from_numpy(y)) ** 2)
+        loss.backward()
+        optimiser.step()
+        total += float(loss.detach()) * len(pick)
+        count += len(pick)
+    return float(np.sqrt(total / count))
+
+
+def evaluate(net: ResidualNet, data: WindowSet, seq: np.ndarray, end: np.ndarray) -> float:
+    """Residual RMSE of ``net`` on the given windows (the early-stopping criterion)."""
+    net.eval()
+    sq = 0.0
+    with torch.inference_mode():
+        for start in range(0, len(seq), EVAL_BATCH):
+            x, y = data.gather(seq[start : start + EVAL_BATCH], end[start : start + EVAL_BATCH])
+            sq += float(torch.sum((net(torch.from_numpy(x)) - torch.from_numpy(y)) ** 2))
+    return float(np.sqrt(sq / len(seq)))
+
+
+def soc_report(
+    profile: CellProfile, config: FilterConfig, net: ResidualNet, records: list[Record], threads: int = 1
+) -> dict:
+    """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline."""
+    batch = SequenceBatch.from_records(records)
+    out = Pipeline(profile, config, ResidualModel(net.eval(), model_metadata(net), threads=threads)).run(
+        batch
+    )
+    do_ekf = float(metrics.per_sequence(batch, out.ekf.soc).mean())
+    corrected = float(metrics.per_sequence(batch, out.soc).mean())
+    return {"do_ekf_rmse": do_ekf, "do_ekfres_rmse": corrected, "n_records": len(records)}
