@@ -46,9 +46,17 @@ def write_records(path: str, records: list[Record], cycle_ids: list[int]) -> Non
         **{k: np.concatenate([getattr(r, k) for r in records]) for k in ("time_s", "current_a", "voltage_v")},
         "temperature_c": np.concatenate([r.temperature_c for r in records]),
         "soh": np.concatenate([np.full(len(r), r.soh) for r in records]),
+        "soc0": np.concatenate([_first_only(r.soc0, len(r)) for r in records]),
         "soc_true": np.concatenate([r.soc_true for r in records]),
     }
     write_estimates(path, columns)
+
+
+def _first_only(value: float | None, n: int) -> np.ndarray:
+    """A column holding ``value`` on a record's first row only (empty elsewhere)."""
+    out = np.full(n, np.nan)
+    out[0] = np.nan if value is None else value
+    return out
 
 
 def export_nasa(args: argparse.Namespace) -> int:

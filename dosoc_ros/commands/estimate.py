@@ -44,11 +44,7 @@ def estimate_table(pipeline: Pipeline, input_path: str) -> tuple[dict[str, np.nd
     if not recs.records:
         raise FileFormatError(f"input {input_path}: no usable rows ({recs.screen.summary()} rejected)")
     batch = SequenceBatch.from_records(recs.records)
-    ekf = pipeline.make_ekf()
-    soc0 = ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
-    given = [i for i, s in enumerate(recs.soc0) if s is not None]
-    soc0[given] = [recs.soc0[i] for i in given]
-    out = pipeline.run(batch, soc0=soc0)
+    out = pipeline.run(batch)
     return _per_row(table.columns["time_s"], recs, out, table.columns.get("cycle")), recs
 
 

@@ -52,7 +52,6 @@ class RecordSet:
     records: list[Record]
     rows: list[np.ndarray]
     screen: SampleScreen
-    soc0: list[float | None]
     gaps_clipped: int
 
 
@@ -117,7 +116,7 @@ def split_records(
     screen = SampleScreen(limits or ScreenLimits())
     cols = table.columns
     order = list(dict.fromkeys(cycles.tolist()))
-    records, rows, soc0s = [], [], []
+    records, rows = [], []
     discharged_prev_ah: float | None = None
     gaps = 0
     for cycle in order:
@@ -151,11 +150,11 @@ def split_records(
                 soh=soh,
                 soc_true=soc_true,
                 meta={"cycle": int(cycle), "source": table.path},
+                soc0=_first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
             )
         )
         rows.append(keep)
-        soc0s.append(_first_finite(cols["soc0"][keep]) if table.has("soc0") else None)
-    return RecordSet(records, rows, screen, soc0s, gaps)
+    return RecordSet(records, rows, screen, gaps)
 
 
 def _record_soh(

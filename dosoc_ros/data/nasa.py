@@ -8,6 +8,9 @@ in ``dosoc_ros/data/nasa_pcoe/`` (see its ``SOURCE.md`` for provenance and clean
   positive on discharge.
 - Reference SOC (Appendix D): Coulomb counting from SOC 1 with the cycle's own measured
   capacity, clipped to [0, 1]. It is a training target and a yardstick, never an input.
+- Known initial SOC: each cycle follows a completed CC-CV charge, so records carry
+  ``soc0 = 1`` (a BMS knows when its charger terminated); the filter does not need to guess
+  it from the flat top of the OCV curve.
 - Causal SOH (Appendix B.2): cycle 1 is 1.0; cycle ``c`` is the measured capacity of
   cycle ``c - 1`` over the nominal 2.0 Ah.
 - LOBO folds (section 2.2.3): three training cells, each split chronologically into its
@@ -26,6 +29,9 @@ import numpy as np
 from dosoc_ros.data.records import Record, sample_intervals
 
 CELLS = ("B0005", "B0006", "B0007", "B0018")
+#: Every discharge cycle starts right after a completed CC-CV charge (4.2 V, 20 mA cut-off):
+#: its initial SOC is known to be full, the same fact the reference SOC starts from.
+FULL_SOC = 1.0
 NOMINAL_CAPACITY_AH = 2.0
 FIT_FRACTION = 0.8
 _COLUMNS = ("cycle", "time_s", "voltage_v", "current_a", "temperature_c", "capacity_ah", "ambient_c")
@@ -81,6 +87,7 @@ def load_cell(cell: str) -> list[Record]:
                     "capacity_ah": capacity,
                     "ambient_c": float(rows[0, 6]),
                 },
+                soc0=FULL_SOC,
             )
         )
         previous_capacity = capacity

@@ -30,7 +30,11 @@ def sample_intervals(time_s: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Record:
-    """One discharge record; ``soh`` is causal (known before the record starts)."""
+    """One discharge record; ``soh`` is causal (known before the record starts).
+
+    ``soc0`` is a known initial SOC (e.g. 1.0 right after a completed CC-CV charge);
+    ``None`` means unknown, and the filter starts from the OCV of the first sample.
+    """
 
     name: str
     time_s: np.ndarray
@@ -40,6 +44,7 @@ class Record:
     soh: float = 1.0
     soc_true: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    soc0: float | None = None
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -52,6 +57,8 @@ class Record:
             raise ValueError(f"record {self.name!r}: soc_true length differs from time_s")
         if not np.isfinite(self.soh) or self.soh <= 0.0:
             raise ValueError(f"record {self.name!r}: soh must be positive, got {self.soh}")
+        if self.soc0 is not None and not 0.0 <= self.soc0 <= 1.0:
+            raise ValueError(f"record {self.name!r}: soc0 must lie in [0, 1], got {self.soc0}")
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -69,6 +76,7 @@ class SequenceBatch:
     soh: np.ndarray
     length: np.ndarray
     soc_true: np.ndarray | None = None
+    soc0: np.ndarray | None = None
 
     @property
     def n_sequences(self) -> int:
@@ -82,6 +90,11 @@ class SequenceBatch:
     def dt_s(self) -> np.ndarray:
         """Sample intervals, 0 at the first sample and clipped to [0, MAX_DT_S] (Appendix B.6)."""
         return sample_intervals(self.time_s)
+
+    @property
+    def known_soc0(self) -> np.ndarray:
+        """Known initial SOC per sequence, NaN where unknown."""
+        return np.full(self.n_sequences, np.nan) if self.soc0 is None else self.soc0
 
     @property
     def mask(self) -> np.ndarray:
@@ -117,6 +130,7 @@ class SequenceBatch:
             soh=np.array([r.soh for r in records], dtype=np.float64),
             length=lengths,
             soc_true=stack("soc_true") if has_truth else None,
+            soc0=np.array([np.nan if r.soc0 is None else r.soc0 for r in records]),
         )
 
     def take(self, rows: np.ndarray) -> SequenceBatch:
@@ -131,6 +145,7 @@ class SequenceBatch:
             soh=self.soh[rows],
             length=self.length[rows],
             soc_true=None if self.soc_true is None else self.soc_true[rows],
+            soc0=None if self.soc0 is None else self.soc0[rows],
         )
 
     @staticmethod
@@ -156,6 +171,7 @@ class SequenceBatch:
             soh=np.concatenate([b.soh for b in batches]),
             length=np.concatenate([b.length for b in batches]),
             soc_true=cat("soc_true"),
+            soc0=np.concatenate([b.known_soc0 for b in batches]),
         )
 
     def unpad(self, values: np.ndarray) -> list[np.ndarray]:

@@ -129,6 +129,14 @@ class BatchEkf:
         soc = self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh)
         return np.clip(soc, *self.soc_bounds)
 
+    def batch_initial_soc(self, batch: SequenceBatch) -> np.ndarray:
+        """Each sequence's known ``soc0`` where it has one, else the OCV of its first sample."""
+        from_ocv = self.initial_soc(
+            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
+        )
+        known = batch.known_soc0
+        return np.where(np.isfinite(known), np.clip(known, *self.soc_bounds), from_ocv)
+
     def step(
         self,
         current_a: np.ndarray,
@@ -226,20 +234,16 @@ def iterate_ekf(
 ) -> Iterator[EkfOutput]:
     """Filter every sequence of ``batch``, yielding each time step's outputs.
 
-    ``soc0`` defaults to the OCV of each first sample. ``theta`` (shape ``(n_sequences, k)``)
-    overrides the filter's noise per sequence; a torch tensor runs the whole pass in torch,
-    so the outputs carry gradients with respect to it.
+    ``soc0`` defaults to each sequence's known ``soc0``, else the OCV of its first sample.
+    ``theta`` (shape ``(n_sequences, k)``) overrides the filter's noise per sequence; a torch
+    tensor runs the whole pass in torch, so the outputs carry gradients with respect to it.
     """
     dt = batch.dt_s
     params = ekf.profile.effective(batch.temperature_c, batch.soh[:, None])
     noise = ekf.noise if theta is None else NoiseModel(theta)
     xp = array_namespace(noise.theta)
     q_soc, q_vrc, r = noise.covariances(xp.asarray(batch.soh))
-    if soc0 is None:
-        soc0 = ekf.initial_soc(
-            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
-        )
-    ekf.reset(soc0)
+    ekf.reset(ekf.batch_initial_soc(batch) if soc0 is None else soc0)
     if xp is not array_namespace(ekf.state.soc):
         ekf.state = EkfState(*(xp.asarray(getattr(ekf.state, f)) for f in EkfState.__dataclass_fields__))
     mask = batch.mask

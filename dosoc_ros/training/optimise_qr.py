@@ -147,10 +147,7 @@ def optimise_qr(
     train_batch = SequenceBatch.from_records(train)
     val_batch = SequenceBatch.from_records(val)
     ekf = BatchEkf(profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0)
-    soc0_train, soc0_val = (
-        ekf.initial_soc(b.voltage_v[:, 0], b.current_a[:, 0], b.temperature_c[:, 0], b.soh)
-        for b in (train_batch, val_batch)
-    )
+    soc0_train, soc0_val = ekf.batch_initial_soc(train_batch), ekf.batch_initial_soc(val_batch)
     start = time.perf_counter()
     if theta0 is not None:
         theta = np.array(theta0, dtype=np.float64)
