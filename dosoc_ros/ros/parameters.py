@@ -79,7 +79,11 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) ->
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # unparsable --ros-args: say why, exit non-zero
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     node = None
     try:
         node = node_factory()

@@ -7,7 +7,7 @@ cell_sim_node:
     nasa_cell: B0005
     first_cycle: 1
     last_cycle: 0            # 0: up to the last cycle
-    rate_factor: 200.0       # NASA samples are ~19 s apart: about 10 samples/s
+    rate_factor: 1000.0      # NASA samples are ~19 s apart: about 53 samples/s, a cycle in ~4 s
     timer_rate_hz: 50.0
     max_burst: 20
     record_gap_s: 3600.0     # rest between cycles, in the stamps (longer than reinit_gap_s)
