@@ -1,0 +1,283 @@
+"""What both benchmarks share: the compared methods, their scores and the statistics tables.
+
+A :class:`Method` is one column of the paper's tables: how to estimate a whole batch, how
+to estimate one record sample by sample (for the online timing of Table 6), how many
+parameters it trains, and where its parameters came from. A method whose inputs do not
+exist (a residual model that has not been trained yet) is still listed, with
+``run = None`` and the reason in ``source``, so every table shows it as missing instead
+of leaving it out or inventing numbers.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation import metrics
+from dosoc_ros.estimation.baselines.mi_elm import MiElm
+from dosoc_ros.estimation.baselines.sage_husa import DEFAULT_FORGETTING, SageHusaEkf, run_sage_husa
+from dosoc_ros.estimation.coulomb import coulomb_count
+from dosoc_ros.estimation.ekf import EkfOutput
+from dosoc_ros.estimation.features import FeatureState
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+from dosoc_ros.paths import share_dir
+from dosoc_ros.training import stats
+
+EKF = "EKF"
+DO_EKF = "DO-EKF"
+DO_EKFRES = "DO-EKFRes"
+SAGE_HUSA = "Sage-Husa AEKF"
+MI_ELM = "MI-ELM"
+COULOMB = "Coulomb"
+#: The methods of the paper's Tables 1 and 4, in its order.
+TABLE1_METHODS = (EKF, DO_EKF, DO_EKFRES)
+TABLE4_METHODS = (EKF, DO_EKF, DO_EKFRES, MI_ELM, SAGE_HUSA)
+
+Runner = Callable[[SequenceBatch], np.ndarray]
+
+
+@dataclass
+class Method:
+    """One compared estimator; ``run`` is None when it is missing (``source`` says why)."""
+
+    name: str
+    run: Runner | None
+    source: str
+    trainable_parameters: int | None = 0
+    stream: Callable[[SequenceBatch], None] | None = None
+    offline_seconds: float | None = None
+
+    @property
+    def available(self) -> bool:
+        return self.run is not None
+
+
+@dataclass
+class Scores:
+    """Per-sequence RMSE and MAE (fractions) of every available method, and their SOC traces."""
+
+    names: tuple[str, ...]
+    rmse: dict[str, np.ndarray] = field(default_factory=dict)
+    mae: dict[str, np.ndarray] = field(default_factory=dict)
+    soc: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def matrix(self, methods: tuple[str, ...] | list[str], kind: str = "rmse") -> np.ndarray:
+        """``(n_sequences, n_methods)`` scores for methods that all exist."""
+        table = self.rmse if kind == "rmse" else self.mae
+        return np.column_stack([table[m] for m in methods])
+
+
+@dataclass
+class BenchmarkRun:
+    """A finished benchmark: the JSON-ready report, and the batches and scores the figures draw."""
+
+    report: dict
+    evaluations: list[tuple[str, SequenceBatch, Scores]]
+
+
+def method_entry(method: Method) -> dict:
+    """Where a method came from and what it trains, for the report."""
+    return {
+        "available": method.available,
+        "source": method.source,
+        "trainable_parameters": method.trainable_parameters,
+        "offline_seconds": method.offline_seconds,
+    }
+
+
+def log(message: str, quiet: bool) -> None:
+    if not quiet:
+        print(message, file=sys.stderr, flush=True)
+
+
+def evaluate(methods: list[Method], batch: SequenceBatch) -> Scores:
+    """Run every available method on ``batch`` and score it against ``batch.soc_true``."""
+    scores = Scores(batch.names)
+    for method in methods:
+        if not method.available:
+            continue
+        soc = method.run(batch)
+        scores.soc[method.name] = soc
+        scores.rmse[method.name] = metrics.per_sequence(batch, soc, "rmse")
+        scores.mae[method.name] = metrics.per_sequence(batch, soc, "mae")
+    return scores
+
+
+def summary(values: np.ndarray) -> dict:
+    """Mean and sample standard deviation, in percent, of per-sequence fractions."""
+    values = 100.0 * np.asarray(values, dtype=np.float64)
+    std = float(values.std(ddof=1)) if len(values) > 1 else 0.0
+    return {"mean_pct": float(values.mean()), "std_pct": std}
+
+
+def friedman_table(scores: Scores, wanted: tuple[str, ...]) -> dict:
+    """Friedman test and mean ranks over the wanted methods that exist (needs three)."""
+    present = [m for m in wanted if m in scores.rmse]
+    missing = [m for m in wanted if m not in scores.rmse]
+    if len(present) < 3 or len(scores.names) < 2:
+        return {"methods": present, "missing": missing, "result": None, "reason": "needs >= 3 methods"}
+    result = stats.friedman(scores.matrix(present), present)
+    return {"methods": present, "missing": missing, "result": result.to_dict(), "reason": ""}
+
+
+def pairwise_table(scores: Scores, reference: str, others: tuple[str, ...]) -> dict:
+    """Wilcoxon with Holm correction of ``reference`` against each other existing method."""
+    if reference not in scores.rmse:
+        return {"reference": reference, "comparisons": [], "reason": f"{reference} is missing"}
+    present = [m for m in others if m in scores.rmse and m != reference]
+    if not present or len(scores.names) < 2:
+        return {"reference": reference, "comparisons": [], "reason": "nothing to compare with"}
+    columns = [reference, *present]
+    rows = stats.pairwise_against(scores.matrix(columns), columns, reference)
+    return {"reference": reference, "comparisons": [r.to_dict() for r in rows], "reason": ""}
+
+
+def reduction_pct(better: float | None, baseline: float | None) -> float | None:
+    """``100 (1 - better / baseline)``, or None when either is missing."""
+    if better is None or baseline is None or baseline == 0.0:
+        return None
+    return 100.0 * (1.0 - better / baseline)
+
+
+def pipeline_method(
+    name: str, pipeline: Pipeline, source: str, trainable: int | None, offline_seconds: float | None = None
+) -> Method:
+    """EKF, DO-EKF or DO-EKFRes: the shared pipeline, offline and sample by sample."""
+
+    def stream(one: SequenceBatch) -> None:
+        online = pipeline.online(1)
+        ekf = online.ekf
+        soc0 = ekf.initial_soc(one.voltage_v[:, 0], one.current_a[:, 0], one.temperature_c[:, 0], one.soh)
+        online.start_record(np.ones(1, dtype=bool), soc0)
+        dt = one.dt_s
+        for k in range(one.n_steps):
+            online.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
+
+    return Method(name, lambda b: pipeline.run(b).soc, source, trainable, stream, offline_seconds)
+
+
+def missing_method(name: str, reason: str) -> Method:
+    return Method(name, None, reason, None)
+
+
+def sage_husa_method(profile: CellProfile, config: FilterConfig) -> Method:
+    """The Sage-Husa AEKF started from ``config``'s noise (theta0 in both benchmarks)."""
+
+    def stream(one: SequenceBatch) -> None:
+        filt = SageHusaEkf(profile, config)
+        filt.reset(
+            filt.initial_soc(one.voltage_v[:, 0], one.current_a[:, 0], one.temperature_c[:, 0], one.soh),
+            one.soh,
+        )
+        dt = one.dt_s
+        for k in range(one.n_steps):
+            filt.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
+
+    def run(batch: SequenceBatch) -> np.ndarray:
+        return run_sage_husa(profile, config, batch).soc
+
+    return Method(SAGE_HUSA, run, f"theta0 start, forgetting factor {DEFAULT_FORGETTING}", 0, stream)
+
+
+def mi_elm_method(
+    train: SequenceBatch, val: SequenceBatch, seed: int = 0, soc_bounds: tuple[float, float] = (0.0, 1.0)
+) -> Method:
+    """MI-ELM fitted on ``train``, hyperparameters chosen on ``val``."""
+    start = time.perf_counter()
+    model = MiElm.fit(train, val, seed=seed, soc_bounds=soc_bounds)
+    seconds = time.perf_counter() - start
+
+    def stream(one: SequenceBatch) -> None:
+        state = FeatureState.zeros(1)
+        zero = np.zeros(1)
+        no_filter = EkfOutput(*(zero for _ in EkfOutput.__dataclass_fields__))
+        dt = one.dt_s
+        width = len(model.input_mean)
+        for k in range(one.n_steps):
+            feats = state.step(
+                one.voltage_v[:, k],
+                one.current_a[:, k],
+                one.temperature_c[:, k],
+                dt[:, k],
+                one.soh,
+                no_filter,
+            )
+            model.predict_features(feats[:, :width])
+
+    source = (
+        f"fitted on {train.n_sequences} records, seed {seed}, input scale {model.input_scale:g}, "
+        f"ridge {model.ridge:.0e}"
+    )
+    return Method(MI_ELM, model.predict, source, model.n_parameters, stream, seconds)
+
+
+def coulomb_method(
+    name: str,
+    profile: CellProfile,
+    source: str,
+    soc0: Callable[[SequenceBatch], np.ndarray] | float,
+    soc_bounds: tuple[float, float],
+) -> Method:
+    """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH."""
+
+    def run(batch: SequenceBatch) -> np.ndarray:
+        start = soc0(batch) if callable(soc0) else soc0
+        return coulomb_count(batch, profile, start, soc_bounds)
+
+    return Method(name, run, source, 0)
+
+
+def ocv_start(profile: CellProfile, soc_bounds: tuple[float, float]) -> Callable[[SequenceBatch], np.ndarray]:
+    """SOC from the OCV lookup of each record's first sample: the EKF's own start."""
+
+    def start(batch: SequenceBatch) -> np.ndarray:
+        soc = profile.soc_at_voltage(
+            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
+        )
+        return np.clip(soc, *soc_bounds)
+
+    return start
+
+
+def residual_parameters(residual: ResidualCorrector) -> int | None:
+    """Trainable parameters of a residual model, if it says (``n_parameters``) or is a torch module."""
+    count = getattr(residual, "n_parameters", None)
+    if count is not None:
+        return int(count() if callable(count) else count)
+    module = getattr(residual, "module", None)
+    if module is not None and hasattr(module, "parameters"):
+        return int(sum(p.numel() for p in module.parameters()))
+    return None
+
+
+def load_residual_method(
+    path: Path, pipeline_of: Callable[[ResidualCorrector], Pipeline], theta_size: int
+) -> Method:
+    """DO-EKFRes from a residual model file, or missing (with the reason) when there is none."""
+    if not path.is_file():
+        return missing_method(DO_EKFRES, f"no residual model at {repo_relative(path)} (not trained yet)")
+    from dosoc_ros.estimation.residual import load_residual  # torch only when a model exists
+
+    residual = load_residual(str(path))
+    n_net = residual_parameters(residual)
+    trainable = None if n_net is None else theta_size + n_net
+    seconds = getattr(residual, "training_seconds", None)
+    return pipeline_method(DO_EKFRES, pipeline_of(residual), repo_relative(path), trainable, seconds)
+
+
+def repo_relative(path: Path) -> str:
+    """A path for reports, relative to the share folder (or the working directory) when inside it."""
+    for base in (share_dir(), Path.cwd()):
+        try:
+            return str(path.resolve().relative_to(base.resolve()))
+        except ValueError:
+            continue
+    return str(path)

@@ -1,0 +1,223 @@
+"""``dosoc benchmark nasa``: leave-one-battery-out over the four NASA cells (the paper's Table 3).
+
+Per fold, everything an estimator learns comes from the three training cells: the cell
+profile, Q/R and residual model are read from ``params/nasa/folds/<TESTCELL>/`` (made by
+``scripts/train_params.sh``). A missing profile or Q/R file is fitted here on the fold's
+training cells with the project's tools (:func:`identify_profile`, :func:`optimise_qr`) and
+marked so; a missing residual model is reported missing. The held-out cell's cycles are
+only evaluated. Coulomb counting starts every cycle at full charge (each NASA discharge
+follows a full charge) with ``Q_eff`` = previous cycle's measured capacity (the causal SOH)
+or the nominal 2.0 Ah. Per-cycle RMSE is averaged per battery, then macro-averaged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data import nasa
+from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.estimation import metrics
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.files import load_yaml_mapping
+from dosoc_ros.provenance import provenance
+from dosoc_ros.training import benchmark as bm
+from dosoc_ros.training import paper_results as paper
+from dosoc_ros.training.identify import DEFAULT_TAUS_S, identify_profile
+from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
+from dosoc_ros.training.targets import COULOMB_PREVIOUS, nasa_targets
+
+#: SOC bounds of the NASA filters: the reference runs from 1 down to 0, so nothing is clipped.
+NASA_SOC_BOUNDS = (0.0, 1.0)
+COULOMB_NOMINAL = f"{bm.COULOMB} (nominal capacity)"
+METHOD_ORDER = (bm.EKF, bm.DO_EKF, bm.DO_EKFRES, COULOMB_PREVIOUS, COULOMB_NOMINAL, bm.SAGE_HUSA, bm.MI_ELM)
+
+
+@dataclass(frozen=True)
+class NasaSettings:
+    """Sizes of a run; :meth:`quick_run` keeps every ``cycle_stride``-th cycle and trains briefly."""
+
+    cells: tuple[str, ...] = nasa.CELLS
+    cycle_stride: int = 1
+    qr_epochs: int = AdamSettings.max_epochs
+    identify_taus: int = len(DEFAULT_TAUS_S)
+    quick: bool = False
+
+    @classmethod
+    def full(cls) -> NasaSettings:
+        return cls()
+
+    @classmethod
+    def quick_run(cls) -> NasaSettings:
+        return cls(cycle_stride=24, qr_epochs=2, identify_taus=3, quick=True)
+
+
+def _thin(records: list[Record], stride: int) -> list[Record]:
+    return records[::stride] if stride > 1 else records
+
+
+def _fold_profile(
+    folder: Path, fold: nasa.LoboFold, settings: NasaSettings, quiet: bool
+) -> tuple[CellProfile, str, float | None]:
+    path = folder / "cell.yaml"
+    if path.is_file():
+        return CellProfile.load(path), bm.repo_relative(path), None
+    bm.log(f"benchmark: {path} missing, identifying a profile on {', '.join(fold.train_cells)}", quiet)
+    start = time.perf_counter()
+    taus = np.geomspace(DEFAULT_TAUS_S[0], DEFAULT_TAUS_S[-1], settings.identify_taus)
+    result = identify_profile(
+        _thin(fold.fit, settings.cycle_stride),
+        nasa.NOMINAL_CAPACITY_AH,
+        taus_s=taus,
+        name=f"lobo-{fold.test_cell}",
+    )
+    return result.profile, "identified by the benchmark (not shipped)", time.perf_counter() - start
+
+
+def _fold_qr(
+    folder: Path, profile: CellProfile, fold: nasa.LoboFold, settings: NasaSettings, quiet: bool
+) -> tuple[FilterConfig, str, float | None]:
+    path = folder / "qr.yaml"
+    if path.is_file():
+        return (
+            FilterConfig.load(path),
+            bm.repo_relative(path),
+            load_yaml_mapping(path, "Q/R file").get("seconds"),
+        )
+    bm.log(f"benchmark: {path} missing, optimising Q/R ({settings.qr_epochs} epochs)", quiet)
+    start = time.perf_counter()
+    result = optimise_qr(
+        profile,
+        _thin(fold.fit, settings.cycle_stride),
+        _thin(fold.val, settings.cycle_stride),
+        config=FilterConfig(soc_bounds=NASA_SOC_BOUNDS),
+        settings=AdamSettings(max_epochs=settings.qr_epochs),
+    )
+    config = FilterConfig(NoiseModel(result.theta), NASA_SOC_BOUNDS)
+    return config, "optimised by the benchmark (not shipped)", time.perf_counter() - start
+
+
+def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quiet: bool):
+    """The compared methods of one fold, all fitted on the fold's training cells only."""
+    folder = params / "nasa" / "folds" / fold.test_cell
+    profile, profile_source, identify_seconds = _fold_profile(folder, fold, settings, quiet)
+    config, qr_source, qr_seconds = _fold_qr(folder, profile, fold, settings, quiet)
+    theta0 = FilterConfig(NoiseModel.paper_default(), config.soc_bounds, config.p0)
+    n_theta = int(config.noise.theta.shape[-1])
+    fit = SequenceBatch.from_records(_thin(fold.fit, settings.cycle_stride))
+    val = SequenceBatch.from_records(_thin(fold.val, settings.cycle_stride))
+    causal = profile.replace(capacity_ah=nasa.NOMINAL_CAPACITY_AH, k_q_age=1.0, k_q_low_t=0.0)
+    methods = [
+        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        bm.load_residual_method(folder / "residual.pt", lambda res: Pipeline(profile, config, res), n_theta),
+        bm.coulomb_method(COULOMB_PREVIOUS, causal, "Q_eff = previous cycle's capacity", 1.0, (0.0, 1.0)),
+        bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), "Q_eff = 2.0 Ah", 1.0, (0.0, 1.0)),
+        bm.sage_husa_method(profile, theta0),
+        bm.mi_elm_method(fit, val, soc_bounds=NASA_SOC_BOUNDS),
+    ]
+    sources = {
+        "cell_profile": profile_source,
+        "identify_seconds": identify_seconds,
+        "qr": qr_source,
+        "theta": [float(x) for x in config.noise.theta],
+    }
+    return methods, sources
+
+
+def run_nasa(params: Path, settings: NasaSettings, quiet: bool = False) -> bm.BenchmarkRun:
+    """All LOBO folds; returns Table 3 (per battery and macro) with the paper's numbers beside."""
+    evaluations = []
+    folds = {}
+    method_info: dict[str, dict] = {}
+    for cell in settings.cells:
+        fold = nasa.lobo_fold(cell)
+        methods, sources = fold_methods(params, fold, settings, quiet)
+        test = SequenceBatch.from_records(_thin(fold.test, settings.cycle_stride))
+        bm.log(f"benchmark: fold {cell}: evaluating on {test.n_sequences} cycles", quiet)
+        scores = bm.evaluate(methods, test)
+        evaluations.append((cell, test, scores))
+        folds[cell] = {
+            **sources,
+            "train_cells": list(fold.train_cells),
+            "n_fit": len(_thin(fold.fit, settings.cycle_stride)),
+            "n_val": len(_thin(fold.val, settings.cycle_stride)),
+            "n_test": test.n_sequences,
+            "methods": {m.name: bm.method_entry(m) for m in methods},
+        }
+        for m in methods:
+            method_info.setdefault(m.name, {"available": True})["available"] &= m.available
+    report = {
+        "benchmark": "nasa",
+        "quick": settings.quick,
+        "provenance": provenance(),
+        "data": {"cells": list(settings.cells), "cycle_stride": settings.cycle_stride},
+        "folds": folds,
+        "methods": method_info,
+        "table3": table3(evaluations),
+        "cycle_statistics": cycle_statistics(evaluations),
+        "settings": {**settings.__dict__, "cells": list(settings.cells)},
+        "paper": {"table3": paper.NASA, "measured_baselines_macro_pct": paper.NASA_MEASURED_BASELINES},
+    }
+    report["targets"] = nasa_targets(report)
+    return bm.BenchmarkRun(report, evaluations)
+
+
+def table3(evaluations: list[tuple[str, SequenceBatch, bm.Scores]]) -> dict:
+    """Per battery: mean +- std over cycles of RMSE and mean MAE; then the macro average."""
+    cells: dict[str, dict] = {}
+    per_cycle: dict[str, dict[str, list]] = {}
+    for cell, batch, scores in evaluations:
+        rows = {}
+        for name in METHOD_ORDER:
+            if name not in scores.rmse:
+                continue
+            rmse, mae = 100.0 * scores.rmse[name], 100.0 * scores.mae[name]
+            rows[name] = {
+                "rmse_mean_pct": float(rmse.mean()),
+                "rmse_std_pct": float(rmse.std(ddof=1)) if len(rmse) > 1 else 0.0,
+                "mae_mean_pct": float(mae.mean()),
+                "per_cycle_rmse_pct": [float(v) for v in rmse],
+                "cycles": list(batch.names),
+            }
+            per_cycle.setdefault(name, {"rmse": [], "mae": [], "groups": []})
+            per_cycle[name]["rmse"] += list(rmse)
+            per_cycle[name]["mae"] += list(mae)
+            per_cycle[name]["groups"] += [cell] * len(rmse)
+        cells[cell] = rows
+    macro = {}
+    n_cells = len(evaluations)
+    for name, data in per_cycle.items():
+        if len(set(data["groups"])) < n_cells:
+            continue
+        rmse_macro, _ = metrics.macro_average(np.array(data["rmse"]), data["groups"])
+        mae_macro, _ = metrics.macro_average(np.array(data["mae"]), data["groups"])
+        stds = [cells[c][name]["rmse_std_pct"] for c in cells]
+        macro[name] = {
+            "rmse_mean_pct": rmse_macro,
+            "rmse_std_pct": float(np.mean(stds)),
+            "mae_mean_pct": mae_macro,
+        }
+    return {"cells": cells, "macro": macro}
+
+
+def cycle_statistics(evaluations: list[tuple[str, SequenceBatch, bm.Scores]]) -> dict:
+    """Friedman ranks and Wilcoxon/Holm over all held-out cycles pooled (descriptive: cycles of
+    one battery are not independent, and four batteries are too few for inference)."""
+    names = [n for n in METHOD_ORDER if all(n in s.rmse for _, _, s in evaluations)]
+    pooled = bm.Scores(tuple(c for _, b, _ in evaluations for c in b.names))
+    for name in names:
+        pooled.rmse[name] = np.concatenate([s.rmse[name] for _, _, s in evaluations])
+        pooled.mae[name] = np.concatenate([s.mae[name] for _, _, s in evaluations])
+    reference = bm.DO_EKFRES if bm.DO_EKFRES in names else bm.DO_EKF
+    return {
+        "n_cycles": len(pooled.names),
+        "friedman": bm.friedman_table(pooled, tuple(names)),
+        "pairwise": bm.pairwise_table(pooled, reference, tuple(names)),
+    }

@@ -1,0 +1,402 @@
+"""Markdown and JSON reports of a benchmark run, with the paper's numbers beside ours.
+
+The JSON file holds everything (per-scenario errors, test statistics, timings, sources,
+provenance); the Markdown file renders the tables the paper prints, so README can paste it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.files import atomic_write_text
+from dosoc_ros.training import benchmark as bm
+from dosoc_ros.training import paper_results as paper
+from dosoc_ros.training.benchmark_nasa import METHOD_ORDER as NASA_ORDER
+
+DASH = "—"
+NASA_PAPER_MACRO = {name: {"rmse_pct": v[0]} for name, v in paper.NASA["macro"].items()}
+
+
+def fmt(value: float | None, digits: int = 3) -> str:
+    """A number with fixed decimals, or a dash when there is none."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return DASH
+    return f"{value:.{digits}f}"
+
+
+def fmt_p(value: float | None) -> str:
+    """A p-value in scientific notation (3 significant digits)."""
+    return DASH if value is None else f"{value:.3g}"
+
+
+def table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def _json_default(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def write_json(report: dict, path: Path) -> Path:
+    return atomic_write_text(path, json.dumps(report, indent=1, default=_json_default) + "\n")
+
+
+def _header(report: dict, title: str) -> list[str]:
+    prov = report["provenance"]
+    lines = [
+        f"# {title}",
+        "",
+        f"Written by `{prov['command']}` (dosoc_ros {prov['dosoc_ros_version']}, revision "
+        f"`{prov['git_revision']}`, {prov['created_utc']}). Errors are SOC percentage points.",
+    ]
+    if report["quick"]:
+        lines += [
+            "",
+            "**Quick mode**: a small, briefly trained version for tests; not the benchmark's numbers.",
+        ]
+    return lines
+
+
+def _targets(report: dict) -> list[str]:
+    rows = [[t["target"], t["value"] or DASH, t["status"]] for t in report["targets"]]
+    return ["", "## Targets (issue 3)", "", *table(["Target", "Measured", "Status"], rows)]
+
+
+def _friedman_line(friedman: dict, label: str) -> str:
+    result = friedman["result"]
+    if result is None:
+        missing = ", ".join(friedman["missing"]) or "none"
+        return f"{label}: not computed ({friedman['reason']}; missing: {missing})."
+    return (
+        f"{label} over {', '.join(result['methods'])} ({result['n_blocks']} scenarios): "
+        f"chi2 = {result['chi2']:.4f}, p = {fmt_p(result['p_value'])}, "
+        f"Kendall's W = {result['kendall_w']:.3f}."
+    )
+
+
+def _ranks(friedman: dict) -> dict[str, float]:
+    result = friedman["result"]
+    return {} if result is None else dict(zip(result["methods"], result["mean_ranks"], strict=True))
+
+
+def _synthetic_method_rows(
+    report: dict, methods: tuple[str, ...], rank_key: str, ranks: dict
+) -> list[list[str]]:
+    rows = []
+    for name in methods:
+        entry = report["methods"][name]
+        ours = paper.SYNTHETIC.get(name, {})
+        if entry["available"]:
+            rmse = f"{fmt(entry['rmse']['mean_pct'])} ± {fmt(entry['rmse']['std_pct'])}"
+            mae = fmt(entry["mae"]["mean_pct"])
+        else:
+            rmse, mae = f"missing ({entry['source']})", DASH
+        paper_rmse = f"{fmt(ours['rmse_pct'])} ± {fmt(ours['rmse_std_pct'])}" if ours else DASH
+        rows.append(
+            [
+                name,
+                rmse,
+                mae,
+                fmt(ranks.get(name), 2),
+                paper_rmse,
+                fmt(ours.get("mae_pct")),
+                fmt(ours.get(rank_key), 2),
+            ]
+        )
+    return rows
+
+
+def _reduction_line(reductions: dict, reference: str, paper_numbers: dict[str, float]) -> str:
+    parts = []
+    for other, value in reductions.get(reference, {}).items():
+        shown = f"{fmt(value, 1)} %" if value is not None else "missing"
+        extra = f" (paper {paper_numbers[other]} %)" if other in paper_numbers else ""
+        parts.append(f"{shown} vs {other}{extra}")
+    return f"RMSE reduction of {reference}: " + "; ".join(parts) + "."
+
+
+def _paper_reduction(numbers: dict, method: str) -> float:
+    """The paper's reduction of ``method`` against the EKF, from its printed RMSEs (one decimal)."""
+    return round(float(bm.reduction_pct(numbers[method]["rmse_pct"], numbers[bm.EKF]["rmse_pct"])), 1)
+
+
+def _pairwise(section: dict, title: str, with_paper: bool) -> list[str]:
+    lines = ["", f"## {title}", ""]
+    if not section["comparisons"]:
+        return [*lines, f"Not computed: {section['reason']}."]
+    header = ["Comparison", "RMSE reduction (%)", "r_rb", "Wilcoxon p", "Holm-adjusted p"]
+    if with_paper:
+        header += ["Paper reduction (%)", "Paper r_rb", "Paper Holm p"]
+    rows = []
+    for c in section["comparisons"]:
+        row = [
+            f"{c['method']} vs {c['other']}",
+            fmt(c["reduction_pct"], 1),
+            fmt(c["rank_biserial"]),
+            fmt_p(c["p_value"]),
+            fmt_p(c["p_holm"]),
+        ]
+        if with_paper:
+            ref = paper.PAIRWISE.get(c["other"], {})
+            row += [fmt(ref.get("reduction_pct"), 1), fmt(ref.get("rank_biserial")), fmt_p(ref.get("p_holm"))]
+        rows.append(row)
+    note = (
+        f"Two-sided Wilcoxon signed-rank tests on per-scenario RMSE, Holm correction over these "
+        f"{len(rows)} comparisons; r_rb > 0 means {section['reference']} errs less."
+    )
+    return [*lines, *table(header, rows), "", note]
+
+
+def _timing(report: dict) -> list[str]:
+    lines = ["", "## Table 6: online cost and trainable parameters", ""]
+    header = [
+        "Method",
+        "Streaming ms/scenario",
+        "Streaming µs/sample",
+        "Batched µs/sample",
+        "Trainable parameters",
+        "Paper ms/scenario",
+        "Paper µs/sample",
+        "Paper parameters",
+    ]
+    rows = []
+    for name, row in report["table6"].items():
+        ours = paper.SYNTHETIC.get(name, {})
+        params = row.get("trainable_parameters")
+        if not row["available"]:
+            rows.append([name, "missing", DASH, DASH, DASH, *_paper_timing(ours)])
+            continue
+        rows.append(
+            [
+                name,
+                fmt(row["streaming_ms_per_scenario"], 2),
+                fmt(row["streaming_us_per_sample"], 1),
+                fmt(row["batched_us_per_sample"], 2),
+                DASH if params is None else f"{params:,}",
+                *_paper_timing(ours),
+            ]
+        )
+    settings = report["settings"]
+    note = (
+        f"Medians over {settings['timing_repeats']} repeat(s). Streaming: one record, one sample at a time, "
+        f"through the nodes' code path ({settings['stream_records']} record(s)"
+        + ("" if settings["stream_samples"] is None else f", first {settings['stream_samples']} samples")
+        + "). Batched: all evaluated records at once. Measured on this machine while other work ran; "
+        "figures, not guarantees."
+    )
+    return [*lines, *table(header, rows), "", note, *_offline(report)]
+
+
+def _paper_timing(ours: dict) -> list[str]:
+    if not ours:
+        return [DASH, DASH, DASH]
+    return [
+        fmt(ours["ms_per_scenario"], 3),
+        fmt(ours["us_per_sample"], 3),
+        f"{ours['trainable_parameters']:,}",
+    ]
+
+
+def _offline(report: dict) -> list[str]:
+    methods = report["methods"]
+    do, res, elm = methods[bm.DO_EKF], methods[bm.DO_EKFRES], methods[bm.MI_ELM]
+    rows = [
+        [
+            "Q/R optimisation (DO-EKF)",
+            fmt(do["offline_seconds"], 1),
+            fmt(paper.OFFLINE_SECONDS["qr_optimisation"]),
+        ],
+        [
+            "Residual network training",
+            fmt(res["offline_seconds"], 1) if res["available"] else "missing",
+            fmt(paper.OFFLINE_SECONDS["residual_training"]),
+        ],
+        ["MI-ELM fit", fmt(elm["offline_seconds"], 1), DASH],
+    ]
+    return ["", "Offline cost (s):", "", *table(["Step", "Here (s)", "Paper (s)"], rows)]
+
+
+def _sources(methods: dict) -> list[str]:
+    rows = [[name, entry["source"]] for name, entry in methods.items()]
+    return ["", "## Where each method's parameters came from", "", *table(["Method", "Source"], rows)]
+
+
+def _figures(files: list[str]) -> list[str]:
+    return ["", "## Figures", "", *[f"![{Path(f).stem}]({f})" for f in files]]
+
+
+def synthetic_markdown(report: dict, figures: list[str]) -> str:
+    data = report["data"]
+    table1, table4 = report["table1"], report["table4"]
+    lines = [
+        *_header(report, f"Synthetic benchmark: {data['n_final_val']} final-validation scenarios"),
+        "",
+        f"Algorithm 1 data, seed {data['seed']}: {data['n_train']} training, "
+        f"{data['n_internal_val']} internal validation, {data['n_final_val']} final validation scenarios "
+        "(evaluated only). Estimator cell: "
+        f"`{data['cell_profile']}`.",
+        *_targets(report),
+        "",
+        "## Table 1: EKF, DO-EKF and DO-EKFRes",
+        "",
+        *table(
+            [
+                "Method",
+                "RMSE ± std (%)",
+                "MAE (%)",
+                "Avg. rank",
+                "Paper RMSE ± std (%)",
+                "Paper MAE (%)",
+                "Paper rank",
+            ],
+            _synthetic_method_rows(report, bm.TABLE1_METHODS, "rank_table1", _ranks(table1["friedman"])),
+        ),
+        "",
+        _friedman_line(table1["friedman"], "Friedman test"),
+        "",
+        _reduction_line(table1["reductions_pct"], bm.DO_EKFRES, {bm.EKF: 48.8, bm.DO_EKF: 26.8}),
+        _reduction_line(
+            table1["reductions_pct"], bm.DO_EKF, {bm.EKF: _paper_reduction(paper.SYNTHETIC, bm.DO_EKF)}
+        ),
+        "",
+        "## Table 4: all compared methods",
+        "",
+        *table(
+            [
+                "Method",
+                "RMSE ± std (%)",
+                "MAE (%)",
+                "Avg. rank",
+                "Paper RMSE ± std (%)",
+                "Paper MAE (%)",
+                "Paper rank",
+            ],
+            _synthetic_method_rows(
+                report, (*bm.TABLE4_METHODS, bm.COULOMB), "rank_table4", _ranks(table4["friedman"])
+            ),
+        ),
+        "",
+        _friedman_line(table4["friedman"], "Friedman test")
+        + f" Paper (five-way): chi2 = {paper.FRIEDMAN_TABLE4['chi2']}, "
+        f"p < {paper.FRIEDMAN_TABLE4['p_value_below']}."
+        " Coulomb counting is not in the paper's comparison and is not ranked.",
+        *_pairwise(report["table5"], "Table 5: DO-EKFRes against each method", with_paper=True),
+        *_pairwise(report["table5_do_ekf"], "Table 5b: DO-EKF against each method (not in the paper)", False),
+        *_timing(report),
+        *_sources(report["methods"]),
+        *_figures(figures),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _nasa_rows(label: str, rows: dict, paper_rows: dict) -> list[list[str]]:
+    out = []
+    for name in NASA_ORDER:
+        if name not in rows and name not in paper_rows:
+            continue
+        ours = rows.get(name)
+        ref = paper_rows.get(name)
+        out.append(
+            [
+                label,
+                name,
+                f"{fmt(ours['rmse_mean_pct'])} ± {fmt(ours['rmse_std_pct'])}" if ours else "missing",
+                fmt(ours["mae_mean_pct"]) if ours else DASH,
+                f"{fmt(ref[0])} ± {fmt(ref[1])}" if ref else DASH,
+                fmt(ref[2]) if ref else DASH,
+            ]
+        )
+    return out
+
+
+def nasa_markdown(report: dict, figures: list[str]) -> str:
+    t3 = report["table3"]
+    rows = []
+    for cell, cell_rows in t3["cells"].items():
+        rows += _nasa_rows(cell, cell_rows, paper.NASA.get(cell, {}))
+    rows += _nasa_rows("LOBO macro", t3["macro"], paper.NASA["macro"])
+    macro = {name: v["rmse_mean_pct"] for name, v in t3["macro"].items()}
+    reductions = {
+        ref: {
+            other: bm.reduction_pct(macro.get(ref), macro.get(other))
+            for other in (bm.EKF, bm.DO_EKF)
+            if other != ref
+        }
+        for ref in (bm.DO_EKFRES, bm.DO_EKF)
+    }
+    measured = "; ".join(f"{k}: {v} %" for k, v in paper.NASA_MEASURED_BASELINES.items())
+    stats = report["cycle_statistics"]
+    lines = [
+        *_header(report, "NASA PCoE benchmark: leave-one-battery-out over B0005, B0006, B0007, B0018"),
+        "",
+        "Per fold, the cell profile, Q/R and residual model come from the three training cells only; the "
+        "held-out cell's cycles are only evaluated. RMSE is mean ± standard deviation over the held-out "
+        "cycles; the macro row averages the four batteries (its ± is the mean of their standard deviations).",
+        *_targets(report),
+        "",
+        "## Table 3: battery-wise RMSE and MAE",
+        "",
+        *table(
+            ["Battery", "Method", "RMSE ± std (%)", "MAE (%)", "Paper RMSE ± std (%)", "Paper MAE (%)"], rows
+        ),
+        "",
+        _reduction_line(reductions, bm.DO_EKFRES, {bm.EKF: 49.25, bm.DO_EKF: 9.68}),
+        _reduction_line(reductions, bm.DO_EKF, {bm.EKF: _paper_reduction(NASA_PAPER_MACRO, bm.DO_EKF)}),
+        "",
+        f"Causal baselines measured for this project before any estimator existed (DESIGN.md): {measured}.",
+        "",
+        "## Cycle-level statistics (descriptive)",
+        "",
+        "Cycles of one battery are not independent and four batteries are too few for inference "
+        "(section 2.5), so these pool all held-out cycles only to describe consistency.",
+        "",
+        _friedman_line(stats["friedman"], "Friedman test").replace("scenarios", "cycles"),
+        *_pairwise(
+            stats["pairwise"],
+            f"Wilcoxon tests over held-out cycles ({stats['pairwise']['reference']})",
+            False,
+        ),
+        *_fold_sources(report["folds"]),
+        *_figures(figures),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _fold_sources(folds: dict) -> list[str]:
+    rows = []
+    for cell, fold in folds.items():
+        res = fold["methods"][bm.DO_EKFRES]
+        rows.append(
+            [
+                cell,
+                ", ".join(fold["train_cells"]),
+                f"{fold['n_fit']}/{fold['n_val']}/{fold['n_test']}",
+                fold["cell_profile"],
+                fold["qr"],
+                res["source"],
+            ]
+        )
+    header = ["Held out", "Trained on", "Cycles fit/val/test", "Cell profile", "Q/R", "Residual model"]
+    return ["", "## Per-fold parameters", "", *table(header, rows)]
+
+
+def write_report(run: bm.BenchmarkRun, out_dir: Path, figures: list[str]) -> list[Path]:
+    """``benchmark.json`` and ``benchmark.md`` in ``out_dir``; returns the paths written."""
+    report = {**run.report, "figures": figures}
+    render = synthetic_markdown if report["benchmark"] == "synthetic" else nasa_markdown
+    return [
+        write_json(report, out_dir / "benchmark.json"),
+        atomic_write_text(out_dir / "benchmark.md", render(report, figures)),
+    ]
