@@ -15,8 +15,9 @@ Pacing (parameter ``pace``):
   answer comes for ``pace_timeout_s`` the player goes on, so a sample dropped downstream
   never stalls it.
 
-The player waits for ``wait_for_subscribers`` matched subscriptions on every played topic
-(``wait_timeout_s`` at most) before the first message; it publishes progress on
+The player waits until ``pace_source_topic`` has ``wait_for_subscribers`` matched
+subscriptions and every other played topic at least one (``wait_timeout_s`` at most)
+before the first message; it publishes progress on
 ``/diagnostics`` every ``diagnostics_period_s`` and, at the end, exits or idles (``at_end``).
 Header stamps stay as recorded, so estimators see the original sample times.
 """
@@ -79,11 +80,11 @@ PARAMETERS = {
     ),
     "pace_topic": ("", "keep_up: topic whose messages answer pace_source_topic (empty: DDS acks)", {}),
     "pace_msgtype": ("sensor_msgs/msg/BatteryState", "keep_up: message type of pace_topic", {}),
-    "pace_source_topic": ("/battery/measurement", "keep_up: the played topic that is answered", {}),
+    "pace_source_topic": ("/battery/measurement", "the played topic answered (keep_up) and waited for", {}),
     "pace_timeout_s": (1.0, "keep_up: go on after this long without an answer", _real(0.01, 600.0)),
     "wait_for_subscribers": (
         0,
-        "matched subscriptions every topic needs before playing starts",
+        "matched subscriptions pace_source_topic needs (other topics: 1) before playing starts",
         _int(0, 100),
     ),
     "wait_timeout_s": (10.0, "longest wait for subscribers, then play anyway", _real(0.0, 3600.0)),
@@ -222,13 +223,14 @@ class BagPlayerNode(Node):
     def _ready(self) -> bool:
         if self.wait_for == 0 or time.monotonic() >= self.wait_deadline:
             return True
-        return all(pub.get_subscription_count() >= self.wait_for for pub in self.publishers_by_topic.values())
+        return all(
+            pub.get_subscription_count() >= (self.wait_for if name == self.pace_source else 1)
+            for name, pub in self.publishers_by_topic.items()
+        )
 
     def tick(self) -> None:
-        """Publish every message that is due now."""
-        if self.done:
-            if not self.finished.done():
-                self._finish()
+        """Publish every message that is due now; finish once played (and answered, when pacing)."""
+        if self.finished.done():
             return
         now = time.monotonic()
         if self.started_at is None:
@@ -236,12 +238,18 @@ class BagPlayerNode(Node):
                 return
             self.started_at = now
             self.last_progress = now
-        if self.pace == "timed":
+        if not self.done and self.pace == "timed":
             self._play_timed(now)
-        else:
+        elif not self.done:
             self._play_keep_up()
-        if self.done:
+        if self.done and self._answered(now):
             self._finish()
+
+    def _answered(self, now: float) -> bool:
+        """Every paced message has its answer (or none came for ``pace_timeout_s``)."""
+        if not self.use_answers:
+            return True
+        return self.answers >= self.sent[self.pace_source] or now - self.last_progress > self.pace_timeout_s
 
     def _play_timed(self, now: float) -> None:
         elapsed_ns = (now - self.started_at) * self.rate * 1e9

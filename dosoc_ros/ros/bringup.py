@@ -53,6 +53,8 @@ ESTIMATORS = {
     "DO-EKFRes": f"/{topics.STATE}",
 }
 TRUTH = f"/{topics.SOC_TRUTH}"
+#: After the player finished, how long the last estimates may take to reach the recorder.
+DRAIN_S = 5.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,33 +118,56 @@ def start_nodes(args: argparse.Namespace, context: Context, record: Path) -> Pip
 
 
 def wired(pipe: Pipeline) -> bool:
-    """Every estimator and the recorder subscribe to what the player publishes, and the recorder
-    to every estimate: playback may start without losing a message."""
+    """Every subscription of the run is matched: playback may start without losing a message.
+
+    The estimators and the recorder hear the player, the recorder hears every estimate, the
+    residual node hears the DO-EKF and the player hears the answers it paces on.
+    """
+    ekf, theta0, residual = pipe.nodes
     recorded = pipe.recorder.subscriptions_by_topic
     needed = [f"/{topics.MEASUREMENT}", TRUTH, *ESTIMATORS.values()]
-    measurement = pipe.player.publishers_by_topic[f"/{topics.MEASUREMENT}"]
-    return all(recorded.get(t) is not None for t in needed) and measurement.get_subscription_count() >= 3
+    matched = {
+        pipe.player.publishers_by_topic[f"/{topics.MEASUREMENT}"]: 3,
+        pipe.player.publishers_by_topic[TRUTH]: 1,
+        ekf.state_pub: 1,
+        ekf.output_pub: 1,
+        theta0.state_pub: 1,
+        residual.state_pub: 2,
+    }
+    return all(recorded.get(t) is not None for t in needed) and all(
+        pub.get_subscription_count() >= n for pub, n in matched.items()
+    )
 
 
 def run_pipeline(pipe: Pipeline, executor: MultiThreadedExecutor, timeout_s: float, quiet: bool) -> bool:
-    """Spin until the bag is played and the recorder holds every estimate; ``False`` on timeout."""
+    """Spin until the bag is played and the recorder holds every estimate.
+
+    ``False`` if the wiring, the run or the last estimates (``DRAIN_S`` after the player
+    finished) did not complete in time.
+    """
     player, recorder = pipe.player, pipe.recorder
-    wiring_deadline = time.monotonic() + 30.0
-    while not wired(pipe) and time.monotonic() < wiring_deadline:
+    deadline = time.monotonic() + timeout_s
+    while not wired(pipe) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.02)
+    if not wired(pipe):
+        return False
     executor.add_node(player)
     n_meas = sum(m.topic == f"/{topics.MEASUREMENT}" for m in player.messages)
-    deadline = time.monotonic() + timeout_s
     started = time.monotonic()
     last_print = 0.0
+    finished_at = None
 
     def complete() -> bool:
         counts = recorder.counts
-        return player.done and all(counts.get(t, 0) >= n_meas for t in ESTIMATORS.values())
+        return player.finished.done() and all(counts.get(t, 0) >= n_meas for t in ESTIMATORS.values())
 
     while not complete() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
         now = time.monotonic()
+        if player.finished.done():
+            finished_at = finished_at or now
+            if now - finished_at > DRAIN_S:
+                break
         if not quiet and now - last_print > 0.5:
             last_print = now
             done = recorder.counts.get(ESTIMATORS["DO-EKFRes"], 0)
