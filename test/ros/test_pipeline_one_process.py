@@ -54,7 +54,7 @@ def test_nodes_match_offline_pipeline_sample_for_sample(ros_context, small_model
     sim = CellSimNode(
         context=ctx,
         parameter_overrides=overrides(
-            source="nasa", nasa_cell="B0005", first_cycle=1, last_cycle=3, rate_factor=4000.0,
+            source="nasa", nasa_cell="B0005", first_cycle=1, last_cycle=3, rate_factor=2000.0,
             timer_rate_hz=100.0, wait_for_subscribers=2,
         ),
     )  # fmt: skip

@@ -92,7 +92,7 @@ def test_executables_in_separate_processes_lose_no_sample(ros_context, ros_domai
 
 def test_two_pipelines_in_namespaces_do_not_interfere(ros_context):
     ctx = ros_context
-    cells = {"left": "B0005", "right": "B0018"}
+    cells = {"left": "B0005", "right": "B0006"}
     probe = rclpy.create_node("probe", context=ctx)
     got = Collector(
         probe,
