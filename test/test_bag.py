@@ -220,3 +220,22 @@ def test_a_due_flush_puts_the_chunk_on_disk_before_close(tmp_path):
     shutil.copytree(tmp_path / "live", copy)
     assert bag.recover_bag(copy).messages == 1
     writer.close()
+
+
+def test_cli_info_recover_and_errors(two_topic_bag, tmp_path, capsys):
+    from dosoc_ros.cli import main as dosoc
+
+    assert dosoc(["bag", "info", str(two_topic_bag)]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "/battery/measurement  sensor_msgs/msg/BatteryState  120 msgs  [reliable, volatile, unknown]" in out
+    )
+    path = tmp_path / "killed"
+    sizes = _chunked_bag(path, n_batches=4, per_batch=10)
+    os.truncate(path / "killed_0.mcap", sizes[3] + 20)
+    assert dosoc(["bag", "info", str(path)]) == 2
+    assert "dosoc bag recover" in capsys.readouterr().err
+    assert dosoc(["bag", "recover", str(path)]) == 0
+    assert "recovered 30 messages from 3 complete chunk(s)" in capsys.readouterr().out
+    assert dosoc(["bag", "recover", str(path)]) == 0
+    assert "nothing to recover" in capsys.readouterr().out
