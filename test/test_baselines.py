@@ -101,10 +101,7 @@ def test_sage_husa_adapts_within_bounds_and_tracks_soc(small):
     batch = SequenceBatch.from_records(small["test"])
     config = FilterConfig()
     filt = SageHusaEkf(profile, config, SageHusaSettings(adapt_range=100.0))
-    filt.reset(
-        filt.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh),
-        batch.soh,
-    )
+    filt.reset(filt.initial_soc(batch), batch.soh)
     dt = batch.dt_s
     for k in range(batch.n_steps):
         filt.step(

@@ -24,7 +24,7 @@ from dosoc_ros.estimation import metrics
 from dosoc_ros.estimation.baselines.mi_elm import MiElm
 from dosoc_ros.estimation.baselines.sage_husa import DEFAULT_FORGETTING, SageHusaEkf, run_sage_husa
 from dosoc_ros.estimation.coulomb import coulomb_count
-from dosoc_ros.estimation.ekf import EkfOutput
+from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput
 from dosoc_ros.estimation.features import FeatureState
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
@@ -155,8 +155,7 @@ def pipeline_method(
     def stream(one: SequenceBatch) -> None:
         online = pipeline.online(1)
         ekf = online.ekf
-        soc0 = ekf.initial_soc(one.voltage_v[:, 0], one.current_a[:, 0], one.temperature_c[:, 0], one.soh)
-        online.start_record(np.ones(1, dtype=bool), soc0)
+        online.start_record(np.ones(1, dtype=bool), ekf.batch_initial_soc(one))
         dt = one.dt_s
         for k in range(one.n_steps):
             online.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
@@ -173,10 +172,7 @@ def sage_husa_method(profile: CellProfile, config: FilterConfig) -> Method:
 
     def stream(one: SequenceBatch) -> None:
         filt = SageHusaEkf(profile, config)
-        filt.reset(
-            filt.initial_soc(one.voltage_v[:, 0], one.current_a[:, 0], one.temperature_c[:, 0], one.soh),
-            one.soh,
-        )
+        filt.reset(filt.initial_soc(one), one.soh)
         dt = one.dt_s
         for k in range(one.n_steps):
             filt.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
@@ -219,32 +215,14 @@ def mi_elm_method(
     return Method(MI_ELM, model.predict, source, model.n_parameters, stream, seconds)
 
 
-def coulomb_method(
-    name: str,
-    profile: CellProfile,
-    source: str,
-    soc0: Callable[[SequenceBatch], np.ndarray] | float,
-    soc_bounds: tuple[float, float],
-) -> Method:
-    """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH."""
+def coulomb_method(name: str, profile: CellProfile, config: FilterConfig, source: str) -> Method:
+    """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH, from the EKF's start."""
+    start = BatchEkf.from_config(profile, config)
 
     def run(batch: SequenceBatch) -> np.ndarray:
-        start = soc0(batch) if callable(soc0) else soc0
-        return coulomb_count(batch, profile, start, soc_bounds)
+        return coulomb_count(batch, profile, start.batch_initial_soc(batch), config.soc_bounds)
 
     return Method(name, run, source, 0)
-
-
-def ocv_start(profile: CellProfile, soc_bounds: tuple[float, float]) -> Callable[[SequenceBatch], np.ndarray]:
-    """SOC from the OCV lookup of each record's first sample: the EKF's own start."""
-
-    def start(batch: SequenceBatch) -> np.ndarray:
-        soc = profile.soc_at_voltage(
-            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
-        )
-        return np.clip(soc, *soc_bounds)
-
-    return start
 
 
 def residual_parameters(residual: ResidualCorrector) -> int | None:

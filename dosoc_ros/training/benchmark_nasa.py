@@ -5,9 +5,10 @@ profile, Q/R and residual model are read from ``params/nasa/folds/<TESTCELL>/`` 
 ``scripts/train_params.sh``). A missing profile or Q/R file is fitted here on the fold's
 training cells with the project's tools (:func:`identify_profile`, :func:`optimise_qr`) and
 marked so; a missing residual model is reported missing. The held-out cell's cycles are
-only evaluated. Coulomb counting starts every cycle at full charge (each NASA discharge
-follows a full charge) with ``Q_eff`` = previous cycle's measured capacity (the causal SOH)
-or the nominal 2.0 Ah. Per-cycle RMSE is averaged per battery, then macro-averaged.
+only evaluated. Every method starts a cycle from the record's known initial SOC (1: each
+NASA discharge follows a completed charge). Coulomb counting uses ``Q_eff`` = the previous
+cycle's measured capacity (the causal SOH) or the nominal 2.0 Ah. Per-cycle RMSE is
+averaged per battery, then macro-averaged.
 """
 
 from __future__ import annotations
@@ -113,12 +114,13 @@ def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quie
     fit = SequenceBatch.from_records(_thin(fold.fit, settings.cycle_stride))
     val = SequenceBatch.from_records(_thin(fold.val, settings.cycle_stride))
     causal = profile.replace(capacity_ah=nasa.NOMINAL_CAPACITY_AH, k_q_age=1.0, k_q_low_t=0.0)
+    counting = FilterConfig(soc_bounds=(0.0, 1.0))
     methods = [
         bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
         bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
         bm.load_residual_method(folder / "residual.pt", lambda res: Pipeline(profile, config, res), n_theta),
-        bm.coulomb_method(COULOMB_PREVIOUS, causal, "Q_eff = previous cycle's capacity", 1.0, (0.0, 1.0)),
-        bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), "Q_eff = 2.0 Ah", 1.0, (0.0, 1.0)),
+        bm.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
+        bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"),
         bm.sage_husa_method(profile, theta0),
         bm.mi_elm_method(fit, val, soc_bounds=NASA_SOC_BOUNDS),
     ]

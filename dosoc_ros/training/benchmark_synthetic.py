@@ -101,11 +101,7 @@ def build_methods(params: Path, split: synthetic.SyntheticSplit, settings: Synth
             SequenceBatch.from_records(split.train), SequenceBatch.from_records(split.internal_val)
         ),
         bm.coulomb_method(
-            bm.COULOMB,
-            profile,
-            "estimator profile, Q_eff at the causal SOH, OCV-lookup start",
-            bm.ocv_start(profile, config.soc_bounds),
-            config.soc_bounds,
+            bm.COULOMB, profile, config, "estimator profile, Q_eff at the causal SOH, OCV start"
         ),
     ]
     return methods, profile_source

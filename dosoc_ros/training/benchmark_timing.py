@@ -62,6 +62,7 @@ def _truncated(one: SequenceBatch, max_samples: int | None) -> SequenceBatch:
         soh=one.soh,
         length=np.array([n]),
         soc_true=None if one.soc_true is None else one.soc_true[:, :n],
+        soc0=one.soc0,
     )
 
 

@@ -71,11 +71,9 @@ class SageHusaEkf:
         self.noise = tuple(q.copy() for q in start)
         self.n_seen = np.zeros(shape, dtype=np.int64)
 
-    def initial_soc(
-        self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
-    ) -> np.ndarray:
-        """The EKF's OCV-lookup start."""
-        return self.ekf.initial_soc(voltage_v, current_a, temperature_c, soh)
+    def initial_soc(self, batch: SequenceBatch) -> np.ndarray:
+        """The EKF's start: each record's known ``soc0``, else the OCV lookup of its first sample."""
+        return self.ekf.batch_initial_soc(batch)
 
     def step(
         self,
@@ -134,13 +132,12 @@ def run_sage_husa(
     settings: SageHusaSettings | None = None,
     soc0: np.ndarray | None = None,
 ) -> EkfOutput:
-    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays."""
+    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays.
+
+    ``soc0`` defaults to the EKF's start (known ``soc0``, else the OCV of the first sample).
+    """
     filt = SageHusaEkf(profile, config, settings)
-    if soc0 is None:
-        soc0 = filt.initial_soc(
-            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
-        )
-    filt.reset(soc0, batch.soh)
+    filt.reset(filt.initial_soc(batch) if soc0 is None else soc0, batch.soh)
     params = profile.effective(batch.temperature_c, batch.soh[:, None])
     dt = batch.dt_s
     mask = batch.mask
