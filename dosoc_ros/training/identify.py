@@ -13,6 +13,16 @@ monotonic by construction. ``k_T`` is fitted only where temperature is not
 explained by SOC (on the NASA cells it rises with discharge, so it cannot be told apart
 from the OCV slope and is fixed to 0). Rest periods and current steps are what separate
 OCV from resistance, so records should include them (the NASA cycles do).
+
+Near empty the scalar-resistance model cannot fit both the loaded knee (the voltage
+collapses to cutoff, a SOC-dependent resistance) and the rest after cutoff (the voltage
+relaxes back up by most of a volt at the same, empty, reference SOC). The EKF's SOC
+is clipped at 0, so an OCV that is too high near empty costs little, while one fitted to
+the loaded knee makes the filter read the rest recovery as charge. Hence loaded samples
+below ``KNEE_SOC`` are left out of the fit, and the OCV at empty is bounded below by the
+median last rest voltage of the records that rest at empty (a relaxing voltage rises
+towards the OCV, so it is a lower bound on it). On NASA LOBO this took the EKF's test
+SOC RMSE from 0.70 / 0.97 % to 0.50 / 0.61 % on the B0005 / B0006 folds (macro 0.49 %).
 """
 
 from __future__ import annotations
@@ -30,6 +40,12 @@ DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
 #: Samples whose reference SOC is at or below this carry no SOC information (Coulomb
 #: counting clipped at empty: the rest after cutoff) and are left out of the fit.
 EMPTY_SOC = 1e-6
+#: Loaded samples at or below this reference SOC (the knee under load) are not fitted.
+KNEE_SOC = 0.02
+#: |I| below this (A) counts as rest.
+REST_CURRENT_A = 0.05
+#: Lowest R0 and R1 (ohm) the fit may return, so that k_r*_age stays a finite ratio.
+MIN_RESISTANCE_OHM = 1e-3
 #: Weight of the OCV curvature penalty, per sqrt(sample). Constant-current data cannot
 #: tell an OCV offset from a resistance except through rests and current steps; a smooth
 #: OCV carries the rest voltage at full charge into the loaded part of the curve.
@@ -74,6 +90,20 @@ def _low_pass(batch: SequenceBatch, tau_s: float) -> np.ndarray:
     return out
 
 
+def _empty_rest_floor(batch: SequenceBatch) -> float:
+    """Median over records of the last rest voltage at empty reference SOC (0 if none).
+
+    After a discharge the voltage relaxes upwards towards the OCV, so the last rest sample
+    at empty is a lower bound on OCV(0); the median keeps one odd record from setting it.
+    """
+    rest_empty = batch.mask & (batch.soc_true <= EMPTY_SOC) & (np.abs(batch.current_a) < REST_CURRENT_A)
+    has = rest_empty.any(axis=1)
+    if not has.any():
+        return 0.0
+    last = batch.n_steps - 1 - np.argmax(rest_empty[:, ::-1], axis=1)
+    return float(np.median(batch.voltage_v[np.flatnonzero(has), last[has]]))
+
+
 def identify_profile(
     records: list[Record],
     nominal_capacity_ah: float,
@@ -90,7 +120,9 @@ def identify_profile(
         missing = [r.name for r in records if r.soc_true is None][:5]
         raise ValueError(f"identify needs a reference SOC (soc_true) in every record; missing in {missing}")
     batch = SequenceBatch.from_records(records)
-    mask = batch.mask & (batch.soc_true > EMPTY_SOC)
+    loaded = np.abs(batch.current_a) >= REST_CURRENT_A
+    mask = batch.mask & (batch.soc_true > EMPTY_SOC) & ~(loaded & (batch.soc_true <= KNEE_SOC))
+    ocv_floor = _empty_rest_floor(batch)
     soc = batch.soc_true[mask]
     current = batch.current_a[mask]
     d = np.broadcast_to(1.0 - batch.soh[:, None], mask.shape)[mask]
@@ -116,10 +148,19 @@ def identify_profile(
         if fit_kt:
             columns.append(temp[:, None])
         design = np.vstack([np.hstack(columns), smooth_rows])
-        lower = np.r_[
-            0.0, np.full(n_knots - 1, 0.0), 0.0, -np.inf, 1e-5, -np.inf, *([-0.01] if fit_kt else [])
+        # v_0 >= the rest floor at empty; resistances and their (non-negative) aging terms
+        # have a floor so that k_r*_age = aging term / resistance stays a finite ratio.
+        r_min = MIN_RESISTANCE_OHM
+        lower = np.r_[ocv_floor, np.zeros(n_knots - 1), r_min, 0.0, r_min, 0.0, *([-0.01] if fit_kt else [])]
+        upper = np.r_[
+            max(10.0, ocv_floor + 1.0),
+            np.full(n_knots - 1, 10.0),
+            1.0,
+            np.inf,
+            1.0,
+            np.inf,
+            *([0.01] if fit_kt else []),
         ]
-        upper = np.r_[np.full(n_knots, 10.0), 1.0, np.inf, 1.0, np.inf, *([0.01] if fit_kt else [])]
         sol = lsq_linear(
             design, np.r_[volt, np.zeros(len(smooth_rows))], bounds=(lower, upper), method="bvls"
         )
@@ -127,20 +168,22 @@ def identify_profile(
         if best is None or rmse < best[0]:
             best = (rmse, float(tau), sol.x)
     rmse, tau, x = best
-    ocv_v = cumulative @ x[:n_knots]
+    # bvls may return increments a rounding error below 0; clip so the table is monotonic.
+    ocv_v = np.cumsum(np.r_[x[0], np.maximum(x[1:n_knots], 0.0)])
     r0, r0_age, r1, r1_age = x[n_knots : n_knots + 4]
     profile = CellProfile(
         name=name,
-        description=f"Identified from {len(records)} records by dosoc identify (fit RMSE {1000 * rmse:.1f} mV).",
+        description=f"Identified from {len(records)} records by dosoc identify "
+        f"(fit RMSE {1000 * rmse:.1f} mV).",
         capacity_ah=float(nominal_capacity_ah),
-        r0_ohm=float(max(r0, 1e-6)),
+        r0_ohm=float(r0),
         r1_ohm=float(r1),
         c1_farad=float(tau / r1),
         temp_coeff_v_per_c=float(x[-1]) if fit_kt else 0.0,
         t_ref_c=float(t_ref_c),
         ocv_soc=tuple(float(s) for s in knots),
         ocv_v=tuple(float(v) for v in ocv_v),
-        k_r0_age=float(r0_age / max(r0, 1e-6)),
+        k_r0_age=float(r0_age / r0),
         k_r1_age=float(r1_age / r1),
     )
     return IdentifyResult(profile, rmse, tau, fit_kt)

@@ -55,7 +55,7 @@ class QrResult:
 GRAD_METHODS = ("fd", "exact")
 INIT_METHODS = ("theta0", "grid")
 #: Coarse grid for ``init="grid"``: log q_SOC, log q_Vrc, log r.
-GRID_AXES = (np.linspace(-24.0, -8.0, 9), np.linspace(-20.0, -8.0, 7), np.linspace(-12.0, -2.0, 6))
+GRID_AXES = (np.linspace(-24.0, -8.0, 9), np.linspace(-20.0, -8.0, 7), np.linspace(-12.0, 4.0, 9))
 GRID_MAX_SEQUENCES = 32
 _MAX_ROWS = 8192
 
