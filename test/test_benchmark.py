@@ -129,7 +129,16 @@ def test_quick_synthetic_benchmark_writes_every_table_figure_and_field(params, t
 
     for heading in ("## Targets", "## Table 1", "## Table 4", "## Table 5:", "## Table 5b", "## Table 6"):
         assert heading in markdown
-    for number in ("1.569 ± 0.591", "0.803 ± 0.394", "80.7733", "93.515", "144,578", "2461.557", "6.52e-08"):
+    for number in (
+        "1.569 ± 0.591",
+        "0.803 ± 0.394",
+        "80.7733",
+        "93.515",
+        "0.000607",
+        "144,578",
+        "2461.557",
+        "6.52e-08",
+    ):
         assert number in markdown, number
     assert "Quick mode" in markdown and "missing" not in markdown
     expected = {"fig8_per_scenario_rmse.png", "fig9_rmse_distribution.png", "fig10_friedman_ranks.png"}
@@ -210,3 +219,19 @@ def test_a_missing_residual_model_is_reported_missing_not_invented(params, tmp_p
     markdown = synthetic_markdown({**report, "figures": []}, [])
     assert "| DO-EKFRes | missing (no residual model at" in markdown
     assert "Not computed: DO-EKFRes is missing." in markdown
+
+
+def test_a_broken_parameter_file_stops_the_benchmark_with_a_clear_error(params, tmp_path, capsys):
+    bad = tmp_path / "params"
+    shutil.copytree(params / "synthetic", bad / "synthetic")
+    model = bad / "synthetic" / "residual.pt"
+    model.write_bytes(model.read_bytes()[:1000])
+    out = tmp_path / "out"
+    assert main(["benchmark", "synthetic", "--quick", "-o", str(out), "--params", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "dosoc benchmark: error:" in err and "residual.pt" in err
+    assert not (out / "benchmark.json").exists()
+    (bad / "synthetic" / "residual.pt").unlink()
+    (bad / "synthetic" / "qr.yaml").write_text("theta: [1, 2]\n")
+    assert main(["benchmark", "synthetic", "--quick", "-o", str(out), "--params", str(bad), "--quiet"]) == 2
+    assert "qr.yaml" in capsys.readouterr().err

@@ -241,7 +241,7 @@ def load_residual_method(
 ) -> Method:
     """DO-EKFRes from a residual model file, or missing (with the reason) when there is none."""
     if not path.is_file():
-        return missing_method(DO_EKFRES, f"no residual model at {repo_relative(path)} (not trained yet)")
+        return missing_method(DO_EKFRES, f"no residual model at {repo_relative(path)}; not trained yet")
     from dosoc_ros.estimation.residual import load_residual  # torch only when a model exists
 
     residual = load_residual(str(path))

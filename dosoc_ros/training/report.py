@@ -28,6 +28,13 @@ def fmt(value: float | None, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+def fmt_sig(value: float | None, digits: int = 3) -> str:
+    """A number with ``digits`` significant digits (timings span nanoseconds to seconds)."""
+    if value is None:
+        return DASH
+    return f"{value:,.0f}" if abs(value) >= 10 ** (digits - 1) else f"{value:.{digits}g}"
+
+
 def fmt_p(value: float | None) -> str:
     """A p-value in scientific notation (3 significant digits)."""
     return DASH if value is None else f"{value:.3g}"
@@ -181,9 +188,9 @@ def _timing(report: dict) -> list[str]:
         rows.append(
             [
                 name,
-                fmt(row["streaming_ms_per_scenario"], 2),
-                fmt(row["streaming_us_per_sample"], 1),
-                fmt(row["batched_us_per_sample"], 2),
+                fmt_sig(row["streaming_ms_per_scenario"]),
+                fmt_sig(row["streaming_us_per_sample"]),
+                fmt_sig(row["batched_us_per_sample"]),
                 DASH if params is None else f"{params:,}",
                 *_paper_timing(ours),
             ]
@@ -203,8 +210,8 @@ def _paper_timing(ours: dict) -> list[str]:
     if not ours:
         return [DASH, DASH, DASH]
     return [
-        fmt(ours["ms_per_scenario"], 3),
-        fmt(ours["us_per_sample"], 3),
+        f"{ours['ms_per_scenario']:g}",
+        f"{ours['us_per_sample']:g}",
         f"{ours['trainable_parameters']:,}",
     ]
 
