@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -153,5 +154,8 @@ def test_soc0_column_sets_the_initial_soc(tmp_path):
     assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", CELL]) == 0
     out = read_csv(tmp_path / "out.csv")
     ekf = BatchEkf(synthetic.estimator_profile(), NoiseModel.paper_default())
-    expected = run_ekf(ekf, SequenceBatch.from_records([rec]), soc0=np.array([0.42]))
+    known = dataclasses.replace(rec, soc0=0.42)
+    expected = run_ekf(ekf, SequenceBatch.from_records([known]))
     np.testing.assert_allclose(out["soc_ekf"], expected.soc[0], rtol=1e-8)
+    # A known start has the small initial variance, not the OCV guess's.
+    assert out["soc_std"][0] < 0.01 < np.sqrt(ekf.p0[0])

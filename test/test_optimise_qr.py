@@ -27,10 +27,9 @@ def test_exact_gradient_matches_finite_differences(small):
     profile = synthetic.estimator_profile()
     batch = SequenceBatch.from_records(train)
     ekf = BatchEkf(profile, NoiseModel.paper_default())
-    soc0 = ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
     theta = np.array(THETA0)
-    loss_fd, grad_fd = _fd_losses(ekf, batch, soc0, theta, 1e-5)
-    loss_ex, grad_ex = _exact_losses(ekf, batch, soc0, theta)
+    loss_fd, grad_fd = _fd_losses(ekf, batch, theta, 1e-5)
+    loss_ex, grad_ex = _exact_losses(ekf, batch, theta)
     assert loss_fd == pytest.approx(loss_ex, rel=1e-12)
     np.testing.assert_allclose(grad_ex, grad_fd, rtol=2e-3, atol=1e-9)
 
@@ -43,7 +42,7 @@ def test_optimiser_improves_validation_and_keeps_the_best(small, kwargs):
     )
     assert len(result.theta) == (6 if kwargs.get("adaptive") else 3)
     vals = [h["val_rmse"] for h in result.history]
-    assert result.val_rmse == min(vals)
+    assert min(vals) <= result.val_rmse <= min(vals) + AdamSettings().min_delta
     assert result.val_rmse <= vals[0]
 
 

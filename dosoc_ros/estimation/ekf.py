@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 PAPER_SOC_BOUNDS = (0.01, 0.99)
 #: Initial covariance diag(P0): SOC variance from an OCV lookup, V_rc variance (V^2).
 DEFAULT_P0 = (1.0e-3, 1.0e-4)
+#: Initial SOC variance when the record's initial SOC is known (e.g. full after a CC-CV charge).
+DEFAULT_P0_KNOWN_SOC = 1.0e-6
 
 
 @dataclass
@@ -92,31 +94,38 @@ class BatchEkf:
         noise: NoiseModel,
         soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS,
         p0: tuple[float, float] = DEFAULT_P0,
+        p0_known_soc: float = DEFAULT_P0_KNOWN_SOC,
     ) -> None:
         lo, hi = soc_bounds
         if not 0.0 <= lo < hi <= 1.0:
             raise ValueError(f"soc_bounds must satisfy 0 <= low < high <= 1, got {soc_bounds}")
-        if min(p0) <= 0.0:
-            raise ValueError(f"p0 entries must be > 0, got {p0}")
+        if min(p0) <= 0.0 or p0_known_soc <= 0.0:
+            raise ValueError(f"p0 entries and p0_known_soc must be > 0, got {p0}, {p0_known_soc}")
         self.profile = profile
         self.noise = noise
         self.soc_bounds = (float(lo), float(hi))
         self.p0 = (float(p0[0]), float(p0[1]))
+        self.p0_known_soc = float(p0_known_soc)
         self.state: EkfState | None = None
 
     @classmethod
     def from_config(cls, profile: CellProfile, config: FilterConfig) -> BatchEkf:
         """An EKF with the noise, bounds and initial covariance of a Q/R file."""
-        return cls(profile, config.noise, config.soc_bounds, config.p0)
+        return cls(profile, config.noise, config.soc_bounds, config.p0, config.p0_known_soc)
 
-    def reset(self, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0) -> EkfState:
-        """Start (or restart) every filter at ``soc0`` with the initial covariance."""
+    def reset(
+        self, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0, known: np.ndarray | bool = False
+    ) -> EkfState:
+        """Start (or restart) every filter at ``soc0``; ``known`` marks an SOC that was not guessed.
+
+        A guessed (OCV) start gets variance ``p0[0]``, a known one ``p0_known_soc``.
+        """
         soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
         shape = soc0.shape
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
-            p00=np.full(shape, self.p0[0]),
+            p00=np.where(known, self.p0_known_soc, self.p0[0]) * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
         )
@@ -243,7 +252,10 @@ def iterate_ekf(
     noise = ekf.noise if theta is None else NoiseModel(theta)
     xp = array_namespace(noise.theta)
     q_soc, q_vrc, r = noise.covariances(xp.asarray(batch.soh))
-    ekf.reset(ekf.batch_initial_soc(batch) if soc0 is None else soc0)
+    if soc0 is None:
+        ekf.reset(ekf.batch_initial_soc(batch), known=np.isfinite(batch.known_soc0))
+    else:
+        ekf.reset(soc0)
     if xp is not array_namespace(ekf.state.soc):
         ekf.state = EkfState(*(xp.asarray(getattr(ekf.state, f)) for f in EkfState.__dataclass_fields__))
     mask = batch.mask

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.estimation.ekf import DEFAULT_P0, PAPER_SOC_BOUNDS
+from dosoc_ros.estimation.ekf import DEFAULT_P0, DEFAULT_P0_KNOWN_SOC, PAPER_SOC_BOUNDS
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
@@ -24,6 +24,7 @@ class FilterConfig:
     noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
     soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS
     p0: tuple[float, float] = DEFAULT_P0
+    p0_known_soc: float = DEFAULT_P0_KNOWN_SOC
 
     @classmethod
     def load(cls, path: str | Path) -> FilterConfig:
@@ -35,15 +36,20 @@ class FilterConfig:
             noise = NoiseModel(np.asarray(data["theta"], dtype=np.float64))
             bounds = tuple(float(x) for x in data.get("soc_bounds", PAPER_SOC_BOUNDS))
             p0 = tuple(float(x) for x in data.get("p0", DEFAULT_P0))
+            p0_known = float(data.get("p0_known_soc", DEFAULT_P0_KNOWN_SOC))
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
         if len(bounds) != 2 or not 0.0 <= bounds[0] < bounds[1] <= 1.0:
             raise FileFormatError(f"Q/R file {path}: soc_bounds must be [low, high] in [0, 1], got {bounds}")
         if len(p0) != 2 or min(p0) <= 0.0:
             raise FileFormatError(f"Q/R file {path}: p0 must be two positive variances, got {p0}")
+        if not p0_known > 0.0:
+            raise FileFormatError(
+                f"Q/R file {path}: p0_known_soc must be a positive variance, got {p0_known}"
+            )
         if noise.theta.ndim != 1:
             raise FileFormatError(f"Q/R file {path}: theta must be a flat list of 3 or 6 numbers")
-        return cls(noise, bounds, p0)
+        return cls(noise, bounds, p0, p0_known)
 
     def to_dict(self) -> dict:
         """The fields the filter reads, with Q and R spelled out for people."""
@@ -56,6 +62,7 @@ class FilterConfig:
             "r_at_soh_1": float(r),
             "soc_bounds": list(self.soc_bounds),
             "p0": list(self.p0),
+            "p0_known_soc": self.p0_known_soc,
         }
 
     def save(self, path: str | Path, provenance: dict | None = None, header: str = "") -> Path:

@@ -65,52 +65,50 @@ def initial_theta(adaptive: bool) -> np.ndarray:
     return np.r_[THETA0, np.zeros(3)] if adaptive else np.array(THETA0)
 
 
-def sequence_rmse(ekf: BatchEkf, batch: SequenceBatch, soc0: np.ndarray, theta) -> np.ndarray:
+def sequence_rmse(ekf: BatchEkf, batch: SequenceBatch, theta) -> np.ndarray:
     """Per-sequence SOC RMSE for per-row ``theta`` (numpy, or torch to keep gradients)."""
     xp = array_namespace(theta)
     truth = xp.asarray(batch.soc_true)
     mask = xp.asarray(batch.mask, dtype=truth.dtype)
     sq = xp.zeros(batch.n_sequences, dtype=truth.dtype)
-    for k, out in enumerate(iterate_ekf(ekf, batch, soc0=soc0, theta=theta)):
+    for k, out in enumerate(iterate_ekf(ekf, batch, theta=theta)):
         sq = sq + mask[:, k] * (out.soc - truth[:, k]) ** 2
     return xp.sqrt(sq / xp.asarray(batch.length, dtype=truth.dtype))
 
 
-def grid_start(ekf: BatchEkf, batch: SequenceBatch, soc0: np.ndarray, adaptive: bool) -> np.ndarray:
+def grid_start(ekf: BatchEkf, batch: SequenceBatch, adaptive: bool) -> np.ndarray:
     """The best point of :data:`GRID_AXES` on (up to 32 of) the training sequences."""
     pick = np.unique(
         np.linspace(0, batch.n_sequences - 1, min(GRID_MAX_SEQUENCES, batch.n_sequences)).astype(int)
     )
-    sub, sub_soc0 = batch.take(pick), soc0[pick]
+    sub = batch.take(pick)
     grid = np.stack(np.meshgrid(*GRID_AXES, indexing="ij"), axis=-1).reshape(-1, 3)
     per_chunk = max(1, _MAX_ROWS // len(pick))
     scores = []
     for start in range(0, len(grid), per_chunk):
         chunk = grid[start : start + per_chunk]
         rows = sub.take(np.tile(np.arange(len(pick)), len(chunk)))
-        rmse = sequence_rmse(ekf, rows, np.tile(sub_soc0, len(chunk)), np.repeat(chunk, len(pick), axis=0))
+        rmse = sequence_rmse(ekf, rows, np.repeat(chunk, len(pick), axis=0))
         scores.append(rmse.reshape(len(chunk), len(pick)).mean(axis=1))
     best = grid[int(np.argmin(np.concatenate(scores)))]
     return np.r_[best, np.zeros(3)] if adaptive else best
 
 
-def _fd_losses(ekf, train: SequenceBatch, soc0: np.ndarray, theta: np.ndarray, step: float) -> tuple:
+def _fd_losses(ekf, train: SequenceBatch, theta: np.ndarray, step: float) -> tuple:
     """Training loss at theta and forward-difference gradient, in one batched pass."""
     k, n = len(theta), train.n_sequences
     rows = np.vstack([theta, theta + step * np.eye(k)])
-    rmse = sequence_rmse(
-        ekf, train.take(np.tile(np.arange(n), k + 1)), np.tile(soc0, k + 1), np.repeat(rows, n, 0)
-    )
+    rmse = sequence_rmse(ekf, train.take(np.tile(np.arange(n), k + 1)), np.repeat(rows, n, 0))
     losses = rmse.reshape(k + 1, n).mean(axis=1)
     return float(losses[0]), (losses[1:] - losses[0]) / step
 
 
-def _exact_losses(ekf, train: SequenceBatch, soc0: np.ndarray, theta: np.ndarray) -> tuple:
+def _exact_losses(ekf, train: SequenceBatch, theta: np.ndarray) -> tuple:
     """Training loss and its exact gradient by autograd through the same EKF kernel in torch."""
     import torch
 
     leaf = torch.tensor(theta, dtype=torch.float64, requires_grad=True)
-    loss = sequence_rmse(ekf, train, soc0, leaf.expand(train.n_sequences, -1)).mean()
+    loss = sequence_rmse(ekf, train, leaf.expand(train.n_sequences, -1)).mean()
     loss.backward()
     return float(loss.detach()), leaf.grad.numpy().copy()
 
@@ -146,13 +144,14 @@ def optimise_qr(
             raise ValueError(f"optimise_qr: {name} records without soc_true: {missing[:5]}")
     train_batch = SequenceBatch.from_records(train)
     val_batch = SequenceBatch.from_records(val)
-    ekf = BatchEkf(profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0)
-    soc0_train, soc0_val = ekf.batch_initial_soc(train_batch), ekf.batch_initial_soc(val_batch)
+    ekf = BatchEkf(
+        profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0, config.p0_known_soc
+    )
     start = time.perf_counter()
     if theta0 is not None:
         theta = np.array(theta0, dtype=np.float64)
     elif init == "grid":
-        theta = grid_start(ekf, train_batch, soc0_train, adaptive)
+        theta = grid_start(ekf, train_batch, adaptive)
     else:
         theta = initial_theta(adaptive)
     k = len(theta)
@@ -162,11 +161,11 @@ def optimise_qr(
     history: list[dict] = []
     for epoch in range(1, settings.max_epochs + 1):
         if grad == "fd":
-            train_loss, gradient = _fd_losses(ekf, train_batch, soc0_train, theta, settings.fd_step)
+            train_loss, gradient = _fd_losses(ekf, train_batch, theta, settings.fd_step)
         else:
-            train_loss, gradient = _exact_losses(ekf, train_batch, soc0_train, theta)
+            train_loss, gradient = _exact_losses(ekf, train_batch, theta)
         val_rows = np.repeat(theta[None], val_batch.n_sequences, axis=0)
-        val_rmse = float(sequence_rmse(ekf, val_batch, soc0_val, val_rows).mean())
+        val_rmse = float(sequence_rmse(ekf, val_batch, val_rows).mean())
         history.append(
             {"epoch": epoch, "theta": theta.tolist(), "train_rmse": train_loss, "val_rmse": val_rmse}
         )
