@@ -39,7 +39,7 @@ nasa_folds() {
   for cell in "${CELLS[@]}"; do
     local dir="params/nasa/folds/$cell"
     "${DOSOC[@]}" identify --dataset nasa --test-cell "$cell" --name "nasa-lobo-$cell" -o "$dir/cell.yaml"
-    "${DOSOC[@]}" train qr --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --soc-bounds 0 1 \
+    "${DOSOC[@]}" train qr --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --soc-bounds 0 1 --init grid \
       -o "$dir/qr.yaml"
     residual --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --qr "$dir/qr.yaml" -o "$dir/residual.pt"
   done
@@ -47,7 +47,7 @@ nasa_folds() {
 
 nasa() {
   "${DOSOC[@]}" identify --dataset nasa --name nasa-18650 -o params/nasa/cell.yaml
-  "${DOSOC[@]}" train qr --dataset nasa --cell params/nasa/cell.yaml --soc-bounds 0 1 -o params/nasa/qr.yaml
+  "${DOSOC[@]}" train qr --dataset nasa --cell params/nasa/cell.yaml --soc-bounds 0 1 --init grid -o params/nasa/qr.yaml
   residual --dataset nasa --cell params/nasa/cell.yaml --qr params/nasa/qr.yaml -o params/nasa/residual.pt
 }
 

@@ -167,3 +167,17 @@ def test_mi_elm_refuses_records_without_reference(small):
         MiElm.fit(no_truth)
     with pytest.raises(ValueError, match="n_hidden"):
         MiElm.fit(SequenceBatch.from_records(small["train"][:2]), n_hidden=0)
+
+
+def test_sage_husa_starts_from_a_known_soc0_like_the_ekf(small):
+    profile = small["profile"]
+    records = [replace(r, soc0=float(r.soc_true[0])) for r in small["test"][:3]]
+    batch = SequenceBatch.from_records(records)
+    config = FilterConfig()
+    adaptive = run_sage_husa(profile, config, batch)
+    plain = run_ekf(BatchEkf.from_config(profile, config), batch)
+    np.testing.assert_allclose(adaptive.soc[:, 0], plain.soc[:, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(adaptive.soc[:, 0], batch.soc0, atol=2e-3)
+    filt = SageHusaEkf(profile, config)
+    filt.reset(batch.soc0, batch.soh, known=True)
+    np.testing.assert_array_equal(filt.ekf.state.p00, config.p0_known_soc)

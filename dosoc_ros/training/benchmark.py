@@ -94,6 +94,7 @@ def method_entry(method: Method) -> dict:
 
 
 def log(message: str, quiet: bool) -> None:
+    """A progress line on stderr (the benchmarks run for minutes)."""
     if not quiet:
         print(message, file=sys.stderr, flush=True)
 
@@ -164,6 +165,7 @@ def pipeline_method(
 
 
 def missing_method(name: str, reason: str) -> Method:
+    """A column without parameters: listed in every table as missing, with the reason."""
     return Method(name, None, reason, None)
 
 
@@ -172,7 +174,7 @@ def sage_husa_method(profile: CellProfile, config: FilterConfig) -> Method:
 
     def stream(one: SequenceBatch) -> None:
         filt = SageHusaEkf(profile, config)
-        filt.reset(filt.initial_soc(one), one.soh)
+        filt.reset(filt.initial_soc(one), one.soh, known=np.isfinite(one.known_soc0))
         dt = one.dt_s
         for k in range(one.n_steps):
             filt.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)

@@ -62,9 +62,13 @@ class SageHusaEkf:
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.n_seen = np.zeros(0, dtype=np.int64)
 
-    def reset(self, soc0: np.ndarray, soh: np.ndarray) -> None:
-        """Start every filter at ``soc0`` with the configured noise at its SOH."""
-        self.ekf.reset(soc0)
+    def reset(self, soc0: np.ndarray, soh: np.ndarray, known: np.ndarray | bool = False) -> None:
+        """Start every filter at ``soc0`` with the configured noise at its SOH.
+
+        ``known`` marks starts that are known rather than guessed from the OCV (the EKF then
+        starts with its small known-SOC variance).
+        """
+        self.ekf.reset(soc0, known=known)
         shape = self.ekf.state.soc.shape
         start = tuple(np.broadcast_to(q, shape).copy() for q in self.config.noise.covariances(soh))
         self._start = start
@@ -137,7 +141,10 @@ def run_sage_husa(
     ``soc0`` defaults to the EKF's start (known ``soc0``, else the OCV of the first sample).
     """
     filt = SageHusaEkf(profile, config, settings)
-    filt.reset(filt.initial_soc(batch) if soc0 is None else soc0, batch.soh)
+    if soc0 is None:
+        filt.reset(filt.initial_soc(batch), batch.soh, known=np.isfinite(batch.known_soc0))
+    else:
+        filt.reset(soc0, batch.soh)
     params = profile.effective(batch.temperature_c, batch.soh[:, None])
     dt = batch.dt_s
     mask = batch.mask
