@@ -47,6 +47,8 @@ class NasaSettings:
     cells: tuple[str, ...] = nasa.CELLS
     cycle_stride: int = 1
     qr_epochs: int = AdamSettings.max_epochs
+    #: Start of a Q/R fit made here: the grid, as ``scripts/train_params.sh`` (``--init grid``).
+    qr_init: str = "grid"
     identify_taus: int = len(DEFAULT_TAUS_S)
     quick: bool = False
 
@@ -56,7 +58,7 @@ class NasaSettings:
 
     @classmethod
     def quick_run(cls) -> NasaSettings:
-        return cls(cycle_stride=24, qr_epochs=2, identify_taus=3, quick=True)
+        return cls(cycle_stride=24, qr_epochs=2, qr_init="theta0", identify_taus=3, quick=True)
 
 
 def _thin(records: list[Record], stride: int) -> list[Record]:
@@ -91,7 +93,10 @@ def _fold_qr(
             bm.repo_relative(path),
             load_yaml_mapping(path, "Q/R file").get("seconds"),
         )
-    bm.log(f"benchmark: {path} missing, optimising Q/R ({settings.qr_epochs} epochs)", quiet)
+    bm.log(
+        f"benchmark: {path} missing, optimising Q/R ({settings.qr_epochs} epochs from {settings.qr_init})",
+        quiet,
+    )
     start = time.perf_counter()
     result = optimise_qr(
         profile,
@@ -99,6 +104,7 @@ def _fold_qr(
         _thin(fold.val, settings.cycle_stride),
         config=FilterConfig(soc_bounds=NASA_SOC_BOUNDS),
         settings=AdamSettings(max_epochs=settings.qr_epochs),
+        init=settings.qr_init,
     )
     config = FilterConfig(NoiseModel(result.theta), NASA_SOC_BOUNDS)
     return config, "optimised by the benchmark (not shipped)", time.perf_counter() - start

@@ -40,6 +40,14 @@ def _figure(
     return fig, fig.subplots(rows, cols, squeeze=False, **kwargs)
 
 
+def _legend_below(fig: Figure, ax) -> None:
+    """One legend under the whole figure, so it never hides data."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(
+        handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), 4), fontsize=8
+    )
+
+
 def _save(fig: Figure, path: Path) -> str:
     """Render, reduce to a 256-colour palette (a third of the size, same look) and write atomically."""
     rendered = io.BytesIO()
@@ -126,7 +134,7 @@ def traces(
             ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("SOC (%)")
     axes[1, 0].set_ylabel("SOC error (%)")
-    axes[0, 0].legend(fontsize=7)
+    _legend_below(fig, axes[0, 0])
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
@@ -175,7 +183,7 @@ def nasa_per_battery(report: dict, path: Path) -> str:
     ax.set_ylabel("RMSE (%)")
     ax.set_title("NASA LOBO: RMSE per held-out battery (Table 3)")
     ax.grid(alpha=0.3, axis="y", which="both")
-    ax.legend(fontsize=7, ncol=2)
+    _legend_below(fig, ax)
     return _save(fig, path)
 
 
@@ -190,7 +198,7 @@ def nasa_per_cycle(run: bm.BenchmarkRun, path: Path) -> str:
         ax.set_yscale("log")
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].set_ylabel("RMSE (%)")
-    axes[0, 0].legend(fontsize=7)
+    _legend_below(fig, axes[0, 0])
     return _save(fig, path)
 
 

@@ -36,8 +36,15 @@ def fmt_sig(value: float | None, digits: int = 3) -> str:
 
 
 def fmt_p(value: float | None) -> str:
-    """A p-value in scientific notation (3 significant digits)."""
-    return DASH if value is None else f"{value:.3g}"
+    """A p-value with 3 significant digits; one below double precision shows as a bound."""
+    if value is None:
+        return DASH
+    return "< 1e-300" if value < 1e-300 else f"{value:.3g}"
+
+
+def _p_clause(value: float) -> str:
+    shown = fmt_p(value)
+    return f"p {shown}" if shown.startswith("<") else f"p = {shown}"
 
 
 def table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -81,14 +88,14 @@ def _targets(report: dict) -> list[str]:
     return ["", "## Targets (issue 3)", "", *table(["Target", "Measured", "Status"], rows)]
 
 
-def _friedman_line(friedman: dict, label: str) -> str:
+def _friedman_line(friedman: dict, label: str, unit: str = "scenarios") -> str:
     result = friedman["result"]
     if result is None:
         missing = ", ".join(friedman["missing"]) or "none"
         return f"{label}: not computed ({friedman['reason']}; missing: {missing})."
     return (
-        f"{label} over {', '.join(result['methods'])} ({result['n_blocks']} scenarios): "
-        f"chi2 = {result['chi2']:.4f}, p = {fmt_p(result['p_value'])}, "
+        f"{label} over {', '.join(result['methods'])} ({result['n_blocks']} {unit}): "
+        f"chi2 = {result['chi2']:.4f}, {_p_clause(result['p_value'])}, "
         f"Kendall's W = {result['kendall_w']:.3f}."
     )
 
@@ -139,7 +146,7 @@ def _paper_reduction(numbers: dict, method: str) -> float:
     return round(float(bm.reduction_pct(numbers[method]["rmse_pct"], numbers[bm.EKF]["rmse_pct"])), 1)
 
 
-def _pairwise(section: dict, title: str, with_paper: bool) -> list[str]:
+def _pairwise(section: dict, title: str, with_paper: bool, unit: str = "scenario") -> list[str]:
     lines = ["", f"## {title}", ""]
     if not section["comparisons"]:
         return [*lines, f"Not computed: {section['reason']}."]
@@ -160,7 +167,7 @@ def _pairwise(section: dict, title: str, with_paper: bool) -> list[str]:
             row += [fmt(ref.get("reduction_pct"), 1), fmt(ref.get("rank_biserial")), fmt_p(ref.get("p_holm"))]
         rows.append(row)
     note = (
-        f"Two-sided Wilcoxon signed-rank tests on per-scenario RMSE, Holm correction over these "
+        f"Two-sided Wilcoxon signed-rank tests on per-{unit} RMSE, Holm correction over these "
         f"{len(rows)} comparisons; r_rb > 0 means {section['reference']} errs less."
     )
     return [*lines, *table(header, rows), "", note]
@@ -369,11 +376,12 @@ def nasa_markdown(report: dict, figures: list[str]) -> str:
         "Cycles of one battery are not independent and four batteries are too few for inference "
         "(section 2.5), so these pool all held-out cycles only to describe consistency.",
         "",
-        _friedman_line(stats["friedman"], "Friedman test").replace("scenarios", "cycles"),
+        _friedman_line(stats["friedman"], "Friedman test", unit="cycles"),
         *_pairwise(
             stats["pairwise"],
-            f"Wilcoxon tests over held-out cycles ({stats['pairwise']['reference']})",
+            f"Wilcoxon tests over held-out cycles: {stats['pairwise']['reference']} against each method",
             False,
+            unit="cycle",
         ),
         *_fold_sources(report["folds"]),
         *_figures(figures),
