@@ -135,6 +135,7 @@ def test_a_truncated_file_is_refused(tmp_path, features):
             load_residual(path)
 
 
+@pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")
 def test_files_that_are_not_dosoc_torchscript_models_are_refused(tmp_path, features):
     text = tmp_path / "notes.pt"
     text.write_text("not a model\n")

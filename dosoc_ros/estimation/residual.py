@@ -250,6 +250,8 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
         raise FileFormatError(f"{what}: window must be a positive integer, got {window!r}")
     if not isinstance(clip, int | float) or not 0.0 < clip < 1.0:
         raise FileFormatError(f"{what}: clip bound must be in (0, 1), got {clip!r}")
+    if not isinstance(metadata.get("training", {}), dict):
+        raise FileFormatError(f"{what}: the training record must be a JSON object")
     stored = {}
     for attr in ("format_version", "feature_names", "window", "clip"):
         try:

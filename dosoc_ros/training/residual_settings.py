@@ -1,6 +1,9 @@
 """Settings of the residual network and its training, without importing torch.
 
-The command line reads its defaults from here, so ``dosoc --help`` stays fast.
+The command line reads its defaults from here, so ``dosoc --help`` stays fast. The paper
+gives the network, optimiser and schedule; ``stride``, ``val_stride`` and ``batch_size`` are
+this project's, measured on the synthetic benchmark: stride 5 and 10 reached the same
+internal-validation residual RMSE (0.328 %), and stride 10 trains in about half the time.
 """
 
 from __future__ import annotations
@@ -24,8 +27,8 @@ class ResidualSettings:
     min_learning_rate: float = 1e-5
     patience: int = 15
     batch_size: int = 64
-    stride: int = 5
-    val_stride: int = 5
+    stride: int = 10
+    val_stride: int = 10
     seed: int = 0
     threads: int = 1
 
