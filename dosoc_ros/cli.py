@@ -14,7 +14,7 @@ from dosoc_ros import __version__
 from dosoc_ros.files import FileFormatError
 
 #: Subcommand modules, in the order ``dosoc --help`` lists them.
-COMMANDS = ("estimate", "identify", "train", "data", "profile", "bag", "benchmark")
+COMMANDS = ("estimate", "identify", "train", "data", "profile", "bag", "benchmark", "bench")
 
 
 class UsageError(Exception):

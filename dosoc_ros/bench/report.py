@@ -1,0 +1,158 @@
+"""The bench result as JSON and as a Markdown table with targets and the paper's figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from dosoc_ros.bench.targets import check_all
+from dosoc_ros.files import atomic_write_text
+
+JSON_NAME = "bench.json"
+MARKDOWN_NAME = "bench.md"
+
+#: Rows of the figures table: label, path in ``figures``, unit.
+ROWS = (
+    ("EKF step, 1 cell", ("ekf_step_us_per_cell_sample", "1"), "us/cell-sample"),
+    ("EKF step, 64 cells", ("ekf_step_us_per_cell_sample", "64"), "us/cell-sample"),
+    ("EKF step, 1024 cells", ("ekf_step_us_per_cell_sample", "1024"), "us/cell-sample"),
+    ("residual, 1 cell", ("residual_ms_per_step", "1"), "ms/step"),
+    ("residual, 64 cells", ("residual_ms_per_step", "64"), "ms/step"),
+    ("residual, 1024 cells", ("residual_ms_per_step", "1024"), "ms/step"),
+    ("residual, 1024 cells, all cores", ("residual_ms_per_step_all_cores", "1024"), "ms/step"),
+    ("offline DO-EKFRes (Pipeline.run)", ("offline_pipeline_us_per_sample",), "us/sample"),
+    ("train qr", ("train_qr_s",), "s"),
+)
+
+
+def _at(figures: dict, path: tuple[str, ...]) -> dict | None:
+    node = figures
+    for key in path:
+        node = node.get(key) if isinstance(node, dict) else None
+    return node if isinstance(node, dict) else None
+
+
+def _num(value: float | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+
+
+def figures_table(figures: dict) -> list[str]:
+    """The timing figures: median, interquartile range, range and repeats."""
+    lines = [
+        "| figure | median | IQR | min - max | repeats | unit |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, path, unit in ROWS:
+        f = _at(figures, path)
+        if f is None:
+            lines.append(f"| {label} | missing | | | | {unit} |")
+            continue
+        lines.append(
+            f"| {label} | {_num(f['median'])} | {_num(f['q1'])} - {_num(f['q3'])} | "
+            f"{_num(f['min'])} - {_num(f['max'])} | {f['repeats']} | {unit} |"
+        )
+    return lines
+
+
+def ros_table(ros: dict) -> list[str]:
+    """Latency percentiles, the sustained rate and peak RSS; the error when ROS did not run."""
+    if "error" in ros:
+        return ["ROS end to end: **not measured**:", "", "```", ros["error"], "```"]
+    lines = [
+        "| ROS end to end | p50 | p99 | p99 per block (min - max) | max | samples (lost) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, key in (
+        ("1 cell, 10 Hz", "cell_latency_10hz_ms"),
+        (f"{ros['pack_cells']}-cell pack, 10 Hz", "pack_latency_10hz_ms"),
+    ):
+        f = ros[key]
+        blocks = (
+            f"{_num(f.get('p99_block_min'))} - {_num(f.get('p99_block_max'))} ({f.get('blocks', 0)} blocks)"
+        )
+        lines.append(
+            f"| {label} (ms) | {_num(f.get('p50'))} | {_num(f.get('p99'))} | {blocks} | "
+            f"{_num(f.get('max'))} | {f.get('samples', 0)} ({f['lost']}) |"
+        )
+    rate = ros["cell_max_rate_hz"]
+    lines += [
+        "",
+        f"Highest single-cell rate with no sample lost over {rate['duration_s']:g} s: "
+        f"**{_num(rate['value'])} Hz**.",
+        "",
+        "| node process | peak RSS (MiB) |",
+        "| --- | --- |",
+    ]
+    lines += [f"| {k} | {_num(v)} |" for k, v in ros["peak_rss_mb"].items() if k != "max"]
+    return lines
+
+
+def _ratio(target: dict) -> str:
+    """How far from the limit: measured / limit for upper limits, limit / measured for lower ones."""
+    if target["ratio"] is None:
+        return "-"
+    if target["op"] == ">=":
+        return f"limit / measured = {target['ratio']:.2f}"
+    return f"measured / limit = {target['ratio']:.2f}"
+
+
+def targets_table(targets: list[dict]) -> list[str]:
+    """One row per target: measured, limit, pass/miss and by how much."""
+    lines = ["| target | measured | limit | status | by how much |", "| --- | --- | --- | --- | --- |"]
+    for t in targets:
+        ratio = _ratio(t)
+        lines.append(
+            f"| {t['target']} | {_num(t['value'])} {t['unit']} | {t['op']} {_num(t['limit'])} {t['unit']} | "
+            f"{t['status']} | {ratio} |"
+        )
+    return lines
+
+
+def paper_table(paper: list[dict]) -> list[str]:
+    """The paper's figures beside the measured ones, with the speed-up."""
+    lines = ["| figure | paper | here | paper / here |", "| --- | --- | --- | --- |"]
+    for p in paper:
+        speedup = "-" if p["speedup"] is None else f"{p['speedup']:.1f}x"
+        lines.append(
+            f"| {p['name']} | {_num(p['paper'])} {p['unit']} | {_num(p['value'])} {p['unit']} | {speedup} |"
+        )
+    return lines
+
+
+def machine_line(m: dict) -> str:
+    """Cores, threads and load: what the figures depend on."""
+    return (
+        f"Machine: {m['cpu_count']} cores (os.cpu_count), torch {m['torch']} with {m['torch_threads']} "
+        f"thread(s) (all-cores row: {m['torch_threads_all_cores']}), load average "
+        f"{m['load_average_1min']:.2f} at start, {m['platform']}, Python {m['python']}. Each figure is "
+        "the median over repeats with its spread; timings depend on the machine's load."
+    )
+
+
+def markdown(result: dict) -> str:
+    """The whole report: figures, ROS, targets, the paper."""
+    title = "# dosoc bench" + (
+        " (quick run: sizes cut for CI, figures not meaningful)" if result["quick"] else ""
+    )
+    lines = [title, "", machine_line(result["machine"]), "", *figures_table(result["figures"]), ""]
+    lines += ros_table(result["figures"].get("ros", {"error": "absent"}))
+    lines += ["", "## Targets", "", *targets_table(result["targets"])]
+    lines += ["", "## The paper", "", *paper_table(result["paper"])]
+    return "\n".join(lines) + "\n"
+
+
+def complete(result: dict) -> dict:
+    """``result`` with its target and paper rows."""
+    targets, paper = check_all(result["figures"])
+    return {**result, "targets": targets, "paper": paper}
+
+
+def write_report(result: dict, out_dir: Path) -> list[Path]:
+    """Write ``bench.json`` and ``bench.md`` into ``out_dir``, each atomically."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [
+        atomic_write_text(out_dir / JSON_NAME, json.dumps(result, indent=1, allow_nan=False) + "\n"),
+        atomic_write_text(out_dir / MARKDOWN_NAME, markdown(result)),
+    ]

@@ -1,0 +1,76 @@
+"""Residual inference cost: milliseconds per time step, one batched forward pass for all cells.
+
+The model is the shipped TorchScript file when there is one, else a freshly initialised
+network of the paper's architecture (2x32 BiLSTM, attention, Dense 128/64/1), saved and
+loaded back as TorchScript so the timed code is the file path the nodes take. Inputs are
+real DO-EKF feature windows of the synthetic scenarios.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+
+#: Cell counts of the issue.
+CELL_COUNTS = (1, 64, 1024)
+
+
+def residual_model(shipped: Path, workdir: Path, features: np.ndarray) -> tuple[ResidualCorrector, str]:
+    """The shipped model at ``shipped`` if it exists, else a fresh one written under ``workdir``."""
+    from dosoc_ros.estimation.residual import ResidualNet, fit_scaling, load_residual, save_residual
+    from dosoc_ros.training.residual_settings import ResidualSettings
+    from dosoc_ros.training.train_residual import torch_settings
+
+    if shipped.is_file():
+        return load_residual(shipped), str(shipped)
+    settings = ResidualSettings()
+    with torch_settings(settings.threads, settings.seed):
+        net = ResidualNet(
+            *fit_scaling(features),
+            window=settings.window,
+            clip=settings.clip,
+            hidden=settings.hidden,
+            layers=settings.layers,
+            head=settings.head,
+        )
+    path = save_residual(workdir / "residual_untrained.pt", net, {"note": "untrained, for dosoc bench"})
+    return load_residual(path), f"untrained network of the paper's architecture ({shipped} absent)"
+
+
+def feature_windows(pipeline: Pipeline, records: list[Record], window: int, n_windows: int) -> np.ndarray:
+    """``n_windows`` causal feature windows ``(n, window, 14)`` of the DO-EKF on ``records``."""
+    features = Pipeline(pipeline.profile, pipeline.config).run(SequenceBatch.from_records(records)).features
+    ends = np.arange(window - 1, features.shape[1])
+    seq = np.arange(n_windows) % features.shape[0]
+    end = ends[(np.arange(n_windows) * 7) % len(ends)]
+    return np.stack([features[s, e - window + 1 : e + 1] for s, e in zip(seq, end, strict=True)])
+
+
+def ms_per_step(model: ResidualCorrector, windows: np.ndarray) -> float:
+    """One timed ``correct`` call on all ``windows`` (one time step of that many cells), ms."""
+    start = time.perf_counter()
+    model.correct(windows)
+    return 1e3 * (time.perf_counter() - start)
+
+
+def measure(
+    model: ResidualCorrector, windows: np.ndarray, repeats: int, cell_counts=CELL_COUNTS
+) -> dict[str, list[float]]:
+    """Per cell count, ``repeats`` ms-per-step figures at the model's thread count."""
+    out = {}
+    for n_cells in cell_counts:
+        batch = np.ascontiguousarray(windows[:n_cells])
+        ms_per_step(model, batch)
+        out[str(n_cells)] = [ms_per_step(model, batch) for _ in range(repeats)]
+    return out
+
+
+def all_cores_threads() -> int:
+    """The thread count of the all-cores figure: every core the machine reports."""
+    return os.cpu_count() or 1

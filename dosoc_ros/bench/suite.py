@@ -1,0 +1,218 @@
+"""Every bench measurement in order, with the settings of a full or a quick run.
+
+A full run uses the issue's sizes (30 validation scenarios, the paper's 160-epoch ``train qr``,
+60 s ROS runs); a quick run shrinks each so the whole bench takes seconds, for CI, which
+checks that every figure is produced, not its value.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
+from dosoc_ros.bench.timing import summary
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data import synthetic
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.features import N_FEATURES
+from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
+from dosoc_ros.paths import params_dir
+
+#: Cells of the pack whose latency is measured.
+PACK_CELLS = 96
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """Sizes of one bench run."""
+
+    quick: bool
+    repeats: int
+    #: Repeats of the slowest figures (1024-cell residual passes).
+    big_repeats: int
+    ekf_steps: int
+    offline_scenarios: int
+    offline_repeats: int
+    qr_repeats: int
+    qr_epochs: int | None
+    latency_s: float
+    search_s: float
+    search_start_hz: float
+    search_max_hz: float
+    search_refine: int
+
+    @classmethod
+    def full(cls, repeats: int = 5) -> BenchSettings:
+        return cls(
+            False,
+            repeats,
+            repeats,
+            300,
+            30,
+            min(repeats, 3),
+            min(repeats, 3),
+            None,
+            60.0,
+            60.0,
+            125.0,
+            4000.0,
+            3,
+        )
+
+    @classmethod
+    def quick_run(cls, repeats: int = 3) -> BenchSettings:
+        return cls(True, repeats, 1, 20, 2, 1, 1, 2, 2.0, 1.0, 200.0, 800.0, 1)
+
+
+def machine(torch_threads: int) -> dict:
+    """What the figures depend on: cores, threads, interpreter and library versions."""
+    import torch
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch_threads,
+        "torch_threads_all_cores": residual_step.all_cores_threads(),
+        "load_average_1min": os.getloadavg()[0],
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+    }
+
+
+def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
+    """Run every measurement; ``figures`` holds the numbers, ``details`` what produced them."""
+    folder = params_dir() / "synthetic"
+    pipeline = load_pipeline(str(folder / "cell.yaml"), str(folder / "qr.yaml"))
+    say("synthetic split (150 scenarios)")
+    split = synthetic.make_split()
+    figures: dict = {}
+    details: dict = {"settings": asdict(settings)}
+    with tempfile.TemporaryDirectory(prefix="dosoc_bench_") as tmp:
+        workdir = Path(tmp)
+        say("EKF step")
+        raw = ekf_step.measure(pipeline, split.final_val, settings.repeats, settings.ekf_steps)
+        figures["ekf_step_us_per_cell_sample"] = {n: summary(v) for n, v in raw.items()}
+        details["ekf_step"] = {"steps_per_repeat": settings.ekf_steps, "call": "BatchEkf.step (numpy)"}
+
+        say("residual inference")
+        model, source = _residual(pipeline, split, workdir / "model", folder)
+        windows = residual_step.feature_windows(pipeline, split.final_val, model.window, 1024)
+        raw = residual_step.measure(model, windows, settings.repeats, cell_counts=(1, 64))
+        raw |= residual_step.measure(model, windows, settings.big_repeats, cell_counts=(1024,))
+        figures["residual_ms_per_step"] = {n: summary(v) for n, v in raw.items()}
+        all_cores = _with_threads(model, residual_step.all_cores_threads())
+        raw = residual_step.measure(all_cores, windows, settings.big_repeats, cell_counts=(1024,))
+        figures["residual_ms_per_step_all_cores"] = {n: summary(v) for n, v in raw.items()}
+        details["residual"] = {"model": source, "torch_threads": model.threads}
+
+        say("offline DO-EKFRes pipeline")
+        full = Pipeline(pipeline.profile, pipeline.config, model)
+        records = split.final_val[: settings.offline_scenarios]
+        values, what = offline_pipeline.measure(full, records, settings.offline_repeats)
+        figures["offline_pipeline_us_per_sample"] = summary(values)
+        details["offline_pipeline"] = {**what, "model": source, "torch_threads": model.threads}
+
+        say("train qr" + (f" ({settings.qr_epochs} epochs)" if settings.qr_epochs else " (paper's settings)"))
+        values, what = train_qr.measure(
+            CellProfile.load(folder / "cell.yaml"), split, settings.qr_repeats, settings.qr_epochs
+        )
+        figures["train_qr_s"] = summary(values)
+        details["train_qr"] = what
+
+        say("ROS end to end (node processes over DDS)")
+        try:
+            ros = ros_pipeline.run(_ros_specs(settings, model.window), workdir / "ros", Path(model.path))
+            figures["ros"] = ros_figures(ros, settings.repeats)
+            details["ros"] = _ros_details(ros)
+        except ros_pipeline.RosBenchError as exc:
+            figures["ros"] = {"error": str(exc)}
+        return {"machine": machine(model.threads), "figures": figures, "details": details}
+
+
+def _residual(pipeline: Pipeline, split: synthetic.SyntheticSplit, workdir: Path, folder: Path):
+    """The shipped residual model, or a fresh one scaled on DO-EKF features of training scenarios."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    batch = SequenceBatch.from_records(split.train[:8])
+    features = Pipeline(pipeline.profile, pipeline.config).run(batch).features
+    return residual_step.residual_model(folder / "residual.pt", workdir, features.reshape(-1, N_FEATURES))
+
+
+def _with_threads(model, threads: int):
+    """The same scripted model, correcting with ``threads`` torch threads."""
+    from dosoc_ros.estimation.residual import ResidualModel
+
+    return ResidualModel(model.module, model.metadata, model.path, threads)
+
+
+def _ros_specs(settings: BenchSettings, window: int) -> list[ros_pipeline.PipelineSpec]:
+    latency = {"name": "latency_10hz", "kind": "latency", "rate_hz": 10.0, "duration_s": settings.latency_s}
+    search = {
+        "name": "max_rate",
+        "kind": "search",
+        "start_hz": settings.search_start_hz,
+        "max_hz": settings.search_max_hz,
+        "refine_steps": settings.search_refine,
+        "duration_s": settings.search_s,
+    }
+    cell_samples = 2000 if settings.quick else 9000
+    return [
+        ros_pipeline.PipelineSpec("cell", 1, cell_samples, window + 10, 100.0, (latency, search)),
+        ros_pipeline.PipelineSpec("pack", PACK_CELLS, 1000, window + 10, 50.0, (latency,)),
+    ]
+
+
+def latency_figure(run: dict, blocks: int) -> dict:
+    """p50, p99 and max of one fixed-rate run, with the p99 of each of ``blocks`` equal parts."""
+    lat = np.asarray(run["latency_ms"], dtype=np.float64)
+    if lat.size == 0:
+        return {"samples": 0, "sent": run["sent"], "lost": run["lost"]}
+    parts = [p for p in np.array_split(lat, max(1, min(blocks, lat.size))) if p.size]
+    block_p99 = [float(np.percentile(p, 99)) for p in parts]
+    q1, p50, q3, p99 = np.percentile(lat, [25, 50, 75, 99])
+    return {
+        "p50": float(p50),
+        "p99": float(p99),
+        "q1": float(q1),
+        "q3": float(q3),
+        "max": float(lat.max()),
+        "p99_block_min": min(block_p99),
+        "p99_block_max": max(block_p99),
+        "blocks": len(parts),
+        "samples": int(lat.size),
+        "sent": run["sent"],
+        "lost": run["lost"],
+        "achieved_rate_hz": run["achieved_rate_hz"],
+    }
+
+
+def ros_figures(ros: dict, blocks: int) -> dict:
+    """The ROS figures of the probe's results: latencies, sustained rate, peak RSS."""
+    pipes = ros["pipelines"]
+    search = pipes["cell"]["max_rate"]
+    rss = {key: value for key, value in ros["peak_rss_mb"].items() if value is not None}
+    return {
+        "cell_latency_10hz_ms": latency_figure(pipes["cell"]["latency_10hz"], blocks),
+        "pack_latency_10hz_ms": latency_figure(pipes["pack"]["latency_10hz"], blocks),
+        "pack_cells": PACK_CELLS,
+        "cell_max_rate_hz": {"value": search["max_rate_hz"], "duration_s": search["duration_s"]},
+        "peak_rss_mb": {**rss, "max": max(rss.values()) if rss else None},
+    }
+
+
+def _ros_details(ros: dict) -> dict:
+    pipes = ros["pipelines"]
+    return {
+        "rate_trials": pipes["cell"]["max_rate"]["trials"],
+        "warmup": {name: pipe["warmup"] for name, pipe in pipes.items()},
+        "node_exit_codes": ros["exit_codes"],
+        "domain_id": ros["domain_id"],
+    }

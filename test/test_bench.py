@@ -1,0 +1,68 @@
+"""`dosoc bench --quick` produces every figure (finite), target row and table, with real nodes over DDS.
+
+Values are not checked: timings on a shared machine vary. This runs the node executables as
+processes on a private, loopback-only ROS domain, like the full bench.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from dosoc_ros.bench.report import JSON_NAME, MARKDOWN_NAME, ROWS
+from dosoc_ros.bench.targets import PAPER, TARGETS, lookup
+from dosoc_ros.cli import main
+
+pytest.importorskip("rclpy")
+pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.timeout(300)]
+
+SUMMARY_KEYS = ("median", "q1", "q3", "min", "max")
+LATENCY_KEYS = ("p50", "p99", "q1", "q3", "max", "p99_block_min", "p99_block_max")
+
+
+def _finite(figures: dict, *path: str) -> float:
+    value = lookup(figures, path)
+    assert value is not None and math.isfinite(value), f"{'/'.join(path)} = {value!r}"
+    return value
+
+
+@pytest.fixture(scope="module")
+def quick_bench(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    code = main(["bench", "--quick", "--repeats", "2", "-o", str(out), "--quiet"])
+    return code, json.loads((out / JSON_NAME).read_text()), (out / MARKDOWN_NAME).read_text()
+
+
+def test_quick_bench_produces_every_figure(quick_bench):
+    code, result, _ = quick_bench
+    assert code == 0
+    figures = result["figures"]
+    for _, path, _ in ROWS:
+        for key in SUMMARY_KEYS:
+            _finite(figures, *path, key)
+        assert lookup(figures, (*path, "repeats")) >= 1
+    for n in ("1", "64"):
+        assert figures["residual_ms_per_step"][n]["repeats"] == 2
+    for pipeline in ("cell", "pack"):
+        for key in LATENCY_KEYS:
+            _finite(figures, "ros", f"{pipeline}_latency_10hz_ms", key)
+        run = figures["ros"][f"{pipeline}_latency_10hz_ms"]
+        assert run["samples"] == run["sent"] > 0 and run["lost"] == 0  # 10 Hz: nothing lost
+    assert _finite(figures, "ros", "cell_max_rate_hz", "value") > 0
+    rss = figures["ros"]["peak_rss_mb"]
+    assert set(rss) == {f"{p}/{n}" for p in ("cell", "pack") for n in ("ekf_node", "residual_node")} | {"max"}
+    assert all(0 < v < 1e5 for v in rss.values())
+    assert result["machine"]["cpu_count"] >= 1 and result["machine"]["torch_threads"] >= 1
+    assert all(code == 0 for code in result["details"]["ros"]["node_exit_codes"].values())
+
+
+def test_quick_bench_checks_every_target_and_paper_figure(quick_bench):
+    _, result, markdown = quick_bench
+    assert [t["target"] for t in result["targets"]] == [t.name for t in TARGETS]
+    assert all(t["status"] in ("pass", "miss") and t["ratio"] > 0 for t in result["targets"])
+    assert all(p["speedup"] > 0 for p in result["paper"]) and len(result["paper"]) == len(PAPER)
+    for name in [t.name for t in TARGETS] + [p.name for p in PAPER] + [label for label, _, _ in ROWS]:
+        assert name in markdown
+    assert "quick run" in markdown

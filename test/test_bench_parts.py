@@ -1,0 +1,89 @@
+"""The bench's ROS-free parts: summaries, the rate search, target checks, the pack stream."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dosoc_ros.bench.rate_search import SearchSettings, search_rate
+from dosoc_ros.bench.report import markdown, targets_table
+from dosoc_ros.bench.stream_data import load_stream, pack_stream, save_stream
+from dosoc_ros.bench.suite import latency_figure
+from dosoc_ros.bench.targets import Target, check_all, lookup
+from dosoc_ros.bench.timing import scaled, summary
+from dosoc_ros.data.synthetic import reference_profile
+
+
+def test_summary_is_median_quartiles_and_range():
+    s = summary([5.0, 1.0, 3.0, 2.0, 4.0])
+    assert s == {"median": 3.0, "q1": 2.0, "q3": 4.0, "min": 1.0, "max": 5.0, "repeats": 5}
+    assert scaled(s, 1e3)["max"] == 5000.0 and scaled(s, 1e3)["repeats"] == 5
+    with pytest.raises(ValueError):
+        summary([])
+
+
+@pytest.mark.parametrize("limit_hz", [130.0, 480.0, 777.0, 2500.0])
+def test_rate_search_brackets_the_limit(limit_hz):
+    settings = SearchSettings(start_hz=100.0, max_hz=4000.0, refine_steps=6, duration_s=1.0)
+    best, trials = search_rate(lambda rate: rate <= limit_hz, settings)
+    assert best <= limit_hz
+    assert limit_hz - best < 0.1 * limit_hz + settings.resolution_hz
+    assert all(ok == (rate <= limit_hz) for rate, ok in trials)
+
+
+def test_rate_search_goes_down_when_the_start_fails_and_stops_at_the_ceiling():
+    down = SearchSettings(start_hz=400.0, max_hz=4000.0, refine_steps=2, duration_s=1.0)
+    best, trials = search_rate(lambda rate: rate <= 120.0, down)
+    assert trials[0] == (400.0, False) and 100.0 <= best <= 120.0
+    assert search_rate(lambda rate: False, down)[0] is None
+    ceiling = SearchSettings(start_hz=100.0, max_hz=300.0, refine_steps=3, duration_s=1.0)
+    best, trials = search_rate(lambda rate: True, ceiling)
+    assert best == 300.0 and [r for r, _ in trials] == [100.0, 200.0, 300.0]
+    with pytest.raises(ValueError):
+        SearchSettings(start_hz=500.0, max_hz=100.0, refine_steps=1, duration_s=1.0)
+
+
+def test_targets_pass_miss_and_missing_with_the_ratio():
+    at_most = Target("t", ("a", "median"), 10.0, "us")
+    at_least = Target("r", ("rate",), 500.0, "Hz", at_least=True)
+    assert at_most.check({"a": {"median": 5.0}})["status"] == "pass"
+    row = at_most.check({"a": {"median": 25.0}})
+    assert row["status"] == "miss" and row["ratio"] == pytest.approx(2.5)
+    assert at_most.check({"a": {"error": "x"}})["status"] == "missing"
+    assert at_most.check({"a": {"median": float("nan")}})["status"] == "missing"
+    row = at_least.check({"rate": 250.0})
+    assert row["status"] == "miss" and row["ratio"] == pytest.approx(2.0)
+    assert lookup({"a": {"b": True}}, ("a", "b")) is None
+    assert "miss" in "\n".join(targets_table([row]))
+
+
+def test_missing_ros_figures_are_reported_not_hidden():
+    figures = {"ros": {"error": "ROS bench failed: probe exited 1"}}
+    targets, paper = check_all(figures)
+    assert {t["status"] for t in targets} == {"missing"}
+    assert all(p["speedup"] is None for p in paper)
+    machine = {"cpu_count": 2, "torch": "x", "torch_threads": 1, "torch_threads_all_cores": 2}
+    machine |= {"load_average_1min": 1.0, "platform": "p", "python": "3"}
+    text = markdown(
+        {"quick": False, "machine": machine, "figures": figures, "targets": targets, "paper": paper}
+    )
+    assert "not measured" in text and "probe exited 1" in text
+
+
+def test_latency_figure_percentiles_and_blocks():
+    lat = list(np.arange(1.0, 101.0))
+    fig = latency_figure({"latency_ms": lat, "sent": 102, "lost": 2, "achieved_rate_hz": 10.0}, blocks=4)
+    assert fig["p50"] == pytest.approx(50.5) and fig["max"] == 100.0 and fig["samples"] == 100
+    assert fig["blocks"] == 4 and fig["p99_block_min"] < fig["p99_block_max"] <= 100.0
+    assert fig["lost"] == 2
+
+
+def test_pack_stream_shares_the_current_stays_in_the_ocv_range_and_round_trips(tmp_path):
+    stream = pack_stream(8, 1800)
+    assert stream["current_a"].shape == (1800,) and stream["voltage_v"].shape == (1800, 8)
+    assert abs(stream["current_a"].mean()) < 0.02  # charge-neutral up to sensor noise
+    ocv = reference_profile().ocv
+    assert ocv.v_min < stream["voltage_v"].min() and stream["voltage_v"].max() < ocv.v_max
+    assert np.ptp(stream["voltage_v"][0]) > 0.005  # cells differ
+    back = load_stream(save_stream(tmp_path / "s.npz", stream))
+    assert all(np.array_equal(back[k], stream[k]) for k in stream)
