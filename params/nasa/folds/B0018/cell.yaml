@@ -1,0 +1,26 @@
+# Written by: dosoc identify --dataset nasa --test-cell B0018 --name nasa-lobo-B0018 -o params/nasa/folds/B0018/cell.yaml
+# Revision: 7f6be28541e9387b572368e906d1755dde6883e1+dirty  (2026-12-13T09:13:26+00:00)
+# Fitted on: {'dataset': 'nasa', 'test_cell': 'B0018', 'cells': ['B0005', 'B0006', 'B0007']}
+# Voltage fit RMSE: 28.5 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0)
+capacity_ah: 2.0
+r0_ohm: 0.07835978676
+r1_ohm: 0.1387463662
+c1_farad: 4137.257449
+temp_coeff_v_per_c: 0.0
+t_ref_c: 25.0
+ocv_soc: [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75,
+  0.8, 0.85, 0.9, 0.95, 0.98, 1.0]
+ocv_v: [3.41706502, 3.531984842, 3.704364575, 3.835047715, 3.889230839, 3.922660642, 3.946777814, 3.966394582,
+  3.983305097, 3.99895789, 4.014738342, 4.031555408, 4.049613098, 4.068619783, 4.087892636, 4.106755602,
+  4.123610073, 4.137901755, 4.153478652, 4.153478652, 4.153478652, 4.164348786, 4.198382172]
+k_r0_age: 1.835427099
+k_r1_age: 1.226864712
+k_c1_age: 0.0
+k_q_age: 1.0
+k_r0_low_t: 0.0
+k_r0_high_t: 0.0
+k_r1_low_t: 0.0
+k_r1_high_t: 0.0
+k_q_low_t: 0.0
+name: nasa-lobo-B0018
+description: Identified from 402 records by dosoc identify (fit RMSE 28.5 mV).
