@@ -12,6 +12,18 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def clip(x, low, high, xp=np):
+    """``xp.clip(x, low, high)`` (``high`` may be None); for numpy as two ufuncs, same values.
+
+    ``np.clip``'s Python wrapper costs several times a ufunc call, more than the arithmetic
+    of one EKF step for one cell: this is the hot path of the nodes.
+    """
+    if xp is not np:
+        return xp.clip(x, low, high)
+    low_clipped = np.maximum(x, low)
+    return low_clipped if high is None else np.minimum(low_clipped, high)
+
+
 @dataclass(frozen=True)
 class OcvTable:
     """An OCV(SOC) lookup table with strictly increasing SOC and non-decreasing voltage."""
@@ -63,8 +75,8 @@ class OcvTable:
         ``xp`` is the array namespace of ``soc`` (numpy, or torch for autograd).
         """
         knots, volts, slopes = self._tables(xp)
-        soc = xp.clip(soc, self.soc[0], self.soc[-1])
-        idx = xp.clip(xp.searchsorted(knots, soc, side="right") - 1, 0, len(self._slopes) - 1)
+        soc = clip(soc, self.soc[0], self.soc[-1], xp)
+        idx = clip(xp.searchsorted(knots, soc, side="right") - 1, 0, len(self._slopes) - 1, xp)
         slope = slopes[idx]
         return volts[idx] + slope * (soc - knots[idx]), slope
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.cell.ocv import OcvTable
+from dosoc_ros.cell.ocv import OcvTable, clip
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
 _REQUIRED = (
@@ -117,8 +117,8 @@ class CellProfile:
         hot = np.maximum(temperature_c - self.t_ref_c, 0.0)
         cold, hot, d = np.broadcast_arrays(cold, hot, d)
         low, high = _TEMP_FACTOR_RANGE
-        g_r0 = np.clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high)
-        g_r1 = np.clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high)
+        g_r0 = clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high)
+        g_r1 = clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high)
         return EffectiveParams(
             r0_ohm=self.r0_ohm * (1.0 + self.k_r0_age * d) * g_r0,
             r1_ohm=self.r1_ohm * (1.0 + self.k_r1_age * d) * g_r1,

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from array_api_compat import array_namespace
 
+from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile, EffectiveParams
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.noise import NoiseModel
@@ -57,8 +58,8 @@ class EkfState:
 
     @property
     def soc_std(self) -> np.ndarray:
-        xp = array_namespace(self.p00)
-        return xp.sqrt(xp.clip(self.p00, 0.0, None))
+        xp = _namespace(self.p00)
+        return xp.sqrt(clip(self.p00, 0.0, None, xp))
 
     def is_valid(self) -> np.ndarray:
         """Finite state and a positive semi-definite covariance, per sequence."""
@@ -180,9 +181,9 @@ class BatchEkf:
         if s is None:
             raise RuntimeError("BatchEkf.reset() must be called before the first step")
         lo, hi = self.soc_bounds
-        xp = array_namespace(s.soc, q_soc)
+        xp = _namespace(s.soc, q_soc)
         a = xp.exp(-dt_s / (params.r1_ohm * params.c1_farad))
-        soc_p = xp.clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi)
+        soc_p = clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi, xp)
         vrc_p = a * s.vrc_v + (1.0 - a) * params.r1_ohm * current_a
         p00 = s.p00 + q_soc
         p01 = a * s.p01
@@ -201,7 +202,7 @@ class BatchEkf:
         s_var = h0 * ph0 - ph1 + r
         k0 = ph0 / s_var
         k1 = ph1 / s_var
-        soc_u = xp.clip(soc_p + k0 * innov, lo, hi)
+        soc_u = clip(soc_p + k0 * innov, lo, hi, xp)
         vrc_u = vrc_p + k1 * innov
 
         a00 = 1.0 - k0 * h0
@@ -233,6 +234,17 @@ class BatchEkf:
             innovation_v=innov,
             innovation_var_v2=s_var,
         )
+
+
+def _namespace(*arrays):
+    """numpy itself for numpy arrays, else their array-API namespace (torch for autograd).
+
+    The array-API wrappers of numpy cost more than the arithmetic of a step for one cell;
+    numpy's own functions give the same values.
+    """
+    if all(isinstance(a, np.ndarray) for a in arrays):
+        return np
+    return array_namespace(*arrays)
 
 
 def iterate_ekf(
