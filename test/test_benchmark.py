@@ -39,7 +39,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 def _tiny_residual(path: Path, profile, config, train, val) -> None:
     result = residual_training.train_residual(profile, config, train, val, TINY)
-    save_residual(path, result.net, result.summary(TINY))
+    save_residual(path, result.net, {**result.summary(TINY), "qr_theta": config.noise.theta.tolist()})
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_quick_synthetic_benchmark_writes_every_table_figure_and_field(params, t
         assert entry["rmse"]["mean_pct"] >= entry["mae"]["mean_pct"] - 1e-12
     assert report["methods"][bm.DO_EKFRES]["trainable_parameters"] > 3
     assert report["methods"][bm.MI_ELM]["trainable_parameters"] == 200
-    assert report["methods"][bm.DO_EKFRES]["source"].endswith("synthetic/residual.pt")
+    assert report["methods"][bm.DO_EKFRES]["source"].endswith("synthetic/residual.pt")  # no warning
 
     for key, k in (("table1", 3), ("table4", 5)):
         result = report[key]["friedman"]["result"]
@@ -110,7 +110,7 @@ def test_quick_synthetic_benchmark_writes_every_table_figure_and_field(params, t
         assert _finite(report[key]["reductions_pct"][bm.DO_EKFRES][bm.EKF])
     for key, ref in (("table5", bm.DO_EKFRES), ("table5_do_ekf", bm.DO_EKF)):
         comparisons = report[key]["comparisons"]
-        assert {c["other"] for c in comparisons} == set(names) - {ref}
+        assert {c["other"] for c in comparisons} == set(names) - {ref, bm.DO_EKFRES}
         for c in comparisons:
             assert c["method"] == ref and c["n_pairs"] == 6
             assert -1.0 <= c["rank_biserial"] <= 1.0 and c["p_value"] <= c["p_holm"] <= 1.0
@@ -178,7 +178,10 @@ def test_quick_nasa_benchmark_writes_table3_per_fold_sources_and_figures(params,
     assert nominal > 5.0 * macro["Coulomb (previous-cycle capacity)"]["rmse_mean_pct"]
     for cell, fold in report["folds"].items():
         assert cell not in fold["train_cells"] and len(fold["train_cells"]) == 3
-        assert fold["methods"][bm.DO_EKFRES]["source"].endswith(f"folds/{cell}/residual.pt")
+        source = fold["methods"][bm.DO_EKFRES]["source"]
+        assert f"folds/{cell}/residual.pt" in source
+        # B0018's model learnt the shipped DO-EKF, not the one the benchmark fits there: flagged.
+        assert ("WARNING: trained on the DO-EKF" in source) == (cell == "B0018")
     assert "identified by the benchmark" in report["folds"]["B0018"]["cell_profile"]
     assert "optimised by the benchmark" in report["folds"]["B0018"]["qr"]
     assert report["folds"]["B0005"]["qr"].endswith("folds/B0005/qr.yaml")
@@ -235,3 +238,13 @@ def test_a_broken_parameter_file_stops_the_benchmark_with_a_clear_error(params, 
     (bad / "synthetic" / "qr.yaml").write_text("theta: [1, 2]\n")
     assert main(["benchmark", "synthetic", "--quick", "-o", str(out), "--params", str(bad), "--quiet"]) == 2
     assert "qr.yaml" in capsys.readouterr().err
+
+
+def test_a_residual_model_of_another_filter_is_flagged(params):
+    config = FilterConfig.load(params / "synthetic" / "qr.yaml")
+    pipeline_of = lambda res: None  # noqa: E731  (only the method's source is checked)
+    same = bm.load_residual_method(params / "synthetic" / "residual.pt", config, pipeline_of)
+    assert "WARNING" not in same.source and same.trainable_parameters > 3
+    other = FilterConfig(NoiseModel(config.noise.theta + 1.0))
+    flagged = bm.load_residual_method(params / "synthetic" / "residual.pt", other, pipeline_of)
+    assert "WARNING: trained on the DO-EKF with theta" in flagged.source

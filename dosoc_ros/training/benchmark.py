@@ -239,18 +239,27 @@ def residual_parameters(residual: ResidualCorrector) -> int | None:
 
 
 def load_residual_method(
-    path: Path, pipeline_of: Callable[[ResidualCorrector], Pipeline], theta_size: int
+    path: Path, config: FilterConfig, pipeline_of: Callable[[ResidualCorrector], Pipeline]
 ) -> Method:
-    """DO-EKFRes from a residual model file, or missing (with the reason) when there is none."""
+    """DO-EKFRes from a residual model file, or missing (with the reason) when there is none.
+
+    A model records the Q/R it learnt the residual of; one trained on another DO-EKF is run
+    but flagged in its source, since its corrections belong to a different filter.
+    """
     if not path.is_file():
         return missing_method(DO_EKFRES, f"no residual model at {repo_relative(path)}; not trained yet")
     from dosoc_ros.estimation.residual import load_residual  # torch only when a model exists
 
     residual = load_residual(str(path))
+    theta = np.asarray(config.noise.theta, dtype=np.float64)
     n_net = residual_parameters(residual)
-    trainable = None if n_net is None else theta_size + n_net
+    trainable = None if n_net is None else theta.size + n_net
+    source = repo_relative(path)
+    trained_on = getattr(residual, "metadata", {}).get("training", {}).get("qr_theta")
+    if trained_on is not None and (len(trained_on) != theta.size or not np.allclose(trained_on, theta)):
+        source += f" (WARNING: trained on the DO-EKF with theta {np.round(trained_on, 3).tolist()})"
     seconds = getattr(residual, "training_seconds", None)
-    return pipeline_method(DO_EKFRES, pipeline_of(residual), repo_relative(path), trainable, seconds)
+    return pipeline_method(DO_EKFRES, pipeline_of(residual), source, trainable, seconds)
 
 
 def repo_relative(path: Path) -> str:

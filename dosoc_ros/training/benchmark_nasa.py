@@ -124,7 +124,7 @@ def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quie
     methods = [
         bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
         bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        bm.load_residual_method(folder / "residual.pt", lambda res: Pipeline(profile, config, res), n_theta),
+        bm.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
         bm.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
         bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"),
         bm.sage_husa_method(profile, theta0),

@@ -94,7 +94,7 @@ def build_methods(params: Path, split: synthetic.SyntheticSplit, settings: Synth
         bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
         bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
         bm.load_residual_method(
-            params / "synthetic" / "residual.pt", lambda res: Pipeline(profile, config, res), n_theta
+            params / "synthetic" / "residual.pt", config, lambda res: Pipeline(profile, config, res)
         ),
         bm.sage_husa_method(profile, theta0),
         bm.mi_elm_method(
@@ -135,7 +135,9 @@ def run_synthetic(params: Path, settings: SyntheticSettings, quiet: bool = False
         "table1": comparison_tables(scores, bm.TABLE1_METHODS),
         "table4": comparison_tables(scores, bm.TABLE4_METHODS),
         "table5": bm.pairwise_table(scores, bm.DO_EKFRES, tuple(m.name for m in methods)),
-        "table5_do_ekf": bm.pairwise_table(scores, bm.DO_EKF, tuple(m.name for m in methods)),
+        "table5_do_ekf": bm.pairwise_table(
+            scores, bm.DO_EKF, tuple(m.name for m in methods if m.name != bm.DO_EKFRES)
+        ),
         "table6": timing,
         "settings": settings.__dict__,
         "paper": {

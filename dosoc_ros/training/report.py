@@ -133,11 +133,12 @@ def _synthetic_method_rows(
 
 
 def _reduction_line(reductions: dict, reference: str, paper_numbers: dict[str, float]) -> str:
+    """Our reductions of ``reference`` against the methods the paper reports one for."""
     parts = []
-    for other, value in reductions.get(reference, {}).items():
+    for other, paper_value in paper_numbers.items():
+        value = reductions.get(reference, {}).get(other)
         shown = f"{fmt(value, 1)} %" if value is not None else "missing"
-        extra = f" (paper {paper_numbers[other]} %)" if other in paper_numbers else ""
-        parts.append(f"{shown} vs {other}{extra}")
+        parts.append(f"{shown} vs {other} (paper {paper_value} %)")
     return f"RMSE reduction of {reference}: " + "; ".join(parts) + "."
 
 
@@ -307,7 +308,9 @@ def synthetic_markdown(report: dict, figures: list[str]) -> str:
         f"p < {paper.FRIEDMAN_TABLE4['p_value_below']}."
         " Coulomb counting is not in the paper's comparison and is not ranked.",
         *_pairwise(report["table5"], "Table 5: DO-EKFRes against each method", with_paper=True),
-        *_pairwise(report["table5_do_ekf"], "Table 5b: DO-EKF against each method (not in the paper)", False),
+        *_pairwise(
+            report["table5_do_ekf"], "Table 5b: DO-EKF against each baseline (not in the paper)", False
+        ),
         *_timing(report),
         *_sources(report["methods"]),
         *_figures(figures),
