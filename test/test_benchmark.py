@@ -162,8 +162,7 @@ def test_quick_nasa_benchmark_writes_table3_per_fold_sources_and_figures(params,
     for cell, rows in report["table3"]["cells"].items():
         assert set(rows) == set(methods), cell
         for row in rows.values():
-            assert len(row["per_cycle_rmse_pct"]) == len(row["cycles"]) == report["folds"][cell]["n_test"]
-            assert all(name.startswith(cell) for name in row["cycles"])  # only the held-out cell is tested
+            assert len(row["per_cycle_rmse_pct"]) == report["folds"][cell]["n_test"]
             assert (
                 _finite(row["rmse_mean_pct"])
                 and _finite(row["rmse_std_pct"])
@@ -178,6 +177,8 @@ def test_quick_nasa_benchmark_writes_table3_per_fold_sources_and_figures(params,
     assert nominal > 5.0 * macro["Coulomb (previous-cycle capacity)"]["rmse_mean_pct"]
     for cell, fold in report["folds"].items():
         assert cell not in fold["train_cells"] and len(fold["train_cells"]) == 3
+        assert len(fold["test_cycles"]) == fold["n_test"]
+        assert all(name.startswith(cell) for name in fold["test_cycles"])  # only the held-out cell is tested
         source = fold["methods"][bm.DO_EKFRES]["source"]
         assert f"folds/{cell}/residual.pt" in source
         # B0018's model learnt the shipped DO-EKF, not the one the benchmark fits there: flagged.

@@ -157,6 +157,7 @@ def run_nasa(params: Path, settings: NasaSettings, quiet: bool = False) -> bm.Be
             "n_fit": len(_thin(fold.fit, settings.cycle_stride)),
             "n_val": len(_thin(fold.val, settings.cycle_stride)),
             "n_test": test.n_sequences,
+            "test_cycles": list(test.names),
             "methods": {m.name: bm.method_entry(m) for m in methods},
         }
         for m in methods:
@@ -181,7 +182,7 @@ def table3(evaluations: list[tuple[str, SequenceBatch, bm.Scores]]) -> dict:
     """Per battery: mean +- std over cycles of RMSE and mean MAE; then the macro average."""
     cells: dict[str, dict] = {}
     per_cycle: dict[str, dict[str, list]] = {}
-    for cell, batch, scores in evaluations:
+    for cell, _, scores in evaluations:
         rows = {}
         for name in METHOD_ORDER:
             if name not in scores.rmse:
@@ -191,8 +192,7 @@ def table3(evaluations: list[tuple[str, SequenceBatch, bm.Scores]]) -> dict:
                 "rmse_mean_pct": float(rmse.mean()),
                 "rmse_std_pct": float(rmse.std(ddof=1)) if len(rmse) > 1 else 0.0,
                 "mae_mean_pct": float(mae.mean()),
-                "per_cycle_rmse_pct": [float(v) for v in rmse],
-                "cycles": list(batch.names),
+                "per_cycle_rmse_pct": [round(float(v), 6) for v in rmse],
             }
             per_cycle.setdefault(name, {"rmse": [], "mae": [], "groups": []})
             per_cycle[name]["rmse"] += list(rmse)

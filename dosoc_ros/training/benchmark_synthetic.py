@@ -159,8 +159,8 @@ def method_entries(methods: list[bm.Method], scores: bm.Scores) -> dict[str, dic
         if m.available:
             entry["rmse"] = bm.summary(scores.rmse[m.name])
             entry["mae"] = bm.summary(scores.mae[m.name])
-            entry["per_sequence_rmse_pct"] = [100.0 * float(v) for v in scores.rmse[m.name]]
-            entry["per_sequence_mae_pct"] = [100.0 * float(v) for v in scores.mae[m.name]]
+            entry["per_sequence_rmse_pct"] = [round(100.0 * float(v), 6) for v in scores.rmse[m.name]]
+            entry["per_sequence_mae_pct"] = [round(100.0 * float(v), 6) for v in scores.mae[m.name]]
         entries[m.name] = entry
     return entries
 

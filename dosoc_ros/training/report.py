@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +64,15 @@ def _json_default(value: object) -> object:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+#: A JSON list of numbers only, as ``json.dumps(indent=...)`` spreads it over many lines.
+_NUMBER_LIST = re.compile(r"\[\s+((?:-?[\d.eE+-]+,\s+)*-?[\d.eE+-]+)\s+\]")
+
+
 def write_json(report: dict, path: Path) -> Path:
-    return atomic_write_text(path, json.dumps(report, indent=1, default=_json_default) + "\n")
+    """Indented JSON with each list of numbers on one line (per-scenario errors stay readable)."""
+    text = json.dumps(report, indent=1, default=_json_default)
+    text = _NUMBER_LIST.sub(lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
+    return atomic_write_text(path, text + "\n")
 
 
 def _header(report: dict, title: str) -> list[str]:
