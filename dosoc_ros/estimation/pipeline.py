@@ -101,10 +101,27 @@ class FeatureWindow:
 
     def __init__(self, residual: ResidualCorrector | None, n_cells: int):
         self.residual = residual
+        self.n_cells = n_cells
         self.features = FeatureState.zeros(n_cells)
-        w = residual.window if residual is not None else 1
-        self.window = np.zeros((n_cells, w, N_FEATURES))
+        self.length = residual.window if residual is not None else 1
+        # A ring without np.roll (which copies every window each sample): each sample is
+        # written at ``head`` and ``head + length``, so a cell's last ``length`` samples are
+        # always the contiguous slice ``[head, head + length)`` of its row, oldest first.
+        self._ring = np.zeros((n_cells, 2 * self.length, N_FEATURES))
+        self.head = np.zeros(n_cells, dtype=np.int64)
         self.filled = np.zeros(n_cells, dtype=np.int64)
+
+    @property
+    def window(self) -> np.ndarray:
+        """Every cell's last ``length`` feature rows, oldest first, ``(n_cells, length, 14)``."""
+        return self.windows_of(np.arange(self.n_cells))
+
+    def windows_of(self, cells: np.ndarray) -> np.ndarray:
+        """The windows of the given cells, oldest sample first (a view when they are aligned)."""
+        heads = self.head[cells]
+        if len(cells) == self.n_cells and np.all(heads == heads[0]):
+            return self._ring[:, heads[0] : heads[0] + self.length]
+        return self._ring[np.asarray(cells)[:, None], heads[:, None] + np.arange(self.length)]
 
     def reset(self, which: np.ndarray) -> None:
         """Begin a new record for the cells in ``which``: features and window start empty."""
@@ -122,16 +139,22 @@ class FeatureWindow:
         ekf_out: EkfOutput,
         active: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(correction, window_full)`` per cell after one sample of the ``active`` cells."""
+        """``(correction, window_full)`` per cell after one sample of the ``active`` cells.
+
+        The residual model runs once per call, on the windows of every full, active cell.
+        """
         feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
-        self.window[active] = np.roll(self.window[active], -1, axis=1)
-        self.window[active, -1] = feats[active]
-        self.filled = np.where(active, np.minimum(self.filled + 1, self.window.shape[1]), self.filled)
-        full = self.filled >= self.window.shape[1]
+        cells = np.flatnonzero(active)
+        pos = self.head[cells]
+        self._ring[cells, pos] = feats[cells]
+        self._ring[cells, pos + self.length] = feats[cells]
+        self.head[cells] = (pos + 1) % self.length
+        self.filled[cells] = np.minimum(self.filled[cells] + 1, self.length)
+        full = self.filled >= self.length
         correction = np.zeros(len(full))
         if self.residual is not None and np.any(full & active):
             idx = np.flatnonzero(full & active)
-            correction[idx] = self.residual.correct(self.window[idx])
+            correction[idx] = self.residual.correct(self.windows_of(idx))
         return correction, full
 
 
@@ -157,11 +180,22 @@ class OnlineEstimator:
     def filled(self) -> np.ndarray:
         return self.windows.filled
 
-    def start_record(self, which: np.ndarray, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0) -> None:
-        """Begin a new record (a discharge cycle) for the cells in ``which``."""
+    def start_record(
+        self,
+        which: np.ndarray,
+        soc0: np.ndarray,
+        vrc0_v: np.ndarray | float = 0.0,
+        known: np.ndarray | bool = False,
+    ) -> None:
+        """Begin a new record (a discharge cycle) for the cells in ``which``.
+
+        ``known`` marks cells whose ``soc0`` is known rather than guessed from the OCV (they
+        start with the small variance ``p0_known_soc``, as :meth:`BatchEkf.reset` gives them).
+        """
         which = np.asarray(which, dtype=bool)
         state = self.ekf.state
-        fresh = self.ekf.reset(np.broadcast_to(soc0, (self.n_cells,)), vrc0_v)
+        shape = (self.n_cells,)
+        fresh = self.ekf.reset(np.broadcast_to(soc0, shape), vrc0_v, known=np.broadcast_to(known, shape))
         if state is not None:
             self.ekf.state = EkfState(
                 *(
