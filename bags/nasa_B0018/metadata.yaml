@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
   custom_data:
     dosoc_ros.source: NASA PCoE battery data set, cell B0018, discharge cycles 1-20
     dosoc_ros.dosoc_ros_version: 0.1.0
-    dosoc_ros.git_revision: 8681b4f6da4735e90b2c315c14e8fbc945839f4c+dirty
-    dosoc_ros.created_utc: '2026-12-13T08:42:01+00:00'
+    dosoc_ros.git_revision: 7f6be28541e9387b572368e906d1755dde6883e1+dirty
+    dosoc_ros.created_utc: '2026-12-13T09:12:50+00:00'
     dosoc_ros.command: dosoc bag from-nasa --cell B0018 --cycles 1-20 -o bags/nasa_B0018 --overwrite
   ros_distro: jazzy

@@ -5,6 +5,9 @@ sign: current negative on discharge; unmeasured fields NaN) and one ``battery/so
 message (BatteryState with ``percentage`` = reference SOC, ``capacity`` = the cycle's
 measured capacity) per sample. Stamps and log times are the cycle's start time from the
 NASA index (taken as UTC) plus ``time_s``, so the cycles keep their real spacing in time.
+Every cycle follows a completed CC-CV charge (``soc0`` = 1), so its rest samples before the
+discharge current starts report ``power_supply_status`` FULL, which is what makes the EKF
+node start the cycle known full.
 It needs rclpy (the messages are built and serialized by the same code the nodes use).
 """
 
@@ -55,16 +58,17 @@ def _ros():
         from rclpy.serialization import serialize_message
 
         from dosoc_ros.ros import messages, qos, topics
+        from dosoc_ros.ros.charge_status import full_rest_mask
         from dosoc_ros.ros.recorder_node import offered_qos
     except ImportError as exc:
         raise FileFormatError(
             f"bag from-nasa needs rclpy (pip install -r requirements-ros.txt): {exc}"
         ) from exc
-    return serialize_message, messages, qos, topics, offered_qos
+    return serialize_message, messages, qos, topics, offered_qos, full_rest_mask
 
 
 def run_from_nasa(args: argparse.Namespace) -> int:
-    serialize_message, messages, qos, topics, offered_qos = _ros()
+    serialize_message, messages, qos, topics, offered_qos, full_rest_mask = _ros()
     records = nasa.load_cell(args.cell)
     wanted = parse_range(args.cycles, len(records))
     starts = cycle_start_ns(args.cell)
@@ -83,9 +87,15 @@ def run_from_nasa(args: argparse.Namespace) -> int:
     for cycle in wanted:
         rec = records[cycle - 1]
         stamps = starts[cycle] + (rec.time_s * 1e9).round().astype("int64")
+        full = full_rest_mask(rec.current_a, rec.soc0)
         for k, stamp in enumerate(stamps.tolist()):
             meas = messages.measurement_to_msg(
-                stamp, rec.current_a[k], rec.voltage_v[k], rec.temperature_c[k], frame_id=args.cell
+                stamp,
+                rec.current_a[k],
+                rec.voltage_v[k],
+                rec.temperature_c[k],
+                frame_id=args.cell,
+                full=bool(full[k]),
             )
             writer.write(measurement, stamp, serialize_message(meas))
             meas.percentage = float(rec.soc_true[k])

@@ -1,9 +1,13 @@
-"""``cell_sim_node``: a simulated or replayed cell publishing ``battery/measurement``.
+"""``cell_sim_node``: a simulated or replayed cell (or pack) publishing ``battery/measurement``.
 
 Publishes BatteryState with voltage, current (ROS sign: negative on discharge) and
 temperature, ``header.stamp`` = the sample time, every unmeasured field NaN; and the truth
 (``percentage`` = reference or true SOC) on ``battery/soc_truth`` with the same stamp, for
-evaluation only: no estimator subscribes to it.
+evaluation only: no estimator subscribes to it. A synthetic pack (``n_cells`` > 1, a series
+string with a seeded cell-to-cell spread) publishes one BatteryState per sample with
+``cell_voltage[]``/``cell_temperature[]``, or with ``measurement_mode: cell_topics`` one
+per cell on ``battery/cell_<i>/measurement``; its truth is the lowest cell's SOC, with the
+true cell voltages in ``cell_voltage[]``.
 
 A fixed-rate timer on the node clock (so ``use_sim_time`` works) publishes every sample that
 is due: the playback clock runs ``rate_factor`` times faster than the node clock, at most
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64
@@ -24,9 +29,17 @@ from dosoc_ros.data import nasa
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, qos, topics
 from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
-from dosoc_ros.ros.sim_sources import CURRENT_SOURCES, NasaSource, SensorErrors, SimSample, SyntheticSource
+from dosoc_ros.ros.sim_sources import (
+    CURRENT_SOURCES,
+    CellSpread,
+    NasaSource,
+    SensorErrors,
+    SimSample,
+    SyntheticSource,
+)
 
 SOURCES = ("nasa", "synthetic")
+MEASUREMENT_MODES = ("pack", "cell_topics")
 
 PARAMETERS = [
     ParamSpec("source", "nasa", "nasa: replay NASA cycles; synthetic: step the ECM live", choices=SOURCES),
@@ -58,6 +71,17 @@ PARAMETERS = [
     ParamSpec("sample_period_s", 1.0, "synthetic: simulated seconds between samples", low=1e-3, high=3600.0),
     ParamSpec("soc0", 0.9, "synthetic: SOC of a rested cell at the start of every record", low=0.0, high=1.0),
     ParamSpec("soh", 1.0, "synthetic: the cell's state of health", low=0.05, high=1.5),
+    ParamSpec("n_cells", 1, "synthetic: cells of a series pack", low=1, high=1024),
+    ParamSpec(
+        "measurement_mode",
+        "pack",
+        "pack: one BatteryState per sample (cell_voltage[] for a pack); "
+        "cell_topics: one per cell on battery/cell_<i>/measurement",
+        choices=MEASUREMENT_MODES,
+    ),
+    ParamSpec("capacity_spread", 0.0, "synthetic pack: relative std of cell capacity", low=0.0, high=0.2),
+    ParamSpec("resistance_spread", 0.0, "synthetic pack: relative std of cell R0 and R1", low=0.0, high=0.2),
+    ParamSpec("soc0_spread", 0.0, "synthetic pack: std of the cells' initial SOC", low=0.0, high=0.2),
     ParamSpec("ambient_c", 25.0, "synthetic: ambient temperature, degC", low=-40.0, high=80.0),
     ParamSpec(
         "soc_floor",
@@ -104,6 +128,12 @@ class CellSimNode(Node):
             self.get_logger().fatal(f"cannot start: {exc}")
             raise
         self.measurement_pub = self.create_publisher(BatteryState, topics.MEASUREMENT, qos.stream_qos())
+        self.cell_pubs = []
+        if self.params["measurement_mode"] == "cell_topics":
+            self.cell_pubs = [
+                self.create_publisher(BatteryState, topics.cell_measurement(i), qos.stream_qos())
+                for i in range(self.params["n_cells"])
+            ]
         self.truth_pub = self.create_publisher(BatteryState, topics.SOC_TRUTH, qos.stream_qos())
         self.diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
@@ -123,6 +153,8 @@ class CellSimNode(Node):
     def _make_source(self) -> NasaSource | SyntheticSource:
         p = self.params
         if p["source"] == "nasa":
+            if p["n_cells"] != 1:
+                raise ValueError(f"n_cells={p['n_cells']}: a NASA replay is one cell; packs are synthetic")
             return NasaSource(p["nasa_cell"], p["first_cycle"], p["last_cycle"], p["record_gap_s"])
         errors = SensorErrors(
             p["voltage_noise_v"],
@@ -144,6 +176,8 @@ class CellSimNode(Node):
             current_file=str(resolve(p["current_file"])) if p["current_file"] else "",
             soc_floor=p["soc_floor"],
             record_gap_s=p["record_gap_s"],
+            n_cells=p["n_cells"],
+            spread=CellSpread(p["capacity_spread"], p["resistance_spread"], p["soc0_spread"]),
         )
 
     def on_command(self, msg: Float64) -> None:
@@ -157,7 +191,7 @@ class CellSimNode(Node):
         """Publish the samples that are due on the playback clock."""
         now_ns = self.get_clock().now().nanoseconds
         if self.start_ns is None:
-            if self.measurement_pub.get_subscription_count() < self.params["wait_for_subscribers"]:
+            if self._subscribers() < self.params["wait_for_subscribers"]:
                 return
             self.start_ns = now_ns
         play_s = (now_ns - self.start_ns) * 1e-9 * self.params["rate_factor"]
@@ -170,26 +204,56 @@ class CellSimNode(Node):
                 return
             self.publish_sample(self.source.take())
 
+    def _subscribers(self) -> int:
+        """Subscribers of the measurement topic (cell_topics: the fewest of any cell's topic)."""
+        if self.cell_pubs:
+            return min(pub.get_subscription_count() for pub in self.cell_pubs)
+        return self.measurement_pub.get_subscription_count()
+
     def publish_sample(self, sample: SimSample) -> None:
         stamp_ns = self.start_ns + sample.stamp_offset_ns
         frame = self.params["frame_id"]
-        msg = messages.measurement_to_msg(
-            stamp_ns, sample.current_a, sample.voltage_v, sample.temperature_c, frame
-        )
-        truth = messages.state_msg(
-            msg.header.stamp,
-            sample.soc_true,
-            sample.true_current_a,
-            sample.true_voltage_v,
-            sample.true_temperature_c,
-            sample.capacity_ah,
-            self._design_capacity_ah(),
-            frame_id=frame,
-        )
-        self.measurement_pub.publish(msg)
-        self.truth_pub.publish(truth)
+        if self.cell_pubs:
+            for pub, v, t in zip(self.cell_pubs, sample.voltage_v, sample.temperature_c, strict=True):
+                pub.publish(messages.measurement_to_msg(stamp_ns, sample.current_a, v, t, frame, sample.full))
+        elif sample.n_cells == 1:
+            self.measurement_pub.publish(
+                messages.measurement_to_msg(
+                    stamp_ns,
+                    sample.current_a,
+                    sample.voltage_v[0],
+                    sample.temperature_c[0],
+                    frame,
+                    sample.full,
+                )
+            )
+        else:
+            self.measurement_pub.publish(
+                messages.pack_measurement_to_msg(
+                    stamp_ns, sample.current_a, sample.voltage_v, sample.temperature_c, frame, sample.full
+                )
+            )
+        self.truth_pub.publish(self._truth_msg(stamp_ns, sample))
         self.published += 1
         self.published_in_period += 1
+
+    def _truth_msg(self, stamp_ns: int, sample: SimSample) -> BatteryState:
+        """The true SOC (of a pack: its lowest cell), with the true cell voltages of a pack."""
+        low = int(np.argmin(sample.soc_true))
+        truth = messages.state_msg(
+            messages.ns_to_stamp(stamp_ns),
+            float(sample.soc_true[low]),
+            sample.true_current_a,
+            float(np.sum(sample.true_voltage_v)),
+            float(np.max(sample.true_temperature_c)),
+            float(sample.capacity_ah[low]),
+            self._design_capacity_ah(),
+            frame_id=self.params["frame_id"],
+        )
+        if sample.n_cells > 1:
+            truth.cell_voltage = sample.true_voltage_v.tolist()
+            truth.cell_temperature = sample.true_temperature_c.tolist()
+        return truth
 
     def _design_capacity_ah(self) -> float:
         if isinstance(self.source, SyntheticSource):

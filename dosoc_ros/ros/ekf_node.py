@@ -1,10 +1,15 @@
 """``ekf_node``: the DO-EKF on live measurements (the same filter code as ``dosoc estimate``).
 
-Subscribes ``battery/measurement`` (BatteryState). Every accepted sample produces, with the
-measurement's stamp:
+Subscribes ``battery/measurement`` (BatteryState; a pack lists its cells in
+``cell_voltage[]``/``cell_temperature[]``), or with ``measurement_mode: cell_topics`` one
+BatteryState per cell on ``battery/cell_<i>/measurement``, joined by stamp
+(:mod:`dosoc_ros.ros.cell_sync`). Every cell of a pack is filtered in the same step;
+``pack_file`` gives cells their own profile, SOH and initial SOC
+(:mod:`dosoc_ros.ros.pack_file`). Every accepted sample produces, with the measurement's
+stamp:
 
-- ``battery/ekf/state`` (BatteryState): ``percentage`` = DO-EKF SOC, V/I/T copied, capacity
-  from the causal SOH;
+- ``battery/ekf/state`` (BatteryState): ``percentage`` = DO-EKF SOC (of a pack: its lowest
+  cell), V/I/T copied, capacity from the causal SOH;
 - ``battery/ekf/output`` (Float64MultiArray, layout in :data:`~dosoc_ros.ros.messages.EKF_COLUMNS`):
   one row per cell with the stamp, filter outputs (SOC, its std, V_rc, predicted voltage,
   innovation and its variance), SOH, the measured V, I (positive on discharge), T, the
@@ -33,10 +38,14 @@ from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, qos, topics
+from dosoc_ros.ros.cell_sync import PackSample, StampSync
 from dosoc_ros.ros.ekf_stream import EkfStream, StateMismatchError, StreamStep
+from dosoc_ros.ros.pack_file import PackSpec, load_pack_file
 from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
 
 CELL_COUNT_MISMATCH = "cell count mismatch"
+LATE_SAMPLE = "late for its stamp (already filtered without it)"
+MEASUREMENT_MODES = ("pack", "cell_topics")
 
 
 PARAMETERS = [
@@ -51,9 +60,28 @@ PARAMETERS = [
     ParamSpec(
         "n_cells",
         1,
-        "cells per measurement message (1: voltage/temperature; more: cell_voltage[])",
+        "cells of the pack (1: voltage/temperature; more: cell_voltage[]); with pack_file: its count",
         low=1,
         high=1024,
+    ),
+    ParamSpec(
+        "pack_file",
+        "",
+        "YAML with per-cell profile, SOH and initial SOC (dosoc_ros.ros.pack_file); empty: identical cells",
+    ),
+    ParamSpec(
+        "measurement_mode",
+        "pack",
+        "pack: one BatteryState per pack on battery/measurement; "
+        "cell_topics: one per cell on battery/cell_<i>/measurement",
+        choices=MEASUREMENT_MODES,
+    ),
+    ParamSpec(
+        "cell_sync_queue",
+        10,
+        "cell_topics: stamps waiting for missing cells; beyond this the oldest is filtered without them",
+        low=1,
+        high=10000,
     ),
     ParamSpec(
         "reinit_gap_s",
@@ -127,8 +155,21 @@ def load_filter_files(cell_file: str, qr_file: str) -> Pipeline:
     return pipeline
 
 
+def load_pack(pack_file: str, cell_file: str, n_cells: int, pipeline: Pipeline) -> PackSpec:
+    """The node's cells: the pack file's (count must match ``n_cells`` unless that is 1), else identical."""
+    if not pack_file:
+        return PackSpec.uniform(pipeline.profile, n_cells)
+    pack = load_pack_file(resolve(pack_file), default_cell_file=cell_file)
+    if n_cells not in (1, pack.n_cells):
+        raise FileFormatError(
+            f"pack file {resolve(pack_file)}: field cells lists {pack.n_cells} cells, "
+            f"parameter n_cells is {n_cells}"
+        )
+    return pack
+
+
 class EkfNode(Node):
-    """DO-EKF SOC of every measurement, with causal SOH and record tracking."""
+    """DO-EKF SOC of every measurement, with causal SOH and record tracking, for one cell or a pack."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("ekf_node", **kwargs)
@@ -136,6 +177,7 @@ class EkfNode(Node):
         p = self.params
         try:
             pipeline = load_filter_files(p["cell_file"], p["qr_file"])
+            pack = load_pack(p["pack_file"], p["cell_file"], p["n_cells"], pipeline)
         except (FileFormatError, OSError, ValueError) as exc:
             self.get_logger().fatal(f"cannot start: {exc}")
             raise
@@ -144,7 +186,12 @@ class EkfNode(Node):
             profile.ocv.v_min, profile.ocv.v_max, p["voltage_margin_v"], p["current_max_abs_a"]
         )
         self.stream = EkfStream(
-            pipeline, p["n_cells"], limits, p["reinit_gap_s"], fixed_soh=p["soh"] if p["soh"] > 0 else None
+            pipeline,
+            pack.n_cells,
+            limits,
+            p["reinit_gap_s"],
+            fixed_soh=p["soh"] if p["soh"] > 0 else None,
+            pack=pack,
         )
         self.counters = diagnostics.StreamCounters()
         self.state_note = "fresh start"
@@ -158,23 +205,37 @@ class EkfNode(Node):
         self.diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
         )
-        self.subscription = self.create_subscription(
-            BatteryState,
-            topics.MEASUREMENT,
-            self.on_measurement,
-            qos.measurement_subscription_qos(p["measurement_qos"]),
-        )
+        sub_qos = qos.measurement_subscription_qos(p["measurement_qos"])
+        self.sync: StampSync | None = None
+        if p["measurement_mode"] == "cell_topics":
+            self.sync = StampSync(pack.n_cells, p["cell_sync_queue"])
+            self.subscriptions_by_cell = [
+                self.create_subscription(
+                    BatteryState,
+                    topics.cell_measurement(i),
+                    lambda msg, cell=i: self.on_cell_measurement(cell, msg),
+                    sub_qos,
+                )
+                for i in range(pack.n_cells)
+            ]
+            where = f"{pack.n_cells} cell topics {self.subscriptions_by_cell[0].topic_name} ..."
+        else:
+            self.subscription = self.create_subscription(
+                BatteryState, topics.MEASUREMENT, self.on_measurement, sub_qos
+            )
+            where = self.subscription.topic_name
         self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)
         if p["state_file"] and p["state_save_period_s"] > 0:
             self.create_timer(p["state_save_period_s"], self.save_state)
+        cells = f"{pack.n_cells} cell(s), {len(self.stream.groups)} profile group(s)"
         self.get_logger().info(
-            f"DO-EKF on {self.subscription.topic_name}: cell {profile.name!r} "
-            f"from {resolve(p['cell_file'])}, Q/R {resolve(p['qr_file']) if p['qr_file'] else 'theta0'}; "
-            f"{self.state_note}"
+            f"DO-EKF on {where}: {cells}, cell {profile.name!r} "
+            f"from {resolve(p['cell_file'])}, Q/R {resolve(p['qr_file']) if p['qr_file'] else 'theta0'}"
+            f"{', pack ' + str(resolve(p['pack_file'])) if p['pack_file'] else ''}; {self.state_note}"
         )
 
     def on_measurement(self, msg: BatteryState) -> None:
-        """Screen and filter one measurement; publish the estimate if any cell accepted it."""
+        """Screen and filter one (pack) measurement; publish the estimate if any cell accepted it."""
         try:
             meas = messages.measurement_from_msg(msg)
         except ValueError as exc:
@@ -183,37 +244,62 @@ class EkfNode(Node):
         if meas.n_cells != self.stream.n_cells:
             self._reject_all(CELL_COUNT_MISMATCH)
             return
-        step = self.stream.step(meas.stamp_ns, meas.current_a, meas.voltage_v, meas.temperature_c)
+        self._process(meas, None, msg.header.frame_id)
+
+    def on_cell_measurement(self, cell: int, msg: BatteryState) -> None:
+        """One cell's measurement (cell_topics mode): filtered once every cell of its stamp is in."""
+        try:
+            meas = messages.measurement_from_msg(msg)
+        except ValueError as exc:
+            self.counters.count(False, f"malformed message ({exc})")
+            return
+        if meas.n_cells != 1:
+            self.counters.count(False, CELL_COUNT_MISMATCH)
+            return
+        released = self.sync.add(
+            cell,
+            meas.stamp_ns,
+            float(meas.current_a[0]),
+            float(meas.voltage_v[0]),
+            float(meas.temperature_c[0]),
+            bool(meas.full[0]),
+        )
+        if released is None:
+            self.counters.count(False, LATE_SAMPLE)
+            return
+        for sample in released:
+            self._process(_pack_measurement(sample), sample.present, msg.header.frame_id)
+
+    def _process(self, meas: messages.Measurement, present: np.ndarray | None, frame_id: str) -> None:
+        step = self.stream.step(
+            meas.stamp_ns, meas.current_a, meas.voltage_v, meas.temperature_c, meas.full, present
+        )
         for ok, reason, nis in zip(step.accepted, step.reasons, step.ekf.nis, strict=True):
             self.counters.count(bool(ok), reason, float(nis) if ok else None)
         if not step.accepted.any():
             return
-        if not self.stream.ekf_state.is_valid().all():
+        valid = self.stream.ekf_state.is_valid()
+        if not valid.all():
             self.get_logger().error("filter state became invalid; the next sample restarts the record")
-            self.stream.restart(~self.stream.ekf_state.is_valid())
+            self.stream.restart(~valid)
         self.last_step = step
-        frame_id = self.params["frame_id"] or msg.header.frame_id
-        self.output_pub.publish(self._output_msg(msg, step))
-        self.state_pub.publish(self._state_msg(msg, step, frame_id))
+        frame_id = self.params["frame_id"] or frame_id
+        self.output_pub.publish(self._output_msg(meas, step))
+        self.state_pub.publish(self._state_msg(meas, step, frame_id))
 
     def _reject_all(self, reason: str) -> None:
         for _ in range(self.stream.n_cells):
             self.counters.count(False, reason)
 
-    def _capacities(self, soh: np.ndarray) -> tuple[np.ndarray, float]:
-        profile = self.stream.pipeline.profile
-        capacity = profile.effective(np.full(len(soh), profile.t_ref_c), soh).q_eff_ah
-        return capacity, profile.capacity_ah
-
-    def _output_msg(self, msg: BatteryState, step: StreamStep) -> Float64MultiArray:
+    def _output_msg(self, meas: messages.Measurement, step: StreamStep) -> Float64MultiArray:
         n = self.stream.n_cells
-        meas = messages.measurement_from_msg(msg)
-        capacity, design = self._capacities(step.soh)
-        lo, hi = self.stream.pipeline.config.soc_bounds
+        sec, nanosec = divmod(meas.stamp_ns, messages.NS_PER_S)
+        capacity, design = self.stream.capacities()
+        lo, hi = self.stream.soc_bounds
         ekf = step.ekf
         columns = {
-            "stamp_sec": np.full(n, msg.header.stamp.sec),
-            "stamp_nanosec": np.full(n, msg.header.stamp.nanosec),
+            "stamp_sec": np.full(n, sec),
+            "stamp_nanosec": np.full(n, nanosec),
             "record_index": step.record_index,
             "accepted": step.accepted.astype(np.float64),
             "soc": ekf.soc,
@@ -228,30 +314,30 @@ class EkfNode(Node):
             "temperature_c": meas.temperature_c,
             "dt_s": step.dt_s,
             "capacity_ah": capacity,
-            "design_capacity_ah": np.full(n, design),
+            "design_capacity_ah": design,
             "soc_min": np.full(n, lo),
             "soc_max": np.full(n, hi),
         }
         return messages.ekf_output_msg(columns)
 
-    def _state_msg(self, msg: BatteryState, step: StreamStep, frame_id: str) -> BatteryState:
+    def _state_msg(self, meas: messages.Measurement, step: StreamStep, frame_id: str) -> BatteryState:
         """Pack view: the lowest SOC of the accepted cells (a string is limited by its weakest cell)."""
         idx = np.flatnonzero(step.accepted)
         cell = int(idx[np.argmin(step.ekf.soc[idx])])
-        capacity, design = self._capacities(step.soh)
-        meas = messages.measurement_from_msg(msg)
+        capacity, design = self.stream.capacities()
         out = messages.state_msg(
-            msg.header.stamp,
+            messages.ns_to_stamp(meas.stamp_ns),
             float(step.ekf.soc[cell]),
             float(meas.current_a[cell]),
-            msg.voltage,
-            msg.temperature,
+            meas.pack_voltage_v,
+            meas.pack_temperature_c,
             float(capacity[cell]),
-            design,
+            float(design[cell]),
             frame_id=frame_id,
         )
-        out.cell_voltage = list(msg.cell_voltage)
-        out.cell_temperature = list(msg.cell_temperature)
+        if self.stream.n_cells > 1:
+            out.cell_voltage = meas.voltage_v.tolist()
+            out.cell_temperature = meas.temperature_c.tolist()
         return out
 
     def diagnostic_status(self) -> diagnostics.DiagnosticStatus:
@@ -273,6 +359,22 @@ class EkfNode(Node):
                 "state": self.state_note,
             }
         )
+        if self.stream.n_cells > 1:
+            low = int(np.argmin(state.soc))
+            values.update(
+                {
+                    "n_cells": self.stream.n_cells,
+                    "profile_groups": len(self.stream.groups),
+                    "pack_soc": float(state.soc[low]),
+                    "pack_soc_cell": self.stream.pack.cells[low].cell_id,
+                    "soc_max_cell": float(np.max(state.soc)),
+                    "pack_file": str(resolve(self.params["pack_file"]))
+                    if self.params["pack_file"]
+                    else "none",
+                }
+            )
+        if self.sync is not None:
+            values["stamps_incomplete"] = self.sync.incomplete
         level, message = diagnostics.OK, "filtering"
         if c.accepted == 0:
             message = "waiting for measurements"
@@ -302,8 +404,8 @@ class EkfNode(Node):
             self.state_note = f"fresh start: state file {path} ignored ({exc})"
             self.get_logger().warning(self.state_note)
             return
-        if self.stream.fixed_soh is not None:
-            self.stream.soh[:] = self.stream.fixed_soh
+        fixed = np.isfinite(self.stream.cell_soh)
+        self.stream.soh[fixed] = self.stream.cell_soh[fixed]
         self.state_note = f"restored from {path} (record {int(self.stream.record_index[0])})"
 
     def save_state(self) -> None:
@@ -320,6 +422,20 @@ class EkfNode(Node):
         """Save the state, then destroy."""
         self.save_state()
         super().destroy_node()
+
+
+def _pack_measurement(sample: PackSample) -> messages.Measurement:
+    """A stamp's per-cell samples as one measurement: string voltage = sum, temperature = hottest."""
+    present = sample.present
+    return messages.Measurement(
+        sample.stamp_ns,
+        sample.current_a,
+        sample.voltage_v,
+        sample.temperature_c,
+        sample.full,
+        float(np.sum(sample.voltage_v[present])),
+        float(np.max(sample.temperature_c[present])),
+    )
 
 
 def main(args: list[str] | None = None) -> int:

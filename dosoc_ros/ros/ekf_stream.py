@@ -2,12 +2,21 @@
 
 Per cell: samples are screened (:mod:`dosoc_ros.data.screening`); a rejected sample leaves
 everything untouched. Records are cut from the stream: the first accepted sample, and every
-sample after a stamp gap longer than ``reinit_gap_s``, starts a new record (the cell rested,
-so the filter restarts from the OCV of that sample). A new record's SOH is the charge
-discharged in the previous record over the profile capacity
-(:func:`dosoc_ros.data.csv_table.causal_soh`, the rule of ``dosoc estimate``), unless a
-fixed SOH is given. Intervals are clipped to :data:`~dosoc_ros.data.records.MAX_DT_S`, as
-the core clips them. The filter is :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator`.
+sample after a stamp gap longer than ``reinit_gap_s``, starts a new record (the cell rested).
+A record starts at the cell's known ``soc0`` (pack file, first record only), else at the
+upper SOC bound with a known SOC when its first sample reports FULL (the charger
+terminated), else from the OCV of that sample. A new record's SOH is the cell's fixed SOH
+(pack file, or the node's ``soh``), else the charge discharged in the previous record over
+the profile capacity (:func:`dosoc_ros.data.csv_table.causal_soh`, the rule of ``dosoc
+estimate``). Intervals are clipped to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core
+clips them.
+
+Cells of a pack may have different profiles: cells that share an OCV table form a group
+with one :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` (one vectorised
+:class:`~dosoc_ros.estimation.ekf.BatchEkf`), whose profile holds each cell's other
+parameters as arrays (:mod:`dosoc_ros.ros.stacked_profile`). A pack whose cells differ in
+capacity, resistances or aging coefficients is therefore one vectorised step; only cells
+with different OCV tables add a step each.
 
 The state (filter, SOH, record bookkeeping, last stamp) round-trips through a plain
 mapping (:meth:`EkfStream.state_dict`), which the node saves as YAML.
@@ -24,10 +33,15 @@ from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.ekf import EkfOutput, EkfState
 from dosoc_ros.estimation.pipeline import OnlineEstimator, Pipeline
+from dosoc_ros.ros.pack_file import PackSpec
+from dosoc_ros.ros.stacked_profile import profile_groups
 
 NS_PER_S = 1_000_000_000
 STATE_VERSION = 1
 _EKF_FIELDS = tuple(EkfState.__dataclass_fields__)
+_OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)
+#: Reason of a cell that has no sample for a stamp (per-cell topics: its message never came).
+MISSING = "no sample for this stamp"
 
 
 class StateMismatchError(ValueError):
@@ -49,7 +63,11 @@ class StreamStep:
 
 
 class EkfStream:
-    """Screen, cut into records and filter live samples of ``n_cells`` cells."""
+    """Screen, cut into records and filter live samples of ``n_cells`` cells.
+
+    ``pack`` gives per-cell profiles, SOH and initial SOC (default: ``n_cells`` cells of the
+    pipeline's profile); the pipeline's filter settings serve every cell.
+    """
 
     def __init__(
         self,
@@ -58,21 +76,35 @@ class EkfStream:
         limits: ScreenLimits,
         reinit_gap_s: float,
         fixed_soh: float | None = None,
+        pack: PackSpec | None = None,
     ):
         if pipeline.residual is not None:
             raise ValueError("the EKF stream runs the filter only; the residual belongs to the residual node")
+        pack = pack or PackSpec.uniform(pipeline.profile, n_cells)
+        if pack.n_cells != n_cells:
+            raise ValueError(f"pack {pack.source} has {pack.n_cells} cells, the stream {n_cells}")
         self.pipeline = pipeline
+        self.pack = pack
         self.n_cells = n_cells
         self.reinit_gap_ns = round(reinit_gap_s * NS_PER_S)
         self.fixed_soh = fixed_soh
+        self.cell_soh = pack.fixed_soh()
+        if fixed_soh is not None:
+            self.cell_soh = np.where(np.isnan(self.cell_soh), fixed_soh, self.cell_soh)
+        self.cell_soc0 = pack.known_soc0()
         self.screens = [SampleScreen(limits) for _ in range(n_cells)]
-        self.estimator = OnlineEstimator(pipeline, n_cells)
-        # Every cell starts with a placeholder record; its first accepted sample starts a real one.
-        self.estimator.start_record(np.ones(n_cells, dtype=bool), np.full(n_cells, 0.5))
+        self.groups = [
+            (idx, OnlineEstimator(Pipeline(profile, pipeline.config), len(idx)))
+            for profile, idx in profile_groups([c.profile for c in pack.cells])
+        ]
+        self.capacity_ah = np.array([c.profile.capacity_ah for c in pack.cells])
+        for _, estimator in self.groups:
+            # Every cell starts with a placeholder record; its first accepted sample starts a real one.
+            estimator.start_record(np.ones(estimator.n_cells, dtype=bool), np.full(estimator.n_cells, 0.5))
         self.last_stamp_ns = np.full(n_cells, -1, dtype=np.int64)
         self.record_index = np.full(n_cells, -1, dtype=np.int64)
         self.record_discharged_ah = np.zeros(n_cells)
-        self.soh = np.full(n_cells, 1.0 if fixed_soh is None else fixed_soh)
+        self.soh = np.where(np.isnan(self.cell_soh), 1.0, self.cell_soh)
         self.gaps_clipped = 0
         self.pending_restart = np.zeros(n_cells, dtype=bool)
         # Screens compare float seconds since this origin, exact to the nanosecond for months.
@@ -83,19 +115,40 @@ class EkfStream:
         self.pending_restart |= np.asarray(which, dtype=bool)
 
     @property
-    def capacity_ah(self) -> float:
-        return self.pipeline.profile.capacity_ah
+    def soc_bounds(self) -> tuple[float, float]:
+        return self.pipeline.config.soc_bounds
+
+    def capacities(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per cell: the capacity at its current SOH (at the reference temperature) and the profile's."""
+        capacity = np.empty(self.n_cells)
+        for idx, estimator in self.groups:
+            profile = estimator.pipeline.profile
+            capacity[idx] = profile.effective(np.full(len(idx), profile.t_ref_c), self.soh[idx]).q_eff_ah
+        return capacity, self.capacity_ah
 
     def step(
-        self, stamp_ns: int, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray
+        self,
+        stamp_ns: int,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        full: np.ndarray | None = None,
+        present: np.ndarray | None = None,
     ) -> StreamStep:
-        """Process one measurement (one entry per cell, current positive on discharge)."""
+        """Process one measurement (one entry per cell, current positive on discharge).
+
+        ``full`` marks cells reporting POWER_SUPPLY_STATUS_FULL; ``present`` (default all)
+        marks cells that have a sample at all (per-cell topics can miss one).
+        """
         if self.origin_ns is None:
             self.origin_ns = int(stamp_ns)
         time_s = (stamp_ns - self.origin_ns) / NS_PER_S
+        present = np.ones(self.n_cells, dtype=bool) if present is None else np.asarray(present, dtype=bool)
         reasons = [
-            screen.check(time_s, float(i), float(v), float(t))
-            for screen, i, v, t in zip(self.screens, current_a, voltage_v, temperature_c, strict=True)
+            screen.check(time_s, float(i), float(v), float(t)) if here else MISSING
+            for screen, i, v, t, here in zip(
+                self.screens, current_a, voltage_v, temperature_c, present, strict=True
+            )
         ]
         accepted = np.array([r is None for r in reasons])
         gap_ns = np.where(self.last_stamp_ns >= 0, stamp_ns - self.last_stamp_ns, 0)
@@ -104,12 +157,13 @@ class EkfStream:
         )
         self.pending_restart &= ~accepted
         if new_record.any():
-            self._start_records(new_record, current_a, voltage_v, temperature_c)
+            full = np.zeros(self.n_cells, dtype=bool) if full is None else np.asarray(full, dtype=bool)
+            self._start_records(new_record, current_a, voltage_v, temperature_c, full)
         gap_s = gap_ns / NS_PER_S
         dt_s = np.where(new_record, 0.0, np.clip(gap_s, 0.0, MAX_DT_S))
         gap_clipped = accepted & ~new_record & (gap_s > MAX_DT_S)
         self.gaps_clipped += int(gap_clipped.sum())
-        out = self.estimator.step(current_a, voltage_v, temperature_c, dt_s, self.soh, accepted)
+        ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
         increment = discharged_ah(current_a[:, None], dt_s[:, None])
         self.record_discharged_ah = np.where(
             accepted, self.record_discharged_ah + increment, self.record_discharged_ah
@@ -123,34 +177,91 @@ class EkfStream:
             dt_s,
             gap_clipped,
             self.soh.copy(),
-            out.ekf,
+            ekf,
         )
 
+    def _filter(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        accepted: np.ndarray,
+    ) -> EkfOutput:
+        """One filter step of every profile group, gathered into per-cell arrays."""
+        if len(self.groups) == 1:
+            estimator = self.groups[0][1]
+            return estimator.step(current_a, voltage_v, temperature_c, dt_s, self.soh, accepted).ekf
+        out = {f: np.empty(self.n_cells) for f in _OUTPUT_FIELDS}
+        for idx, estimator in self.groups:
+            step = estimator.step(
+                current_a[idx], voltage_v[idx], temperature_c[idx], dt_s[idx], self.soh[idx], accepted[idx]
+            )
+            for f in _OUTPUT_FIELDS:
+                out[f][idx] = getattr(step.ekf, f)
+        return EkfOutput(**out)
+
     def _start_records(
-        self, which: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray
+        self,
+        which: np.ndarray,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        full: np.ndarray,
     ) -> None:
-        """New records for the cells in ``which``: SOH by the causal rule, filter from the OCV."""
-        if self.fixed_soh is None:
+        """New records for the cells in ``which``: SOH by rule, filter from soc0, FULL or the OCV."""
+        causal = np.isnan(self.cell_soh)
+        if causal.any():
             previous = np.where(self.record_index >= 0, self.record_discharged_ah, np.nan)
             soh = np.array(
-                [causal_soh(None if np.isnan(p) else float(p), self.capacity_ah) for p in previous]
+                [
+                    causal_soh(None if np.isnan(p) else float(p), float(c))
+                    for p, c in zip(previous, self.capacity_ah, strict=True)
+                ]
             )
-            self.soh = np.where(which, soh, self.soh)
+            self.soh = np.where(which & causal, soh, self.soh)
+        self.soh = np.where(which & ~causal, self.cell_soh, self.soh)
+        first = self.record_index < 0
         self.record_index = np.where(which, self.record_index + 1, self.record_index)
         self.record_discharged_ah = np.where(which, 0.0, self.record_discharged_ah)
-        soc0 = self.estimator.ekf.initial_soc(voltage_v, current_a, temperature_c, self.soh)
-        self.estimator.start_record(which, soc0)
+        given = first & np.isfinite(self.cell_soc0)
+        known = given | full
+        _, upper = self.soc_bounds
+        for idx, estimator in self.groups:
+            soc0 = estimator.ekf.initial_soc(
+                voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx]
+            )
+            soc0 = np.where(full[idx], upper, soc0)
+            soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
+            estimator.start_record(which[idx], soc0, known=known[idx])
 
     @property
     def ekf_state(self) -> EkfState:
-        return self.estimator.ekf.state
+        """The filter state of every cell (gathered from the profile groups)."""
+        if len(self.groups) == 1:
+            return self.groups[0][1].ekf.state
+        out = {f: np.empty(self.n_cells) for f in _EKF_FIELDS}
+        for idx, estimator in self.groups:
+            for f in _EKF_FIELDS:
+                out[f][idx] = getattr(estimator.ekf.state, f)
+        return EkfState(**out)
+
+    def _set_ekf_state(self, state: EkfState) -> None:
+        for idx, estimator in self.groups:
+            estimator.ekf.state = EkfState(*(np.array(getattr(state, f)[idx]) for f in _EKF_FIELDS))
+
+    @property
+    def profile_key(self) -> str | list[str]:
+        """What a state file records of the profiles: one name, or one per cell for a mixed pack."""
+        names = [c.profile.name for c in self.pack.cells]
+        return names[0] if len(set(names)) == 1 else names
 
     def state_dict(self) -> dict:
         """Everything needed to continue where this stream stopped, as plain Python values."""
         state = self.ekf_state
         return {
             "version": STATE_VERSION,
-            "profile": self.pipeline.profile.name,
+            "profile": self.profile_key,
             "n_cells": self.n_cells,
             "filter": {f: [float(x) for x in getattr(state, f)] for f in _EKF_FIELDS},
             "soh": [float(x) for x in self.soh],
@@ -170,10 +281,10 @@ class EkfStream:
             raise StateMismatchError(
                 f"state holds {data.get('n_cells')!r} cells, this node has {self.n_cells}"
             )
-        if data.get("profile") != self.pipeline.profile.name:
+        if data.get("profile") != self.profile_key:
             raise StateMismatchError(
                 f"state was saved for cell profile {data.get('profile')!r}, "
-                f"this node uses {self.pipeline.profile.name!r}"
+                f"this node uses {self.profile_key!r}"
             )
         try:
             arrays = {f: self._cell_array(data["filter"][f], float) for f in _EKF_FIELDS}
@@ -187,7 +298,7 @@ class EkfStream:
         restored = EkfState(**arrays)
         if not restored.is_valid().all() or not np.all(np.isfinite(soh) & (soh > 0.0)):
             raise StateMismatchError("state holds a non-finite value or an invalid covariance")
-        self.estimator.ekf.state = restored
+        self._set_ekf_state(restored)
         self.soh, self.record_index, self.record_discharged_ah, self.last_stamp_ns = (
             soh,
             record_index,

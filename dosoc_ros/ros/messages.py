@@ -23,9 +23,9 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from dosoc_ros.ros.charge_status import IDLE_CURRENT_A
+
 NS_PER_S = 1_000_000_000
-#: Below this magnitude the current counts as idle (neither charging nor discharging), A.
-IDLE_CURRENT_A = 0.02
 
 
 def current_to_ros(current_a: np.ndarray | float) -> np.ndarray | float:
@@ -72,12 +72,20 @@ def power_supply_status(current_a: float) -> int:
 
 @dataclass(frozen=True)
 class Measurement:
-    """One measurement message as core arrays, one entry per cell (current positive on discharge)."""
+    """One measurement as core arrays, one entry per cell (current positive on discharge).
+
+    ``full`` marks cells whose source reports POWER_SUPPLY_STATUS_FULL (known full: the
+    charger terminated). ``pack_voltage_v`` and ``pack_temperature_c`` are the message's
+    own ``voltage`` and ``temperature`` (for a pack: the string voltage and its sensor).
+    """
 
     stamp_ns: int
     current_a: np.ndarray
     voltage_v: np.ndarray
     temperature_c: np.ndarray
+    full: np.ndarray
+    pack_voltage_v: float
+    pack_temperature_c: float
 
     @property
     def n_cells(self) -> int:
@@ -104,7 +112,16 @@ def measurement_from_msg(msg: BatteryState) -> Measurement:
                 f"cell_temperature has {len(msg.cell_temperature)} entries, cell_voltage {len(voltage)}"
             )
     current = np.full(len(voltage), float(current_from_ros(msg.current)))
-    return Measurement(stamp_to_ns(msg.header.stamp), current, voltage, temperature)
+    full = np.full(len(voltage), msg.power_supply_status == BatteryState.POWER_SUPPLY_STATUS_FULL)
+    return Measurement(
+        stamp_to_ns(msg.header.stamp),
+        current,
+        voltage,
+        temperature,
+        full,
+        float(msg.voltage),
+        float(msg.temperature),
+    )
 
 
 def measurement_to_msg(
@@ -113,8 +130,13 @@ def measurement_to_msg(
     voltage_v: float,
     temperature_c: float,
     frame_id: str = "",
+    full: bool = False,
 ) -> BatteryState:
-    """A single-cell measurement message: V, I (ROS sign), T and stamp; the rest unmeasured (NaN)."""
+    """A single-cell measurement message: V, I (ROS sign), T and stamp; the rest unmeasured (NaN).
+
+    ``full``: the cell is known full (rest after a completed charge): status FULL instead of
+    the status the current implies.
+    """
     msg = BatteryState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
@@ -125,10 +147,39 @@ def measurement_to_msg(
     msg.capacity = math.nan
     msg.design_capacity = math.nan
     msg.percentage = math.nan
-    msg.power_supply_status = power_supply_status(current_a)
+    msg.power_supply_status = (
+        BatteryState.POWER_SUPPLY_STATUS_FULL if full else power_supply_status(current_a)
+    )
     msg.power_supply_health = BatteryState.POWER_SUPPLY_HEALTH_UNKNOWN
     msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LION
     msg.present = True
+    return msg
+
+
+def pack_measurement_to_msg(
+    stamp_ns: int,
+    current_a: float,
+    cell_voltage_v: np.ndarray,
+    cell_temperature_c: np.ndarray,
+    frame_id: str = "",
+    full: bool = False,
+) -> BatteryState:
+    """A pack measurement: the string current, ``cell_voltage[]``/``cell_temperature[]`` per cell.
+
+    ``voltage`` is the string voltage (sum of the cells), ``temperature`` the hottest cell.
+    """
+    cell_voltage_v = np.asarray(cell_voltage_v, dtype=np.float64)
+    cell_temperature_c = np.asarray(cell_temperature_c, dtype=np.float64)
+    msg = measurement_to_msg(
+        stamp_ns,
+        current_a,
+        float(np.sum(cell_voltage_v)),
+        float(np.max(cell_temperature_c)),
+        frame_id,
+        full,
+    )
+    msg.cell_voltage = cell_voltage_v.tolist()
+    msg.cell_temperature = cell_temperature_c.tolist()
     return msg
 
 
@@ -188,37 +239,65 @@ EKF_COLUMNS = (
 EKF_ROW_LABEL = "cell"
 EKF_COLUMN_LABEL = ",".join(EKF_COLUMNS)
 
+#: Columns of ``battery/cell_soc`` (the residual node's per-cell companion of ``battery/state``),
+#: one row per cell, same stamp as the ``battery/state`` message it accompanies.
+CELL_SOC_COLUMNS = (
+    "stamp_sec",
+    "stamp_nanosec",
+    "record_index",
+    "accepted",
+    "soc",
+    "soc_ekf",
+    "correction",
+    "window_full",
+    "soh",
+    "capacity_ah",
+)
 
-def ekf_output_msg(columns: dict[str, np.ndarray]) -> Float64MultiArray:
-    """Pack per-cell columns (every name of :data:`EKF_COLUMNS`) into a labelled 2-D array.
+
+def table_msg(columns: dict[str, np.ndarray], names: tuple[str, ...]) -> Float64MultiArray:
+    """Pack per-cell columns (every name of ``names``) into a labelled 2-D array.
 
     ``layout.dim[0]`` is the cell axis (label ``cell``), ``layout.dim[1]`` the column axis,
-    whose label lists :data:`EKF_COLUMNS` comma-separated, so a reader can check the layout.
+    whose label lists ``names`` comma-separated, so a reader can check the layout.
     """
-    table = np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in EKF_COLUMNS])
+    table = np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in names])
     n_rows, n_cols = table.shape
     msg = Float64MultiArray()
     msg.layout.dim = [
         MultiArrayDimension(label=EKF_ROW_LABEL, size=n_rows, stride=n_rows * n_cols),
-        MultiArrayDimension(label=EKF_COLUMN_LABEL, size=n_cols, stride=n_cols),
+        MultiArrayDimension(label=",".join(names), size=n_cols, stride=n_cols),
     ]
     msg.layout.data_offset = 0
-    msg.data = table.ravel().tolist()
+    msg.data = table.ravel()
     return msg
+
+
+def table_from_msg(msg: Float64MultiArray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Unpack :func:`table_msg`; a layout with other columns raises ``ValueError``."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != EKF_ROW_LABEL or dims[1].label != ",".join(names):
+        labels = [d.label for d in dims]
+        raise ValueError(f"table layout not understood: dim labels {labels}")
+    n_rows, n_cols = int(dims[0].size), int(dims[1].size)
+    data = np.asarray(msg.data, dtype=np.float64)
+    if len(data) != msg.layout.data_offset + n_rows * n_cols:
+        raise ValueError(f"table holds {len(data)} values, layout says {n_rows} x {n_cols}")
+    table = data[msg.layout.data_offset :].reshape(n_rows, n_cols)
+    return {name: table[:, i] for i, name in enumerate(names)}
+
+
+def ekf_output_msg(columns: dict[str, np.ndarray]) -> Float64MultiArray:
+    """The EKF node's output table (:data:`EKF_COLUMNS`), one row per cell."""
+    return table_msg(columns, EKF_COLUMNS)
 
 
 def ekf_output_from_msg(msg: Float64MultiArray) -> dict[str, np.ndarray]:
     """Unpack :func:`ekf_output_msg`; a layout that is not this one raises ``ValueError``."""
-    dims = msg.layout.dim
-    if len(dims) != 2 or dims[0].label != EKF_ROW_LABEL or dims[1].label != EKF_COLUMN_LABEL:
-        labels = [d.label for d in dims]
-        raise ValueError(f"EKF output layout not understood: dim labels {labels}")
-    n_rows, n_cols = int(dims[0].size), int(dims[1].size)
-    data = np.asarray(msg.data, dtype=np.float64)
-    if len(data) != msg.layout.data_offset + n_rows * n_cols:
-        raise ValueError(f"EKF output holds {len(data)} values, layout says {n_rows} x {n_cols}")
-    table = data[msg.layout.data_offset :].reshape(n_rows, n_cols)
-    return {name: table[:, i] for i, name in enumerate(EKF_COLUMNS)}
+    try:
+        return table_from_msg(msg, EKF_COLUMNS)
+    except ValueError as exc:
+        raise ValueError(f"EKF output: {exc}") from None
 
 
 def stamp_from_columns(columns: dict[str, np.ndarray], row: int = 0) -> Time:

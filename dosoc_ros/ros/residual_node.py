@@ -6,7 +6,12 @@ causal features of each cell's record (:class:`~dosoc_ros.estimation.pipeline.Fe
 the code :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` runs) and publishes
 ``battery/state`` (BatteryState) with the measurement's stamp: ``percentage`` = corrected SOC
 in [0, 1], ``capacity`` (at the causal SOH), ``design_capacity``, ``charge``, status from the
-current and health from SOH and temperature.
+current and health from SOH and temperature. For a pack, ``percentage`` is the pack SOC: the
+lowest cell's (a series string is empty when its weakest cell is), ``cell_voltage[]`` and
+``cell_temperature[]`` are kept, and every cell's SOC goes, with the same stamp, in
+``battery/cell_soc`` (Float64MultiArray, one labelled row per cell,
+:data:`~dosoc_ros.ros.messages.CELL_SOC_COLUMNS`). All cells are corrected by one batched
+forward pass of the network per sample.
 
 Until a record's window is full, or when the model file is missing or invalid, the DO-EKF
 SOC is published unchanged and ``/diagnostics`` says so (ERROR naming the file and reason
@@ -85,6 +90,7 @@ class ResidualNode(Node):
         self.last_window_fill = 0
         self.last_period_ns = self.get_clock().now().nanoseconds
         self.state_pub = self.create_publisher(BatteryState, topics.STATE, qos.stream_qos())
+        self.cell_soc_pub = self.create_publisher(Float64MultiArray, topics.CELL_SOC, qos.stream_qos())
         self.diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
         )
@@ -107,7 +113,7 @@ class ResidualNode(Node):
             self.counters.count(False, str(exc))
             return
         n = len(cols["soc"])
-        if self.windows is None or self.windows.window.shape[0] != n:
+        if self.windows is None or self.windows.n_cells != n:
             self.windows = FeatureWindow(self.model, n)
             self.record_index = np.full(n, -1.0)
         new_record = cols["record_index"] != self.record_index
@@ -115,13 +121,14 @@ class ResidualNode(Node):
             self.windows.reset(new_record)
             self.record_index = cols["record_index"].copy()
         active = cols["accepted"] > 0.5
-        correction = self._correct(cols, active)
+        correction, full = self._correct(cols, active)
         soc = np.clip(cols["soc"] + correction, cols["soc_min"], cols["soc_max"])
         for ok in active:
             self.counters.count(bool(ok), "not accepted by the EKF node")
         self.state_pub.publish(self._state_msg(cols, soc, active))
+        self.cell_soc_pub.publish(self._cell_soc_msg(cols, soc, correction, full))
 
-    def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> np.ndarray:
+    def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ekf = EkfOutput(*(cols[f] for f in EkfOutput.__dataclass_fields__))
         try:
             correction, full = self.windows.step(
@@ -139,10 +146,29 @@ class ResidualNode(Node):
             self.model = None
             self.windows = FeatureWindow(None, len(active))
             self.record_index = np.full(len(active), -1.0)
-            return np.zeros(len(active))
+            return np.zeros(len(active)), np.zeros(len(active), dtype=bool)
         self.last_window_fill = int(self.windows.filled.min())
         self.corrected += int(np.sum(full & active)) if self.model is not None else 0
-        return correction
+        return correction, full & (self.model is not None)
+
+    @staticmethod
+    def _cell_soc_msg(
+        cols: dict[str, np.ndarray], soc: np.ndarray, correction: np.ndarray, full: np.ndarray
+    ) -> Float64MultiArray:
+        """Every cell's SOC (and what it is made of) with the stamp of ``battery/state``."""
+        columns = {
+            "stamp_sec": cols["stamp_sec"],
+            "stamp_nanosec": cols["stamp_nanosec"],
+            "record_index": cols["record_index"],
+            "accepted": cols["accepted"],
+            "soc": soc,
+            "soc_ekf": cols["soc"],
+            "correction": correction,
+            "window_full": full.astype(np.float64),
+            "soh": cols["soh"],
+            "capacity_ah": cols["capacity_ah"],
+        }
+        return messages.table_msg(columns, messages.CELL_SOC_COLUMNS)
 
     def _health(self, soh: float, temperature_c: float) -> int:
         if temperature_c > self.params["overheat_c"]:

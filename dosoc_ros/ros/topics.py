@@ -11,3 +11,10 @@ EKF_STATE = "battery/ekf/state"
 EKF_OUTPUT = "battery/ekf/output"
 STATE = "battery/state"
 DIAGNOSTICS = "/diagnostics"
+#: Per-cell SOC of a pack (companion of ``battery/state``, Float64MultiArray, one row per cell).
+CELL_SOC = "battery/cell_soc"
+
+
+def cell_measurement(cell: int) -> str:
+    """Measurement topic of one cell in ``measurement_mode: cell_topics`` (cells counted from 0)."""
+    return f"battery/cell_{cell}/measurement"

@@ -50,16 +50,24 @@ class Collector:
         return len(self.messages[topic])
 
 
-def table_from_measurements(msgs: list, record_index: np.ndarray) -> MeasurementTable:
-    """The CSV table ``dosoc estimate`` would read for these measurements (times from the first stamp)."""
+def table_from_measurements(msgs: list, record_index: np.ndarray, cell: int = 0) -> MeasurementTable:
+    """The CSV table ``dosoc estimate`` would read for one cell of these measurements.
+
+    Times count from the first stamp. The ``soc0`` column follows the EKF node's rule: a
+    record whose first sample reports POWER_SUPPLY_STATUS_FULL starts known full (1.0).
+    """
     stamps = np.array([messages.stamp_to_ns(m.header.stamp) for m in msgs], dtype=np.int64)
     meas = [messages.measurement_from_msg(m) for m in msgs]
+    record_index = np.asarray(record_index, dtype=np.float64)
+    starts = np.r_[True, np.diff(record_index) != 0]
+    full = np.array([m.full[cell] for m in meas])
     columns = {
         "time_s": (stamps - stamps[0]) * 1e-9,
-        "current_a": np.array([m.current_a[0] for m in meas]),
-        "voltage_v": np.array([m.voltage_v[0] for m in meas]),
-        "temperature_c": np.array([m.temperature_c[0] for m in meas]),
-        "cycle": np.asarray(record_index, dtype=np.float64),
+        "current_a": np.array([m.current_a[cell] for m in meas]),
+        "voltage_v": np.array([m.voltage_v[cell] for m in meas]),
+        "temperature_c": np.array([m.temperature_c[cell] for m in meas]),
+        "cycle": record_index,
+        "soc0": np.where(starts & full, 1.0, np.nan),
     }
     return MeasurementTable("stream", columns)
 

@@ -74,7 +74,11 @@ def test_nodes_match_offline_pipeline_sample_for_sample(ros_context, small_model
     pipeline = Pipeline(filt.profile, filt.config, load_residual(small_model))
     profile = pipeline.profile
     limits = ScreenLimits.around_ocv(profile.ocv.v_min, profile.ocv.v_max, 1.6, 10.0)
-    table = table_from_measurements(got.messages[topics.MEASUREMENT], record_index)
+    measurements = got.messages[topics.MEASUREMENT]
+    table = table_from_measurements(measurements, record_index)
+    # Every NASA cycle starts with rest samples after its charge, published as FULL: the
+    # node and the offline pipeline both start each record known full.
+    assert np.isfinite(table.columns["soc0"]).sum() == 3
     soc_ekf, soc_res, soh = offline_soc(pipeline, table, limits)
 
     node_ekf = np.array([o["soc"][0] for o in outputs])
@@ -85,6 +89,11 @@ def test_nodes_match_offline_pipeline_sample_for_sample(ros_context, small_model
     assert stamps_out == stamps_in
     np.testing.assert_allclose(node_soh[np.r_[True, np.diff(record_index) != 0]], soh, rtol=1e-12)
     np.testing.assert_allclose(node_ekf, soc_ekf, atol=1e-9)
+    first = np.r_[True, np.diff(record_index) != 0]
+    upper = pipeline.config.soc_bounds[1]
+    node_std = np.array([o["soc_std"][0] for o in outputs])
+    assert np.all(node_std[first] < 2e-3)  # known full: sqrt(p0_known_soc) plus one step's q
+    np.testing.assert_allclose(node_ekf[first], upper, atol=5e-3)
     # The residual really corrects (after the 100-sample window of each record) ...
     assert np.max(np.abs(soc_res - soc_ekf)) > 1e-3
     # ... and the published SOC is the offline DO-EKFRes SOC within float32 rounding.
