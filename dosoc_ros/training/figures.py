@@ -125,8 +125,9 @@ def traces(
         axes[0, col].plot(t_min, 100 * truth, color="black", lw=1.6, label="reference")
         for name in _present(scores, order):
             soc = scores.soc[name][row, :n]
-            axes[0, col].plot(t_min, 100 * soc, lw=0.9, color=COLOURS[name], label=name)
-            axes[1, col].plot(t_min, 100 * (soc - truth), lw=0.9, color=COLOURS[name])
+            width = 1.6 if name == bm.DO_EKFRES else 0.9
+            axes[0, col].plot(t_min, 100 * soc, lw=width, color=COLOURS[name], label=name)
+            axes[1, col].plot(t_min, 100 * (soc - truth), lw=width, color=COLOURS[name])
         axes[0, col].set_title(label, fontsize=9)
         axes[1, col].set_xlabel("time (min)")
         axes[1, col].axhline(0.0, color="black", lw=0.6)
@@ -192,7 +193,12 @@ def nasa_per_cycle(run: bm.BenchmarkRun, path: Path) -> str:
     fig, axes = _figure(3.2 * len(run.evaluations), 3.0, 1, len(run.evaluations))
     for ax, (cell, _, scores) in zip(axes[0], run.evaluations, strict=True):
         for name in _present(scores, (bm.EKF, bm.DO_EKF, bm.DO_EKFRES, COULOMB_PREVIOUS, bm.MI_ELM)):
-            ax.plot(100 * scores.rmse[name], lw=0.9, color=COLOURS[name], label=name)
+            ax.plot(
+                100 * scores.rmse[name],
+                lw=1.4 if name == bm.DO_EKFRES else 0.9,
+                color=COLOURS[name],
+                label=name,
+            )
         ax.set_title(cell, fontsize=9)
         ax.set_xlabel("held-out cycle")
         ax.set_yscale("log")
