@@ -13,7 +13,7 @@ from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import THETA0, NoiseModel
 from dosoc_ros.paths import params_dir
-from dosoc_ros.training.optimise_qr import AdamSettings, _exact_losses, _fd_losses, optimise_qr
+from dosoc_ros.training.optimise_qr import AdamSettings, FiniteDifferencePass, _exact_losses, optimise_qr
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def test_exact_gradient_matches_finite_differences(small):
     batch = SequenceBatch.from_records(train)
     ekf = BatchEkf(profile, NoiseModel.paper_default())
     theta = np.array(THETA0)
-    loss_fd, grad_fd = _fd_losses(ekf, batch, theta, 1e-5)
+    loss_fd, grad_fd, _ = FiniteDifferencePass(batch, batch, 3, 1e-5)(ekf, theta)
     loss_ex, grad_ex = _exact_losses(ekf, batch, theta)
     assert loss_fd == pytest.approx(loss_ex, rel=1e-12)
     np.testing.assert_allclose(grad_ex, grad_fd, rtol=2e-3, atol=1e-9)

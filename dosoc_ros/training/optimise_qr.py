@@ -94,13 +94,23 @@ def grid_start(ekf: BatchEkf, batch: SequenceBatch, adaptive: bool) -> np.ndarra
     return np.r_[best, np.zeros(3)] if adaptive else best
 
 
-def _fd_losses(ekf, train: SequenceBatch, theta: np.ndarray, step: float) -> tuple:
-    """Training loss at theta and forward-difference gradient, in one batched pass."""
-    k, n = len(theta), train.n_sequences
-    rows = np.vstack([theta, theta + step * np.eye(k)])
-    rmse = sequence_rmse(ekf, train.take(np.tile(np.arange(n), k + 1)), np.repeat(rows, n, 0))
-    losses = rmse.reshape(k + 1, n).mean(axis=1)
-    return float(losses[0]), (losses[1:] - losses[0]) / step
+class FiniteDifferencePass:
+    """An epoch's rows in one batch, built once: training at theta and at each ``theta + h e_i``,
+    validation at theta; each call is a single filter pass over all of them.
+    """
+
+    def __init__(self, train: SequenceBatch, val: SequenceBatch, n_params: int, step: float):
+        self.n_train, self.n_val, self.k, self.step = train.n_sequences, val.n_sequences, n_params, step
+        self.batch = SequenceBatch.concat([train.take(np.tile(np.arange(self.n_train), n_params + 1)), val])
+
+    def __call__(self, ekf: BatchEkf, theta: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """Training loss, its forward-difference gradient and the validation RMSE at ``theta``."""
+        rows = np.vstack([theta, theta + self.step * np.eye(self.k)])
+        per_row = np.vstack([np.repeat(rows, self.n_train, 0), np.repeat(theta[None], self.n_val, 0)])
+        rmse = sequence_rmse(ekf, self.batch, per_row)
+        n_fd = (self.k + 1) * self.n_train
+        losses = rmse[:n_fd].reshape(self.k + 1, self.n_train).mean(axis=1)
+        return float(losses[0]), (losses[1:] - losses[0]) / self.step, float(rmse[n_fd:].mean())
 
 
 def _exact_losses(ekf, train: SequenceBatch, theta: np.ndarray) -> tuple:
@@ -155,17 +165,18 @@ def optimise_qr(
     else:
         theta = initial_theta(adaptive)
     k = len(theta)
+    fd_pass = FiniteDifferencePass(train_batch, val_batch, k, settings.fd_step) if grad == "fd" else None
     m, v = np.zeros(k), np.zeros(k)
     best = (np.inf, theta.copy(), np.inf, 0)
     stale, epoch = 0, 0
     history: list[dict] = []
     for epoch in range(1, settings.max_epochs + 1):
         if grad == "fd":
-            train_loss, gradient = _fd_losses(ekf, train_batch, theta, settings.fd_step)
+            train_loss, gradient, val_rmse = fd_pass(ekf, theta)
         else:
             train_loss, gradient = _exact_losses(ekf, train_batch, theta)
-        val_rows = np.repeat(theta[None], val_batch.n_sequences, axis=0)
-        val_rmse = float(sequence_rmse(ekf, val_batch, val_rows).mean())
+            val_rows = np.repeat(theta[None], val_batch.n_sequences, axis=0)
+            val_rmse = float(sequence_rmse(ekf, val_batch, val_rows).mean())
         history.append(
             {"epoch": epoch, "theta": theta.tolist(), "train_rmse": train_loss, "val_rmse": val_rmse}
         )
