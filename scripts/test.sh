@@ -5,4 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"  # two pytest workers share two cores
 exec .venv/bin/python -m pytest "$@"

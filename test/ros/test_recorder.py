@@ -82,12 +82,17 @@ def test_records_raw_bytes_with_the_offered_qos(ros_context, tmp_path):
 
 
 def start_recorder(domain: int, output: Path, *extra: str) -> subprocess.Popen:
+    """The recorder as its own process, under a node name unique to this test (see Source)."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     cmd = [sys.executable, "-m", "dosoc_ros.ros.recorder_node", "--ros-args", "-p", f"output:={output}"]
-    cmd += ["-p", "topics:=[/battery/measurement]", *extra]
+    cmd += ["-p", "topics:=[/battery/measurement]", "-r", f"__node:={recorder_name(output)}", *extra]
     return subprocess.Popen(
         cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
+
+
+def recorder_name(output: Path) -> str:
+    return f"recorder_{abs(hash(str(output))) % 10**8}"
 
 
 class Source:
@@ -100,8 +105,15 @@ class Source:
         self.executor.add_node(self.node)
         self.sent_at: list[float] = []
 
-    def wait_for_recorder(self, proc: subprocess.Popen) -> None:
-        ok = spin_until(self.executor, lambda: self.pub.get_subscription_count() > 0, timeout_s=20.0)
+    def wait_for_recorder(self, proc: subprocess.Popen, output: Path) -> None:
+        """Wait for that recorder's own subscription, not just any subscriber on the topic."""
+        name = recorder_name(output)
+
+        def subscribed() -> bool:
+            infos = self.node.get_subscriptions_info_by_topic("/battery/measurement")
+            return any(info.node_name == name for info in infos)
+
+        ok = spin_until(self.executor, subscribed, timeout_s=30.0)
         assert ok, proc.stdout.read() if proc.poll() is not None else "recorder did not subscribe"
 
     def publish(self, n: int, period_s: float) -> None:
@@ -116,7 +128,7 @@ def test_a_signal_leaves_a_complete_bag(ros_context, ros_domain, tmp_path, sig):
     proc = start_recorder(ros_domain, tmp_path / "run")
     source = Source(ros_context)
     try:
-        source.wait_for_recorder(proc)
+        source.wait_for_recorder(proc, tmp_path / "run")
         source.publish(30, period_s=0.01)
         time.sleep(0.5)
         proc.send_signal(sig)
@@ -133,7 +145,7 @@ def test_sigkill_loses_at_most_about_a_second(ros_context, ros_domain, tmp_path)
     proc = start_recorder(ros_domain, tmp_path / "run", "-p", "flush_interval_s:=0.25")
     source = Source(ros_context)
     try:
-        source.wait_for_recorder(proc)
+        source.wait_for_recorder(proc, tmp_path / "run")
         source.publish(150, period_s=0.02)  # 50 Hz for about 3 s
         killed_at = time.monotonic()
         proc.send_signal(signal.SIGKILL)
