@@ -18,10 +18,10 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from dosoc_ros.bench.ros_domain import private_domain
 from dosoc_ros.bench.stream_data import NOMINAL_SOH, pack_stream, save_stream
 from dosoc_ros.files import dump_yaml
 from dosoc_ros.paths import params_dir
+from dosoc_ros.ros_domain import private_domain
 
 NODES = ("ekf_node", "residual_node")
 #: Seconds a node may take to start (torch import on a loaded 2-core machine is slow).
