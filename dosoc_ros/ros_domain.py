@@ -1,7 +1,7 @@
-"""A private ROS domain id for the bench's processes, shared-nothing with tests and other runs.
+"""A private ROS domain id, so concurrent test runs and benchmarks never see each other's topics.
 
-The id is taken by locking ``<tmp>/dosoc_ros_domains/<id>.lock``, the scheme the ROS tests
-use, so a bench run and a test run on the same machine never share a domain.
+The id is taken by locking ``<tmp>/dosoc_ros_domains/<id>.lock`` (released when the block ends
+or the process dies). The ROS tests and ``dosoc bench`` both use it. No rclpy import.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ DOMAIN_IDS = range(1, 101)
 
 @contextmanager
 def private_domain() -> Iterator[int]:
-    """Hold a ROS domain id no other bench or test holds, until the block ends."""
+    """Hold a ROS domain id no other test or bench holds, until the block ends."""
     folder = Path(tempfile.gettempdir()) / "dosoc_ros_domains"
     folder.mkdir(exist_ok=True)
     for domain in DOMAIN_IDS:
