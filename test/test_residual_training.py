@@ -45,10 +45,21 @@ def test_training_is_deterministic_under_a_seed(tiny_records):
     assert not torch.equal(a.net.lstm.weight_ih_l0, c.net.lstm.weight_ih_l0)
 
 
+def test_voltage_offset_augmentation_is_seeded_and_changes_training(tiny_records):
+    plain = train_tiny(tiny_records, max_epochs=1)
+    a = train_tiny(tiny_records, max_epochs=1, voltage_offset_v=0.03)
+    b = train_tiny(tiny_records, max_epochs=1, voltage_offset_v=0.03)
+    assert torch.equal(a.net.lstm.weight_ih_l0, b.net.lstm.weight_ih_l0)
+    assert not torch.equal(a.net.lstm.weight_ih_l0, plain.net.lstm.weight_ih_l0)
+    with pytest.raises(ValueError, match="voltage_offset_v"):
+        ResidualSettings(voltage_offset_v=-0.01)
+
+
 def test_training_keeps_the_best_validation_epoch(tiny_records):
     result = train_tiny(tiny_records, max_epochs=3, learning_rate=3e-3)
     assert len(result.history) == result.epochs == 3
     assert result.val_rmse == min(h["val_rmse"] for h in result.history)
+    assert result.val_rmse_uncorrected > 0.0
     assert result.history[result.best_epoch - 1]["val_rmse"] == result.val_rmse
     val = WindowSet.from_records(
         tiny_records[1], synthetic.estimator_profile(), FilterConfig(), 40, TINY.clip

@@ -127,6 +127,13 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
     res.add_argument(
         "--threads", type=positive_int, default=d.threads, help=f"torch threads (default {d.threads})"
     )
+    res.add_argument(
+        "--voltage-offset",
+        type=non_negative_float,
+        default=d.voltage_offset_v,
+        metavar="VOLTS",
+        help="augmentation: std of a random per-record offset of the measured voltage (default 0: off)",
+    )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
 
@@ -145,6 +152,13 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be zero or positive, got {value}")
+    return value
+
+
 def run_residual(args: argparse.Namespace) -> int:
     from dosoc_ros.estimation.residual import save_residual  # torch only for this command
     from dosoc_ros.training.train_residual import soc_report, train_residual
@@ -160,6 +174,7 @@ def run_residual(args: argparse.Namespace) -> int:
         learning_rate=args.lr,
         seed=args.seed,
         threads=args.threads,
+        voltage_offset_v=args.voltage_offset,
     )
     bar = None if args.quiet else tqdm(total=settings.max_epochs, unit="epoch", desc="train residual")
 
@@ -198,7 +213,8 @@ def run_residual(args: argparse.Namespace) -> int:
         },
     )
     print(
-        f"dosoc train residual: {args.output}  val residual RMSE {100 * result.val_rmse:.4f} %  "
+        f"dosoc train residual: {args.output}  val residual RMSE {100 * result.val_rmse:.4f} % "
+        f"(uncorrected {100 * result.val_rmse_uncorrected:.4f} %)  "
         f"val SOC RMSE DO-EKF {100 * report['do_ekf_rmse']:.4f} % -> DO-EKFRes "
         f"{100 * report['do_ekfres_rmse']:.4f} %  (best epoch {result.best_epoch}/{result.epochs}, "
         f"{result.seconds:.1f} s)"

@@ -4,6 +4,11 @@ The command line reads its defaults from here, so ``dosoc --help`` stays fast. T
 gives the network, optimiser and schedule; ``stride``, ``val_stride`` and ``batch_size`` are
 this project's, measured on the synthetic benchmark: stride 5 and 10 reached the same
 internal-validation residual RMSE (0.328 %), and stride 10 trains in about half the time.
+
+``voltage_offset_v`` (not in the paper, off by default) is the standard deviation of a
+random voltage offset drawn per training record and epoch and added to the measured-voltage
+features: an augmentation that stands for cell-to-cell differences in the voltage curve, so
+the network cannot read a cell's voltage level as an SOC error.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ class ResidualSettings:
     val_stride: int = 10
     seed: int = 0
     threads: int = 1
+    voltage_offset_v: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):
@@ -40,3 +46,5 @@ class ResidualSettings:
             raise ValueError(f"clip must be in (0, 1), got {self.clip}")
         if not self.learning_rate > 0.0:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not self.voltage_offset_v >= 0.0:
+            raise ValueError(f"voltage_offset_v must be >= 0, got {self.voltage_offset_v}")

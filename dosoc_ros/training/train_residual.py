@@ -28,6 +28,7 @@ import torch
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation import metrics
+from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
@@ -36,6 +37,9 @@ from dosoc_ros.training.windows import WindowSet
 
 #: Windows per forward pass when evaluating (no gradients, so larger is fine).
 EVAL_BATCH = 1024
+#: Features that move one for one with an offset of the measured voltage (the EKF's
+#: predicted voltage does not: it comes from the cell profile).
+MEASURED_VOLTAGE_CHANNELS = [FEATURE_NAMES.index("voltage_v"), FEATURE_NAMES.index("innovation_v")]
 
 
 @dataclass
@@ -44,6 +48,7 @@ class ResidualResult:
 
     net: ResidualNet
     val_rmse: float
+    val_rmse_uncorrected: float
     best_epoch: int
     epochs: int
     seconds: float
@@ -56,6 +61,7 @@ class ResidualResult:
         return {
             "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(settings).items()},
             "validation_residual_rmse": self.val_rmse,
+            "validation_residual_rmse_uncorrected": self.val_rmse_uncorrected,
             "best_epoch": self.best_epoch,
             "epochs_run": self.epochs,
             "seconds": round(self.seconds, 1),
@@ -139,6 +145,7 @@ def train_residual(
     return ResidualResult(
         net=net,
         val_rmse=float(best[0]),
+        val_rmse_uncorrected=float(np.sqrt(np.mean(val_set.target[val_seq, val_end] ** 2))),
         best_epoch=best[1],
         epochs=epoch,
         seconds=time.perf_counter() - start,
@@ -173,10 +180,13 @@ def _train_epoch(
     net.train()
     seq, end = data.ends(settings.stride, rng)
     order = rng.permutation(len(seq))
+    offsets_v = rng.normal(0.0, settings.voltage_offset_v, len(data.length)).astype(np.float32)
     total, count = 0.0, 0
     for start in range(0, len(order), settings.batch_size):
         pick = order[start : start + settings.batch_size]
         x, y = data.gather(seq[pick], end[pick])
+        if settings.voltage_offset_v > 0.0:
+            x[..., MEASURED_VOLTAGE_CHANNELS] += offsets_v[seq[pick], None, None]
         optimiser.zero_grad(set_to_none=True)
         loss = torch.mean((net(torch.from_numpy(x)) - torch.from_numpy(y)) ** 2)
         loss.backward()
