@@ -8,6 +8,9 @@ from pathlib import Path
 
 import yaml
 
+#: Mode of newly written files: readable by the nodes whichever user runs them.
+DEFAULT_FILE_MODE = 0o644
+
 
 class FileFormatError(ValueError):
     """A file exists but its content is unusable; the message names the file and the problem."""
@@ -39,6 +42,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
+        # mkstemp makes the file private (0600); give it the mode a plain write would have.
+        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else DEFAULT_FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
