@@ -54,7 +54,7 @@ ESTIMATORS = {
 }
 TRUTH = f"/{topics.SOC_TRUTH}"
 #: After the player finished, how long the last estimates may take to reach the recorder.
-DRAIN_S = 5.0
+DRAIN_S = 30.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -288,13 +288,15 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown(context=context)
     if not finished:
         print(f"bringup: stopped before the end; the run so far is in {record}", file=sys.stderr)
-        return 1
+        if not record.exists():
+            return 1
     report = make_report(soc_traces(record))
-    print(f"bringup: {len(report.stamps_ns)} samples in {len(report.cycles)} cycle(s) of {args.bag}")
+    partial = "" if finished else " (partial run: only the samples every estimator answered)"
+    print(f"bringup: {len(report.stamps_ns)} samples in {len(report.cycles)} cycle(s) of {args.bag}{partial}")
     print(report.table())
     plot = plot_report(report, Path(args.plot), f"{args.bag}: SOC of EKF, DO-EKF and DO-EKFRes")
     print(f"bringup: run recorded to {record}; plot {plot}")
-    return 0
+    return 0 if finished else 1
 
 
 if __name__ == "__main__":
