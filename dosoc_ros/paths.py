@@ -54,3 +54,12 @@ def resolve(path: str | Path) -> Path:
         return path
     shared = share_dir() / path
     return shared if shared.exists() else path
+
+
+def display_path(path: str | Path) -> str:
+    """``path`` relative to :func:`share_dir` when it lies inside it: reports name no machine paths."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(share_dir().resolve()))
+    except ValueError:
+        return str(path)

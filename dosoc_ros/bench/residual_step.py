@@ -16,6 +16,7 @@ import numpy as np
 
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+from dosoc_ros.paths import display_path
 
 #: Cell counts of the issue.
 CELL_COUNTS = (1, 64, 1024)
@@ -28,7 +29,7 @@ def residual_model(shipped: Path, workdir: Path, features: np.ndarray) -> tuple[
     from dosoc_ros.training.train_residual import torch_settings
 
     if shipped.is_file():
-        return load_residual(shipped), str(shipped)
+        return load_residual(shipped), display_path(shipped)
     settings = ResidualSettings()
     with torch_settings(settings.threads, settings.seed):
         net = ResidualNet(
@@ -40,7 +41,9 @@ def residual_model(shipped: Path, workdir: Path, features: np.ndarray) -> tuple[
             head=settings.head,
         )
     path = save_residual(workdir / "residual_untrained.pt", net, {"note": "untrained, for dosoc bench"})
-    return load_residual(path), f"untrained network of the paper's architecture ({shipped} absent)"
+    return load_residual(
+        path
+    ), f"untrained network of the paper's architecture ({display_path(shipped)} absent)"
 
 
 def feature_windows(pipeline: Pipeline, records: list[Record], window: int, n_windows: int) -> np.ndarray:
