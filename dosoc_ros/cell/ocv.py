@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from array_api_compat import is_numpy_namespace
 
 
 def clip(x, low, high, xp=np):
@@ -81,7 +82,7 @@ class OcvTable:
         return volts[idx] + slope * (soc - knots[idx]), slope
 
     def _tables(self, xp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if xp is np or getattr(xp, "__name__", "").endswith("numpy"):
+        if is_numpy_namespace(xp):
             return self.soc, self.voltage_v, self._slopes
         return tuple(xp.asarray(a) for a in (self.soc, self.voltage_v, self._slopes))
 

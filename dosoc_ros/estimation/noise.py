@@ -18,10 +18,6 @@ from array_api_compat import array_namespace, is_torch_array
 THETA0 = (-11.5, -16.1, -7.6)
 
 
-def _is_torch(x: object) -> bool:
-    return is_torch_array(x)
-
-
 @dataclass(frozen=True)
 class NoiseModel:
     """Q = diag(q_SOC, q_Vrc) and R = r from a 3- or 6-entry log-parameter vector."""
@@ -30,7 +26,7 @@ class NoiseModel:
 
     def __post_init__(self) -> None:
         theta = self.theta
-        if not hasattr(theta, "__array_namespace__") and not _is_torch(theta):
+        if not hasattr(theta, "__array_namespace__") and not is_torch_array(theta):
             theta = np.asarray(theta, dtype=np.float64)
         xp = array_namespace(theta)
         if theta.ndim == 0 or theta.shape[-1] not in (3, 6):

@@ -21,6 +21,17 @@ from dosoc_ros.training.benchmark_nasa import METHOD_ORDER as NASA_ORDER
 DASH = "—"
 NASA_PAPER_MACRO = {name: {"rmse_pct": v[0]} for name, v in paper.NASA["macro"].items()}
 
+#: Columns of the synthetic method tables (paper Tables 1 and 4).
+SYNTHETIC_METHOD_COLUMNS = [
+    "Method",
+    "RMSE ± std (%)",
+    "MAE (%)",
+    "Avg. rank",
+    "Paper RMSE ± std (%)",
+    "Paper MAE (%)",
+    "Paper rank",
+]
+
 
 def fmt(value: float | None, digits: int = 3) -> str:
     """A number with fixed decimals, or a dash when there is none."""
@@ -275,15 +286,7 @@ def synthetic_markdown(report: dict, figures: list[str]) -> str:
         "## Table 1: EKF, DO-EKF and DO-EKFRes",
         "",
         *table(
-            [
-                "Method",
-                "RMSE ± std (%)",
-                "MAE (%)",
-                "Avg. rank",
-                "Paper RMSE ± std (%)",
-                "Paper MAE (%)",
-                "Paper rank",
-            ],
+            SYNTHETIC_METHOD_COLUMNS,
             _synthetic_method_rows(report, bm.TABLE1_METHODS, "rank_table1", _ranks(table1["friedman"])),
         ),
         "",
@@ -297,15 +300,7 @@ def synthetic_markdown(report: dict, figures: list[str]) -> str:
         "## Table 4: all compared methods",
         "",
         *table(
-            [
-                "Method",
-                "RMSE ± std (%)",
-                "MAE (%)",
-                "Avg. rank",
-                "Paper RMSE ± std (%)",
-                "Paper MAE (%)",
-                "Paper rank",
-            ],
+            SYNTHETIC_METHOD_COLUMNS,
             _synthetic_method_rows(
                 report, (*bm.TABLE4_METHODS, bm.COULOMB), "rank_table4", _ranks(table4["friedman"])
             ),
