@@ -392,6 +392,27 @@ def serialize(msg, msgtype: str) -> bytes:
     return bytes(typestore().serialize_cdr(msg, msgtype))
 
 
+def starts_with_header(msgtype: str) -> bool:
+    """Whether the type's first field is a ``std_msgs/msg/Header`` (so its CDR opens with the stamp)."""
+    try:
+        fields = typestore().fielddefs[msgtype][1]
+    except KeyError:
+        return False
+    return bool(fields) and fields[0][1][1] == "std_msgs/msg/Header"
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """The header stamp of a CDR message whose first field is a Header, without deserialising it.
+
+    CDR opens with a 4-byte encapsulation (second byte odd: little endian), then the
+    stamp's int32 seconds and uint32 nanoseconds.
+    """
+    if len(data) < 12:
+        raise FileFormatError(f"a {len(data)}-byte message is too short to hold a header stamp")
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 @dataclass(frozen=True)
 class RecoveryReport:
     """What :func:`recover_bag` found and kept."""

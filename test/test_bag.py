@@ -239,3 +239,18 @@ def test_cli_info_recover_and_errors(two_topic_bag, tmp_path, capsys):
     assert "recovered 30 messages from 3 complete chunk(s)" in capsys.readouterr().out
     assert dosoc(["bag", "recover", str(path)]) == 0
     assert "nothing to recover" in capsys.readouterr().out
+
+
+def test_header_stamps_are_read_from_cdr_in_either_byte_order():
+    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
+    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
+
+    msg = Header(stamp=Time(sec=1_207_149_941, nanosec=593_000_000), frame_id="cell")
+    little = bag.serialize(msg, "std_msgs/msg/Header")
+    big = bytes(bag.typestore().serialize_cdr(msg, "std_msgs/msg/Header", little_endian=False))
+    assert bag.header_stamp_ns(little) == bag.header_stamp_ns(big) == 1_207_149_941_593_000_000
+    assert bag.starts_with_header("sensor_msgs/msg/BatteryState")
+    assert not bag.starts_with_header("std_msgs/msg/String")
+    assert not bag.starts_with_header("no_such/msg/Type")
+    with pytest.raises(FileFormatError, match="too short"):
+        bag.header_stamp_ns(little[:8])

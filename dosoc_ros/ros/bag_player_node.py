@@ -9,11 +9,13 @@ Pacing (parameter ``pace``):
   corrected state, ``/battery/state``), at most ``max_in_flight`` messages of
   ``pace_source_topic`` are ahead of the answers seen on ``pace_topic``: the whole chain
   downstream has processed all but that many, so a subscriber whose queue holds
-  ``max_in_flight`` messages loses none. Without a ``pace_topic``, each batch of
-  ``max_in_flight`` messages waits until every matched reliable subscription has
-  acknowledged it (DDS delivery into the subscriber's queue, not yet processed). If no
-  answer comes for ``pace_timeout_s`` the player goes on, so a sample dropped downstream
-  never stalls it.
+  ``max_in_flight`` messages loses none. When both types open with a Header (BatteryState
+  does), an answer stamped t answers every message stamped up to t, so a sample dropped
+  downstream costs nothing; otherwise answers are counted. If no answer comes for
+  ``pace_timeout_s``, one more message is let go, so a stalled chain slows the player but
+  never hangs it. Without a ``pace_topic``, each batch of ``max_in_flight`` messages waits
+  until every matched reliable subscription has acknowledged it (DDS delivery into the
+  subscriber's queue, not yet processed).
 
 The player waits until ``pace_source_topic`` has ``wait_for_subscribers`` matched
 subscriptions and every other played topic at least one (``wait_timeout_s`` at most)
@@ -148,7 +150,8 @@ class BagPlayerNode(Node):
             for name, t in self.topics.items()
         }
         self.pace_source = self.resolve_topic_name(p["pace_source_topic"])
-        self.answers = 0
+        self.answered = 0
+        self.source_stamps_ns: np.ndarray | None = None
         if self.pace == "keep_up" and p["pace_topic"]:
             source = self.topics.get(p["pace_source_topic"])
             if source is None:
@@ -162,6 +165,7 @@ class BagPlayerNode(Node):
                 ),
                 raw=True,
             )
+            self.source_stamps_ns = self._stamps_to_match(source.msgtype, p["pace_msgtype"])
         self.use_answers = self.pace == "keep_up" and bool(p["pace_topic"])
         self.wait_for = p["wait_for_subscribers"]
         self.wait_deadline = time.monotonic() + p["wait_timeout_s"]
@@ -212,8 +216,25 @@ class BagPlayerNode(Node):
                 setattr(self, p.name, p.value)
         return result
 
-    def _on_answer(self, _data: bytes) -> None:
-        self.answers += 1
+    def _stamps_to_match(self, source_msgtype: str, answer_msgtype: str) -> np.ndarray | None:
+        """The played source messages' stamps, if answers can be matched to them by stamp."""
+        if not (bag.starts_with_header(source_msgtype) and bag.starts_with_header(answer_msgtype)):
+            return None
+        source = [m for m in self.messages if self.resolve_topic_name(m.topic) == self.pace_source]
+        stamps = np.array([bag.header_stamp_ns(m.data) for m in source], dtype=np.int64)
+        return stamps if np.all(np.diff(stamps) >= 0) else None
+
+    def _on_answer(self, data: bytes) -> None:
+        sent = self.sent[self.pace_source]
+        if self.source_stamps_ns is None:
+            self.answered = min(sent, self.answered + 1)
+        else:
+            try:
+                stamp_ns = bag.header_stamp_ns(data)
+            except FileFormatError:
+                return
+            covered = int(np.searchsorted(self.source_stamps_ns[:sent], stamp_ns, side="right"))
+            self.answered = max(self.answered, covered)
         self.last_progress = time.monotonic()
 
     @property
@@ -249,7 +270,7 @@ class BagPlayerNode(Node):
         """Every paced message has its answer (or none came for ``pace_timeout_s``)."""
         if not self.use_answers:
             return True
-        return self.answers >= self.sent[self.pace_source] or now - self.last_progress > self.pace_timeout_s
+        return self.answered >= self.sent[self.pace_source] or now - self.last_progress > self.pace_timeout_s
 
     def _play_timed(self, now: float) -> None:
         elapsed_ns = (now - self.started_at) * self.rate * 1e9
@@ -266,9 +287,9 @@ class BagPlayerNode(Node):
                 pub.wait_for_all_acked(Duration(seconds=self.pace_timeout_s))
             return
         if time.monotonic() - self.last_progress > self.pace_timeout_s:
-            self.answers = self.sent[self.pace_source]  # a sample produced no answer: go on
+            self.answered = min(self.sent[self.pace_source], self.answered + 1)
             self.last_progress = time.monotonic()
-        while not self.done and self.sent[self.pace_source] - self.answers < self.max_in_flight:
+        while not self.done and self.sent[self.pace_source] - self.answered < self.max_in_flight:
             self._publish_next()
 
     def _publish_next(self) -> None:

@@ -1,6 +1,8 @@
 """``bringup``: the whole pipeline in one process, fed by a NASA bag, with a report at the end.
 
-Nodes, all on one ``MultiThreadedExecutor`` and one context:
+Nodes, all on one executor and one context (a ``SingleThreadedExecutor`` unless
+``--threads`` asks for more; rclpy's ``MultiThreadedExecutor`` was some 40 times slower here,
+its threads waiting on each other in ``wait_for_ready_callbacks``):
 
 - ``bag_player`` plays ``battery/measurement`` and ``battery/soc_truth`` from the bag as
   fast as the pipeline keeps up (``pace: keep_up`` on ``/battery/state``);
@@ -30,7 +32,12 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.parameter import Parameter
 
 from dosoc_ros import bag
@@ -69,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default="out/bringup_soc.png", help="PNG of the SOC traces")
     p.add_argument("--max-in-flight", type=int, default=20, help="measurements ahead of the estimates")
     p.add_argument("--timeout-s", type=float, default=600.0, help="give up after this long")
-    p.add_argument("--threads", type=int, default=4, help="executor threads")
+    p.add_argument(
+        "--threads", type=int, default=1, help="executor threads (1: SingleThreadedExecutor, the fastest)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     return p
 
@@ -139,7 +148,16 @@ def wired(pipe: Pipeline) -> bool:
     )
 
 
-def run_pipeline(pipe: Pipeline, executor: MultiThreadedExecutor, timeout_s: float, quiet: bool) -> bool:
+def make_executor(threads: int, context: Context) -> Executor:
+    """One thread: ``SingleThreadedExecutor``; more: ``MultiThreadedExecutor`` with that many."""
+    if threads < 1:
+        raise ValueError(f"--threads: {threads} is not a positive number of threads")
+    if threads == 1:
+        return SingleThreadedExecutor(context=context)
+    return MultiThreadedExecutor(num_threads=threads, context=context)
+
+
+def run_pipeline(pipe: Pipeline, executor: Executor, timeout_s: float, quiet: bool) -> bool:
     """Spin until the bag is played and the recorder holds every estimate.
 
     ``False`` if the wiring, the run or the last estimates (``DRAIN_S`` after the player
@@ -268,9 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     record = Path(args.record or f"out/bringup_{_dt.datetime.now():%Y_%m_%d-%H_%M_%S}")
     context = Context()
     rclpy.init(args=["bringup", *argv[split:]], context=context)
-    executor = MultiThreadedExecutor(num_threads=args.threads, context=context)
     pipe = None
+    executor = None
     try:
+        executor = make_executor(args.threads, context)
         pipe = start_nodes(args, context, record)
         for node in [*pipe.nodes, pipe.recorder]:
             executor.add_node(node)
@@ -284,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
         if pipe is not None:
             for node in [pipe.player, *pipe.nodes, pipe.recorder]:
                 node.destroy_node()
-        executor.shutdown()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown(context=context)
     if not finished:
         print(f"bringup: stopped before the end; the run so far is in {record}", file=sys.stderr)

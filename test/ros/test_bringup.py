@@ -59,3 +59,14 @@ def test_bringup_refuses_a_missing_filter_file(ros_domain, two_cycles, tmp_path)
     result = bringup(ros_domain, "--bag", str(two_cycles), "--qr", str(tmp_path / "no_qr.yaml"))
     assert result.returncode == 2
     assert "no_qr.yaml" in result.stderr
+
+
+def test_one_thread_is_a_single_threaded_executor_and_zero_is_refused(ros_context):
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+    from dosoc_ros.ros.bringup import make_executor
+
+    assert isinstance(make_executor(1, ros_context), SingleThreadedExecutor)
+    assert isinstance(make_executor(3, ros_context), MultiThreadedExecutor)
+    with pytest.raises(ValueError, match="--threads: 0"):
+        make_executor(0, ros_context)

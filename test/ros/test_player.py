@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
@@ -45,12 +45,15 @@ def player(ctx, path, **params) -> BagPlayerNode:
 
 
 class Listener:
-    def __init__(self, ctx, depth: int = 200, delay_s: float = 0.0, answer: bool = False):
+    def __init__(
+        self, ctx, depth: int = 200, delay_s: float = 0.0, answer: bool = False, answer_every: int = 1
+    ):
         self.node = rclpy.create_node("listener", context=ctx)
         self.received: list[tuple[float, float]] = []
         self.delay_s = delay_s
         self.answer = self.node.create_publisher(BatteryState, "/battery/state", QoSProfile(depth=depth))
         self.answering = answer
+        self.answer_every = answer_every
         self.node.create_subscription(
             BatteryState, "/battery/measurement", self.on_msg, QoSProfile(depth=depth)
         )
@@ -58,7 +61,7 @@ class Listener:
     def on_msg(self, msg: BatteryState) -> None:
         time.sleep(self.delay_s)
         self.received.append((time.monotonic(), msg.voltage))
-        if self.answering:
+        if self.answering and len(self.received) % self.answer_every == 0:
             self.answer.publish(msg)
 
 
@@ -100,18 +103,36 @@ def test_keep_up_paces_on_the_answers_and_loses_nothing(ros_context, tmp_path):
         pace_topic="/battery/state",
         max_in_flight=5,
         wait_for_subscribers=1,
+        pace_timeout_s=5.0,  # a loaded machine may stall the chain; the timeout must not outrun it
     )
     listener = Listener(ros_context, depth=5, delay_s=0.002, answer=True)
-    play(ros_context, node, listener, executor=MultiThreadedExecutor(num_threads=2, context=ros_context))
+    play(ros_context, node, listener)
     volts = [v for _, v in listener.received]
     np.testing.assert_allclose(volts, 4.0 - 0.001 * np.arange(150), rtol=1e-6)
+
+
+def test_an_answer_covers_every_message_up_to_its_stamp(ros_context, tmp_path):
+    """A consumer that answers one sample in three (it drops the rest) never stalls the player."""
+    path = make_bag(tmp_path / "b", n=60, spacing_s=10.0)
+    node = player(
+        ros_context,
+        path,
+        pace="keep_up",
+        pace_topic="/battery/state",
+        max_in_flight=5,
+        wait_for_subscribers=1,
+        pace_timeout_s=600.0,
+    )
+    listener = Listener(ros_context, depth=5, answer=True, answer_every=3)
+    play(ros_context, node, listener, timeout_s=20.0)
+    assert len(listener.received) == 60
 
 
 def test_keep_up_on_acknowledgements_delivers_everything(ros_context, tmp_path):
     path = make_bag(tmp_path / "b", n=100, spacing_s=10.0)
     node = player(ros_context, path, pace="keep_up", max_in_flight=20, wait_for_subscribers=1)
     listener = Listener(ros_context, depth=100)
-    play(ros_context, node, listener, executor=MultiThreadedExecutor(num_threads=2, context=ros_context))
+    play(ros_context, node, listener)
     assert len(listener.received) == 100
 
 
