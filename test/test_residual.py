@@ -118,6 +118,42 @@ def test_a_feature_list_mismatch_is_refused(tmp_path, features):
         load_residual(path)
 
 
+NO_VOLTAGE_LEVEL = ("current_a", "soh", "discharged_ah", "soc_do", "dv_dt_v_per_s")
+
+
+def subset_net(features, used=NO_VOLTAGE_LEVEL):
+    torch.manual_seed(0)
+    return ResidualNet(
+        *fit_scaling(features), PAPER.window, PAPER.clip, 8, 1, (16,), used_features=used
+    ).eval()
+
+
+def test_a_network_on_a_feature_subset_ignores_the_other_features(tmp_path, features):
+    net = subset_net(features, used=tuple(reversed(NO_VOLTAGE_LEVEL)))
+    assert net.used_features == [n for n in FEATURE_NAMES if n in NO_VOLTAGE_LEVEL]
+    loaded = load_residual(save_residual(tmp_path / "subset.pt", net))
+    assert loaded.metadata["used_features"] == net.used_features
+    windows = windows_of(features, net.window, n=16)
+    unused = [i for i, n in enumerate(FEATURE_NAMES) if n not in NO_VOLTAGE_LEVEL]
+    disturbed = windows.copy()
+    disturbed[..., unused] += np.random.default_rng(1).normal(0.0, 5.0, disturbed[..., unused].shape)
+    np.testing.assert_array_equal(loaded.correct(disturbed), loaded.correct(windows))
+    used = FEATURE_NAMES.index("soc_do")
+    disturbed[..., used] += 0.2
+    assert not np.allclose(loaded.correct(disturbed), loaded.correct(windows))
+
+
+def test_unknown_or_contradicting_used_features_are_refused(tmp_path, features):
+    with pytest.raises(ValueError, match=r"unknown feature\(s\) \['voltage'\]"):
+        subset_net(features, used=("voltage", "soc_do"))
+    path = write_with_metadata(tmp_path / "u.pt", subset_net(features), used_features=["soc_do"])
+    with pytest.raises(FileFormatError, match=r"u\.pt: metadata says used_features=\['soc_do'\]"):
+        load_residual(path)
+    path = write_with_metadata(tmp_path / "x.pt", subset_net(features), used_features=["volts"])
+    with pytest.raises(FileFormatError, match=r"x\.pt: used features \['volts'\] are not"):
+        load_residual(path)
+
+
 def test_metadata_that_contradicts_the_module_is_refused(tmp_path, features):
     path = write_with_metadata(tmp_path / "w.pt", make_net(features), window=80)
     with pytest.raises(

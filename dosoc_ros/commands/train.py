@@ -15,6 +15,7 @@ from tqdm import tqdm
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.estimation.ekf import DEFAULT_P0, PAPER_SOC_BOUNDS
+from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
@@ -134,6 +135,15 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         metavar="VOLTS",
         help="augmentation: std of a random per-record offset of the measured voltage (default 0: off)",
     )
+    res.add_argument(
+        "--features",
+        nargs="+",
+        choices=FEATURE_NAMES,
+        default=list(d.features),
+        metavar="NAME",
+        help="features the network uses (default: all 14); it still takes all of them. "
+        f"Names: {', '.join(FEATURE_NAMES)}",
+    )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
 
@@ -175,6 +185,7 @@ def run_residual(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         voltage_offset_v=args.voltage_offset,
+        features=tuple(args.features),
     )
     bar = None if args.quiet else tqdm(total=settings.max_epochs, unit="epoch", desc="train residual")
 

@@ -5,6 +5,11 @@ per-feature standardisation (fitted on the training windows and stored in the mo
 a 2-layer bidirectional LSTM (32 units per direction), attention pooling over the window,
 Dense 128-ReLU-64-ReLU-1 and ``c * tanh``, so the output always lies in ``[-c, c]``.
 
+The network always takes all 14 features (``feature_names``), so every model plugs into the
+same pipeline, but it may use only some of them (``used_features``, default all): the
+selection is part of the scripted module, so a model that leaves the absolute voltage out,
+for example, cannot be fed it by mistake.
+
 A model file is ONE TorchScript archive (``torch.jit.save``) holding the scripted network,
 its scaling, window length, clip bound, feature list and format version, both as module
 attributes and as a JSON metadata entry. :func:`load_residual` reads it with
@@ -43,6 +48,7 @@ class ResidualNet(nn.Module):
 
     format_version: int
     feature_names: list[str]
+    used_features: list[str]
     window: int
     clip: float
 
@@ -55,18 +61,22 @@ class ResidualNet(nn.Module):
         hidden: int,
         layers: int,
         head: tuple[int, ...],
+        used_features: tuple[str, ...] = (),
     ):
         super().__init__()
         if window < 1 or not clip > 0.0:
             raise ValueError(f"window must be >= 1 and clip > 0, got window={window}, clip={clip}")
         self.format_version = FORMAT_VERSION
         self.feature_names = list(FEATURE_NAMES)
+        self.used_features = feature_subset(used_features)
+        index = [FEATURE_NAMES.index(name) for name in self.used_features]
+        self.register_buffer("feature_index", torch.tensor(index, dtype=torch.long))
         self.window = int(window)
         self.clip = float(clip)
         self.register_buffer("feature_mean", _as_feature_vector(feature_mean, "feature_mean"))
         std = _as_feature_vector(feature_std, "feature_std")
         self.register_buffer("feature_scale", 1.0 / torch.clamp(std, min=MIN_FEATURE_STD))
-        self.lstm = nn.LSTM(N_FEATURES, hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.lstm = nn.LSTM(len(index), hidden, num_layers=layers, batch_first=True, bidirectional=True)
         self.attention = nn.Linear(2 * hidden, 1)
         sizes = (2 * hidden, *head)
         blocks: list[nn.Module] = []
@@ -76,7 +86,7 @@ class ResidualNet(nn.Module):
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         x = (windows - self.feature_mean) * self.feature_scale
-        h, _ = self.lstm(x)
+        h, _ = self.lstm(x.index_select(-1, self.feature_index))
         weights = torch.softmax(self.attention(h), dim=1)
         pooled = (weights * h).sum(dim=1)
         return self.clip * torch.tanh(self.head(pooled).squeeze(-1))
@@ -104,6 +114,14 @@ def _torchscript() -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=r"`torch\.jit\.", category=DeprecationWarning)
         yield
+
+
+def feature_subset(names: tuple[str, ...] | list[str]) -> list[str]:
+    """The features a network uses, in pipeline order; empty means all. Unknown names are refused."""
+    unknown = [n for n in names if n not in FEATURE_NAMES]
+    if unknown:
+        raise ValueError(f"unknown feature(s) {unknown}; the features are {list(FEATURE_NAMES)}")
+    return [n for n in FEATURE_NAMES if n in names] if names else list(FEATURE_NAMES)
 
 
 def _as_feature_vector(values: np.ndarray, name: str) -> torch.Tensor:
@@ -171,6 +189,7 @@ def model_metadata(net: ResidualNet, training: dict | None = None) -> dict:
         "format": "dosoc_ros residual model",
         "format_version": FORMAT_VERSION,
         "feature_names": list(net.feature_names),
+        "used_features": list(net.used_features),
         "window": net.window,
         "clip": net.clip,
         "architecture": net.architecture(),
@@ -245,6 +264,9 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
         raise FileFormatError(
             f"{what}: feature list {names} differs from this dosoc_ros's {list(FEATURE_NAMES)}"
         )
+    used = metadata.get("used_features", names)
+    if not isinstance(used, list) or not used or any(n not in FEATURE_NAMES for n in used):
+        raise FileFormatError(f"{what}: used features {used!r} are not a non-empty subset of {names}")
     window, clip = metadata.get("window"), metadata.get("clip")
     if not isinstance(window, int) or window < 1:
         raise FileFormatError(f"{what}: window must be a positive integer, got {window!r}")
@@ -259,6 +281,12 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
         except AttributeError as exc:
             raise FileFormatError(f"{what}: the scripted module has no attribute {attr!r}") from exc
     expected = {"format_version": version, "feature_names": names, "window": window, "clip": clip}
+    if "used_features" in metadata:  # files written before feature selection use all features
+        expected["used_features"] = used
+        try:
+            stored["used_features"] = module.used_features
+        except AttributeError as exc:
+            raise FileFormatError(f"{what}: the scripted module has no attribute 'used_features'") from exc
     for attr, value in expected.items():
         if stored[attr] != value and not (attr == "clip" and abs(stored[attr] - value) < 1e-12):
             raise FileFormatError(

@@ -9,6 +9,9 @@ internal-validation residual RMSE (0.328 %), and stride 10 trains in about half 
 random voltage offset drawn per training record and epoch and added to the measured-voltage
 features: an augmentation that stands for cell-to-cell differences in the voltage curve, so
 the network cannot read a cell's voltage level as an SOC error.
+
+``features`` (empty: all 14) names the features the network uses; it still takes all of
+them, so the pipeline is the same for every model.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class ResidualSettings:
     seed: int = 0
     threads: int = 1
     voltage_offset_v: float = 0.0
+    features: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):

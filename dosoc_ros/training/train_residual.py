@@ -107,6 +107,7 @@ def train_residual(
             hidden=settings.hidden,
             layers=settings.layers,
             head=settings.head,
+            used_features=settings.features,
         )
         optimiser = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
