@@ -13,6 +13,18 @@ The effective parameters follow Appendix B.9.1 of the paper, whose correction fa
 ranges"). Every coefficient is optional: absent ones mean no dependence, except
 ``k_q_age`` which defaults to 1, so ``Q_eff = capacity_ah * SOH`` as the paper's causal
 SOH defines it.
+
+SOH forecast (not in the paper; absent: none). The causal SOH of a record is its previous
+record's capacity, but a lithium-ion cell's capacity is not that: it fades a little each
+cycle and recovers after a long rest (NASA PCoE cells: +2 to +10 % after rests of days).
+With the rest before the record known (``rest_s``), the filter uses::
+
+    SOH_used = SOH * exp(soh_fade_per_record
+                         + soh_recovery_per_log_rest * max(ln(rest_s / soh_rest_ref_s), 0))
+
+``dosoc identify`` fits the two coefficients on consecutive records of the training data
+(:mod:`dosoc_ros.training.soh_forecast`). Where the rest is unknown (a first record, a CSV
+file without absolute time) the SOH is used as it is.
 """
 
 from __future__ import annotations
@@ -47,6 +59,7 @@ _COEFFICIENTS = {
     "k_q_low_t": 0.0,
 }
 _TEMP_FACTOR_RANGE = (0.25, 4.0)
+_FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s")
 
 
 class ProfileError(FileFormatError):
@@ -84,6 +97,9 @@ class CellProfile:
     k_r1_low_t: float = 0.0
     k_r1_high_t: float = 0.0
     k_q_low_t: float = 0.0
+    soh_fade_per_record: float = 0.0
+    soh_recovery_per_log_rest: float = 0.0
+    soh_rest_ref_s: float = 14400.0
     name: str = "cell"
     description: str = ""
 
@@ -91,8 +107,15 @@ class CellProfile:
         for key in ("capacity_ah", "r1_ohm", "c1_farad"):
             _require(key, getattr(self, key), positive=True)
         _require("r0_ohm", self.r0_ohm, positive=False)
-        for key in ("temp_coeff_v_per_c", "t_ref_c", *_COEFFICIENTS):
+        for key in ("temp_coeff_v_per_c", "t_ref_c", *_COEFFICIENTS, *_FORECAST):
             _require_finite(key, getattr(self, key))
+        _require("soh_rest_ref_s", self.soh_rest_ref_s, positive=True)
+        if abs(self.soh_fade_per_record) > 0.1 or not 0.0 <= self.soh_recovery_per_log_rest <= 0.1:
+            raise ProfileError(
+                "cell profile fields soh_fade_per_record / soh_recovery_per_log_rest must be a few "
+                f"percent at most (recovery >= 0), got {self.soh_fade_per_record}, "
+                f"{self.soh_recovery_per_log_rest}"
+            )
         for key in _COEFFICIENTS:
             if key.endswith("_t") and getattr(self, key) < 0.0:
                 raise ProfileError(f"cell profile field {key} must be >= 0, got {getattr(self, key)}")
@@ -127,6 +150,18 @@ class CellProfile:
             * np.maximum(1.0 - self.k_q_age * d, 0.05)
             * np.maximum(1.0 - self.k_q_low_t * cold, 0.5),
         )
+
+    def forecast_soh(self, soh: np.ndarray, rest_s: np.ndarray) -> np.ndarray:
+        """The SOH the filter uses for a record: ``soh`` moved by the fade and rest-recovery model.
+
+        ``rest_s`` is the rest before each record (NaN: unknown, ``soh`` unchanged).
+        """
+        soh = np.asarray(soh, dtype=np.float64)
+        rest_s = np.asarray(rest_s, dtype=np.float64)
+        known = np.isfinite(rest_s)
+        log_rest = np.log(np.where(known & (rest_s > 0.0), rest_s, self.soh_rest_ref_s) / self.soh_rest_ref_s)
+        step = self.soh_fade_per_record + self.soh_recovery_per_log_rest * np.maximum(log_rest, 0.0)
+        return np.where(known, soh * np.exp(step), soh)
 
     def terminal_voltage(
         self,

@@ -14,7 +14,6 @@ It needs rclpy (the messages are built and serialized by the same code the nodes
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as _dt
 import sys
 
@@ -42,17 +41,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(func=run_info)
 
 
-def cycle_start_ns(cell: str) -> dict[int, int]:
-    """Start time (ns since the epoch, UTC) of every discharge cycle of ``cell``."""
-    with nasa.data_file("cycles_index.csv").open("r", encoding="utf-8") as handle:
-        rows = [r for r in csv.DictReader(handle) if r["battery_id"] == cell and r["type"] == "discharge"]
-    starts = {}
-    for row in rows:
-        when = _dt.datetime.fromisoformat(row["start_time"]).replace(tzinfo=_dt.UTC)
-        starts[int(row["cycle"])] = int(when.timestamp()) * 10**9 + when.microsecond * 1000
-    return starts
-
-
 def _ros():
     try:
         from rclpy.serialization import serialize_message
@@ -71,7 +59,7 @@ def run_from_nasa(args: argparse.Namespace) -> int:
     serialize_message, messages, qos, topics, offered_qos, full_rest_mask = _ros()
     records = nasa.load_cell(args.cell)
     wanted = parse_range(args.cycles, len(records))
-    starts = cycle_start_ns(args.cell)
+    starts = nasa.cycle_start_ns(args.cell)
     stream = [offered_qos(qos.stream_qos())]
     measurement, truth = f"/{topics.MEASUREMENT}", f"/{topics.SOC_TRUTH}"
     try:

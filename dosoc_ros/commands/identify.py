@@ -1,4 +1,4 @@
-"""``dosoc identify``: fit a cell profile (OCV table, R0, R1, C1, k_T) from training data only."""
+"""``dosoc identify``: fit a cell profile (OCV, R0, R1, C1, k_T, SOH forecast) from training data only."""
 
 from __future__ import annotations
 
@@ -31,11 +31,12 @@ def run(args: argparse.Namespace) -> int:
             f"Fitted on: {data.description}",
             f"Voltage fit RMSE: {1000 * result.rmse_v:.1f} mV, RC time constant {result.tau_s:.1f} s, "
             f"temperature coefficient {kt_note}",
+            result.forecast_note(),
         ]
     )
     result.profile.save(args.output, header=header)
     print(
         f"dosoc identify: {args.output} "
-        f"(fit RMSE {1000 * result.rmse_v:.1f} mV over {len(data.train)} records)"
+        f"(fit RMSE {1000 * result.rmse_v:.1f} mV over {len(data.train)} records; {result.forecast_note()})"
     )
     return 0

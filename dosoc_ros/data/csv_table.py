@@ -8,7 +8,9 @@ that row is used), ``soc_true`` (reference SOC, for training and evaluation only
 columns are ignored. Empty fields read as NaN.
 
 Without ``soh``, cycle ``c`` uses the charge discharged in cycle ``c - 1`` (positive
-current only) over the profile's ``capacity_ah``; the first cycle uses 1.0.
+current only) over the profile's ``capacity_ah``; the first cycle uses 1.0. If ``time_s``
+runs on from one cycle to the next, the time between them is the rest the profile's SOH
+forecast uses (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`).
 """
 
 from __future__ import annotations
@@ -118,6 +120,7 @@ def split_records(
     order = list(dict.fromkeys(cycles.tolist()))
     records, rows = [], []
     discharged_prev_ah: float | None = None
+    previous_end_s: float | None = None
     gaps = 0
     for cycle in order:
         screen.reset_time()
@@ -137,8 +140,10 @@ def split_records(
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
         soh = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
+        rest_s = _rest_before_s(table, time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
+        previous_end_s = float(time_s[-1])
         soc_true = cols["soc_true"][keep] if table.has("soc_true") else None
         records.append(
             Record(
@@ -151,6 +156,7 @@ def split_records(
                 soc_true=soc_true,
                 meta={"cycle": int(cycle), "source": table.path},
                 soc0=_first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
+                rest_before_s=rest_s,
             )
         )
         rows.append(keep)
@@ -168,6 +174,13 @@ def _record_soh(
             )
         return value
     return causal_soh(discharged_prev_ah, capacity_ah)
+
+
+def _rest_before_s(table: MeasurementTable, start_s: float, previous_end_s: float | None) -> float | None:
+    """The rest since the previous cycle of the file, if the SOH is causal and time runs on."""
+    if table.has("soh") or previous_end_s is None or start_s < previous_end_s:
+        return None
+    return float(start_s - previous_end_s)
 
 
 def discharged_ah(current_a: np.ndarray, dt_s: np.ndarray) -> np.ndarray:

@@ -13,12 +13,17 @@ in ``dosoc_ros/data/nasa_pcoe/`` (see its ``SOURCE.md`` for provenance and clean
   it from the flat top of the OCV curve.
 - Causal SOH (Appendix B.2): cycle 1 is 1.0; cycle ``c`` is the measured capacity of
   cycle ``c - 1`` over the nominal 2.0 Ah.
+- Rest before a cycle: from the cycle start times of ``cycles_index.csv`` (taken as UTC),
+  the time from the last sample of the previous discharge to the first of this one, the
+  same gap a node sees between the stamps of a bag made with ``dosoc bag from-nasa``.
 - LOBO folds (section 2.2.3): three training cells, each split chronologically into its
   first 80 % of cycles for fitting and last 20 % for validation; the fourth cell is test.
 """
 
 from __future__ import annotations
 
+import csv
+import datetime as _dt
 import gzip
 from dataclasses import dataclass
 from functools import lru_cache
@@ -59,18 +64,33 @@ def reference_soc(time_s: np.ndarray, current_a: np.ndarray, capacity_ah: float)
     return np.clip(1.0 - charge_ah / capacity_ah, 0.0, 1.0)
 
 
+def cycle_start_ns(cell: str) -> dict[int, int]:
+    """Start time (ns since the epoch, UTC) of every discharge cycle of ``cell``."""
+    with data_file("cycles_index.csv").open("r", encoding="utf-8") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["battery_id"] == cell and r["type"] == "discharge"]
+    starts = {}
+    for row in rows:
+        when = _dt.datetime.fromisoformat(row["start_time"]).replace(tzinfo=_dt.UTC)
+        starts[int(row["cycle"])] = int(when.timestamp()) * 10**9 + when.microsecond * 1000
+    return starts
+
+
 def load_cell(cell: str) -> list[Record]:
-    """All discharge cycles of one cell, in chronological order, with causal SOH."""
+    """All discharge cycles of one cell, in chronological order, with causal SOH and rest."""
     table = _read_table(cell)
+    starts_ns = cycle_start_ns(cell)
     cycles = table[:, 0].astype(np.int64)
     starts = np.flatnonzero(np.r_[True, np.diff(cycles) != 0])
     ends = np.r_[starts[1:], len(cycles)]
     records = []
     previous_capacity = None
+    previous_end_s = None
     for start, end in zip(starts, ends, strict=True):
         rows = table[start:end]
         capacity = float(rows[0, 5])
         soh = 1.0 if previous_capacity is None else previous_capacity / NOMINAL_CAPACITY_AH
+        start_s = starts_ns[int(rows[0, 0])] / 1e9
+        rest_s = None if previous_end_s is None else max(float(start_s + rows[0, 1] - previous_end_s), 0.0)
         current = -rows[:, 3]
         records.append(
             Record(
@@ -88,9 +108,11 @@ def load_cell(cell: str) -> list[Record]:
                     "ambient_c": float(rows[0, 6]),
                 },
                 soc0=FULL_SOC,
+                rest_before_s=rest_s,
             )
         )
         previous_capacity = capacity
+        previous_end_s = start_s + rows[-1, 1]
     return records
 
 

@@ -9,7 +9,7 @@ them at once; ``length`` says how many leading samples of each row are real.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,6 +34,8 @@ class Record:
 
     ``soc0`` is a known initial SOC (e.g. 1.0 right after a completed CC-CV charge);
     ``None`` means unknown, and the filter starts from the OCV of the first sample.
+    ``rest_before_s`` is how long the cell rested since its previous record ended (``None``:
+    unknown or no previous record); a profile's SOH forecast uses it.
     """
 
     name: str
@@ -45,6 +47,7 @@ class Record:
     soc_true: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
     soc0: float | None = None
+    rest_before_s: float | None = None
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -59,6 +62,8 @@ class Record:
             raise ValueError(f"record {self.name!r}: soh must be positive, got {self.soh}")
         if self.soc0 is not None and not 0.0 <= self.soc0 <= 1.0:
             raise ValueError(f"record {self.name!r}: soc0 must lie in [0, 1], got {self.soc0}")
+        if self.rest_before_s is not None and not self.rest_before_s >= 0.0:
+            raise ValueError(f"record {self.name!r}: rest_before_s must be >= 0, got {self.rest_before_s}")
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -77,6 +82,7 @@ class SequenceBatch:
     length: np.ndarray
     soc_true: np.ndarray | None = None
     soc0: np.ndarray | None = None
+    rest_before_s: np.ndarray | None = None
 
     @property
     def n_sequences(self) -> int:
@@ -95,6 +101,15 @@ class SequenceBatch:
     def known_soc0(self) -> np.ndarray:
         """Known initial SOC per sequence, NaN where unknown."""
         return np.full(self.n_sequences, np.nan) if self.soc0 is None else self.soc0
+
+    @property
+    def known_rest_before_s(self) -> np.ndarray:
+        """Rest before each sequence, NaN where unknown."""
+        return np.full(self.n_sequences, np.nan) if self.rest_before_s is None else self.rest_before_s
+
+    def forecast(self, profile) -> SequenceBatch:
+        """The batch with the SOH a filter of ``profile`` uses (its SOH forecast over the rests)."""
+        return replace(self, soh=profile.forecast_soh(self.soh, self.known_rest_before_s))
 
     @property
     def mask(self) -> np.ndarray:
@@ -131,6 +146,7 @@ class SequenceBatch:
             length=lengths,
             soc_true=stack("soc_true") if has_truth else None,
             soc0=np.array([np.nan if r.soc0 is None else r.soc0 for r in records]),
+            rest_before_s=np.array([np.nan if r.rest_before_s is None else r.rest_before_s for r in records]),
         )
 
     def take(self, rows: np.ndarray) -> SequenceBatch:
@@ -146,6 +162,7 @@ class SequenceBatch:
             length=self.length[rows],
             soc_true=None if self.soc_true is None else self.soc_true[rows],
             soc0=None if self.soc0 is None else self.soc0[rows],
+            rest_before_s=self.known_rest_before_s[rows],
         )
 
     @staticmethod
@@ -172,6 +189,7 @@ class SequenceBatch:
             length=np.concatenate([b.length for b in batches]),
             soc_true=cat("soc_true"),
             soc0=np.concatenate([b.known_soc0 for b in batches]),
+            rest_before_s=np.concatenate([b.known_rest_before_s for b in batches]),
         )
 
     def unpad(self, values: np.ndarray) -> list[np.ndarray]:

@@ -55,7 +55,8 @@ class Pipeline:
     def run(
         self, batch: SequenceBatch, soc0: np.ndarray | None = None, batch_size: int = 4096
     ) -> PipelineOutput:
-        """Estimate every sample of every sequence of ``batch``."""
+        """Estimate every sample of every sequence of ``batch`` (with the profile's SOH forecast)."""
+        batch = batch.forecast(self.profile)
         ekf_out = run_ekf(self.make_ekf(), batch, soc0=soc0)
         features = compute_features(batch, ekf_out)
         correction = np.zeros_like(ekf_out.soc)

@@ -8,8 +8,9 @@ upper SOC bound with a known SOC when its first sample reports FULL (the charger
 terminated), else from the OCV of that sample. A new record's SOH is the cell's fixed SOH
 (pack file, or the node's ``soh``), else the charge discharged in the previous record over
 the profile capacity (:func:`dosoc_ros.data.csv_table.causal_soh`, the rule of ``dosoc
-estimate``). Intervals are clipped to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core
-clips them.
+estimate``), moved by the profile's SOH forecast over the rest (the stamp gap) since that
+record (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`). Intervals are clipped
+to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them.
 
 Cells of a pack may have different profiles: cells that share an OCV table form a group
 with one :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` (one vectorised
@@ -158,7 +159,7 @@ class EkfStream:
         self.pending_restart &= ~accepted
         if new_record.any():
             full = np.zeros(self.n_cells, dtype=bool) if full is None else np.asarray(full, dtype=bool)
-            self._start_records(new_record, current_a, voltage_v, temperature_c, full)
+            self._start_records(new_record, current_a, voltage_v, temperature_c, full, gap_ns / NS_PER_S)
         gap_s = gap_ns / NS_PER_S
         dt_s = np.where(new_record, 0.0, np.clip(gap_s, 0.0, MAX_DT_S))
         gap_clipped = accepted & ~new_record & (gap_s > MAX_DT_S)
@@ -208,17 +209,23 @@ class EkfStream:
         voltage_v: np.ndarray,
         temperature_c: np.ndarray,
         full: np.ndarray,
+        rest_s: np.ndarray,
     ) -> None:
-        """New records for the cells in ``which``: SOH by rule, filter from soc0, FULL or the OCV."""
+        """New records for the cells in ``which``: SOH by rule (and the profile's forecast over
+        the rest since the previous record), filter from soc0, FULL or the OCV."""
         causal = np.isnan(self.cell_soh)
         if causal.any():
-            previous = np.where(self.record_index >= 0, self.record_discharged_ah, np.nan)
+            had_record = self.record_index >= 0
+            previous = np.where(had_record, self.record_discharged_ah, np.nan)
             soh = np.array(
                 [
                     causal_soh(None if np.isnan(p) else float(p), float(c))
                     for p, c in zip(previous, self.capacity_ah, strict=True)
                 ]
             )
+            rest = np.where(had_record, rest_s, np.nan)
+            for idx, estimator in self.groups:
+                soh[idx] = estimator.pipeline.profile.forecast_soh(soh[idx], rest[idx])
             self.soh = np.where(which & causal, soh, self.soh)
         self.soh = np.where(which & ~causal, self.cell_soh, self.soh)
         first = self.record_index < 0

@@ -26,6 +26,7 @@ class StackedProfile:
     """The profiles of several cells as per-cell arrays, for cells whose OCV tables are equal."""
 
     effective = CellProfile.effective
+    forecast_soh = CellProfile.forecast_soh
     terminal_voltage = CellProfile.terminal_voltage
     soc_at_voltage = CellProfile.soc_at_voltage
     ocv = CellProfile.ocv

@@ -154,6 +154,7 @@ def pipeline_method(
     """EKF, DO-EKF or DO-EKFRes: the shared pipeline, offline and sample by sample."""
 
     def stream(one: SequenceBatch) -> None:
+        one = one.forecast(pipeline.profile)
         online = pipeline.online(1)
         ekf = online.ekf
         online.start_record(np.ones(1, dtype=bool), ekf.batch_initial_soc(one))

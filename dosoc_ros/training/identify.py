@@ -34,6 +34,7 @@ from scipy.optimize import lsq_linear
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, fit_soh_forecast
 
 DEFAULT_KNOTS = np.r_[0.0, 0.02, 0.05, np.arange(0.1, 0.95, 0.05), 0.95, 0.98, 1.0]
 DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
@@ -60,6 +61,19 @@ class IdentifyResult:
     rmse_v: float
     tau_s: float
     fitted_temp_coeff: bool
+    soh_forecast: SohForecastFit | None = None
+
+    def forecast_note(self) -> str:
+        """One line on the SOH forecast, for the profile's header."""
+        f = self.soh_forecast
+        if f is None:
+            return f"SOH forecast: none (fewer than {MIN_RECORDS} records with a known rest)"
+        return (
+            f"SOH forecast: fade {100 * f.fade_per_record:+.3f} % per record, recovery "
+            f"{100 * f.recovery_per_log_rest:.3f} % per ln(rest / {f.rest_ref_s / 3600:g} h); record "
+            f"capacity error RMS {100 * f.rms_error_before:.2f} % -> {100 * f.rms_error_after:.2f} % "
+            f"over {f.n_records} records"
+        )
 
 
 def _hat_basis(soc: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -113,7 +127,8 @@ def identify_profile(
     smoothness: float = DEFAULT_SMOOTHNESS,
     name: str = "identified",
 ) -> IdentifyResult:
-    """Fit OCV table, R0, R1, C1 (with SOH dependence) and k_T where identifiable."""
+    """Fit OCV table, R0, R1, C1 (with SOH dependence), k_T where identifiable, and the SOH
+    forecast where the records carry their rests (:mod:`dosoc_ros.training.soh_forecast`)."""
     if not records:
         raise ValueError("identify needs at least one record")
     if any(r.soc_true is None for r in records):
@@ -186,4 +201,7 @@ def identify_profile(
         k_r0_age=float(r0_age / r0),
         k_r1_age=float(r1_age / r1),
     )
-    return IdentifyResult(profile, rmse, tau, fit_kt)
+    forecast = fit_soh_forecast(records, nominal_capacity_ah)
+    if forecast is not None:
+        profile = profile.replace(**forecast.profile_fields())
+    return IdentifyResult(profile, rmse, tau, fit_kt, forecast)

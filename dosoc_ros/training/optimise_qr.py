@@ -152,8 +152,8 @@ def optimise_qr(
         missing = [r.name for r in records if r.soc_true is None]
         if missing:
             raise ValueError(f"optimise_qr: {name} records without soc_true: {missing[:5]}")
-    train_batch = SequenceBatch.from_records(train)
-    val_batch = SequenceBatch.from_records(val)
+    train_batch = SequenceBatch.from_records(train).forecast(profile)
+    val_batch = SequenceBatch.from_records(val).forecast(profile)
     ekf = BatchEkf(
         profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0, config.p0_known_soc
     )

@@ -1,0 +1,105 @@
+"""Fit a cell profile's SOH forecast: capacity fade per record and recovery after rest.
+
+The causal SOH of a record (Appendix B.2) is the previous record's capacity. Measured on the
+NASA cells, a record's real capacity differs from it in a way its rest foretells: about
+-0.5 % per ordinary cycle, and +2 to +10 % after rests of days (capacity recovery). Every
+record with a known rest and a (nearly) complete reference discharge gives one point::
+
+    y = ln(Q_record / (SOH * capacity_ah)),   x = max(ln(rest_s / soh_rest_ref_s), 0)
+
+where ``Q_record`` is the charge it delivered over the reference SOC it spanned. A least
+squares line ``y = fade + recovery * x`` (recovery >= 0) gives the two coefficients that
+:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh` applies. With too few such records
+nothing is fitted and the profile keeps no forecast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dosoc_ros.data.records import Record, sample_intervals
+
+#: Records needed (with a known rest and a complete discharge) before a forecast is fitted.
+MIN_RECORDS = 10
+#: A record must span this much reference SOC for its capacity to count as measured.
+MIN_SOC_SPAN = 0.8
+#: Reference SOC at and below which a record counts as empty (clipped, no longer linear in charge).
+EMPTY_SOC = 0.01
+#: Rest below which a cell is taken as not recovering (the reference of ``x``).
+DEFAULT_REST_REF_S = 4 * 3600.0
+
+
+@dataclass(frozen=True)
+class SohForecastFit:
+    """The fitted coefficients, with how well they explain the records' capacities."""
+
+    fade_per_record: float
+    recovery_per_log_rest: float
+    rest_ref_s: float
+    n_records: int
+    rms_error_before: float
+    rms_error_after: float
+
+    def profile_fields(self) -> dict[str, float]:
+        """The cell profile keys this fit sets."""
+        return {
+            "soh_fade_per_record": self.fade_per_record,
+            "soh_recovery_per_log_rest": self.recovery_per_log_rest,
+            "soh_rest_ref_s": self.rest_ref_s,
+        }
+
+
+def reference_capacity_ah(record: Record) -> float | None:
+    """The capacity the reference SOC of a record implies: charge over SOC, up to where it bottoms out.
+
+    None when the record spans less than :data:`MIN_SOC_SPAN` of reference SOC.
+    """
+    charge_ah = np.cumsum(record.current_a * sample_intervals(record.time_s)) / 3600.0
+    above = np.flatnonzero(record.soc_true > EMPTY_SOC)
+    if len(above) == 0:
+        return None
+    last = int(above[-1])
+    span = float(record.soc_true[0] - record.soc_true[last])
+    if span < MIN_SOC_SPAN or charge_ah[last] <= 0.0:
+        return None
+    return float(charge_ah[last] / span)
+
+
+def capacity_points(
+    records: list[Record], capacity_ah: float, rest_ref_s: float = DEFAULT_REST_REF_S
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)`` of every record with a known rest and a reference discharge of most of its charge."""
+    xs, ys = [], []
+    for record in records:
+        if record.rest_before_s is None or record.soc_true is None or len(record) < 2:
+            continue
+        capacity = reference_capacity_ah(record)
+        if capacity is None:
+            continue
+        xs.append(max(np.log(max(record.rest_before_s, 1.0) / rest_ref_s), 0.0))
+        ys.append(np.log(capacity / (record.soh * capacity_ah)))
+    return np.array(xs), np.array(ys)
+
+
+def fit_soh_forecast(
+    records: list[Record], capacity_ah: float, rest_ref_s: float = DEFAULT_REST_REF_S
+) -> SohForecastFit | None:
+    """Least-squares fade and (non-negative) recovery coefficients, or None with too few records."""
+    x, y = capacity_points(records, capacity_ah, rest_ref_s)
+    if len(x) < MIN_RECORDS:
+        return None
+    design = np.column_stack([np.ones_like(x), x])
+    fade, recovery = np.linalg.lstsq(design, y, rcond=None)[0]
+    if recovery < 0.0 or not np.any(x > 0.0):
+        fade, recovery = float(np.mean(y)), 0.0
+    residual = y - (fade + recovery * x)
+    return SohForecastFit(
+        fade_per_record=float(fade),
+        recovery_per_log_rest=float(recovery),
+        rest_ref_s=float(rest_ref_s),
+        n_records=len(x),
+        rms_error_before=float(np.sqrt(np.mean(y**2))),
+        rms_error_after=float(np.sqrt(np.mean(residual**2))),
+    )
