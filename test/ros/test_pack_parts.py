@@ -194,3 +194,30 @@ def test_feature_window_ring_keeps_the_last_samples_in_order():
     np.testing.assert_array_equal(out[-1], [345.0, 345.0])
     np.testing.assert_array_equal(out[2], [123.0, 0.0])
     np.testing.assert_array_equal(win.window[:, :, 0], [[3, 4, 5], [3, 4, 5]])
+
+
+def test_a_record_after_a_long_rest_gets_the_forecast_soh():
+    """The stamp gap that starts a record is the rest the profile's SOH forecast uses."""
+    base = CellProfile.load("params/nasa/cell.yaml")
+    profile = base.replace(soh_fade_per_record=-0.005, soh_recovery_per_log_rest=0.015)
+    limits = ScreenLimits.around_ocv(profile.ocv.v_min, profile.ocv.v_max, 1.6, 10.0)
+    stream = EkfStream(Pipeline(profile, FilterConfig.load("params/nasa/qr.yaml")), 1, limits, 600.0)
+    rest_s = 3 * 86400.0
+    first, second = nasa.load_cell("B0005")[88:90]
+    end_ns = 0
+    for record, offset_s in ((first, 0.0), (second, first.time_s[-1] + rest_s)):
+        for k in range(len(record)):
+            end_ns = round((offset_s + record.time_s[k]) * 1e9)
+            step = stream.step(
+                end_ns,
+                record.current_a[k : k + 1],
+                record.voltage_v[k : k + 1],
+                record.temperature_c[k : k + 1],
+            )
+        if record is first:
+            delivered_ah = float(stream.record_discharged_ah[0])
+    causal = delivered_ah / profile.capacity_ah
+    expected = causal * np.exp(-0.005 + 0.015 * np.log((rest_s + second.time_s[0]) / 14400.0))
+    assert step.record_index[0] == 1
+    assert step.soh[0] == pytest.approx(expected, rel=1e-9)
+    assert step.soh[0] > causal * 1.02
