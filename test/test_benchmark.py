@@ -155,6 +155,7 @@ def test_quick_nasa_benchmark_writes_table3_per_fold_sources_and_figures(params,
         bm.DO_EKF,
         bm.DO_EKFRES,
         "Coulomb (previous-cycle capacity)",
+        "Coulomb (forecast capacity)",
         "Coulomb (nominal capacity)",
     ]
     methods += [bm.SAGE_HUSA, bm.MI_ELM]
@@ -188,7 +189,10 @@ def test_quick_nasa_benchmark_writes_table3_per_fold_sources_and_figures(params,
     assert report["folds"]["B0005"]["qr"].endswith("folds/B0005/qr.yaml")
     stats = report["cycle_statistics"]
     assert stats["friedman"]["result"]["n_blocks"] == stats["n_cycles"]
-    assert stats["pairwise"]["reference"] == bm.DO_EKFRES and len(stats["pairwise"]["comparisons"]) == 6
+    assert (
+        stats["pairwise"]["reference"] == bm.DO_EKFRES
+        and len(stats["pairwise"]["comparisons"]) == len(methods) - 1
+    )
     assert {t["status"] for t in report["targets"]} <= {"pass", "fail"} and len(report["targets"]) == 3
     for number in ("21.645 ± 2.386", "22.727 ± 2.854", "11.534 ± 2.326", "0.399", "13.24"):
         assert number in markdown, number

@@ -241,3 +241,16 @@ def test_online_estimator_gives_the_offline_corrections(features):
 def _soc0(pipeline, batch):
     ekf = pipeline.make_ekf()
     return ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
+
+
+def test_the_validation_gate_silences_a_network_without_a_validation_gain(features):
+    from dosoc_ros.training.train_residual import apply_validation_gate
+
+    windows = windows_of(features, PAPER.window, n=8)
+    kept, silenced = subset_net(features), subset_net(features)
+    assert np.ptp(ResidualModel(kept, model_metadata(kept)).correct(windows)) > 0.0
+    decision = apply_validation_gate(kept, {"do_ekf_rmse": 0.010, "do_ekfres_rmse": 0.008}, 0.01)
+    assert decision["kept"] and decision["validation_gain"] == pytest.approx(0.2)
+    decision = apply_validation_gate(silenced, {"do_ekf_rmse": 0.010, "do_ekfres_rmse": 0.00995}, 0.01)
+    assert not decision["kept"]
+    np.testing.assert_array_equal(ResidualModel(silenced, model_metadata(silenced)).correct(windows), 0.0)

@@ -13,7 +13,7 @@ from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.paths import params_dir
-from dosoc_ros.training.soh_forecast import fit_soh_forecast, reference_capacity_ah
+from dosoc_ros.training.soh_forecast import fit_soh_forecast, fit_soh_prior, reference_capacity_ah
 
 HOUR_S = 3600.0
 FADE, RECOVERY = -0.005, 0.015
@@ -63,7 +63,7 @@ def discharge(name: str, capacity_ah: float, soh: float, rest_s: float | None) -
 def aging_cell(n: int, seed: int) -> list[Record]:
     """Records whose capacity follows the forecast's law exactly, with long rests now and then."""
     rng = np.random.default_rng(seed)
-    records, capacity = [discharge("r0", 1.9, 1.0, None)], 1.9
+    records, capacity = [dataclasses.replace(discharge("r0", 1.9, 1.0, None), soh_measured=False)], 1.9
     for k in range(1, n):
         rest_s = float(rng.choice([3 * HOUR_S, 5 * HOUR_S, 72 * HOUR_S], p=[0.6, 0.3, 0.1]))
         step = FADE + RECOVERY * max(np.log(rest_s / (4 * HOUR_S)), 0.0)
@@ -130,3 +130,14 @@ def test_csv_cycles_whose_time_runs_on_carry_the_rest_between_them(tmp_path):
     with_soh = tmp_path / "with_soh.csv"
     with_soh.write_text("\n".join([rows[0] + ",soh", *(r + ",0.9" for r in rows[1:])]) + "\n")
     assert all(r.rest_before_s is None for r in split_records(read_table(with_soh), capacity_ah=2.0).records)
+
+
+def test_a_placeholder_soh_is_replaced_by_the_prior_of_new_cells(base):
+    records = aging_cell(12, seed=4)
+    assert fit_soh_prior(records, capacity_ah=2.0) == pytest.approx(0.95, rel=1e-3)
+    assert fit_soh_prior(records[1:], capacity_ah=2.0) is None
+    profile = base.replace(soh_prior=0.95)
+    got = profile.forecast_soh(np.array([1.0, 0.9]), np.array([np.nan, np.nan]), np.array([False, True]))
+    np.testing.assert_array_equal(got, [0.95, 0.9])
+    first = nasa.load_cell("B0005")[:2]
+    assert [r.soh_measured for r in first] == [False, True]

@@ -24,7 +24,9 @@ With the rest before the record known (``rest_s``), the filter uses::
 
 ``dosoc identify`` fits the two coefficients on consecutive records of the training data
 (:mod:`dosoc_ros.training.soh_forecast`). Where the rest is unknown (a first record, a CSV
-file without absolute time) the SOH is used as it is.
+file without absolute time) the SOH is used as it is. A record whose SOH was never measured
+(a cell's first record: Appendix B.2 puts 1.0 there) uses ``soh_prior`` instead, what cells
+of this type hold when new (default 1.0; the NASA cells delivered 1.86 of their 2.0 Ah).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ _COEFFICIENTS = {
     "k_q_low_t": 0.0,
 }
 _TEMP_FACTOR_RANGE = (0.25, 4.0)
-_FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s")
+_FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s", "soh_prior")
 
 
 class ProfileError(FileFormatError):
@@ -100,6 +102,7 @@ class CellProfile:
     soh_fade_per_record: float = 0.0
     soh_recovery_per_log_rest: float = 0.0
     soh_rest_ref_s: float = 14400.0
+    soh_prior: float = 1.0
     name: str = "cell"
     description: str = ""
 
@@ -110,6 +113,8 @@ class CellProfile:
         for key in ("temp_coeff_v_per_c", "t_ref_c", *_COEFFICIENTS, *_FORECAST):
             _require_finite(key, getattr(self, key))
         _require("soh_rest_ref_s", self.soh_rest_ref_s, positive=True)
+        if not 0.0 < self.soh_prior <= 2.0:
+            raise ProfileError(f"cell profile field soh_prior must be in (0, 2], got {self.soh_prior}")
         if abs(self.soh_fade_per_record) > 0.1 or not 0.0 <= self.soh_recovery_per_log_rest <= 0.1:
             raise ProfileError(
                 "cell profile fields soh_fade_per_record / soh_recovery_per_log_rest must be a few "
@@ -151,12 +156,15 @@ class CellProfile:
             * np.maximum(1.0 - self.k_q_low_t * cold, 0.5),
         )
 
-    def forecast_soh(self, soh: np.ndarray, rest_s: np.ndarray) -> np.ndarray:
+    def forecast_soh(
+        self, soh: np.ndarray, rest_s: np.ndarray, measured: np.ndarray | bool = True
+    ) -> np.ndarray:
         """The SOH the filter uses for a record: ``soh`` moved by the fade and rest-recovery model.
 
-        ``rest_s`` is the rest before each record (NaN: unknown, ``soh`` unchanged).
+        ``rest_s`` is the rest before each record (NaN: unknown, ``soh`` unchanged); where
+        ``measured`` is False the SOH is a placeholder and ``soh_prior`` replaces it.
         """
-        soh = np.asarray(soh, dtype=np.float64)
+        soh = np.where(measured, np.asarray(soh, dtype=np.float64), self.soh_prior)
         rest_s = np.asarray(rest_s, dtype=np.float64)
         known = np.isfinite(rest_s)
         log_rest = np.log(np.where(known & (rest_s > 0.0), rest_s, self.soh_rest_ref_s) / self.soh_rest_ref_s)

@@ -144,6 +144,14 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         help="features the network uses (default: all 14); it still takes all of them. "
         f"Names: {', '.join(FEATURE_NAMES)}",
     )
+    res.add_argument(
+        "--min-val-gain",
+        type=fraction,
+        default=d.min_val_gain,
+        metavar="FRACTION",
+        help="validation gate: zero the network unless it lowers the validation SOC RMSE below the "
+        f"DO-EKF's by this fraction (default {d.min_val_gain})",
+    )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
 
@@ -162,6 +170,13 @@ def positive_float(text: str) -> float:
     return value
 
 
+def fraction(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {value}")
+    return value
+
+
 def non_negative_float(text: str) -> float:
     value = float(text)
     if not value >= 0.0:
@@ -171,7 +186,7 @@ def non_negative_float(text: str) -> float:
 
 def run_residual(args: argparse.Namespace) -> int:
     from dosoc_ros.estimation.residual import save_residual  # torch only for this command
-    from dosoc_ros.training.train_residual import soc_report, train_residual
+    from dosoc_ros.training.train_residual import apply_validation_gate, soc_report, train_residual
 
     profile = CellProfile.load(args.cell)
     config = FilterConfig.load(args.qr)
@@ -186,6 +201,7 @@ def run_residual(args: argparse.Namespace) -> int:
         threads=args.threads,
         voltage_offset_v=args.voltage_offset,
         features=tuple(args.features),
+        min_val_gain=args.min_val_gain,
     )
     bar = None if args.quiet else tqdm(total=settings.max_epochs, unit="epoch", desc="train residual")
 
@@ -208,12 +224,16 @@ def run_residual(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     report = soc_report(profile, config, result.net, data.val, settings.threads)
+    gate = apply_validation_gate(result.net, report, settings.min_val_gain)
+    if not gate["kept"]:
+        report = soc_report(profile, config, result.net, data.val, settings.threads)
     save_residual(
         args.output,
         result.net,
         training={
             **result.summary(settings),
             "validation_soc": report,
+            "validation_gate": gate,
             "fitted_on": data.description,
             "n_train": len(data.train),
             "n_val": len(data.val),
@@ -230,4 +250,10 @@ def run_residual(args: argparse.Namespace) -> int:
         f"{100 * report['do_ekfres_rmse']:.4f} %  (best epoch {result.best_epoch}/{result.epochs}, "
         f"{result.seconds:.1f} s)"
     )
+    if not gate["kept"]:
+        print(
+            f"dosoc train residual: validation gain {100 * gate['validation_gain']:.2f} % is below "
+            f"{100 * gate['min_validation_gain']:.2f} %: output layer zeroed, the model corrects nothing",
+            file=sys.stderr,
+        )
     return 0

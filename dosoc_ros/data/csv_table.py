@@ -139,6 +139,7 @@ def split_records(
         time_s = cols["time_s"][keep]
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
+        discharged_before = discharged_prev_ah
         soh = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
         rest_s = _rest_before_s(table, time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
@@ -157,6 +158,7 @@ def split_records(
                 meta={"cycle": int(cycle), "source": table.path},
                 soc0=_first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
                 rest_before_s=rest_s,
+                soh_measured=table.has("soh") or (discharged_before or 0.0) > 0.0,
             )
         )
         rows.append(keep)

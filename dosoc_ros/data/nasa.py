@@ -109,6 +109,7 @@ def load_cell(cell: str) -> list[Record]:
                 },
                 soc0=FULL_SOC,
                 rest_before_s=rest_s,
+                soh_measured=previous_capacity is not None,
             )
         )
         previous_capacity = capacity

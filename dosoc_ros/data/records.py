@@ -35,7 +35,9 @@ class Record:
     ``soc0`` is a known initial SOC (e.g. 1.0 right after a completed CC-CV charge);
     ``None`` means unknown, and the filter starts from the OCV of the first sample.
     ``rest_before_s`` is how long the cell rested since its previous record ended (``None``:
-    unknown or no previous record); a profile's SOH forecast uses it.
+    unknown or no previous record); a profile's SOH forecast uses it. ``soh_measured`` is
+    False where ``soh`` is a placeholder (a cell's first record, before any capacity was
+    measured), which a profile's ``soh_prior`` replaces.
     """
 
     name: str
@@ -48,6 +50,7 @@ class Record:
     meta: dict = field(default_factory=dict)
     soc0: float | None = None
     rest_before_s: float | None = None
+    soh_measured: bool = True
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -83,6 +86,7 @@ class SequenceBatch:
     soc_true: np.ndarray | None = None
     soc0: np.ndarray | None = None
     rest_before_s: np.ndarray | None = None
+    soh_measured: np.ndarray | None = None
 
     @property
     def n_sequences(self) -> int:
@@ -107,9 +111,15 @@ class SequenceBatch:
         """Rest before each sequence, NaN where unknown."""
         return np.full(self.n_sequences, np.nan) if self.rest_before_s is None else self.rest_before_s
 
+    @property
+    def known_soh_measured(self) -> np.ndarray:
+        """Per sequence, whether its SOH was measured (False: a placeholder)."""
+        return np.ones(self.n_sequences, dtype=bool) if self.soh_measured is None else self.soh_measured
+
     def forecast(self, profile) -> SequenceBatch:
         """The batch with the SOH a filter of ``profile`` uses (its SOH forecast over the rests)."""
-        return replace(self, soh=profile.forecast_soh(self.soh, self.known_rest_before_s))
+        soh = profile.forecast_soh(self.soh, self.known_rest_before_s, self.known_soh_measured)
+        return replace(self, soh=soh)
 
     @property
     def mask(self) -> np.ndarray:
@@ -147,6 +157,7 @@ class SequenceBatch:
             soc_true=stack("soc_true") if has_truth else None,
             soc0=np.array([np.nan if r.soc0 is None else r.soc0 for r in records]),
             rest_before_s=np.array([np.nan if r.rest_before_s is None else r.rest_before_s for r in records]),
+            soh_measured=np.array([r.soh_measured for r in records], dtype=bool),
         )
 
     def take(self, rows: np.ndarray) -> SequenceBatch:
@@ -163,6 +174,7 @@ class SequenceBatch:
             soc_true=None if self.soc_true is None else self.soc_true[rows],
             soc0=None if self.soc0 is None else self.soc0[rows],
             rest_before_s=self.known_rest_before_s[rows],
+            soh_measured=self.known_soh_measured[rows],
         )
 
     @staticmethod
@@ -190,6 +202,7 @@ class SequenceBatch:
             soc_true=cat("soc_true"),
             soc0=np.concatenate([b.known_soc0 for b in batches]),
             rest_before_s=np.concatenate([b.known_rest_before_s for b in batches]),
+            soh_measured=np.concatenate([b.known_soh_measured for b in batches]),
         )
 
     def unpad(self, values: np.ndarray) -> list[np.ndarray]:

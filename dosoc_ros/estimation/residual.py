@@ -91,6 +91,13 @@ class ResidualNet(nn.Module):
         pooled = (weights * h).sum(dim=1)
         return self.clip * torch.tanh(self.head(pooled).squeeze(-1))
 
+    def silence(self) -> None:
+        """Zero the output layer: the network then corrects nothing (``clip * tanh(0)``)."""
+        with torch.no_grad():
+            last = self.head[-1]
+            last.weight.zero_()
+            last.bias.zero_()
+
     def n_trainable(self) -> int:
         """Trainable parameters (the scaling buffers are not trained)."""
         return sum(p.numel() for p in self.parameters() if p.requires_grad)

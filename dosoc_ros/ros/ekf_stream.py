@@ -224,8 +224,9 @@ class EkfStream:
                 ]
             )
             rest = np.where(had_record, rest_s, np.nan)
+            measured = had_record & (np.nan_to_num(previous) > 0.0)
             for idx, estimator in self.groups:
-                soh[idx] = estimator.pipeline.profile.forecast_soh(soh[idx], rest[idx])
+                soh[idx] = estimator.pipeline.profile.forecast_soh(soh[idx], rest[idx], measured[idx])
             self.soh = np.where(which & causal, soh, self.soh)
         self.soh = np.where(which & ~causal, self.cell_soh, self.soh)
         first = self.record_index < 0

@@ -218,11 +218,15 @@ def mi_elm_method(
     return Method(MI_ELM, model.predict, source, model.n_parameters, stream, seconds)
 
 
-def coulomb_method(name: str, profile: CellProfile, config: FilterConfig, source: str) -> Method:
-    """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH, from the EKF's start."""
+def coulomb_method(
+    name: str, profile: CellProfile, config: FilterConfig, source: str, forecast: bool = False
+) -> Method:
+    """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH (or, with ``forecast``,
+    at the SOH the profile forecasts, as the filters use it), from the EKF's start."""
     start = BatchEkf.from_config(profile, config)
 
     def run(batch: SequenceBatch) -> np.ndarray:
+        batch = batch.forecast(profile) if forecast else batch
         return coulomb_count(batch, profile, start.batch_initial_soc(batch), config.soc_bounds)
 
     return Method(name, run, source, 0)

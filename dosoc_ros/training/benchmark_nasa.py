@@ -37,7 +37,17 @@ from dosoc_ros.training.targets import COULOMB_PREVIOUS, nasa_targets
 #: SOC bounds of the NASA filters: the reference runs from 1 down to 0, so nothing is clipped.
 NASA_SOC_BOUNDS = (0.0, 1.0)
 COULOMB_NOMINAL = f"{bm.COULOMB} (nominal capacity)"
-METHOD_ORDER = (bm.EKF, bm.DO_EKF, bm.DO_EKFRES, COULOMB_PREVIOUS, COULOMB_NOMINAL, bm.SAGE_HUSA, bm.MI_ELM)
+COULOMB_FORECAST = f"{bm.COULOMB} (forecast capacity)"
+METHOD_ORDER = (
+    bm.EKF,
+    bm.DO_EKF,
+    bm.DO_EKFRES,
+    COULOMB_PREVIOUS,
+    COULOMB_FORECAST,
+    COULOMB_NOMINAL,
+    bm.SAGE_HUSA,
+    bm.MI_ELM,
+)
 
 
 @dataclass(frozen=True)
@@ -126,6 +136,13 @@ def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quie
         bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
         bm.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
         bm.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
+        bm.coulomb_method(
+            COULOMB_FORECAST,
+            causal,
+            counting,
+            "Q_eff = previous cycle's capacity moved by the profile's SOH forecast, SOC0 = 1",
+            forecast=True,
+        ),
         bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"),
         bm.sage_husa_method(profile, theta0),
         bm.mi_elm_method(fit, val, soc_bounds=NASA_SOC_BOUNDS),

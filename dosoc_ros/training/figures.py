@@ -16,7 +16,7 @@ from PIL import Image
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.files import atomic_write_bytes
 from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training.benchmark_nasa import COULOMB_NOMINAL, METHOD_ORDER
+from dosoc_ros.training.benchmark_nasa import COULOMB_FORECAST, COULOMB_NOMINAL, METHOD_ORDER
 from dosoc_ros.training.targets import COULOMB_PREVIOUS
 
 DPI = 100
@@ -29,6 +29,7 @@ COLOURS = {
     bm.COULOMB: "tab:gray",
     COULOMB_PREVIOUS: "tab:gray",
     COULOMB_NOMINAL: "tab:brown",
+    COULOMB_FORECAST: "tab:olive",
 }
 SYNTHETIC_ORDER = (bm.EKF, bm.DO_EKF, bm.DO_EKFRES, bm.MI_ELM, bm.SAGE_HUSA, bm.COULOMB)
 

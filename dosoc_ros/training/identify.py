@@ -34,7 +34,7 @@ from scipy.optimize import lsq_linear
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
-from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, fit_soh_forecast
+from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, fit_soh_forecast, fit_soh_prior
 
 DEFAULT_KNOTS = np.r_[0.0, 0.02, 0.05, np.arange(0.1, 0.95, 0.05), 0.95, 0.98, 1.0]
 DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
@@ -62,13 +62,20 @@ class IdentifyResult:
     tau_s: float
     fitted_temp_coeff: bool
     soh_forecast: SohForecastFit | None = None
+    soh_prior: float | None = None
 
     def forecast_note(self) -> str:
         """One line on the SOH forecast, for the profile's header."""
         f = self.soh_forecast
+        prior = (
+            "SOH prior 1.0 (no first records)"
+            if self.soh_prior is None
+            else f"SOH prior {self.soh_prior:.4f}"
+        )
         if f is None:
-            return f"SOH forecast: none (fewer than {MIN_RECORDS} records with a known rest)"
+            return f"SOH forecast: none (fewer than {MIN_RECORDS} records with a known rest); {prior}"
         return (
+            f"{prior}; "
             f"SOH forecast: fade {100 * f.fade_per_record:+.3f} % per record, recovery "
             f"{100 * f.recovery_per_log_rest:.3f} % per ln(rest / {f.rest_ref_s / 3600:g} h); record "
             f"capacity error RMS {100 * f.rms_error_before:.2f} % -> {100 * f.rms_error_after:.2f} % "
@@ -204,4 +211,7 @@ def identify_profile(
     forecast = fit_soh_forecast(records, nominal_capacity_ah)
     if forecast is not None:
         profile = profile.replace(**forecast.profile_fields())
-    return IdentifyResult(profile, rmse, tau, fit_kt, forecast)
+    prior = fit_soh_prior(records, nominal_capacity_ah)
+    if prior is not None:
+        profile = profile.replace(soh_prior=prior)
+    return IdentifyResult(profile, rmse, tau, fit_kt, forecast, prior)

@@ -12,6 +12,11 @@ the network cannot read a cell's voltage level as an SOC error.
 
 ``features`` (empty: all 14) names the features the network uses; it still takes all of
 them, so the pipeline is the same for every model.
+
+``min_val_gain`` (not in the paper) is the validation gate: unless the trained network lowers
+the validation SOC RMSE (mean per record, through the pipeline) below the DO-EKF's by at
+least this fraction, its output layer is zeroed and the file corrects nothing, so the
+residual stage cannot make an estimate worse on the strength of a gain validation never showed.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ class ResidualSettings:
     threads: int = 1
     voltage_offset_v: float = 0.0
     features: tuple[str, ...] = ()
+    min_val_gain: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):
@@ -50,5 +56,7 @@ class ResidualSettings:
             raise ValueError(f"clip must be in (0, 1), got {self.clip}")
         if not self.learning_rate > 0.0:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not 0.0 <= self.min_val_gain < 1.0:
+            raise ValueError(f"min_val_gain must be in [0, 1), got {self.min_val_gain}")
         if not self.voltage_offset_v >= 0.0:
             raise ValueError(f"voltage_offset_v must be >= 0, got {self.voltage_offset_v}")

@@ -11,6 +11,10 @@ where ``Q_record`` is the charge it delivered over the reference SOC it spanned.
 squares line ``y = fade + recovery * x`` (recovery >= 0) gives the two coefficients that
 :meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh` applies. With too few such records
 nothing is fitted and the profile keeps no forecast.
+
+The SOH prior is the median capacity, over ``capacity_ah``, of the records whose SOH was a
+placeholder (a cell's first record): what a new cell of the type holds (the median, as
+there are few such records and one unusual cell should not move it).
 """
 
 from __future__ import annotations
@@ -103,3 +107,10 @@ def fit_soh_forecast(
         rms_error_before=float(np.sqrt(np.mean(y**2))),
         rms_error_after=float(np.sqrt(np.mean(residual**2))),
     )
+
+
+def fit_soh_prior(records: list[Record], capacity_ah: float) -> float | None:
+    """Median capacity over ``capacity_ah`` of the records without a measured SOH; None if none."""
+    capacities = [reference_capacity_ah(r) for r in records if not r.soh_measured and r.soc_true is not None]
+    capacities = [c for c in capacities if c is not None]
+    return float(np.median(capacities) / capacity_ah) if capacities else None

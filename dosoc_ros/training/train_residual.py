@@ -208,6 +208,20 @@ def evaluate(net: ResidualNet, data: WindowSet, seq: np.ndarray, end: np.ndarray
     return float(np.sqrt(sq / len(seq)))
 
 
+def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float) -> dict:
+    """Zero ``net``'s output unless it beat the DO-EKF on validation by ``min_gain`` (relative).
+
+    ``report`` is :func:`soc_report` on the validation records. Returns what was decided, for
+    the model file.
+    """
+    do_ekf, corrected = report["do_ekf_rmse"], report["do_ekfres_rmse"]
+    gain = 1.0 - corrected / do_ekf if do_ekf > 0.0 else 0.0
+    kept = gain >= min_gain
+    if not kept:
+        net.silence()
+    return {"validation_gain": gain, "min_validation_gain": min_gain, "kept": kept}
+
+
 def soc_report(
     profile: CellProfile, config: FilterConfig, net: ResidualNet, records: list[Record], threads: int = 1
 ) -> dict:

@@ -199,7 +199,7 @@ def test_feature_window_ring_keeps_the_last_samples_in_order():
 def test_a_record_after_a_long_rest_gets_the_forecast_soh():
     """The stamp gap that starts a record is the rest the profile's SOH forecast uses."""
     base = CellProfile.load("params/nasa/cell.yaml")
-    profile = base.replace(soh_fade_per_record=-0.005, soh_recovery_per_log_rest=0.015)
+    profile = base.replace(soh_fade_per_record=-0.005, soh_recovery_per_log_rest=0.015, soh_prior=0.93)
     limits = ScreenLimits.around_ocv(profile.ocv.v_min, profile.ocv.v_max, 1.6, 10.0)
     stream = EkfStream(Pipeline(profile, FilterConfig.load("params/nasa/qr.yaml")), 1, limits, 600.0)
     rest_s = 3 * 86400.0
@@ -216,6 +216,7 @@ def test_a_record_after_a_long_rest_gets_the_forecast_soh():
             )
         if record is first:
             delivered_ah = float(stream.record_discharged_ah[0])
+            assert step.soh[0] == 0.93  # a first record: the prior of new cells
     causal = delivered_ah / profile.capacity_ah
     expected = causal * np.exp(-0.005 + 0.015 * np.log((rest_s + second.time_s[0]) / 14400.0))
     assert step.record_index[0] == 1

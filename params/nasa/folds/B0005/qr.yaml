@@ -1,10 +1,10 @@
 # DO-EKF noise covariances, written by dosoc train qr.
-theta: [-24.848798627028433, -9.17085510827588, -12.954267346221064]
+theta: [-24.527295882379672, -9.549647169698465, -7.9566051635509725]
 adaptive: false
 q_at_soh_1:
-- [1.61548851322785e-11, 0.0]
-- [0.0, 0.00010402751689653473]
-r_at_soh_1: 2.366100429809894e-06
+- [2.2280798050244978e-11, 0.0]
+- [0.0, 7.122638946243652e-05]
+r_at_soh_1: 0.00035034044944790097
 soc_bounds: [0.0, 1.0]
 p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
@@ -17,13 +17,13 @@ grad: fd
 init: grid
 n_train: 374
 n_val: 94
-validation_rmse: 0.0035027781304880928
-training_rmse: 0.004329619916049828
-best_epoch: 37
-epochs_run: 62
-seconds: 48.2
+validation_rmse: 0.002502248772912291
+training_rmse: 0.0028040698579046984
+best_epoch: 19
+epochs_run: 44
+seconds: 8.55
 dosoc_ros_version: 0.1.0
-git_revision: c5fbe8082453e5a43d3fa62d61a7ec88d6161938+dirty
-created_utc: '2026-12-13T09:09:52+00:00'
+git_revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95+dirty
+created_utc: '2026-12-13T11:26:54+00:00'
 command: dosoc train qr --dataset nasa --test-cell B0005 --cell params/nasa/folds/B0005/cell.yaml --soc-bounds
   0 1 --init grid -o params/nasa/folds/B0005/qr.yaml

@@ -1,7 +1,8 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0007 --name nasa-lobo-B0007 -o params/nasa/folds/B0007/cell.yaml
-# Revision: 7f6be28541e9387b572368e906d1755dde6883e1+dirty  (2026-12-13T09:12:10+00:00)
+# Revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95+dirty  (2026-12-13T11:27:27+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0007', 'cells': ['B0005', 'B0006', 'B0018']}
 # Voltage fit RMSE: 29.6 mV, RC time constant 736.8 s, temperature coefficient not identifiable (fixed to 0)
+# SOH forecast: fade -0.563 % per record, recovery 1.769 % per ln(rest / 4 h); record capacity error RMS 1.32 % -> 0.78 % over 371 records
 capacity_ah: 2.0
 r0_ohm: 0.07897371792
 r1_ohm: 0.0904401212
@@ -22,5 +23,8 @@ k_r0_high_t: 0.0
 k_r1_low_t: 0.0
 k_r1_high_t: 0.0
 k_q_low_t: 0.0
+soh_fade_per_record: -0.005632395949
+soh_recovery_per_log_rest: 0.01768531046
+soh_rest_ref_s: 14400.0
 name: nasa-lobo-B0007
 description: Identified from 374 records by dosoc identify (fit RMSE 29.6 mV).

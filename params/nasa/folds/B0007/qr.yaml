@@ -1,10 +1,10 @@
 # DO-EKF noise covariances, written by dosoc train qr.
-theta: [-12.036316718781311, -7.944609807561656, -13.140300869174894]
+theta: [-24.972984088948827, -15.043073550592073, -7.035727020875879]
 adaptive: false
 q_at_soh_1:
-- [5.925077927070929e-06, 0.0]
-- [0.0, 0.00035456821393271067]
-r_at_soh_1: 1.964444854848564e-06
+- [1.4268253394554598e-11, 0.0]
+- [0.0, 2.930057655165452e-07]
+r_at_soh_1: 0.0008798782424862167
 soc_bounds: [0.0, 1.0]
 p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
@@ -17,13 +17,13 @@ grad: fd
 init: grid
 n_train: 374
 n_val: 94
-validation_rmse: 0.003402320964388704
-training_rmse: 0.004235078338770368
+validation_rmse: 0.002587047449968938
+training_rmse: 0.0026893976183611098
 best_epoch: 38
 epochs_run: 63
-seconds: 27.49
+seconds: 11.86
 dosoc_ros_version: 0.1.0
-git_revision: 7f6be28541e9387b572368e906d1755dde6883e1+dirty
-created_utc: '2026-12-13T09:12:39+00:00'
+git_revision: 229d691fbed55633af32ace6fdcca68a79f0d381+dirty
+created_utc: '2026-12-13T11:27:40+00:00'
 command: dosoc train qr --dataset nasa --test-cell B0007 --cell params/nasa/folds/B0007/cell.yaml --soc-bounds
   0 1 --init grid -o params/nasa/folds/B0007/qr.yaml
