@@ -10,14 +10,20 @@
 #   nasa             params/nasa/{cell,qr}.yaml and residual.pt, fitted on all four cells (deployment)
 #   benchmarks       results/synthetic and results/nasa from the files above
 #
-# Set DOSOC_SKIP_RESIDUAL=1 to skip the residual networks (the slow part: minutes each on 2 cores).
+# Set DOSOC_SKIP_RESIDUAL=1 to skip the residual networks (the slow part: minutes each on 2 cores),
+# DOSOC_CELLS="B0005 B0006" to make only those folds (two shells can then share the work).
 # Each file records the command that wrote it; README quotes these commands.
+#
+# The NASA networks use the features that carry no cell's absolute voltage, temperature or
+# resistance level: at the same SOC and SOH, B0006's voltage lies 25-55 mV below the other
+# cells', and a network fed those levels corrects a held-out cell by its offset (docs/training.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
 DOSOC=(.venv/bin/python -m dosoc_ros.cli)
-CELLS=(B0005 B0006 B0007 B0018)
+read -r -a CELLS <<< "${DOSOC_CELLS:-B0005 B0006 B0007 B0018}"
+NASA_FEATURES=(current_a soh soh_delta time_norm dv_dt_v_per_s di_dt_a_per_s discharged_ah soc_do)
 SKIP_RESIDUAL="${DOSOC_SKIP_RESIDUAL:-0}"
 
 residual() {
@@ -41,14 +47,16 @@ nasa_folds() {
     "${DOSOC[@]}" identify --dataset nasa --test-cell "$cell" --name "nasa-lobo-$cell" -o "$dir/cell.yaml"
     "${DOSOC[@]}" train qr --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --soc-bounds 0 1 --init grid \
       -o "$dir/qr.yaml"
-    residual --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --qr "$dir/qr.yaml" -o "$dir/residual.pt"
+    residual --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --qr "$dir/qr.yaml" \
+      --features "${NASA_FEATURES[@]}" -o "$dir/residual.pt"
   done
 }
 
 nasa() {
   "${DOSOC[@]}" identify --dataset nasa --name nasa-18650 -o params/nasa/cell.yaml
   "${DOSOC[@]}" train qr --dataset nasa --cell params/nasa/cell.yaml --soc-bounds 0 1 --init grid -o params/nasa/qr.yaml
-  residual --dataset nasa --cell params/nasa/cell.yaml --qr params/nasa/qr.yaml -o params/nasa/residual.pt
+  residual --dataset nasa --cell params/nasa/cell.yaml --qr params/nasa/qr.yaml --features "${NASA_FEATURES[@]}" \
+    -o params/nasa/residual.pt
 }
 
 benchmarks() {

@@ -152,6 +152,14 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         help="validation gate: zero the network unless it lowers the validation SOC RMSE below the "
         f"DO-EKF's by this fraction (default {d.min_val_gain})",
     )
+    res.add_argument(
+        "--max-val-p",
+        type=probability,
+        default=d.max_val_p,
+        metavar="P",
+        help="validation gate: zero the network also unless a one-sided Wilcoxon test over the "
+        f"validation records gives p below this (default {d.max_val_p}; 1 disables the test)",
+    )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
 
@@ -167,6 +175,13 @@ def positive_float(text: str) -> float:
     value = float(text)
     if not value > 0.0:
         raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    return value
+
+
+def probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {value}")
     return value
 
 
@@ -202,6 +217,7 @@ def run_residual(args: argparse.Namespace) -> int:
         voltage_offset_v=args.voltage_offset,
         features=tuple(args.features),
         min_val_gain=args.min_val_gain,
+        max_val_p=args.max_val_p,
     )
     bar = None if args.quiet else tqdm(total=settings.max_epochs, unit="epoch", desc="train residual")
 
@@ -224,7 +240,7 @@ def run_residual(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     report = soc_report(profile, config, result.net, data.val, settings.threads)
-    gate = apply_validation_gate(result.net, report, settings.min_val_gain)
+    gate = apply_validation_gate(result.net, report, settings.min_val_gain, settings.max_val_p)
     if not gate["kept"]:
         report = soc_report(profile, config, result.net, data.val, settings.threads)
     save_residual(
@@ -252,8 +268,9 @@ def run_residual(args: argparse.Namespace) -> int:
     )
     if not gate["kept"]:
         print(
-            f"dosoc train residual: validation gain {100 * gate['validation_gain']:.2f} % is below "
-            f"{100 * gate['min_validation_gain']:.2f} %: output layer zeroed, the model corrects nothing",
+            f"dosoc train residual: validation gain {100 * gate['validation_gain']:.2f} % "
+            f"(needed {100 * gate['min_validation_gain']:.2f} %), Wilcoxon p {gate['wilcoxon_p']:.3g} "
+            f"(needed < {gate['max_wilcoxon_p']:g}): output layer zeroed, the model corrects nothing",
             file=sys.stderr,
         )
     return 0

@@ -83,6 +83,13 @@ class ResidualNode(Node):
             self.model, self.model_error = load_model(self.model_path)
         if self.model_error:
             self.get_logger().error(f"{self.model_error}; publishing the DO-EKF SOC")
+        gate = getattr(self.model, "metadata", {}).get("training", {}).get("validation_gate", {})
+        if gate.get("kept") is False:
+            self.get_logger().warning(
+                f"residual model {self.model_path} corrects nothing: its training found no consistent "
+                f"validation gain ({100 * gate['validation_gain']:.2f} %, "
+                f"Wilcoxon p {gate['wilcoxon_p']:.3g}), so battery/state equals the DO-EKF SOC"
+            )
         self.windows: FeatureWindow | None = None
         self.record_index: np.ndarray | None = None
         self.counters = diagnostics.StreamCounters()

@@ -13,10 +13,12 @@ the network cannot read a cell's voltage level as an SOC error.
 ``features`` (empty: all 14) names the features the network uses; it still takes all of
 them, so the pipeline is the same for every model.
 
-``min_val_gain`` (not in the paper) is the validation gate: unless the trained network lowers
-the validation SOC RMSE (mean per record, through the pipeline) below the DO-EKF's by at
-least this fraction, its output layer is zeroed and the file corrects nothing, so the
-residual stage cannot make an estimate worse on the strength of a gain validation never showed.
+``min_val_gain`` and ``max_val_p`` (not in the paper) are the validation gate: unless the
+trained network lowers the validation SOC RMSE (mean per record, through the pipeline) below
+the DO-EKF's by at least ``min_val_gain`` (relative) and does so consistently over the
+records (one-sided Wilcoxon signed-rank p below ``max_val_p``), its output layer is zeroed
+and the file corrects nothing, so the residual stage cannot make estimates worse on the
+strength of a gain validation never showed.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ class ResidualSettings:
     voltage_offset_v: float = 0.0
     features: tuple[str, ...] = ()
     min_val_gain: float = 0.01
+    max_val_p: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):
@@ -58,5 +61,7 @@ class ResidualSettings:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if not 0.0 <= self.min_val_gain < 1.0:
             raise ValueError(f"min_val_gain must be in [0, 1), got {self.min_val_gain}")
+        if not 0.0 < self.max_val_p <= 1.0:
+            raise ValueError(f"max_val_p must be in (0, 1], got {self.max_val_p}")
         if not self.voltage_offset_v >= 0.0:
             raise ValueError(f"voltage_offset_v must be >= 0, got {self.voltage_offset_v}")

@@ -32,6 +32,7 @@ from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
+from dosoc_ros.training import stats
 from dosoc_ros.training.residual_settings import ResidualSettings
 from dosoc_ros.training.windows import WindowSet
 
@@ -208,28 +209,42 @@ def evaluate(net: ResidualNet, data: WindowSet, seq: np.ndarray, end: np.ndarray
     return float(np.sqrt(sq / len(seq)))
 
 
-def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float) -> dict:
-    """Zero ``net``'s output unless it beat the DO-EKF on validation by ``min_gain`` (relative).
+def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float, max_p: float) -> dict:
+    """Zero ``net``'s output unless it beat the DO-EKF on validation, by ``min_gain`` (relative)
+    in mean per-record RMSE and consistently (one-sided Wilcoxon over records, p < ``max_p``).
 
     ``report`` is :func:`soc_report` on the validation records. Returns what was decided, for
     the model file.
     """
     do_ekf, corrected = report["do_ekf_rmse"], report["do_ekfres_rmse"]
     gain = 1.0 - corrected / do_ekf if do_ekf > 0.0 else 0.0
-    kept = gain >= min_gain
+    kept = gain >= min_gain and report["wilcoxon_p"] < max_p
     if not kept:
         net.silence()
-    return {"validation_gain": gain, "min_validation_gain": min_gain, "kept": kept}
+    return {
+        "validation_gain": gain,
+        "min_validation_gain": min_gain,
+        "wilcoxon_p": report["wilcoxon_p"],
+        "max_wilcoxon_p": max_p,
+        "kept": kept,
+    }
 
 
 def soc_report(
     profile: CellProfile, config: FilterConfig, net: ResidualNet, records: list[Record], threads: int = 1
 ) -> dict:
-    """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline."""
+    """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline,
+    with how many records the correction improves and the one-sided Wilcoxon p that it does."""
     batch = SequenceBatch.from_records(records)
     out = Pipeline(profile, config, ResidualModel(net.eval(), model_metadata(net), threads=threads)).run(
         batch
     )
-    do_ekf = float(metrics.per_sequence(batch, out.ekf.soc).mean())
-    corrected = float(metrics.per_sequence(batch, out.soc).mean())
-    return {"do_ekf_rmse": do_ekf, "do_ekfres_rmse": corrected, "n_records": len(records)}
+    do_ekf = metrics.per_sequence(batch, out.ekf.soc)
+    corrected = metrics.per_sequence(batch, out.soc)
+    return {
+        "do_ekf_rmse": float(do_ekf.mean()),
+        "do_ekfres_rmse": float(corrected.mean()),
+        "n_records": len(records),
+        "records_improved": int(np.sum(corrected < do_ekf)),
+        "wilcoxon_p": stats.wilcoxon_less_p(corrected, do_ekf),
+    }

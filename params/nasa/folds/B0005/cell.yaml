@@ -1,8 +1,8 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0005 --name nasa-lobo-B0005 -o params/nasa/folds/B0005/cell.yaml
-# Revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95  (2026-12-13T11:26:45+00:00)
+# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:45:35+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0005', 'cells': ['B0006', 'B0007', 'B0018']}
 # Voltage fit RMSE: 27.9 mV, RC time constant 447.2 s, temperature coefficient not identifiable (fixed to 0)
-# SOH forecast: fade -0.532 % per record, recovery 1.681 % per ln(rest / 4 h); record capacity error RMS 1.31 % -> 0.82 % over 371 records
+# SOH prior 0.9455; SOH forecast: fade -0.532 % per record, recovery 1.681 % per ln(rest / 4 h); record capacity error RMS 1.31 % -> 0.82 % over 371 records
 capacity_ah: 2.0
 r0_ohm: 0.08422211698
 r1_ohm: 0.1294061599
@@ -26,5 +26,6 @@ k_q_low_t: 0.0
 soh_fade_per_record: -0.005320604905
 soh_recovery_per_log_rest: 0.01681476596
 soh_rest_ref_s: 14400.0
+soh_prior: 0.9455261477
 name: nasa-lobo-B0005
 description: Identified from 374 records by dosoc identify (fit RMSE 27.9 mV).

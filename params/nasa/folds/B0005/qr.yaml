@@ -1,10 +1,10 @@
 # DO-EKF noise covariances, written by dosoc train qr.
-theta: [-24.527295882379672, -9.549647169698465, -7.9566051635509725]
+theta: [-24.5898947111241, -9.494538089219438, -7.787699132188936]
 adaptive: false
 q_at_soh_1:
-- [2.2280798050244978e-11, 0.0]
-- [0.0, 7.122638946243652e-05]
-r_at_soh_1: 0.00035034044944790097
+- [2.0928804268650472e-11, 0.0]
+- [0.0, 7.526178244730387e-05]
+r_at_soh_1: 0.0004148062010657528
 soc_bounds: [0.0, 1.0]
 p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
@@ -17,13 +17,13 @@ grad: fd
 init: grid
 n_train: 374
 n_val: 94
-validation_rmse: 0.002502248772912291
-training_rmse: 0.0028040698579046984
-best_epoch: 19
-epochs_run: 44
-seconds: 8.55
+validation_rmse: 0.002500608246719566
+training_rmse: 0.002717067838224318
+best_epoch: 22
+epochs_run: 47
+seconds: 10.79
 dosoc_ros_version: 0.1.0
-git_revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95+dirty
-created_utc: '2026-12-13T11:26:54+00:00'
+git_revision: 9af78b3803349363ce9eb69546a063186e656340+dirty
+created_utc: '2026-12-13T11:45:46+00:00'
 command: dosoc train qr --dataset nasa --test-cell B0005 --cell params/nasa/folds/B0005/cell.yaml --soc-bounds
   0 1 --init grid -o params/nasa/folds/B0005/qr.yaml

@@ -1,8 +1,8 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0006 --name nasa-lobo-B0006 -o params/nasa/folds/B0006/cell.yaml
-# Revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95+dirty  (2026-12-13T11:27:01+00:00)
+# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:47:55+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0006', 'cells': ['B0005', 'B0007', 'B0018']}
 # Voltage fit RMSE: 12.4 mV, RC time constant 2000.0 s, temperature coefficient not identifiable (fixed to 0)
-# SOH forecast: fade -0.443 % per record, recovery 1.359 % per ln(rest / 4 h); record capacity error RMS 1.06 % -> 0.66 % over 371 records
+# SOH prior 0.9282; SOH forecast: fade -0.443 % per record, recovery 1.359 % per ln(rest / 4 h); record capacity error RMS 1.06 % -> 0.66 % over 371 records
 capacity_ah: 2.0
 r0_ohm: 0.09057530617
 r1_ohm: 0.0352425031
@@ -26,5 +26,6 @@ k_q_low_t: 0.0
 soh_fade_per_record: -0.004433913781
 soh_recovery_per_log_rest: 0.01359377489
 soh_rest_ref_s: 14400.0
+soh_prior: 0.9282437104
 name: nasa-lobo-B0006
 description: Identified from 374 records by dosoc identify (fit RMSE 12.4 mV).

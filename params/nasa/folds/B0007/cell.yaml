@@ -1,8 +1,8 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0007 --name nasa-lobo-B0007 -o params/nasa/folds/B0007/cell.yaml
-# Revision: db252ded12d8e1ae62d7b632c5e42c2e2b0e3d95+dirty  (2026-12-13T11:27:27+00:00)
+# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:45:33+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0007', 'cells': ['B0005', 'B0006', 'B0018']}
 # Voltage fit RMSE: 29.6 mV, RC time constant 736.8 s, temperature coefficient not identifiable (fixed to 0)
-# SOH forecast: fade -0.563 % per record, recovery 1.769 % per ln(rest / 4 h); record capacity error RMS 1.32 % -> 0.78 % over 371 records
+# SOH prior 0.9282; SOH forecast: fade -0.563 % per record, recovery 1.769 % per ln(rest / 4 h); record capacity error RMS 1.32 % -> 0.78 % over 371 records
 capacity_ah: 2.0
 r0_ohm: 0.07897371792
 r1_ohm: 0.0904401212
@@ -26,5 +26,6 @@ k_q_low_t: 0.0
 soh_fade_per_record: -0.005632395949
 soh_recovery_per_log_rest: 0.01768531046
 soh_rest_ref_s: 14400.0
+soh_prior: 0.9282437104
 name: nasa-lobo-B0007
 description: Identified from 374 records by dosoc identify (fit RMSE 29.6 mV).

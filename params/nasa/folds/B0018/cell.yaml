@@ -1,8 +1,8 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0018 --name nasa-lobo-B0018 -o params/nasa/folds/B0018/cell.yaml
-# Revision: 229d691fbed55633af32ace6fdcca68a79f0d381+dirty  (2026-12-13T11:27:47+00:00)
+# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:48:19+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0018', 'cells': ['B0005', 'B0006', 'B0007']}
 # Voltage fit RMSE: 28.5 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0)
-# SOH forecast: fade -0.455 % per record, recovery 1.350 % per ln(rest / 4 h); record capacity error RMS 1.12 % -> 0.79 % over 399 records
+# SOH prior 0.9455; SOH forecast: fade -0.455 % per record, recovery 1.350 % per ln(rest / 4 h); record capacity error RMS 1.12 % -> 0.79 % over 399 records
 capacity_ah: 2.0
 r0_ohm: 0.07835978676
 r1_ohm: 0.1387463662
@@ -26,5 +26,6 @@ k_q_low_t: 0.0
 soh_fade_per_record: -0.00455076008
 soh_recovery_per_log_rest: 0.01349609548
 soh_rest_ref_s: 14400.0
+soh_prior: 0.9455261477
 name: nasa-lobo-B0018
 description: Identified from 402 records by dosoc identify (fit RMSE 28.5 mV).

@@ -1,10 +1,10 @@
 # DO-EKF noise covariances, written by dosoc train qr.
-theta: [-24.49898750970354, -9.620097443952137, -8.419875870138638]
+theta: [-24.49883005757352, -9.58239500933554, -8.322937149191889]
 adaptive: false
 q_at_soh_1:
-- [2.2920543539999363e-11, 0.0]
-- [0.0, 6.638114889641646e-05]
-r_at_soh_1: 0.0002204420145686144
+- [2.292415271252941e-11, 0.0]
+- [0.0, 6.893165790576744e-05]
+r_at_soh_1: 0.00024288143653382465
 soc_bounds: [0.0, 1.0]
 p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
@@ -17,13 +17,13 @@ grad: fd
 init: grid
 n_train: 402
 n_val: 102
-validation_rmse: 0.002108985482356707
-training_rmse: 0.002535315991523115
+validation_rmse: 0.00210704059997399
+training_rmse: 0.0024507553574842408
 best_epoch: 17
 epochs_run: 42
-seconds: 9.6
+seconds: 11.01
 dosoc_ros_version: 0.1.0
-git_revision: 229d691fbed55633af32ace6fdcca68a79f0d381+dirty
-created_utc: '2026-12-13T11:27:57+00:00'
+git_revision: 9af78b3803349363ce9eb69546a063186e656340+dirty
+created_utc: '2026-12-13T11:48:31+00:00'
 command: dosoc train qr --dataset nasa --test-cell B0018 --cell params/nasa/folds/B0018/cell.yaml --soc-bounds
   0 1 --init grid -o params/nasa/folds/B0018/qr.yaml
