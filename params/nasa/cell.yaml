@@ -1,7 +1,8 @@
 # Written by: dosoc identify --dataset nasa --name nasa-18650 -o params/nasa/cell.yaml
-# Revision: 7f6be28541e9387b572368e906d1755dde6883e1+dirty  (2026-12-13T09:11:33+00:00)
+# Revision: cc516198080cd181626e5a6d0b5e89fc7ef11051+dirty  (2026-12-13T11:53:44+00:00)
 # Fitted on: {'dataset': 'nasa', 'cells': ['B0005', 'B0006', 'B0007', 'B0018']}
 # Voltage fit RMSE: 27.2 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0)
+# SOH prior 0.9369; SOH forecast: fade -0.498 % per record, recovery 1.542 % per ln(rest / 4 h); record capacity error RMS 1.20 % -> 0.78 % over 504 records
 capacity_ah: 2.0
 r0_ohm: 0.07863486809
 r1_ohm: 0.1347349575
@@ -22,5 +23,9 @@ k_r0_high_t: 0.0
 k_r1_low_t: 0.0
 k_r1_high_t: 0.0
 k_q_low_t: 0.0
+soh_fade_per_record: -0.00497987908
+soh_recovery_per_log_rest: 0.01541577208
+soh_rest_ref_s: 14400.0
+soh_prior: 0.936884929
 name: nasa-18650
 description: Identified from 508 records by dosoc identify (fit RMSE 27.2 mV).
