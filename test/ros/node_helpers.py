@@ -73,12 +73,13 @@ def table_from_measurements(msgs: list, record_index: np.ndarray, cell: int = 0)
 
 
 def offline_soc(pipeline: Pipeline, table: MeasurementTable, limits: ScreenLimits | None = None):
-    """DO-EKF(Res) SOC of every accepted sample by the offline pipeline, records concatenated."""
+    """DO-EKF(Res) SOC of every accepted sample by the offline pipeline, records concatenated,
+    and the SOH each record was filtered with (the profile's forecast)."""
     recs = split_records(table, pipeline.profile.capacity_ah, limits)
     batch = SequenceBatch.from_records(recs.records)
     out = pipeline.run(batch)
     return (
         np.concatenate(batch.unpad(out.ekf.soc)),
         np.concatenate(batch.unpad(out.soc)),
-        np.array([r.soh for r in recs.records]),
+        batch.forecast(pipeline.profile).soh,
     )
