@@ -139,8 +139,8 @@ def split_records(
         time_s = cols["time_s"][keep]
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
-        discharged_before = discharged_prev_ah
         soh = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
+        measured = table.has("soh") or soh_was_measured(discharged_prev_ah)
         rest_s = _rest_before_s(table, time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
@@ -158,7 +158,7 @@ def split_records(
                 meta={"cycle": int(cycle), "source": table.path},
                 soc0=_first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
                 rest_before_s=rest_s,
-                soh_measured=table.has("soh") or (discharged_before or 0.0) > 0.0,
+                soh_measured=measured,
             )
         )
         rows.append(keep)
@@ -196,9 +196,14 @@ def causal_soh(discharged_prev_ah: float | None, capacity_ah: float) -> float:
     The first record (no previous one, or one that discharged nothing) has SOH 1.0. The
     EKF node applies the same rule to the records it cuts from a live stream.
     """
-    if discharged_prev_ah is None or discharged_prev_ah <= 0.0:
+    if not soh_was_measured(discharged_prev_ah):
         return 1.0
     return discharged_prev_ah / capacity_ah
+
+
+def soh_was_measured(discharged_prev_ah: float | None) -> bool:
+    """Whether :func:`causal_soh` measures an SOH (a previous record discharged) or gives 1.0 instead."""
+    return discharged_prev_ah is not None and discharged_prev_ah > 0.0
 
 
 def _first_finite(values: np.ndarray) -> float | None:

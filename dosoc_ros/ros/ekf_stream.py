@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dosoc_ros.data.csv_table import causal_soh, discharged_ah
+from dosoc_ros.data.csv_table import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.ekf import EkfOutput, EkfState
@@ -216,15 +216,13 @@ class EkfStream:
         causal = np.isnan(self.cell_soh)
         if causal.any():
             had_record = self.record_index >= 0
-            previous = np.where(had_record, self.record_discharged_ah, np.nan)
-            soh = np.array(
-                [
-                    causal_soh(None if np.isnan(p) else float(p), float(c))
-                    for p, c in zip(previous, self.capacity_ah, strict=True)
-                ]
-            )
+            previous = [
+                float(p) if had else None
+                for p, had in zip(self.record_discharged_ah, had_record, strict=True)
+            ]
+            soh = np.array([causal_soh(p, float(c)) for p, c in zip(previous, self.capacity_ah, strict=True)])
+            measured = np.array([soh_was_measured(p) for p in previous])
             rest = np.where(had_record, rest_s, np.nan)
-            measured = had_record & (np.nan_to_num(previous) > 0.0)
             for idx, estimator in self.groups:
                 soh[idx] = estimator.pipeline.profile.forecast_soh(soh[idx], rest[idx], measured[idx])
             self.soh = np.where(which & causal, soh, self.soh)

@@ -44,6 +44,19 @@ def player(ctx, path, **params) -> BagPlayerNode:
     return BagPlayerNode(context=ctx, parameter_overrides=overrides)
 
 
+def answered_player(ctx, path, pace_timeout_s: float) -> BagPlayerNode:
+    """Keep-up pacing on the answers on /battery/state, five measurements in flight."""
+    return player(
+        ctx,
+        path,
+        pace="keep_up",
+        pace_topic="/battery/state",
+        max_in_flight=5,
+        wait_for_subscribers=1,
+        pace_timeout_s=pace_timeout_s,
+    )
+
+
 class Listener:
     def __init__(
         self, ctx, depth: int = 200, delay_s: float = 0.0, answer: bool = False, answer_every: int = 1
@@ -96,15 +109,8 @@ def test_timed_playback_follows_the_recorded_spacing_over_the_rate(ros_context, 
 
 def test_keep_up_paces_on_the_answers_and_loses_nothing(ros_context, tmp_path):
     path = make_bag(tmp_path / "b", n=150, spacing_s=10.0)  # 25 min of bag time
-    node = player(
-        ros_context,
-        path,
-        pace="keep_up",
-        pace_topic="/battery/state",
-        max_in_flight=5,
-        wait_for_subscribers=1,
-        pace_timeout_s=5.0,  # a loaded machine may stall the chain; the timeout must not outrun it
-    )
+    # A loaded machine may stall the chain; the pace timeout must not outrun it.
+    node = answered_player(ros_context, path, pace_timeout_s=5.0)
     listener = Listener(ros_context, depth=5, delay_s=0.002, answer=True)
     play(ros_context, node, listener)
     volts = [v for _, v in listener.received]
@@ -114,15 +120,7 @@ def test_keep_up_paces_on_the_answers_and_loses_nothing(ros_context, tmp_path):
 def test_an_answer_covers_every_message_up_to_its_stamp(ros_context, tmp_path):
     """A consumer that answers one sample in three (it drops the rest) never stalls the player."""
     path = make_bag(tmp_path / "b", n=60, spacing_s=10.0)
-    node = player(
-        ros_context,
-        path,
-        pace="keep_up",
-        pace_topic="/battery/state",
-        max_in_flight=5,
-        wait_for_subscribers=1,
-        pace_timeout_s=600.0,
-    )
+    node = answered_player(ros_context, path, pace_timeout_s=600.0)
     listener = Listener(ros_context, depth=5, answer=True, answer_every=3)
     play(ros_context, node, listener, timeout_s=20.0)
     assert len(listener.received) == 60
