@@ -249,7 +249,13 @@ def test_the_validation_gate_silences_a_network_without_a_validation_gain(featur
     windows = windows_of(features, PAPER.window, n=8)
     kept, silenced = subset_net(features), subset_net(features)
     assert np.ptp(ResidualModel(kept, model_metadata(kept)).correct(windows)) > 0.0
-    report = {"do_ekf_rmse": 0.010, "do_ekfres_rmse": 0.008, "wilcoxon_p": 0.001}
+    report = {
+        "do_ekf_rmse": 0.010,
+        "do_ekfres_rmse": 0.008,
+        "wilcoxon_p": 0.001,
+        "records_improved": 20,
+        "n_records": 24,
+    }
     decision = apply_validation_gate(kept, report, 0.01, 0.05)
     assert decision["kept"] and decision["validation_gain"] == pytest.approx(0.2)
     inconsistent = apply_validation_gate(subset_net(features), {**report, "wilcoxon_p": 0.4}, 0.01, 0.05)

@@ -226,6 +226,8 @@ def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float, max_p
         "min_validation_gain": min_gain,
         "wilcoxon_p": report["wilcoxon_p"],
         "max_wilcoxon_p": max_p,
+        "records_improved": report["records_improved"],
+        "n_records": report["n_records"],
         "kept": kept,
     }
 
