@@ -137,3 +137,27 @@ def test_bad_settings_are_refused():
         NoiseModel(np.array([1.0, 2.0]))
     with pytest.raises(RuntimeError, match="reset"):
         BatchEkf(profile, NoiseModel.paper_default()).step(1.0, 3.7, 25.0, 1.0, 1.0)
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_one_cell_on_floats_equals_the_array_path(synthetic_split, adaptive):
+    """A one-cell step runs the kernel on Python floats; a two-cell step on arrays: same numbers."""
+    rec = synthetic_split.internal_val[0]
+    theta = np.array([*THETA0, 1.0, -2.0, 0.5]) if adaptive else np.array(THETA0)
+    one, two = (BatchEkf(synthetic.estimator_profile(), NoiseModel(theta)) for _ in range(2))
+    one.reset(np.array([0.7]))
+    two.reset(np.array([0.7, 0.7]))
+    dt = SequenceBatch.from_records([rec]).dt_s[0]
+    active = np.ones(len(rec), dtype=bool)
+    active[50:60] = False  # rejected samples leave both alike untouched
+    for k in range(len(rec)):
+        volt = rec.voltage_v[k] if active[k] else np.nan  # and may be NaN there
+        args = [np.array([x]) for x in (rec.current_a[k], volt, rec.temperature_c[k], dt[k])]
+        a = one.step(*args, np.array([rec.soh]), np.array([active[k]]))
+        b = two.step(*(np.repeat(x, 2) for x in args), np.full(2, rec.soh), np.repeat(active[k], 2))
+        for field in ("soc", "soc_std", "vrc_v", "voltage_pred_v", "innovation_v", "innovation_var_v2"):
+            got, want = getattr(a, field), getattr(b, field)[:1]
+            assert got.shape == (1,) and got.dtype == np.float64
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15, err_msg=f"{field} at {k}")
+    for field in ("soc", "vrc_v", "p00", "p01", "p11"):
+        np.testing.assert_allclose(getattr(one.state, field), getattr(two.state, field)[:1], rtol=1e-12)

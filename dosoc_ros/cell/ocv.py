@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from array_api_compat import is_numpy_namespace
 
+from dosoc_ros.scalars import SCALARS
+
 
 def clip(x, low, high, xp=np):
     """``xp.clip(x, low, high)`` (``high`` may be None); for numpy as two ufuncs, same values.
@@ -52,6 +54,7 @@ class OcvTable:
         object.__setattr__(self, "soc", soc)
         object.__setattr__(self, "voltage_v", volt)
         object.__setattr__(self, "_slopes", np.diff(volt) / np.diff(soc))
+        object.__setattr__(self, "_lists", (soc.tolist(), volt.tolist(), self._slopes.tolist()))
 
     @property
     def v_min(self) -> float:
@@ -73,7 +76,8 @@ class OcvTable:
     def value_and_slope(self, soc: np.ndarray, xp=np) -> tuple[np.ndarray, np.ndarray]:
         """OCV and its slope in one table lookup (the EKF's hot path).
 
-        ``xp`` is the array namespace of ``soc`` (numpy, or torch for autograd).
+        ``xp`` is the array namespace of ``soc`` (numpy, torch for autograd, or
+        :data:`~dosoc_ros.scalars.SCALARS` for one float).
         """
         knots, volts, slopes = self._tables(xp)
         soc = clip(soc, self.soc[0], self.soc[-1], xp)
@@ -82,6 +86,8 @@ class OcvTable:
         return volts[idx] + slope * (soc - knots[idx]), slope
 
     def _tables(self, xp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if xp is SCALARS:
+            return self._lists
         if is_numpy_namespace(xp):
             return self.soc, self.voltage_v, self._slopes
         return tuple(xp.asarray(a) for a in (self.soc, self.voltage_v, self._slopes))

@@ -137,23 +137,29 @@ class CellProfile:
         """The OCV table as an interpolator."""
         return self._ocv  # type: ignore[attr-defined]
 
-    def effective(self, temperature_c: np.ndarray, soh: np.ndarray) -> EffectiveParams:
-        """R0, R1, C1 and Q_eff at the given temperatures and SOH (broadcast together)."""
-        temperature_c = np.asarray(temperature_c, dtype=np.float64)
-        d = 1.0 - np.asarray(soh, dtype=np.float64)
-        cold = np.maximum(self.t_ref_c - temperature_c, 0.0)
-        hot = np.maximum(temperature_c - self.t_ref_c, 0.0)
-        cold, hot, d = np.broadcast_arrays(cold, hot, d)
+    def effective(self, temperature_c: np.ndarray, soh: np.ndarray, xp=np) -> EffectiveParams:
+        """R0, R1, C1 and Q_eff at the given temperatures and SOH (broadcast together).
+
+        ``xp`` is numpy, or :data:`~dosoc_ros.scalars.SCALARS` for one cell's floats.
+        """
+        if xp is np:
+            temperature_c = np.asarray(temperature_c, dtype=np.float64)
+            soh = np.asarray(soh, dtype=np.float64)
+        d = 1.0 - soh
+        cold = xp.maximum(self.t_ref_c - temperature_c, 0.0)
+        hot = xp.maximum(temperature_c - self.t_ref_c, 0.0)
+        if xp is np:
+            cold, hot, d = np.broadcast_arrays(cold, hot, d)
         low, high = _TEMP_FACTOR_RANGE
-        g_r0 = clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high)
-        g_r1 = clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high)
+        g_r0 = clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high, xp)
+        g_r1 = clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high, xp)
         return EffectiveParams(
             r0_ohm=self.r0_ohm * (1.0 + self.k_r0_age * d) * g_r0,
             r1_ohm=self.r1_ohm * (1.0 + self.k_r1_age * d) * g_r1,
-            c1_farad=self.c1_farad * np.maximum(1.0 - self.k_c1_age * d, 0.1),
+            c1_farad=self.c1_farad * xp.maximum(1.0 - self.k_c1_age * d, 0.1),
             q_eff_ah=self.capacity_ah
-            * np.maximum(1.0 - self.k_q_age * d, 0.05)
-            * np.maximum(1.0 - self.k_q_low_t * cold, 0.5),
+            * xp.maximum(1.0 - self.k_q_age * d, 0.05)
+            * xp.maximum(1.0 - self.k_q_low_t * cold, 0.5),
         )
 
     def forecast_soh(

@@ -11,7 +11,9 @@ with the voltage ``V_k``::
     x     = x- + K (V - V^),  SOC clipped,     P = (I - K H) P- (I - K H)' + r K K'  (Joseph)
 
 The kernel is written against the array API (``array_api_compat``), so the same code runs on
-numpy arrays (tools, nodes) and on torch tensors (exact gradients for the Q/R optimiser).
+numpy arrays (tools, nodes), on torch tensors (exact gradients for the Q/R optimiser) and,
+for a single cell, on Python floats (:data:`~dosoc_ros.scalars.SCALARS`: one numpy call costs
+more than its arithmetic at that size, so :meth:`BatchEkf.step` takes that path by itself).
 The 2x2 covariance is held as its three distinct entries so one step is a few dozen
 vectorised operations, whatever the number of sequences. The same :meth:`BatchEkf.advance`
 serves the offline tools (a loop over time, vectorised over sequences) and the nodes
@@ -31,6 +33,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile, EffectiveParams
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.scalars import SCALARS
 
 if TYPE_CHECKING:
     from dosoc_ros.estimation.filter_config import FilterConfig
@@ -84,6 +87,11 @@ class EkfOutput:
     def nis(self) -> np.ndarray:
         """Normalised innovation squared; about 1 on average for a consistent filter."""
         return self.innovation_v**2 / self.innovation_var_v2
+
+
+def _item(x) -> float:
+    """One number (a float, or an array holding one) as a float."""
+    return float(x.item() if isinstance(x, np.ndarray) else x)
 
 
 class BatchEkf:
@@ -157,9 +165,51 @@ class BatchEkf:
         active: np.ndarray | None = None,
     ) -> EkfOutput:
         """Advance by one sample; the ECM parameters come from the profile at (T, SOH)."""
+        if self._one_cell(current_a):
+            return self._step_one(current_a, voltage_v, temperature_c, dt_s, soh, active)
         params = self.profile.effective(temperature_c, soh)
         q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
         return self.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
+
+    def _one_cell(self, current_a: np.ndarray) -> bool:
+        """Whether this step is one cell's, numpy throughout: the Python-float path applies."""
+        s = self.state
+        return (
+            isinstance(current_a, np.ndarray)
+            and current_a.shape == (1,)
+            and isinstance(s.soc, np.ndarray)
+            and s.soc.shape == (1,)
+            and isinstance(self.noise.theta, np.ndarray)
+            and self.noise.theta.ndim == 1
+            and isinstance(self.profile, CellProfile)
+        )
+
+    def _step_one(self, current_a, voltage_v, temperature_c, dt_s, soh, active) -> EkfOutput:
+        """:meth:`step` for one cell: the same kernel on Python floats, arrays of one in and out."""
+        temp, health = _item(temperature_c), _item(soh)
+        s = self.state
+        self.state = EkfState(s.soc.item(), s.vrc_v.item(), s.p00.item(), s.p01.item(), s.p11.item())
+        out = self.advance(
+            self.profile.effective(temp, health, SCALARS),
+            *self.noise.covariances_one(health),
+            current_a.item(),
+            _item(voltage_v),
+            temp,
+            _item(dt_s),
+            None if active is None else bool(_item(active)),
+        )
+        s = self.state
+        self.state = EkfState(
+            np.array([s.soc]), np.array([s.vrc_v]), np.array([s.p00]), np.array([s.p01]), np.array([s.p11])
+        )
+        return EkfOutput(
+            self.state.soc,
+            np.array([out.soc_std]),
+            self.state.vrc_v,
+            np.array([out.voltage_pred_v]),
+            np.array([out.innovation_v]),
+            np.array([out.innovation_var_v2]),
+        )
 
     def advance(
         self,
@@ -237,11 +287,14 @@ class BatchEkf:
 
 
 def _namespace(*arrays):
-    """numpy itself for numpy arrays, else their array-API namespace (torch for autograd).
+    """numpy itself for numpy arrays, :data:`SCALARS` for floats, else their array-API namespace
+    (torch for autograd).
 
     The array-API wrappers of numpy cost more than the arithmetic of a step for one cell;
     numpy's own functions give the same values.
     """
+    if isinstance(arrays[0], float) and all(isinstance(a, float) for a in arrays[1:]):
+        return SCALARS
     if all(isinstance(a, np.ndarray) for a in arrays):
         return np
     return array_namespace(*arrays)

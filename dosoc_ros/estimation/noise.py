@@ -9,6 +9,7 @@ optimiser evaluates every finite-difference perturbation in one filter pass.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,13 @@ class NoiseModel:
     @property
     def adaptive(self) -> bool:
         return self.theta.shape[-1] == 6
+
+    def covariances_one(self, soh: float) -> tuple[float, float, float]:
+        """``(q_soc, q_vrc, r)`` of one filter as floats (theta a numpy vector)."""
+        log = [float(x) for x in self.theta]
+        if self.adaptive:
+            return tuple(math.exp(log[i] + log[i + 3] * (1.0 - soh)) for i in range(3))
+        return math.exp(log[0]), math.exp(log[1]), math.exp(log[2])
 
     def covariances(self, soh: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q_soc, q_vrc, r)`` for each sequence, given its SOH (same namespace as theta)."""
