@@ -141,3 +141,9 @@ def test_a_placeholder_soh_is_replaced_by_the_prior_of_new_cells(base):
     np.testing.assert_array_equal(got, [0.95, 0.9])
     first = nasa.load_cell("B0005")[:2]
     assert [r.soh_measured for r in first] == [False, True]
+
+
+def test_coefficients_no_cell_has_give_no_forecast():
+    """A record whose SOH is half its capacity (another cell's, or a wrong rating) is not fade."""
+    records = [dataclasses.replace(r, soh=r.soh / 2.0) for r in aging_cell(30, seed=5)]
+    assert fit_soh_forecast(records, capacity_ah=2.0) is None

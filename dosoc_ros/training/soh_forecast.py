@@ -31,6 +31,8 @@ MIN_RECORDS = 10
 MIN_SOC_SPAN = 0.8
 #: Reference SOC at and below which a record counts as empty (clipped, no longer linear in charge).
 EMPTY_SOC = 0.01
+#: Largest fade per record or recovery per ln(rest) a profile accepts (10 %).
+MAX_STEP = 0.1
 #: Rest below which a cell is taken as not recovering (the reference of ``x``).
 DEFAULT_REST_REF_S = 4 * 3600.0
 
@@ -90,7 +92,8 @@ def capacity_points(
 def fit_soh_forecast(
     records: list[Record], capacity_ah: float, rest_ref_s: float = DEFAULT_REST_REF_S
 ) -> SohForecastFit | None:
-    """Least-squares fade and (non-negative) recovery coefficients, or None with too few records."""
+    """Least-squares fade and (non-negative) recovery coefficients; None with too few records or
+    with coefficients no cell has (beyond :data:`MAX_STEP`)."""
     x, y = capacity_points(records, capacity_ah, rest_ref_s)
     if len(x) < MIN_RECORDS:
         return None
@@ -98,6 +101,8 @@ def fit_soh_forecast(
     fade, recovery = np.linalg.lstsq(design, y, rcond=None)[0]
     if recovery < 0.0 or not np.any(x > 0.0):
         fade, recovery = float(np.mean(y)), 0.0
+    if abs(fade) > MAX_STEP or recovery > MAX_STEP:
+        return None  # not a cell's fade and recovery: records of several cells, or not full discharges
     residual = y - (fade + recovery * x)
     return SohForecastFit(
         fade_per_record=float(fade),
@@ -113,4 +118,7 @@ def fit_soh_prior(records: list[Record], capacity_ah: float) -> float | None:
     """Median capacity over ``capacity_ah`` of the records without a measured SOH; None if none."""
     capacities = [reference_capacity_ah(r) for r in records if not r.soh_measured and r.soc_true is not None]
     capacities = [c for c in capacities if c is not None]
-    return float(np.median(capacities) / capacity_ah) if capacities else None
+    if not capacities:
+        return None
+    prior = float(np.median(capacities) / capacity_ah)
+    return prior if 0.0 < prior <= 2.0 else None
