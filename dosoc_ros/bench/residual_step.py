@@ -24,22 +24,15 @@ CELL_COUNTS = (1, 64, 1024)
 
 def residual_model(shipped: Path, workdir: Path, features: np.ndarray) -> tuple[ResidualCorrector, str]:
     """The shipped model at ``shipped`` if it exists, else a fresh one written under ``workdir``."""
-    from dosoc_ros.estimation.residual import ResidualNet, fit_scaling, load_residual, save_residual
+    from dosoc_ros.estimation.residual import load_residual, save_residual
     from dosoc_ros.training.residual_settings import ResidualSettings
-    from dosoc_ros.training.train_residual import torch_settings
+    from dosoc_ros.training.train_residual import new_network, torch_settings
 
     if shipped.is_file():
         return load_residual(shipped), display_path(shipped)
     settings = ResidualSettings()
     with torch_settings(settings.threads, settings.seed):
-        net = ResidualNet(
-            *fit_scaling(features),
-            window=settings.window,
-            clip=settings.clip,
-            hidden=settings.hidden,
-            layers=settings.layers,
-            head=settings.head,
-        )
+        net = new_network(features, settings)
     path = save_residual(workdir / "residual_untrained.pt", net, {"note": "untrained, for dosoc bench"})
     return load_residual(
         path

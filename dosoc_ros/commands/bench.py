@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from dosoc_ros.commands.arg_types import positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure speed and scale against the targets and the paper")
@@ -15,17 +17,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--quick", action="store_true", help="sizes cut to seconds (CI: every figure, not its value)"
     )
     p.add_argument(
-        "--repeats", type=_positive_int, default=None, help="repeats per figure (default 5; quick 3)"
+        "--repeats", type=positive_int, default=None, help="repeats per figure (default 5; quick 3)"
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

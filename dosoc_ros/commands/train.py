@@ -13,6 +13,13 @@ import sys
 from tqdm import tqdm
 
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.commands.arg_types import (
+    fraction,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    probability,
+)
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.estimation.ekf import DEFAULT_P0, PAPER_SOC_BOUNDS
 from dosoc_ros.estimation.features import FEATURE_NAMES
@@ -162,41 +169,6 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
     )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
-
-
-def positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0.0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
-    return value
-
-
-def probability(text: str) -> float:
-    value = float(text)
-    if not 0.0 < value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {value}")
-    return value
-
-
-def fraction(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {value}")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    value = float(text)
-    if not value >= 0.0:
-        raise argparse.ArgumentTypeError(f"must be zero or positive, got {value}")
-    return value
 
 
 def run_residual(args: argparse.Namespace) -> int:

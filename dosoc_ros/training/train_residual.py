@@ -86,6 +86,22 @@ def torch_settings(threads: int, seed: int) -> Iterator[None]:
         torch.use_deterministic_algorithms(old_deterministic)
 
 
+def new_network(samples: np.ndarray, settings: ResidualSettings) -> ResidualNet:
+    """An untrained network of ``settings``, its feature scaling fitted on ``samples`` ``(..., 14)``.
+
+    Call it inside :func:`torch_settings` for seeded weights.
+    """
+    return ResidualNet(
+        *fit_scaling(samples),
+        window=settings.window,
+        clip=settings.clip,
+        hidden=settings.hidden,
+        layers=settings.layers,
+        head=settings.head,
+        used_features=settings.features,
+    )
+
+
 def train_residual(
     profile: CellProfile,
     config: FilterConfig,
@@ -101,15 +117,7 @@ def train_residual(
     val_set = _window_set(val, "validation", profile, config, settings)
     val_seq, val_end = val_set.ends(settings.val_stride)
     with torch_settings(settings.threads, settings.seed):
-        net = ResidualNet(
-            *fit_scaling(train_set.samples()),
-            window=settings.window,
-            clip=settings.clip,
-            hidden=settings.hidden,
-            layers=settings.layers,
-            head=settings.head,
-            used_features=settings.features,
-        )
+        net = new_network(train_set.samples(), settings)
         optimiser = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimiser,
