@@ -11,9 +11,9 @@ import math
 
 import pytest
 
-from dosoc_ros.bench.report import JSON_NAME, MARKDOWN_NAME, ROWS
-from dosoc_ros.bench.targets import PAPER, TARGETS, lookup
 from dosoc_ros.cli import main
+from dosoc_ros.evaluation.bench.report import JSON_NAME, MARKDOWN_NAME, ROWS
+from dosoc_ros.evaluation.bench.targets import PAPER, TARGETS, lookup
 
 pytest.importorskip("rclpy")
 pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.timeout(300)]

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dosoc_ros.bench.rate_search import SearchSettings, search_rate
-from dosoc_ros.bench.report import markdown, targets_table
-from dosoc_ros.bench.stream_data import load_stream, pack_stream, save_stream
-from dosoc_ros.bench.suite import latency_figure
-from dosoc_ros.bench.targets import Target, check_all, lookup
-from dosoc_ros.bench.timing import scaled, summary
 from dosoc_ros.data.synthetic import reference_profile
+from dosoc_ros.evaluation.bench.rate_search import SearchSettings, search_rate
+from dosoc_ros.evaluation.bench.report import markdown, targets_table
+from dosoc_ros.evaluation.bench.stream_data import load_stream, pack_stream, save_stream
+from dosoc_ros.evaluation.bench.suite import latency_figure
+from dosoc_ros.evaluation.bench.targets import Target, check_all, lookup
+from dosoc_ros.evaluation.bench.timing import scaled, summary
 
 
 def test_summary_is_median_quartiles_and_range():

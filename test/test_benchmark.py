@@ -21,11 +21,11 @@ from dosoc_ros.cli import main
 from dosoc_ros.data import nasa, synthetic
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation.benchmark_synthetic import SyntheticSettings, run_synthetic
+from dosoc_ros.evaluation.report import synthetic_markdown
 from dosoc_ros.paths import params_dir
-from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training.benchmark_synthetic import SyntheticSettings, run_synthetic
 from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
-from dosoc_ros.training.report import synthetic_markdown
 
 residual_training = pytest.importorskip("dosoc_ros.training.train_residual")
 from dosoc_ros.estimation.residual import save_residual  # noqa: E402

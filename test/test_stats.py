@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from dosoc_ros.training import stats
+from dosoc_ros.evaluation import stats
 
 
 def test_friedman_of_identical_rankings_by_hand():

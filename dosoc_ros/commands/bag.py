@@ -45,8 +45,8 @@ def _ros():
     try:
         from rclpy.serialization import serialize_message
 
+        from dosoc_ros.data.charge_status import full_rest_mask
         from dosoc_ros.ros import messages, qos, topics
-        from dosoc_ros.ros.charge_status import full_rest_mask
         from dosoc_ros.ros.recorder_node import offered_qos
     except ImportError as exc:
         raise FileFormatError(

@@ -24,8 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dosoc_ros.bench.report import complete, write_report
-    from dosoc_ros.bench.suite import BenchSettings, run_bench
+    from dosoc_ros.evaluation.bench.report import complete, write_report
+    from dosoc_ros.evaluation.bench.suite import BenchSettings, run_bench
     from dosoc_ros.provenance import provenance
 
     if args.quick:

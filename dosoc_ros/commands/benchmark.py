@@ -19,9 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dosoc_ros.training import figures, report  # matplotlib only when a benchmark runs
-    from dosoc_ros.training.benchmark_nasa import NasaSettings, run_nasa
-    from dosoc_ros.training.benchmark_synthetic import SyntheticSettings, run_synthetic
+    from dosoc_ros.evaluation import figures, report  # matplotlib only when a benchmark runs
+    from dosoc_ros.evaluation.benchmark_nasa import NasaSettings, run_nasa
+    from dosoc_ros.evaluation.benchmark_synthetic import SyntheticSettings, run_synthetic
 
     params = Path(args.params) if args.params else params_dir()
     out_dir = Path(args.out_dir)

@@ -21,9 +21,8 @@ from dosoc_ros.commands.arg_types import (
     probability,
 )
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
-from dosoc_ros.estimation.ekf import DEFAULT_P0, PAPER_SOC_BOUNDS
 from dosoc_ros.estimation.features import FEATURE_NAMES
-from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.filter_config import DEFAULT_P0, PAPER_SOC_BOUNDS, FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from array_api_compat import array_namespace
@@ -32,18 +31,14 @@ from array_api_compat import array_namespace
 from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile, EffectiveParams
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.filter_config import (
+    DEFAULT_P0,
+    DEFAULT_P0_KNOWN_SOC,
+    PAPER_SOC_BOUNDS,
+    FilterConfig,
+)
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.scalars import SCALARS
-
-if TYPE_CHECKING:
-    from dosoc_ros.estimation.filter_config import FilterConfig
-
-#: SOC bounds of Appendix B.9.2 / B.9.4.
-PAPER_SOC_BOUNDS = (0.01, 0.99)
-#: Initial covariance diag(P0): SOC variance from an OCV lookup, V_rc variance (V^2).
-DEFAULT_P0 = (1.0e-3, 1.0e-4)
-#: Initial SOC variance when the record's initial SOC is known (e.g. full after a CC-CV charge).
-DEFAULT_P0_KNOWN_SOC = 1.0e-6
 
 
 @dataclass

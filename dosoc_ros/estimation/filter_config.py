@@ -12,9 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.estimation.ekf import DEFAULT_P0, DEFAULT_P0_KNOWN_SOC, PAPER_SOC_BOUNDS
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
+
+#: SOC bounds of Appendix B.9.2 / B.9.4.
+PAPER_SOC_BOUNDS = (0.01, 0.99)
+#: Initial covariance diag(P0): SOC variance from an OCV lookup, V_rc variance (V^2).
+DEFAULT_P0 = (1.0e-3, 1.0e-4)
+#: Initial SOC variance when the record's initial SOC is known (e.g. full after a CC-CV charge).
+DEFAULT_P0_KNOWN_SOC = 1.0e-6
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ true cell voltages in ``cell_voltage[]``.
 A fixed-rate timer on the node clock (so ``use_sim_time`` works) publishes every sample that
 is due: the playback clock runs ``rate_factor`` times faster than the node clock, at most
 ``max_burst`` samples per tick. The stamp of a sample is the node-clock time of the first
-tick plus the sample's time in the data (see :mod:`dosoc_ros.ros.sim_sources`).
+tick plus the sample's time in the data (see :mod:`dosoc_ros.data.simulation`).
 """
 
 from __future__ import annotations
@@ -26,10 +26,7 @@ from std_msgs.msg import Float64
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import nasa
-from dosoc_ros.paths import resolve
-from dosoc_ros.ros import diagnostics, messages, qos, topics
-from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
-from dosoc_ros.ros.sim_sources import (
+from dosoc_ros.data.simulation import (
     CURRENT_SOURCES,
     CellSpread,
     NasaSource,
@@ -37,6 +34,9 @@ from dosoc_ros.ros.sim_sources import (
     SimSample,
     SyntheticSource,
 )
+from dosoc_ros.paths import resolve
+from dosoc_ros.ros import diagnostics, messages, qos, topics
+from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
 
 SOURCES = ("nasa", "synthetic")
 MEASUREMENT_MODES = ("pack", "cell_topics")

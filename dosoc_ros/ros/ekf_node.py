@@ -3,9 +3,9 @@
 Subscribes ``battery/measurement`` (BatteryState; a pack lists its cells in
 ``cell_voltage[]``/``cell_temperature[]``), or with ``measurement_mode: cell_topics`` one
 BatteryState per cell on ``battery/cell_<i>/measurement``, joined by stamp
-(:mod:`dosoc_ros.ros.cell_sync`). Every cell of a pack is filtered in the same step;
+(:mod:`dosoc_ros.data.cell_sync`). Every cell of a pack is filtered in the same step;
 ``pack_file`` gives cells their own profile, SOH and initial SOC
-(:mod:`dosoc_ros.ros.pack_file`). Every accepted sample produces, with the measurement's
+(:mod:`dosoc_ros.cell.pack`). Every accepted sample produces, with the measurement's
 stamp:
 
 - ``battery/ekf/state`` (BatteryState): ``percentage`` = DO-EKF SOC (of a pack: its lowest
@@ -16,7 +16,7 @@ stamp:
   interval used and the record index: everything the residual node needs, so it needs no
   second subscription and no stamp alignment.
 
-Samples are screened, records cut and SOH computed by :class:`~dosoc_ros.ros.ekf_stream.EkfStream`.
+Samples are screened, records cut and SOH computed by :class:`~dosoc_ros.estimation.stream.EkfStream`.
 The cell profile and Q/R file are loaded at start; a missing, corrupt or mismatched file
 stops the node with a message naming the file. With ``state_file`` set the filter state is
 saved on shutdown (and periodically) and restored at start.
@@ -32,15 +32,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
+from dosoc_ros.cell.pack import PackSpec, load_pack_file
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.cell_sync import PackSample, StampSync
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
+from dosoc_ros.estimation.stream import EkfStream, StateMismatchError, StreamStep
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, qos, topics
-from dosoc_ros.ros.cell_sync import PackSample, StampSync
-from dosoc_ros.ros.ekf_stream import EkfStream, StateMismatchError, StreamStep
-from dosoc_ros.ros.pack_file import PackSpec, load_pack_file
 from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
 
 CELL_COUNT_MISMATCH = "cell count mismatch"
@@ -67,7 +67,7 @@ PARAMETERS = [
     ParamSpec(
         "pack_file",
         "",
-        "YAML with per-cell profile, SOH and initial SOC (dosoc_ros.ros.pack_file); empty: identical cells",
+        "YAML with per-cell profile, SOH and initial SOC (dosoc_ros.cell.pack); empty: identical cells",
     ),
     ParamSpec(
         "measurement_mode",

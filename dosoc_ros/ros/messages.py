@@ -23,7 +23,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dosoc_ros.ros.charge_status import IDLE_CURRENT_A
+from dosoc_ros.data.charge_status import IDLE_CURRENT_A
 
 NS_PER_S = 1_000_000_000
 

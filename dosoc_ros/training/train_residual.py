@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
+from scipy import stats
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
@@ -32,7 +33,6 @@ from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
-from dosoc_ros.training import stats
 from dosoc_ros.training.residual_settings import ResidualSettings
 from dosoc_ros.training.windows import WindowSet
 
@@ -256,5 +256,13 @@ def soc_report(
         "do_ekfres_rmse": float(corrected.mean()),
         "n_records": len(records),
         "records_improved": int(np.sum(corrected < do_ekf)),
-        "wilcoxon_p": stats.wilcoxon_less_p(corrected, do_ekf),
+        "wilcoxon_p": wilcoxon_less_p(corrected, do_ekf),
     }
+
+
+def wilcoxon_less_p(errors_a: np.ndarray, errors_b: np.ndarray) -> float:
+    """One-sided Wilcoxon signed-rank p-value that ``errors_a`` are smaller; 1 when all pairs tie."""
+    diff = np.asarray(errors_b, dtype=np.float64) - np.asarray(errors_a, dtype=np.float64)
+    if not np.any(diff != 0.0):
+        return 1.0
+    return float(stats.wilcoxon(errors_a, errors_b, alternative="less").pvalue)

@@ -13,9 +13,9 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64
 
+from dosoc_ros.data.simulation import NasaSource
 from dosoc_ros.ros import messages, qos, topics
 from dosoc_ros.ros.cell_sim_node import CellSimNode
-from dosoc_ros.ros.sim_sources import NasaSource
 
 pytestmark = pytest.mark.ros
 

@@ -6,18 +6,18 @@ import numpy as np
 import pytest
 import yaml
 
+from dosoc_ros.cell.pack import load_pack_file
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.cell.stacked_profile import StackedProfile, profile_groups
 from dosoc_ros.data import nasa
+from dosoc_ros.data.cell_sync import StampSync
+from dosoc_ros.data.charge_status import full_rest_mask
 from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.data.simulation import CellSpread, NasaSource, SensorErrors, SyntheticSource
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import FeatureWindow, Pipeline
+from dosoc_ros.estimation.stream import MISSING, EkfStream
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.ros.cell_sync import StampSync
-from dosoc_ros.ros.charge_status import full_rest_mask
-from dosoc_ros.ros.ekf_stream import MISSING, EkfStream
-from dosoc_ros.ros.pack_file import load_pack_file
-from dosoc_ros.ros.sim_sources import CellSpread, NasaSource, SensorErrors, SyntheticSource
-from dosoc_ros.ros.stacked_profile import StackedProfile, profile_groups
 
 CELL = "params/synthetic/cell.yaml"
 

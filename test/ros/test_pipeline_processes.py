@@ -14,11 +14,11 @@ from node_helpers import REPO, Collector, overrides, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 
+from dosoc_ros.data.simulation import NasaSource
 from dosoc_ros.ros import messages, topics
 from dosoc_ros.ros.cell_sim_node import CellSimNode
 from dosoc_ros.ros.ekf_node import EkfNode
 from dosoc_ros.ros.residual_node import ResidualNode
-from dosoc_ros.ros.sim_sources import NasaSource
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PARAMS = str(REPO / "params/ros/nasa.params.yaml")

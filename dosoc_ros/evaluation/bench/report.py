@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dosoc_ros.bench.targets import check_all
+from dosoc_ros.evaluation.bench.targets import check_all
 from dosoc_ros.files import atomic_write_text
 
 JSON_NAME = "bench.json"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dosoc_ros.training.benchmark import COULOMB, DO_EKF, DO_EKFRES, EKF
+from dosoc_ros.evaluation.benchmark import COULOMB, DO_EKF, DO_EKFRES, EKF
 
 #: Synthetic: DO-EKFRes RMSE bound and reductions against the EKF and DO-EKF (percent).
 SYNTHETIC_RMSE_PCT = 0.60

@@ -14,10 +14,10 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation.benchmark_nasa import COULOMB_FORECAST, COULOMB_NOMINAL, METHOD_ORDER
+from dosoc_ros.evaluation.targets import COULOMB_PREVIOUS
 from dosoc_ros.files import atomic_write_bytes
-from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training.benchmark_nasa import COULOMB_FORECAST, COULOMB_NOMINAL, METHOD_ORDER
-from dosoc_ros.training.targets import COULOMB_PREVIOUS
 
 DPI = 100
 COLOURS = {

@@ -7,7 +7,7 @@ for this project (DESIGN.md), the bar the paper's NASA figures miss by a factor 
 
 from __future__ import annotations
 
-from dosoc_ros.training.benchmark import COULOMB, DO_EKF, DO_EKFRES, EKF, MI_ELM, SAGE_HUSA
+from dosoc_ros.evaluation.benchmark import COULOMB, DO_EKF, DO_EKFRES, EKF, MI_ELM, SAGE_HUSA
 
 #: Synthetic benchmark: Table 1 (3-way ranks), Table 4 (5-way ranks) and Table 6.
 SYNTHETIC = {

@@ -9,7 +9,7 @@ differ only between records: the rest between two discharge records appears in t
 - :class:`NasaSource`: the NASA PCoE discharge cycles of one cell (:mod:`dosoc_ros.data.nasa`);
   the truth is the reference SOC of Appendix D. Every cycle follows a completed charge, so
   its rest samples before the discharge current starts report full
-  (:func:`~dosoc_ros.ros.charge_status.full_rest_mask`).
+  (:func:`~dosoc_ros.data.charge_status.full_rest_mask`).
 - :class:`SyntheticSource`: the synthetic benchmark's true ECM
   (:func:`dosoc_ros.data.synthetic.step_cell`) stepped live from a cell profile, with
   seeded sensor noise and bias; current from the benchmark's drive-cycle generator, a CSV
@@ -31,9 +31,9 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import nasa, synthetic
+from dosoc_ros.data.charge_status import full_rest_mask
 from dosoc_ros.data.csv_table import read_table
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.ros.charge_status import full_rest_mask
 
 NS_PER_S = 1_000_000_000
 CURRENT_SOURCES = ("drive_cycle", "csv", "command")

@@ -20,13 +20,13 @@ from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation import paper_results as paper
+from dosoc_ros.evaluation.benchmark_timing import timing_table
+from dosoc_ros.evaluation.targets import synthetic_targets
 from dosoc_ros.files import load_yaml_mapping
 from dosoc_ros.provenance import provenance
-from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training import paper_results as paper
-from dosoc_ros.training.benchmark_timing import timing_table
 from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
-from dosoc_ros.training.targets import synthetic_targets
 
 
 @dataclass(frozen=True)

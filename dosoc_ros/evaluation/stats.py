@@ -115,14 +115,6 @@ def wilcoxon_p(errors_a: np.ndarray, errors_b: np.ndarray) -> tuple[float, float
     return float(result.statistic), float(result.pvalue)
 
 
-def wilcoxon_less_p(errors_a: np.ndarray, errors_b: np.ndarray) -> float:
-    """One-sided Wilcoxon signed-rank p-value that ``errors_a`` are smaller; 1 when all pairs tie."""
-    diff = np.asarray(errors_b, dtype=np.float64) - np.asarray(errors_a, dtype=np.float64)
-    if not np.any(diff != 0.0):
-        return 1.0
-    return float(stats.wilcoxon(errors_a, errors_b, alternative="less").pvalue)
-
-
 def pairwise_against(
     scores: np.ndarray, methods: tuple[str, ...] | list[str], method: str
 ) -> list[PairwiseResult]:

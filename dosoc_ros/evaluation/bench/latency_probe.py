@@ -5,10 +5,10 @@ probe publishes ``battery/measurement`` samples of a stream file at a set rate a
 per sample, the time from its ``publish`` call to the arrival of the ``battery/state`` with
 the same stamp. Phases: a warm-up that fills the residual window, fixed-rate latency runs,
 and a search for the highest rate with no sample lost
-(:func:`dosoc_ros.bench.rate_search.search_rate`). Results go to a JSON file, written
-atomically. Run by :mod:`dosoc_ros.bench.ros_pipeline` as its own process::
+(:func:`dosoc_ros.evaluation.bench.rate_search.search_rate`). Results go to a JSON file, written
+atomically. Run by :mod:`dosoc_ros.evaluation.bench.ros_pipeline` as its own process::
 
-    python -m dosoc_ros.ros.latency_probe PLAN.json
+    python -m dosoc_ros.evaluation.bench.latency_probe PLAN.json
 
 Stamps advance 1 s of data time per sample, whatever the publishing rate; the stream wraps
 with a gap longer than the EKF node's ``reinit_gap_s``, which starts a new record.
@@ -29,8 +29,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
-from dosoc_ros.bench.rate_search import SearchSettings, search_rate
-from dosoc_ros.bench.stream_data import load_stream
+from dosoc_ros.evaluation.bench.rate_search import SearchSettings, search_rate
+from dosoc_ros.evaluation.bench.stream_data import load_stream
 from dosoc_ros.files import atomic_write_text
 from dosoc_ros.ros import messages, qos, topics
 
@@ -197,7 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = rclpy.utilities.remove_ros_args(argv)
     if len(args) != 1:
-        print("usage: python -m dosoc_ros.ros.latency_probe PLAN.json [--ros-args ...]", file=sys.stderr)
+        print(
+            "usage: python -m dosoc_ros.evaluation.bench.latency_probe PLAN.json [--ros-args ...]",
+            file=sys.stderr,
+        )
         return 2
     plan = json.loads(Path(args[0]).read_text())
     rclpy.init(args=argv)

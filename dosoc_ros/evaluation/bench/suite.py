@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
-from dosoc_ros.bench.timing import summary
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.features import N_FEATURES
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
+from dosoc_ros.evaluation.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
+from dosoc_ros.evaluation.bench.timing import summary
 from dosoc_ros.paths import params_dir
 
 #: Cells of the pack whose latency is measured.

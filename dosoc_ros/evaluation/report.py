@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation import paper_results as paper
+from dosoc_ros.evaluation.benchmark_nasa import METHOD_ORDER as NASA_ORDER
 from dosoc_ros.files import atomic_write_text
-from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training import paper_results as paper
-from dosoc_ros.training.benchmark_nasa import METHOD_ORDER as NASA_ORDER
 
 DASH = "—"
 NASA_PAPER_MACRO = {name: {"rmse_pct": v[0]} for name, v in paper.NASA["macro"].items()}

@@ -28,8 +28,8 @@ from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput
 from dosoc_ros.estimation.features import FeatureState
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+from dosoc_ros.evaluation import stats
 from dosoc_ros.paths import share_dir
-from dosoc_ros.training import stats
 
 EKF = "EKF"
 DO_EKF = "DO-EKF"

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.training.benchmark import Method
+from dosoc_ros.evaluation.benchmark import Method
 
 
 def _seconds(call, *args) -> float:

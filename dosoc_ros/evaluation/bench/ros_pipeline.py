@@ -3,7 +3,7 @@
 Each pipeline (one cell, a pack) is an ``ekf_node`` and a ``residual_node`` in a namespace
 of their own, started as ``python -m dosoc_ros.ros.<node> --ros-args --params-file ...`` on
 a private domain with loopback-only discovery. One
-:mod:`~dosoc_ros.ros.latency_probe` process publishes the measurements and times every
+:mod:`~dosoc_ros.evaluation.bench.latency_probe` process publishes the measurements and times every
 ``battery/state``. Peak resident memory (``VmHWM``) of each node process is read from
 ``/proc`` before the nodes are stopped. This module itself does not import rclpy.
 """
@@ -18,7 +18,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from dosoc_ros.bench.stream_data import NOMINAL_SOH, pack_stream, save_stream
+from dosoc_ros.evaluation.bench.stream_data import NOMINAL_SOH, pack_stream, save_stream
 from dosoc_ros.files import dump_yaml
 from dosoc_ros.paths import params_dir
 from dosoc_ros.ros_domain import private_domain
@@ -149,7 +149,9 @@ def run(specs: list[PipelineSpec], workdir: Path, model_file: Path) -> dict:
                     nodes[key] = _start(argv, env, logs[key])
             logs["probe"] = workdir / "probe.log"
             probe = _start(
-                [sys.executable, "-m", "dosoc_ros.ros.latency_probe", str(plan_file)], env, logs["probe"]
+                [sys.executable, "-m", "dosoc_ros.evaluation.bench.latency_probe", str(plan_file)],
+                env,
+                logs["probe"],
             )
             timeout = READY_TIMEOUT_S + sum(spec.seconds() for spec in specs)
             try:

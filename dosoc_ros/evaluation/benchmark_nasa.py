@@ -26,13 +26,13 @@ from dosoc_ros.estimation import metrics
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation import paper_results as paper
+from dosoc_ros.evaluation.targets import COULOMB_PREVIOUS, nasa_targets
 from dosoc_ros.files import load_yaml_mapping
 from dosoc_ros.provenance import provenance
-from dosoc_ros.training import benchmark as bm
-from dosoc_ros.training import paper_results as paper
 from dosoc_ros.training.identify import DEFAULT_TAUS_S, identify_profile
 from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
-from dosoc_ros.training.targets import COULOMB_PREVIOUS, nasa_targets
 
 #: SOC bounds of the NASA filters: the reference runs from 1 down to 0, so nothing is clipped.
 NASA_SOC_BOUNDS = (0.0, 1.0)

@@ -15,7 +15,7 @@ to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them.
 Cells of a pack may have different profiles: cells that share an OCV table form a group
 with one :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` (one vectorised
 :class:`~dosoc_ros.estimation.ekf.BatchEkf`), whose profile holds each cell's other
-parameters as arrays (:mod:`dosoc_ros.ros.stacked_profile`). A pack whose cells differ in
+parameters as arrays (:mod:`dosoc_ros.cell.stacked_profile`). A pack whose cells differ in
 capacity, resistances or aging coefficients is therefore one vectorised step; only cells
 with different OCV tables add a step each.
 
@@ -29,13 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dosoc_ros.cell.pack import PackSpec
+from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.csv_table import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.ekf import EkfOutput, EkfState
 from dosoc_ros.estimation.pipeline import OnlineEstimator, Pipeline
-from dosoc_ros.ros.pack_file import PackSpec
-from dosoc_ros.ros.stacked_profile import profile_groups
 
 NS_PER_S = 1_000_000_000
 STATE_VERSION = 1
