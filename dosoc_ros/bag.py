@@ -40,6 +40,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from dosoc_ros import __version__
 from dosoc_ros.files import FileFormatError, atomic_write_text
+from dosoc_ros.units import NS_PER_S
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -410,7 +411,7 @@ def header_stamp_ns(data: bytes) -> int:
     if len(data) < 12:
         raise FileFormatError(f"a {len(data)}-byte message is too short to hold a header stamp")
     sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NS_PER_S + nanosec
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.files import FileFormatError, atomic_write_text
@@ -183,27 +184,6 @@ def _rest_before_s(table: MeasurementTable, start_s: float, previous_end_s: floa
     if table.has("soh") or previous_end_s is None or start_s < previous_end_s:
         return None
     return float(start_s - previous_end_s)
-
-
-def discharged_ah(current_a: np.ndarray, dt_s: np.ndarray) -> np.ndarray:
-    """Charge discharged (positive current only) in Ah, summed along the last axis."""
-    return np.sum(np.maximum(current_a, 0.0) * dt_s, axis=-1) / 3600.0
-
-
-def causal_soh(discharged_prev_ah: float | None, capacity_ah: float) -> float:
-    """SOH of a record: the charge discharged in the previous record over the capacity.
-
-    The first record (no previous one, or one that discharged nothing) has SOH 1.0. The
-    EKF node applies the same rule to the records it cuts from a live stream.
-    """
-    if not soh_was_measured(discharged_prev_ah):
-        return 1.0
-    return discharged_prev_ah / capacity_ah
-
-
-def soh_was_measured(discharged_prev_ah: float | None) -> bool:
-    """Whether :func:`causal_soh` measures an SOH (a previous record discharged) or gives 1.0 instead."""
-    return discharged_prev_ah is not None and discharged_prev_ah > 0.0
 
 
 def _first_finite(values: np.ndarray) -> float | None:

@@ -31,7 +31,9 @@ from importlib import resources
 
 import numpy as np
 
+from dosoc_ros.cell.soh import causal_soh
 from dosoc_ros.data.records import Record, sample_intervals
+from dosoc_ros.units import NS_PER_S
 
 CELLS = ("B0005", "B0006", "B0007", "B0018")
 #: Every discharge cycle starts right after a completed CC-CV charge (4.2 V, 20 mA cut-off):
@@ -88,8 +90,8 @@ def load_cell(cell: str) -> list[Record]:
     for start, end in zip(starts, ends, strict=True):
         rows = table[start:end]
         capacity = float(rows[0, 5])
-        soh = 1.0 if previous_capacity is None else previous_capacity / NOMINAL_CAPACITY_AH
-        start_s = starts_ns[int(rows[0, 0])] / 1e9
+        soh = causal_soh(previous_capacity, NOMINAL_CAPACITY_AH)
+        start_s = starts_ns[int(rows[0, 0])] / NS_PER_S
         rest_s = None if previous_end_s is None else max(float(start_s + rows[0, 1] - previous_end_s), 0.0)
         current = -rows[:, 3]
         records.append(

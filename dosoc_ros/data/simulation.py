@@ -34,8 +34,8 @@ from dosoc_ros.data import nasa, synthetic
 from dosoc_ros.data.charge_status import full_rest_mask
 from dosoc_ros.data.csv_table import read_table
 from dosoc_ros.files import FileFormatError
+from dosoc_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 CURRENT_SOURCES = ("drive_cycle", "csv", "command")
 #: Cell-to-cell factors are kept within this range of nominal (a spread, not a fault).
 SPREAD_FACTOR_RANGE = (0.5, 1.5)

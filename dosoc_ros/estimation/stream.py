@@ -7,7 +7,7 @@ A record starts at the cell's known ``soc0`` (pack file, first record only), els
 upper SOC bound with a known SOC when its first sample reports FULL (the charger
 terminated), else from the OCV of that sample. A new record's SOH is the cell's fixed SOH
 (pack file, or the node's ``soh``), else the charge discharged in the previous record over
-the profile capacity (:func:`dosoc_ros.data.csv_table.causal_soh`, the rule of ``dosoc
+the profile capacity (:func:`dosoc_ros.cell.soh.causal_soh`, the rule of ``dosoc
 estimate``), moved by the profile's SOH forecast over the rest (the stamp gap) since that
 record (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`). Intervals are clipped
 to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them.
@@ -30,14 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from dosoc_ros.cell.pack import PackSpec
+from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
-from dosoc_ros.data.csv_table import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.ekf import EkfOutput, EkfState
 from dosoc_ros.estimation.pipeline import OnlineEstimator, Pipeline
+from dosoc_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 STATE_VERSION = 1
 _EKF_FIELDS = tuple(EkfState.__dataclass_fields__)
 _OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)

@@ -42,6 +42,7 @@ from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, qos, topics
 from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
+from dosoc_ros.units import NS_PER_S
 
 CELL_COUNT_MISMATCH = "cell count mismatch"
 LATE_SAMPLE = "late for its stamp (already filtered without it)"
@@ -293,7 +294,7 @@ class EkfNode(Node):
 
     def _output_msg(self, meas: messages.Measurement, step: StreamStep) -> Float64MultiArray:
         n = self.stream.n_cells
-        sec, nanosec = divmod(meas.stamp_ns, messages.NS_PER_S)
+        sec, nanosec = divmod(meas.stamp_ns, NS_PER_S)
         capacity, design = self.stream.capacities()
         lo, hi = self.stream.soc_bounds
         ekf = step.ekf

@@ -24,8 +24,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dosoc_ros.data.charge_status import IDLE_CURRENT_A
-
-NS_PER_S = 1_000_000_000
+from dosoc_ros.units import NS_PER_S
 
 
 def current_to_ros(current_a: np.ndarray | float) -> np.ndarray | float:

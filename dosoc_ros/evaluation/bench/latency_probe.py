@@ -33,9 +33,10 @@ from dosoc_ros.evaluation.bench.rate_search import SearchSettings, search_rate
 from dosoc_ros.evaluation.bench.stream_data import load_stream
 from dosoc_ros.files import atomic_write_text
 from dosoc_ros.ros import messages, qos, topics
+from dosoc_ros.units import NS_PER_S
 
 #: Data time between samples, and the stamp gap (in samples) when the stream wraps.
-SAMPLE_NS = messages.NS_PER_S
+SAMPLE_NS = NS_PER_S
 WRAP_GAP_SAMPLES = 3600
 #: A drain ends when every sample is answered, nothing arrived for QUIET_S, or after DRAIN_MAX_S.
 QUIET_S = 1.0
