@@ -11,7 +11,8 @@ from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import metrics
 from dosoc_ros.estimation.baselines.mi_elm import MEASUREMENT_FEATURES, MiElm, measurement_features
-from dosoc_ros.estimation.baselines.sage_husa import SageHusaEkf, SageHusaSettings, run_sage_husa
+from dosoc_ros.estimation import estimator
+from dosoc_ros.estimation.baselines.sage_husa import SageHusaEkf, SageHusaSettings
 from dosoc_ros.estimation.ekf import BatchEkf, run_ekf
 from dosoc_ros.estimation.features import FEATURE_NAMES, compute_features
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -76,7 +77,7 @@ def test_sage_husa_matches_the_textbook_form(small):
     settings = SageHusaSettings(forgetting=0.95, adapt_range=50.0)
     records = small["test"][:3]
     batch = SequenceBatch.from_records(records)
-    out = run_sage_husa(profile, FilterConfig(), batch, settings)
+    out = estimator.run(SageHusaEkf(profile, FilterConfig(), settings), batch)
     for row, rec in enumerate(records):
         expected = reference_sage_husa(profile, rec, THETA0, 0.95, 50.0)
         np.testing.assert_allclose(out.soc[row], expected, rtol=0, atol=1e-9)
@@ -88,11 +89,11 @@ def test_sage_husa_shapes_padding_and_determinism(small):
     channels = ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
     cut = replace(short, **{k: getattr(short, k)[:500] for k in channels})
     batch = SequenceBatch.from_records([long, cut])
-    out = run_sage_husa(profile, FilterConfig(), batch)
+    out = estimator.run(SageHusaEkf(profile, FilterConfig()), batch)
     assert out.soc.shape == (2, 900)
-    alone = run_sage_husa(profile, FilterConfig(), SequenceBatch.from_records([cut]))
+    alone = estimator.run(SageHusaEkf(profile, FilterConfig()), SequenceBatch.from_records([cut]))
     np.testing.assert_array_equal(out.soc[1, :500], alone.soc[0])
-    again = run_sage_husa(profile, FilterConfig(), batch)
+    again = estimator.run(SageHusaEkf(profile, FilterConfig()), batch)
     np.testing.assert_array_equal(out.soc, again.soc)
 
 
@@ -101,7 +102,7 @@ def test_sage_husa_adapts_within_bounds_and_tracks_soc(small):
     batch = SequenceBatch.from_records(small["test"])
     config = FilterConfig()
     filt = SageHusaEkf(profile, config, SageHusaSettings(adapt_range=100.0))
-    filt.reset(filt.initial_soc(batch), batch.soh)
+    filt.start(estimator.batch_initial_soc(filt, batch), soh=batch.soh)
     dt = batch.dt_s
     for k in range(batch.n_steps):
         filt.step(
@@ -111,7 +112,7 @@ def test_sage_husa_adapts_within_bounds_and_tracks_soc(small):
     for adapted, x0 in zip(filt.noise, start, strict=True):
         assert np.all(adapted >= x0 / 100.0 * (1 - 1e-12)) and np.all(adapted <= x0 * 100.0 * (1 + 1e-12))
         assert not np.allclose(adapted, x0)  # the estimator did move the noise
-    soc = run_sage_husa(profile, config, batch).soc
+    soc = estimator.run(SageHusaEkf(profile, config), batch).soc
     rmse = metrics.per_sequence(batch, soc).mean()
     ekf_rmse = metrics.per_sequence(
         batch, run_ekf(BatchEkf(profile, NoiseModel(np.array(THETA0))), batch).soc
@@ -127,7 +128,7 @@ def test_sage_husa_refuses_bad_settings_and_unreset_use(small):
         SageHusaSettings(adapt_range=0.5)
     filt = SageHusaEkf(small["profile"], FilterConfig())
     one = np.ones(1)
-    with pytest.raises(RuntimeError, match="reset"):
+    with pytest.raises(RuntimeError, match="start"):
         filt.step(one, 3.7 * one, 25 * one, one, one)
 
 
@@ -174,10 +175,10 @@ def test_sage_husa_starts_from_a_known_soc0_like_the_ekf(small):
     records = [replace(r, soc0=float(r.soc_true[0])) for r in small["test"][:3]]
     batch = SequenceBatch.from_records(records)
     config = FilterConfig()
-    adaptive = run_sage_husa(profile, config, batch)
+    adaptive = estimator.run(SageHusaEkf(profile, config), batch)
     plain = run_ekf(BatchEkf.from_config(profile, config), batch)
     np.testing.assert_allclose(adaptive.soc[:, 0], plain.soc[:, 0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(adaptive.soc[:, 0], batch.soc0, atol=2e-3)
     filt = SageHusaEkf(profile, config)
-    filt.reset(batch.soc0, batch.soh, known=True)
+    filt.start(batch.soc0, True, batch.soh)
     np.testing.assert_array_equal(filt.ekf.state.p00, config.p0_known_soc)

@@ -81,8 +81,8 @@ def test_padding_does_not_change_results(synthetic_split):
     )
     ekf = BatchEkf(profile, NoiseModel.paper_default())
     together = run_ekf(ekf, SequenceBatch.from_records([long, cut]))
-    alone = run_ekf(ekf, SequenceBatch.from_records([cut]))
-    np.testing.assert_array_equal(together.soc[1, :300], alone.soc[0])
+    alone = run_ekf(ekf, SequenceBatch.from_records([cut]))  # one cell: the Python-float kernel
+    np.testing.assert_allclose(together.soc[1, :300], alone.soc[0], rtol=0.0, atol=1e-12)
     assert np.all(together.soc[1, 300:] == together.soc[1, 299])
 
 

@@ -239,7 +239,7 @@ def test_online_estimator_gives_the_offline_corrections(features):
 
 
 def _soc0(pipeline, batch):
-    ekf = pipeline.make_ekf()
+    ekf = pipeline.make_estimator()
     return ekf.initial_soc(batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh)
 
 

@@ -1,18 +1,9 @@
 """Cell profiles: datasheet values, the OCV table and the aging/temperature model (YAML).
 
-The effective parameters follow Appendix B.9.1 of the paper, whose correction factors
-``g`` are only named there. dosoc_ros uses these piecewise-linear factors, with
-``d = 1 - SOH``, ``cold = max(t_ref_c - T, 0)`` and ``hot = max(T - t_ref_c, 0)``::
-
-    R0    = r0_ohm      * (1 + k_r0_age d) * clip(1 + k_r0_low_t cold - k_r0_high_t hot)
-    R1    = r1_ohm      * (1 + k_r1_age d) * clip(1 + k_r1_low_t cold - k_r1_high_t hot)
-    C1    = c1_farad    * max(1 - k_c1_age d, 0.1)
-    Q_eff = capacity_ah * max(1 - k_q_age d, 0.05) * max(1 - k_q_low_t cold, 0.5)
-
-``clip`` keeps the temperature factor in [0.25, 4] (the paper's "predefined physical
-ranges"). Every coefficient is optional: absent ones mean no dependence, except
-``k_q_age`` which defaults to 1, so ``Q_eff = capacity_ah * SOH`` as the paper's causal
-SOH defines it.
+The effective parameters at a temperature and SOH follow Appendix B.9.1 of the paper, with
+the piecewise-linear correction factors of :func:`dosoc_ros.cell.ecm.effective`. Every
+coefficient is optional: absent ones mean no dependence, except ``k_q_age`` which defaults
+to 1, so ``Q_eff = capacity_ah * SOH`` as the paper's causal SOH defines it.
 
 SOH forecast (not in the paper; absent: none). The causal SOH of a record is its previous
 record's capacity, but a lithium-ion cell's capacity is not that: it fades a little each
@@ -36,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.cell.ocv import OcvTable, clip
+from dosoc_ros.cell import ecm
+from dosoc_ros.cell.ecm import EffectiveParams
+from dosoc_ros.cell.ocv import OcvTable
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
 _REQUIRED = (
@@ -60,22 +53,11 @@ _COEFFICIENTS = {
     "k_r1_high_t": 0.0,
     "k_q_low_t": 0.0,
 }
-_TEMP_FACTOR_RANGE = (0.25, 4.0)
 _FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s", "soh_prior")
 
 
 class ProfileError(FileFormatError):
     """A cell profile is missing a field or holds a value no cell can have."""
-
-
-@dataclass(frozen=True)
-class EffectiveParams:
-    """ECM parameters at given temperatures and SOH, as arrays of a common shape."""
-
-    r0_ohm: np.ndarray
-    r1_ohm: np.ndarray
-    c1_farad: np.ndarray
-    q_eff_ah: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -138,29 +120,8 @@ class CellProfile:
         return self._ocv  # type: ignore[attr-defined]
 
     def effective(self, temperature_c: np.ndarray, soh: np.ndarray, xp=np) -> EffectiveParams:
-        """R0, R1, C1 and Q_eff at the given temperatures and SOH (broadcast together).
-
-        ``xp`` is numpy, or :data:`~dosoc_ros.scalars.SCALARS` for one cell's floats.
-        """
-        if xp is np:
-            temperature_c = np.asarray(temperature_c, dtype=np.float64)
-            soh = np.asarray(soh, dtype=np.float64)
-        d = 1.0 - soh
-        cold = xp.maximum(self.t_ref_c - temperature_c, 0.0)
-        hot = xp.maximum(temperature_c - self.t_ref_c, 0.0)
-        if xp is np:
-            cold, hot, d = np.broadcast_arrays(cold, hot, d)
-        low, high = _TEMP_FACTOR_RANGE
-        g_r0 = clip(1.0 + self.k_r0_low_t * cold - self.k_r0_high_t * hot, low, high, xp)
-        g_r1 = clip(1.0 + self.k_r1_low_t * cold - self.k_r1_high_t * hot, low, high, xp)
-        return EffectiveParams(
-            r0_ohm=self.r0_ohm * (1.0 + self.k_r0_age * d) * g_r0,
-            r1_ohm=self.r1_ohm * (1.0 + self.k_r1_age * d) * g_r1,
-            c1_farad=self.c1_farad * xp.maximum(1.0 - self.k_c1_age * d, 0.1),
-            q_eff_ah=self.capacity_ah
-            * xp.maximum(1.0 - self.k_q_age * d, 0.05)
-            * xp.maximum(1.0 - self.k_q_low_t * cold, 0.5),
-        )
+        """R0, R1, C1 and Q_eff at the given temperatures and SOH (:func:`dosoc_ros.cell.ecm.effective`)."""
+        return ecm.effective(self, temperature_c, soh, xp)
 
     def forecast_soh(
         self, soh: np.ndarray, rest_s: np.ndarray, measured: np.ndarray | bool = True
@@ -185,12 +146,15 @@ class CellProfile:
         temperature_c: np.ndarray,
         r0_ohm: np.ndarray,
     ) -> np.ndarray:
-        """Measurement model: ``OCV(SOC) - V_rc - R0 I + k_T (T - T_ref)``."""
-        return (
-            self.ocv.value(soc)
-            - vrc_v
-            - r0_ohm * current_a
-            + self.temp_coeff_v_per_c * (temperature_c - self.t_ref_c)
+        """Measurement model at ``soc`` (:func:`dosoc_ros.cell.ecm.terminal_voltage`)."""
+        return ecm.terminal_voltage(
+            self.ocv.value(soc),
+            vrc_v,
+            current_a,
+            r0_ohm,
+            temperature_c,
+            self.temp_coeff_v_per_c,
+            self.t_ref_c,
         )
 
     def soc_at_voltage(
@@ -202,7 +166,7 @@ class CellProfile:
     ) -> np.ndarray:
         """SOC whose model voltage, with V_rc = 0, equals a measured voltage (OCV lookup)."""
         r0 = self.effective(temperature_c, soh).r0_ohm
-        ocv = voltage_v + r0 * current_a - self.temp_coeff_v_per_c * (temperature_c - self.t_ref_c)
+        ocv = ecm.rested_ocv(voltage_v, current_a, r0, temperature_c, self.temp_coeff_v_per_c, self.t_ref_c)
         return self.ocv.inverse(ocv)
 
     def replace(self, **changes: object) -> CellProfile:

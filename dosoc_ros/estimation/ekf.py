@@ -23,14 +23,17 @@ serves the offline tools (a loop over time, vectorised over sequences) and the n
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import numpy as np
 from array_api_compat import array_namespace
 
+from dosoc_ros.cell import ecm
+from dosoc_ros.cell.ecm import EffectiveParams
 from dosoc_ros.cell.ocv import clip
-from dosoc_ros.cell.profile import CellProfile, EffectiveParams
+from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation import estimator
+from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfOutput, EkfState
 from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0,
     DEFAULT_P0_KNOWN_SOC,
@@ -41,56 +44,13 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.scalars import SCALARS
 
 
-@dataclass
-class EkfState:
-    """Filter state, one entry per sequence; ``p00, p01, p11`` are the covariance entries."""
-
-    soc: np.ndarray
-    vrc_v: np.ndarray
-    p00: np.ndarray
-    p01: np.ndarray
-    p11: np.ndarray
-
-    def copy(self) -> EkfState:
-        return EkfState(*(np.array(getattr(self, k)) for k in ("soc", "vrc_v", "p00", "p01", "p11")))
-
-    @property
-    def soc_std(self) -> np.ndarray:
-        xp = _namespace(self.p00)
-        return xp.sqrt(clip(self.p00, 0.0, None, xp))
-
-    def is_valid(self) -> np.ndarray:
-        """Finite state and a positive semi-definite covariance, per sequence."""
-        finite = np.isfinite(self.soc) & np.isfinite(self.vrc_v)
-        finite &= np.isfinite(self.p00) & np.isfinite(self.p01) & np.isfinite(self.p11)
-        psd = (self.p00 >= 0.0) & (self.p11 >= 0.0) & (self.p00 * self.p11 - self.p01**2 >= -1e-18)
-        return finite & psd
-
-
-@dataclass(frozen=True)
-class EkfOutput:
-    """What one step (or, stacked over time, one run) produces, per sequence."""
-
-    soc: np.ndarray
-    soc_std: np.ndarray
-    vrc_v: np.ndarray
-    voltage_pred_v: np.ndarray
-    innovation_v: np.ndarray
-    innovation_var_v2: np.ndarray
-
-    @property
-    def nis(self) -> np.ndarray:
-        """Normalised innovation squared; about 1 on average for a consistent filter."""
-        return self.innovation_v**2 / self.innovation_var_v2
-
-
 def _item(x) -> float:
     """One number (a float, or an array holding one) as a float."""
     return float(x.item() if isinstance(x, np.ndarray) else x)
 
 
 class BatchEkf:
-    """One EKF per sequence, all advanced together."""
+    """One EKF per cell (or sequence), all advanced together (an :class:`~.estimator.Estimator`)."""
 
     def __init__(
         self,
@@ -133,7 +93,26 @@ class BatchEkf:
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
         )
+        xp = array_namespace(self.noise.theta)
+        if xp is not array_namespace(self.state.soc):
+            self.state = EkfState(*(xp.asarray(getattr(self.state, f)) for f in STATE_FIELDS))
         return self.state
+
+    def start(
+        self,
+        soc0: np.ndarray,
+        known: np.ndarray | bool = False,
+        soh: np.ndarray | float = 1.0,
+        which: np.ndarray | None = None,
+    ) -> None:
+        """Start a record at ``soc0`` (``V_rc = 0``) for the cells in ``which`` (default: all)."""
+        previous = self.state
+        if which is None or previous is None:
+            self.reset(soc0, known=known)
+            return
+        shape = np.shape(previous.soc)
+        fresh = self.reset(np.broadcast_to(soc0, shape), known=np.broadcast_to(known, shape))
+        self.state = previous.merged(fresh, np.asarray(which, dtype=bool))
 
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
@@ -144,11 +123,7 @@ class BatchEkf:
 
     def batch_initial_soc(self, batch: SequenceBatch) -> np.ndarray:
         """Each sequence's known ``soc0`` where it has one, else the OCV of its first sample."""
-        from_ocv = self.initial_soc(
-            batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
-        )
-        known = batch.known_soc0
-        return np.where(np.isfinite(known), np.clip(known, *self.soc_bounds), from_ocv)
+        return estimator.batch_initial_soc(self, batch)
 
     def step(
         self,
@@ -164,6 +139,15 @@ class BatchEkf:
             return self._step_one(current_a, voltage_v, temperature_c, dt_s, soh, active)
         params = self.profile.effective(temperature_c, soh)
         q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
+        xp = array_namespace(q_soc)
+        if xp is not array_namespace(np.zeros(0)):
+            params = EffectiveParams(
+                *(xp.asarray(getattr(params, f)) for f in EffectiveParams.__dataclass_fields__)
+            )
+            current_a, voltage_v, temperature_c, dt_s = (
+                xp.asarray(x) for x in (current_a, voltage_v, temperature_c, dt_s)
+            )
+            active = None if active is None else xp.asarray(active)
         return self.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
 
     def _one_cell(self, current_a: np.ndarray) -> bool:
@@ -227,19 +211,22 @@ class BatchEkf:
             raise RuntimeError("BatchEkf.reset() must be called before the first step")
         lo, hi = self.soc_bounds
         xp = _namespace(s.soc, q_soc)
-        a = xp.exp(-dt_s / (params.r1_ohm * params.c1_farad))
-        soc_p = clip(s.soc - dt_s * current_a / (3600.0 * params.q_eff_ah), lo, hi, xp)
-        vrc_p = a * s.vrc_v + (1.0 - a) * params.r1_ohm * current_a
+        a = ecm.rc_factor(dt_s, params, xp)
+        soc_p = clip(ecm.soc_after(s.soc, current_a, dt_s, params.q_eff_ah), lo, hi, xp)
+        vrc_p = ecm.vrc_after(s.vrc_v, current_a, a, params.r1_ohm)
         p00 = s.p00 + q_soc
         p01 = a * s.p01
         p11 = a * a * s.p11 + q_vrc
 
         ocv, h0 = self.profile.ocv.value_and_slope(soc_p, xp)
-        v_pred = (
-            ocv
-            - vrc_p
-            - params.r0_ohm * current_a
-            + self.profile.temp_coeff_v_per_c * (temperature_c - self.profile.t_ref_c)
+        v_pred = ecm.terminal_voltage(
+            ocv,
+            vrc_p,
+            current_a,
+            params.r0_ohm,
+            temperature_c,
+            self.profile.temp_coeff_v_per_c,
+            self.profile.t_ref_c,
         )
         innov = voltage_v - v_pred
         ph0 = p00 * h0 - p01
@@ -301,50 +288,16 @@ def iterate_ekf(
     soc0: np.ndarray | None = None,
     theta: np.ndarray | None = None,
 ) -> Iterator[EkfOutput]:
-    """Filter every sequence of ``batch``, yielding each time step's outputs.
+    """Filter every sequence of ``batch`` (:func:`~dosoc_ros.estimation.estimator.iterate`).
 
-    ``soc0`` defaults to each sequence's known ``soc0``, else the OCV of its first sample.
     ``theta`` (shape ``(n_sequences, k)``) overrides the filter's noise per sequence; a torch
     tensor runs the whole pass in torch, so the outputs carry gradients with respect to it.
     """
-    dt = batch.dt_s
-    params = ekf.profile.effective(batch.temperature_c, batch.soh[:, None])
-    noise = ekf.noise if theta is None else NoiseModel(theta)
-    xp = array_namespace(noise.theta)
-    q_soc, q_vrc, r = noise.covariances(xp.asarray(batch.soh))
-    if soc0 is None:
-        ekf.reset(ekf.batch_initial_soc(batch), known=np.isfinite(batch.known_soc0))
-    else:
-        ekf.reset(soc0)
-    if xp is not array_namespace(ekf.state.soc):
-        ekf.state = EkfState(*(xp.asarray(getattr(ekf.state, f)) for f in EkfState.__dataclass_fields__))
-    mask = batch.mask
-    full = bool(mask.all())
-    for k in range(batch.n_steps):
-        step_params = EffectiveParams(
-            *(xp.asarray(getattr(params, f)[:, k]) for f in EffectiveParams.__dataclass_fields__)
-        )
-        yield ekf.advance(
-            step_params,
-            q_soc,
-            q_vrc,
-            r,
-            xp.asarray(batch.current_a[:, k]),
-            xp.asarray(batch.voltage_v[:, k]),
-            xp.asarray(batch.temperature_c[:, k]),
-            xp.asarray(dt[:, k]),
-            None if full else xp.asarray(mask[:, k]),
-        )
+    if theta is not None:
+        ekf = BatchEkf(ekf.profile, NoiseModel(theta), ekf.soc_bounds, ekf.p0, ekf.p0_known_soc)
+    return estimator.iterate(ekf, batch, soc0)
 
 
-def run_ekf(
-    ekf: BatchEkf,
-    batch: SequenceBatch,
-    soc0: np.ndarray | None = None,
-    theta: np.ndarray | None = None,
-) -> EkfOutput:
+def run_ekf(ekf: BatchEkf, batch: SequenceBatch, soc0: np.ndarray | None = None) -> EkfOutput:
     """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays."""
-    outputs = list(iterate_ekf(ekf, batch, soc0, theta))
-    return EkfOutput(
-        *(np.stack([getattr(o, f) for o in outputs], axis=1) for f in EkfOutput.__dataclass_fields__)
-    )
+    return estimator.run(ekf, batch, soc0)

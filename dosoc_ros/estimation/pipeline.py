@@ -1,9 +1,10 @@
-"""DO-EKFRes as one pipeline: EKF -> causal features -> windowed residual correction.
+"""DO-EKFRes as one pipeline: estimator -> causal features -> windowed residual correction.
 
-:meth:`Pipeline.run` processes whole batches offline (tools, benchmarks, ``dosoc
+The estimator is any registered one (:mod:`dosoc_ros.estimation.registry`; the DO-EKF by
+default). :meth:`Pipeline.run` processes whole batches offline (tools, benchmarks, ``dosoc
 estimate``); :class:`OnlineEstimator` processes one sample at a time for N cells (the
-nodes). Both call the same :meth:`BatchEkf.advance`, :meth:`FeatureState.step` and
-residual model, and the correction is applied only once a full window of samples of the
+nodes). Both call the same estimator step, :meth:`FeatureState.step` and residual
+model, and the correction is applied only once a full window of samples of the
 current record exists, so both give the same numbers for the same samples.
 """
 
@@ -16,9 +17,11 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput, EkfState, run_ekf
+from dosoc_ros.estimation import estimator as est
+from dosoc_ros.estimation.estimator import EkfOutput, Estimator
 from dosoc_ros.estimation.features import N_FEATURES, FeatureState, compute_features
 from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, make_estimator
 
 
 class ResidualCorrector(Protocol):
@@ -42,22 +45,31 @@ class PipelineOutput:
 
 
 class Pipeline:
-    """A cell profile, filter settings and an optional residual model, ready to run."""
+    """A cell profile, filter settings, an estimator name and an optional residual model."""
 
-    def __init__(self, profile: CellProfile, config: FilterConfig, residual: ResidualCorrector | None = None):
+    def __init__(
+        self,
+        profile: CellProfile,
+        config: FilterConfig,
+        residual: ResidualCorrector | None = None,
+        estimator: str = DEFAULT_ESTIMATOR,
+    ):
         self.profile = profile
         self.config = config
         self.residual = residual
+        self.estimator = estimator
+        make_estimator(estimator, profile, config)  # an unknown name fails here, not at the first sample
 
-    def make_ekf(self) -> BatchEkf:
-        return BatchEkf.from_config(self.profile, self.config)
+    def make_estimator(self) -> Estimator:
+        """A fresh estimator of this pipeline's kind, for its profile and settings."""
+        return make_estimator(self.estimator, self.profile, self.config)
 
     def run(
         self, batch: SequenceBatch, soc0: np.ndarray | None = None, batch_size: int = 4096
     ) -> PipelineOutput:
         """Estimate every sample of every sequence of ``batch`` (with the profile's SOH forecast)."""
         batch = batch.forecast(self.profile)
-        ekf_out = run_ekf(self.make_ekf(), batch, soc0=soc0)
+        ekf_out = est.run(self.make_estimator(), batch, soc0=soc0)
         features = compute_features(batch, ekf_out)
         correction = np.zeros_like(ekf_out.soc)
         if self.residual is not None:
@@ -165,7 +177,7 @@ class OnlineEstimator:
     def __init__(self, pipeline: Pipeline, n_cells: int):
         self.pipeline = pipeline
         self.n_cells = n_cells
-        self.ekf = pipeline.make_ekf()
+        self.estimator = pipeline.make_estimator()
         self.windows = FeatureWindow(pipeline.residual, n_cells)
         self.started = np.zeros(n_cells, dtype=bool)
 
@@ -185,25 +197,21 @@ class OnlineEstimator:
         self,
         which: np.ndarray,
         soc0: np.ndarray,
-        vrc0_v: np.ndarray | float = 0.0,
         known: np.ndarray | bool = False,
+        soh: np.ndarray | float = 1.0,
     ) -> None:
-        """Begin a new record (a discharge cycle) for the cells in ``which``.
+        """Begin a new record (a discharge cycle) for the cells in ``which``, at their ``soh``.
 
         ``known`` marks cells whose ``soc0`` is known rather than guessed from the OCV (they
-        start with the small variance ``p0_known_soc``, as :meth:`BatchEkf.reset` gives them).
+        start with the small variance ``p0_known_soc``).
         """
         which = np.asarray(which, dtype=bool)
-        state = self.ekf.state
         shape = (self.n_cells,)
-        fresh = self.ekf.reset(np.broadcast_to(soc0, shape), vrc0_v, known=np.broadcast_to(known, shape))
-        if state is not None:
-            self.ekf.state = EkfState(
-                *(
-                    np.where(which, getattr(fresh, f), getattr(state, f))
-                    for f in EkfState.__dataclass_fields__
-                )
-            )
+        soc0, known = np.broadcast_to(soc0, shape), np.broadcast_to(known, shape)
+        if self.started.any():
+            self.estimator.start(soc0, known, soh, which)
+        else:
+            self.estimator.start(np.where(which, soc0, 0.5), known & which, soh)
         self.windows.reset(which)
         self.started |= which
 
@@ -220,17 +228,22 @@ class OnlineEstimator:
         if not self.started.all():
             raise RuntimeError("start_record() must be called for every cell before step()")
         active = np.ones(self.n_cells, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        ekf_out = self.ekf.step(current_a, voltage_v, temperature_c, dt_s, soh, active)
+        ekf_out = self.estimator.step(current_a, voltage_v, temperature_c, dt_s, soh, active)
         correction, full = self.windows.step(current_a, voltage_v, temperature_c, dt_s, soh, ekf_out, active)
         lo, hi = self.pipeline.config.soc_bounds
         return OnlineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), full)
 
 
-def load_pipeline(cell_path: str, qr_path: str | None = None, residual_path: str | None = None) -> Pipeline:
+def load_pipeline(
+    cell_path: str,
+    qr_path: str | None = None,
+    residual_path: str | None = None,
+    estimator: str = DEFAULT_ESTIMATOR,
+) -> Pipeline:
     """The pipeline described by a cell profile, an optional Q/R file and residual model file.
 
     Without a Q/R file the filter uses the paper's theta0; without a residual model the
-    pipeline's SOC is the DO-EKF SOC.
+    pipeline's SOC is the estimator's SOC.
     """
     profile = CellProfile.load(cell_path)
     config = FilterConfig.load(qr_path) if qr_path else FilterConfig()
@@ -239,4 +252,4 @@ def load_pipeline(cell_path: str, qr_path: str | None = None, residual_path: str
         from dosoc_ros.estimation.residual import load_residual  # torch only when needed
 
         residual = load_residual(residual_path)
-    return Pipeline(profile, config, residual)
+    return Pipeline(profile, config, residual, estimator)

@@ -12,12 +12,12 @@ estimate``), moved by the profile's SOH forecast over the rest (the stamp gap) s
 record (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`). Intervals are clipped
 to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them.
 
-Cells of a pack may have different profiles: cells that share an OCV table form a group
-with one :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` (one vectorised
-:class:`~dosoc_ros.estimation.ekf.BatchEkf`), whose profile holds each cell's other
-parameters as arrays (:mod:`dosoc_ros.cell.stacked_profile`). A pack whose cells differ in
-capacity, resistances or aging coefficients is therefore one vectorised step; only cells
-with different OCV tables add a step each.
+The estimator is the pipeline's (any of :mod:`dosoc_ros.estimation.registry`); the stream
+runs it alone, without the residual features. Cells of a pack may have different profiles:
+cells that share an OCV table form a group with one vectorised estimator, whose profile
+holds each cell's other parameters as arrays (:mod:`dosoc_ros.cell.stacked_profile`). A
+pack whose cells differ in capacity, resistances or aging coefficients is therefore one
+vectorised step; only cells with different OCV tables add a step each.
 
 The state (filter, SOH, record bookkeeping, last stamp) round-trips through a plain
 mapping (:meth:`EkfStream.state_dict`), which the node saves as YAML.
@@ -34,13 +34,12 @@ from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.estimation.ekf import EkfOutput, EkfState
-from dosoc_ros.estimation.pipeline import OnlineEstimator, Pipeline
+from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, STATE_FIELDS, EkfOutput, EkfState
+from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.units import NS_PER_S
 
 STATE_VERSION = 1
-_EKF_FIELDS = tuple(EkfState.__dataclass_fields__)
-_OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)
 #: Reason of a cell that has no sample for a stamp (per-cell topics: its message never came).
 MISSING = "no sample for this stamp"
 
@@ -95,13 +94,13 @@ class EkfStream:
         self.cell_soc0 = pack.known_soc0()
         self.screens = [SampleScreen(limits) for _ in range(n_cells)]
         self.groups = [
-            (idx, OnlineEstimator(Pipeline(profile, pipeline.config), len(idx)))
+            (idx, profile, make_estimator(pipeline.estimator, profile, pipeline.config))
             for profile, idx in profile_groups([c.profile for c in pack.cells])
         ]
         self.capacity_ah = np.array([c.profile.capacity_ah for c in pack.cells])
-        for _, estimator in self.groups:
+        for idx, _, estimator in self.groups:
             # Every cell starts with a placeholder record; its first accepted sample starts a real one.
-            estimator.start_record(np.ones(estimator.n_cells, dtype=bool), np.full(estimator.n_cells, 0.5))
+            estimator.start(np.full(len(idx), 0.5))
         self.last_stamp_ns = np.full(n_cells, -1, dtype=np.int64)
         self.record_index = np.full(n_cells, -1, dtype=np.int64)
         self.record_discharged_ah = np.zeros(n_cells)
@@ -122,8 +121,7 @@ class EkfStream:
     def capacities(self) -> tuple[np.ndarray, np.ndarray]:
         """Per cell: the capacity at its current SOH (at the reference temperature) and the profile's."""
         capacity = np.empty(self.n_cells)
-        for idx, estimator in self.groups:
-            profile = estimator.pipeline.profile
+        for idx, profile, _ in self.groups:
             capacity[idx] = profile.effective(np.full(len(idx), profile.t_ref_c), self.soh[idx]).q_eff_ah
         return capacity, self.capacity_ah
 
@@ -191,15 +189,15 @@ class EkfStream:
     ) -> EkfOutput:
         """One filter step of every profile group, gathered into per-cell arrays."""
         if len(self.groups) == 1:
-            estimator = self.groups[0][1]
-            return estimator.step(current_a, voltage_v, temperature_c, dt_s, self.soh, accepted).ekf
-        out = {f: np.empty(self.n_cells) for f in _OUTPUT_FIELDS}
-        for idx, estimator in self.groups:
+            estimator = self.groups[0][2]
+            return estimator.step(current_a, voltage_v, temperature_c, dt_s, self.soh, accepted)
+        out = {f: np.empty(self.n_cells) for f in OUTPUT_FIELDS}
+        for idx, _, estimator in self.groups:
             step = estimator.step(
                 current_a[idx], voltage_v[idx], temperature_c[idx], dt_s[idx], self.soh[idx], accepted[idx]
             )
-            for f in _OUTPUT_FIELDS:
-                out[f][idx] = getattr(step.ekf, f)
+            for f in OUTPUT_FIELDS:
+                out[f][idx] = getattr(step, f)
         return EkfOutput(**out)
 
     def _start_records(
@@ -223,8 +221,8 @@ class EkfStream:
             soh = np.array([causal_soh(p, float(c)) for p, c in zip(previous, self.capacity_ah, strict=True)])
             measured = np.array([soh_was_measured(p) for p in previous])
             rest = np.where(had_record, rest_s, np.nan)
-            for idx, estimator in self.groups:
-                soh[idx] = estimator.pipeline.profile.forecast_soh(soh[idx], rest[idx], measured[idx])
+            for idx, profile, _ in self.groups:
+                soh[idx] = profile.forecast_soh(soh[idx], rest[idx], measured[idx])
             self.soh = np.where(which & causal, soh, self.soh)
         self.soh = np.where(which & ~causal, self.cell_soh, self.soh)
         first = self.record_index < 0
@@ -233,28 +231,26 @@ class EkfStream:
         given = first & np.isfinite(self.cell_soc0)
         known = given | full
         _, upper = self.soc_bounds
-        for idx, estimator in self.groups:
-            soc0 = estimator.ekf.initial_soc(
-                voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx]
-            )
+        for idx, _, estimator in self.groups:
+            soc0 = estimator.initial_soc(voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx])
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
-            estimator.start_record(which[idx], soc0, known=known[idx])
+            estimator.start(soc0, known[idx], self.soh[idx], which[idx])
 
     @property
     def ekf_state(self) -> EkfState:
         """The filter state of every cell (gathered from the profile groups)."""
         if len(self.groups) == 1:
-            return self.groups[0][1].ekf.state
-        out = {f: np.empty(self.n_cells) for f in _EKF_FIELDS}
-        for idx, estimator in self.groups:
-            for f in _EKF_FIELDS:
-                out[f][idx] = getattr(estimator.ekf.state, f)
+            return self.groups[0][2].state
+        out = {f: np.empty(self.n_cells) for f in STATE_FIELDS}
+        for idx, _, estimator in self.groups:
+            for f in STATE_FIELDS:
+                out[f][idx] = getattr(estimator.state, f)
         return EkfState(**out)
 
     def _set_ekf_state(self, state: EkfState) -> None:
-        for idx, estimator in self.groups:
-            estimator.ekf.state = EkfState(*(np.array(getattr(state, f)[idx]) for f in _EKF_FIELDS))
+        for idx, _, estimator in self.groups:
+            estimator.state = EkfState(*(np.array(getattr(state, f)[idx]) for f in STATE_FIELDS))
 
     @property
     def profile_key(self) -> str | list[str]:
@@ -269,7 +265,7 @@ class EkfStream:
             "version": STATE_VERSION,
             "profile": self.profile_key,
             "n_cells": self.n_cells,
-            "filter": {f: [float(x) for x in getattr(state, f)] for f in _EKF_FIELDS},
+            "filter": {f: [float(x) for x in getattr(state, f)] for f in STATE_FIELDS},
             "soh": [float(x) for x in self.soh],
             "record_index": [int(x) for x in self.record_index],
             "record_discharged_ah": [float(x) for x in self.record_discharged_ah],
@@ -293,7 +289,7 @@ class EkfStream:
                 f"this node uses {self.profile_key!r}"
             )
         try:
-            arrays = {f: self._cell_array(data["filter"][f], float) for f in _EKF_FIELDS}
+            arrays = {f: self._cell_array(data["filter"][f], float) for f in STATE_FIELDS}
             soh = self._cell_array(data["soh"], float)
             record_index = self._cell_array(data["record_index"], int)
             discharged = self._cell_array(data["record_discharged_ah"], float)

@@ -22,8 +22,8 @@ import numpy as np
 from scipy import linalg
 
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation.ekf import EkfOutput
-from dosoc_ros.estimation.features import FEATURE_NAMES, compute_features
+from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, EkfOutput, EkfState
+from dosoc_ros.estimation.features import FEATURE_NAMES, FeatureState, compute_features
 
 #: The Table A2 features that do not depend on a filter.
 MEASUREMENT_FEATURES = FEATURE_NAMES[:11]
@@ -155,3 +155,67 @@ def _ridge_solver(model: MiElm, x: np.ndarray, y: np.ndarray) -> Callable[[float
     projected = eigvec.T @ moment
     scale = np.trace(gram) / n_hidden
     return lambda ridge: eigvec @ (projected / (np.maximum(eigval, 0.0) + ridge * scale))
+
+
+class MiElmEstimator:
+    """A fitted :class:`MiElm` run sample by sample (an ``Estimator``).
+
+    The network maps each sample's causal features to an SOC, so it needs no start: the SOC
+    given to :meth:`start` is ignored, and there is no covariance (NaN) or voltage model.
+    """
+
+    def __init__(self, model: MiElm) -> None:
+        self.model = model
+        self.soc_bounds = model.soc_bounds
+        self.features: FeatureState | None = None
+        self.soc = np.zeros(0)
+
+    @property
+    def state(self) -> EkfState:
+        nan = np.full(self.soc.shape, np.nan)
+        return EkfState(self.soc.copy(), np.zeros(self.soc.shape), nan, nan.copy(), nan.copy())
+
+    @state.setter
+    def state(self, value: EkfState) -> None:
+        self.soc = np.array(value.soc, dtype=np.float64)
+
+    def initial_soc(
+        self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
+    ) -> np.ndarray:
+        """The middle of the SOC bounds (unused: the network needs no start)."""
+        return np.full(np.shape(voltage_v), 0.5 * sum(self.soc_bounds))
+
+    def start(
+        self,
+        soc0: np.ndarray,
+        known: np.ndarray | bool = False,
+        soh: np.ndarray | float = 1.0,
+        which: np.ndarray | None = None,
+    ) -> None:
+        """Forget the feature history of the cells in ``which`` (default: all)."""
+        n = np.shape(soc0)[0] if which is None or self.features is None else len(self.soc)
+        if which is None or self.features is None:
+            self.features = FeatureState.zeros(n)
+            self.soc = np.full(n, np.nan)
+            return
+        self.features.reset(np.asarray(which, dtype=bool))
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> EkfOutput:
+        """The SOC the network reads from this sample's features; inactive cells keep theirs."""
+        if self.features is None:
+            raise RuntimeError("MiElmEstimator.start() must be called before the first step")
+        zero = np.zeros(np.shape(voltage_v))
+        no_filter = EkfOutput(*(zero for _ in OUTPUT_FIELDS))
+        feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, no_filter, active)
+        soc = self.model.predict_features(feats[:, : len(MEASUREMENT_FEATURES)])
+        self.soc = soc if active is None else np.where(active, soc, self.soc)
+        nan = np.full(zero.shape, np.nan)
+        return EkfOutput(self.soc, nan, zero, nan, nan, nan)

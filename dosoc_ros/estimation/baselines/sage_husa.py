@@ -23,9 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dosoc_ros.cell.profile import CellProfile, EffectiveParams
-from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput
+from dosoc_ros.cell import ecm
+from dosoc_ros.cell.ecm import EffectiveParams
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.estimation.ekf import BatchEkf
+from dosoc_ros.estimation.estimator import EkfOutput, EkfState
 from dosoc_ros.estimation.filter_config import FilterConfig
 
 #: Forgetting factor ``b``; [20] and the usual range are 0.95-0.99.
@@ -49,7 +51,7 @@ class SageHusaSettings:
 
 
 class SageHusaEkf:
-    """One adaptive EKF per sequence (or cell), all advanced together like :class:`BatchEkf`."""
+    """One adaptive EKF per cell (or sequence), all advanced together (an ``Estimator``)."""
 
     def __init__(
         self, profile: CellProfile, config: FilterConfig, settings: SageHusaSettings | None = None
@@ -62,22 +64,47 @@ class SageHusaEkf:
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.n_seen = np.zeros(0, dtype=np.int64)
 
-    def reset(self, soc0: np.ndarray, soh: np.ndarray, known: np.ndarray | bool = False) -> None:
-        """Start every filter at ``soc0`` with the configured noise at its SOH.
+    @property
+    def soc_bounds(self) -> tuple[float, float]:
+        return self.ekf.soc_bounds
+
+    @property
+    def state(self) -> EkfState:
+        return self.ekf.state
+
+    @state.setter
+    def state(self, value: EkfState) -> None:
+        self.ekf.state = value
+
+    def initial_soc(
+        self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
+    ) -> np.ndarray:
+        """The EKF's OCV start."""
+        return self.ekf.initial_soc(voltage_v, current_a, temperature_c, soh)
+
+    def start(
+        self,
+        soc0: np.ndarray,
+        known: np.ndarray | bool = False,
+        soh: np.ndarray | float = 1.0,
+        which: np.ndarray | None = None,
+    ) -> None:
+        """Start records at ``soc0`` with the configured noise at their SOH (``which``: default all).
 
         ``known`` marks starts that are known rather than guessed from the OCV (the EKF then
         starts with its small known-SOC variance).
         """
-        self.ekf.reset(soc0, known=known)
-        shape = self.ekf.state.soc.shape
+        self.ekf.start(soc0, known, soh, which)
+        shape = np.shape(self.ekf.state.soc)
         start = tuple(np.broadcast_to(q, shape).copy() for q in self.config.noise.covariances(soh))
-        self._start = start
-        self.noise = tuple(q.copy() for q in start)
-        self.n_seen = np.zeros(shape, dtype=np.int64)
-
-    def initial_soc(self, batch: SequenceBatch) -> np.ndarray:
-        """The EKF's start: each record's known ``soc0``, else the OCV lookup of its first sample."""
-        return self.ekf.batch_initial_soc(batch)
+        if which is None or self.noise is None:
+            self._start, self.noise = start, tuple(q.copy() for q in start)
+            self.n_seen = np.zeros(shape, dtype=np.int64)
+            return
+        which = np.asarray(which, dtype=bool)
+        self._start = tuple(np.where(which, new, old) for new, old in zip(start, self._start, strict=True))
+        self.noise = tuple(np.where(which, new, old) for new, old in zip(start, self.noise, strict=True))
+        self.n_seen = np.where(which, 0, self.n_seen)
 
     def step(
         self,
@@ -104,10 +131,10 @@ class SageHusaEkf:
     ) -> EkfOutput:
         """Filter one sample with the current noise estimate, then update the estimate."""
         if self.noise is None:
-            raise RuntimeError("SageHusaEkf.reset() must be called before the first step")
+            raise RuntimeError("SageHusaEkf.start() must be called before the first step")
         q_soc, q_vrc, r = self.noise
         prior = self.ekf.state
-        a = np.exp(-dt_s / (params.r1_ohm * params.c1_farad))
+        a = ecm.rc_factor(dt_s, params)
         p00_pred = prior.p00 + q_soc
         p11_pred = a * a * prior.p11 + q_vrc
         out = self.ekf.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
@@ -127,42 +154,3 @@ class SageHusaEkf:
         )
         self.n_seen = self.n_seen + keep
         return out
-
-
-def run_sage_husa(
-    profile: CellProfile,
-    config: FilterConfig,
-    batch: SequenceBatch,
-    settings: SageHusaSettings | None = None,
-    soc0: np.ndarray | None = None,
-) -> EkfOutput:
-    """Filter every sequence of ``batch``; outputs are ``(n_sequences, n_steps)`` arrays.
-
-    ``soc0`` defaults to the EKF's start (known ``soc0``, else the OCV of the first sample).
-    """
-    filt = SageHusaEkf(profile, config, settings)
-    if soc0 is None:
-        filt.reset(filt.initial_soc(batch), batch.soh, known=np.isfinite(batch.known_soc0))
-    else:
-        filt.reset(soc0, batch.soh)
-    params = profile.effective(batch.temperature_c, batch.soh[:, None])
-    dt = batch.dt_s
-    mask = batch.mask
-    outputs = []
-    for k in range(batch.n_steps):
-        step_params = EffectiveParams(
-            params.r0_ohm[:, k], params.r1_ohm[:, k], params.c1_farad[:, k], params.q_eff_ah[:, k]
-        )
-        outputs.append(
-            filt.advance(
-                step_params,
-                batch.current_a[:, k],
-                batch.voltage_v[:, k],
-                batch.temperature_c[:, k],
-                dt[:, k],
-                mask[:, k],
-            )
-        )
-    return EkfOutput(
-        *(np.stack([getattr(o, f) for o in outputs], axis=1) for f in EkfOutput.__dataclass_fields__)
-    )

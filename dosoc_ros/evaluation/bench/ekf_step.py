@@ -36,7 +36,7 @@ def cell_inputs(records: list[Record], n_cells: int, n_steps: int) -> dict[str, 
 
 def us_per_cell_sample(ekf: BatchEkf, inputs: dict[str, np.ndarray]) -> float:
     """One repeat: reset, then ``n_steps`` calls of ``step``; wall time per cell-sample (us)."""
-    ekf.reset(inputs["soc0"])
+    ekf.start(inputs["soc0"])
     n_steps, n_cells = inputs["current_a"].shape
     cur, volt, temp, dt, soh = (inputs[k] for k in ("current_a", "voltage_v", "temperature_c", "dt_s", "soh"))
     start = time.perf_counter()
@@ -52,7 +52,7 @@ def measure(
     out = {}
     for n_cells in cell_counts:
         inputs = cell_inputs(records, n_cells, n_steps)
-        ekf = pipeline.make_ekf()
+        ekf = pipeline.make_estimator()
         us_per_cell_sample(ekf, inputs)
         out[str(n_cells)] = [us_per_cell_sample(ekf, inputs) for _ in range(repeats)]
     return out

@@ -1,0 +1,178 @@
+"""The one estimator interface, and the one loop that runs an estimator over recorded data.
+
+Every SOC estimator (the EKF and DO-EKF, the Sage-Husa AEKF, Coulomb counting, MI-ELM)
+follows :class:`Estimator`: it holds one filter per cell (or recorded sequence), starts
+records from a rested-OCV guess, a known SOC or a restored state, advances every cell by one
+sample at a time and reports its state and covariance as an :class:`EkfState`. The offline
+tools, the benchmarks and the EKF node all drive estimators through this interface, so an
+estimator added once (:mod:`dosoc_ros.estimation.registry`) runs everywhere.
+
+:func:`iterate` and :func:`run` are the offline loop: each record of a padded
+:class:`~dosoc_ros.data.records.SequenceBatch` starts at its known ``soc0``, else at the OCV
+of its first sample, and padding steps leave a record's state untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from dosoc_ros.cell.ocv import clip
+from dosoc_ros.data.records import SequenceBatch
+
+
+@dataclass
+class EkfState:
+    """Estimator state, one entry per cell; ``p00, p01, p11`` are the covariance entries."""
+
+    soc: np.ndarray
+    vrc_v: np.ndarray
+    p00: np.ndarray
+    p01: np.ndarray
+    p11: np.ndarray
+
+    def copy(self) -> EkfState:
+        return EkfState(*(np.array(getattr(self, k)) for k in STATE_FIELDS))
+
+    @property
+    def soc_std(self) -> np.ndarray:
+        return _sqrt(self.p00)
+
+    def is_valid(self) -> np.ndarray:
+        """Finite state and a positive semi-definite covariance, per cell."""
+        finite = np.isfinite(self.soc) & np.isfinite(self.vrc_v)
+        finite &= np.isfinite(self.p00) & np.isfinite(self.p01) & np.isfinite(self.p11)
+        psd = (self.p00 >= 0.0) & (self.p11 >= 0.0) & (self.p00 * self.p11 - self.p01**2 >= -1e-18)
+        return finite & psd
+
+    def merged(self, fresh: EkfState, which: np.ndarray) -> EkfState:
+        """This state where ``which`` is False, ``fresh`` where it is True."""
+        return EkfState(*(np.where(which, getattr(fresh, f), getattr(self, f)) for f in STATE_FIELDS))
+
+
+STATE_FIELDS = tuple(EkfState.__dataclass_fields__)
+
+
+@dataclass(frozen=True)
+class EkfOutput:
+    """What one step (or, stacked over time, one run) of an estimator produces, per cell.
+
+    Estimators without a voltage model (MI-ELM) report NaN for the voltage fields.
+    """
+
+    soc: np.ndarray
+    soc_std: np.ndarray
+    vrc_v: np.ndarray
+    voltage_pred_v: np.ndarray
+    innovation_v: np.ndarray
+    innovation_var_v2: np.ndarray
+
+    @property
+    def nis(self) -> np.ndarray:
+        """Normalised innovation squared; about 1 on average for a consistent filter."""
+        return self.innovation_v**2 / self.innovation_var_v2
+
+
+OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)
+
+
+class Estimator(Protocol):
+    """One SOC estimator per cell, all advanced together (current positive on discharge)."""
+
+    soc_bounds: tuple[float, float]
+
+    def initial_soc(
+        self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
+    ) -> np.ndarray:
+        """SOC guessed from one sample of a rested cell (OCV lookup), within the SOC bounds."""
+        ...
+
+    def start(
+        self,
+        soc0: np.ndarray,
+        known: np.ndarray | bool = False,
+        soh: np.ndarray | float = 1.0,
+        which: np.ndarray | None = None,
+    ) -> None:
+        """Start a record at ``soc0`` for the cells in ``which`` (default: all, sizing the estimator).
+
+        ``known`` marks an SOC that was given rather than guessed (it starts more certain).
+        """
+        ...
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        soh: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> EkfOutput:
+        """Advance every cell by one sample; cells where ``active`` is False stay unchanged."""
+        ...
+
+    @property
+    def state(self) -> EkfState:
+        """The current state and covariance of every cell (settable, to restore a saved state)."""
+        ...
+
+
+def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
+    """Each record's known ``soc0`` where it has one, else the OCV of its first sample."""
+    from_ocv = estimator.initial_soc(
+        batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh
+    )
+    known = batch.known_soc0
+    return np.where(np.isfinite(known), np.clip(known, *estimator.soc_bounds), from_ocv)
+
+
+def iterate(
+    estimator: Estimator, batch: SequenceBatch, soc0: np.ndarray | None = None
+) -> Iterator[EkfOutput]:
+    """Run ``estimator`` over every record of ``batch``, yielding each time step's outputs.
+
+    ``soc0`` defaults to each record's known ``soc0``, else the OCV of its first sample.
+    """
+    if soc0 is None:
+        estimator.start(batch_initial_soc(estimator, batch), np.isfinite(batch.known_soc0), batch.soh)
+    else:
+        estimator.start(soc0, False, batch.soh)
+    dt = batch.dt_s
+    mask = batch.mask
+    full = bool(mask.all())
+    for k in range(batch.n_steps):
+        yield estimator.step(
+            batch.current_a[:, k],
+            batch.voltage_v[:, k],
+            batch.temperature_c[:, k],
+            dt[:, k],
+            batch.soh,
+            None if full else mask[:, k],
+        )
+
+
+def run(estimator: Estimator, batch: SequenceBatch, soc0: np.ndarray | None = None) -> EkfOutput:
+    """Run ``estimator`` over ``batch``; every output is an ``(n_sequences, n_steps)`` array."""
+    return stack(list(iterate(estimator, batch, soc0)))
+
+
+def stack(outputs: list[EkfOutput]) -> EkfOutput:
+    """Per-step outputs stacked along a new time axis (axis 1)."""
+    return EkfOutput(*(np.stack([np.asarray(getattr(o, f)) for o in outputs], axis=1) for f in OUTPUT_FIELDS))
+
+
+def _sqrt(variance):
+    """``sqrt(max(variance, 0))`` in the namespace of ``variance`` (numpy, torch or a float)."""
+    if isinstance(variance, float):
+        return math.sqrt(max(variance, 0.0))
+    if isinstance(variance, np.ndarray):
+        return np.sqrt(clip(variance, 0.0, None))
+    from array_api_compat import array_namespace
+
+    xp = array_namespace(variance)
+    return xp.sqrt(clip(variance, 0.0, None, xp))
