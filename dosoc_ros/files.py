@@ -1,9 +1,12 @@
-"""File helpers shared by every tool: YAML in with ``safe_load``, anything out atomically."""
+"""File helpers shared by every tool: YAML in with ``safe_load``, text in plain or gzip-compressed,
+anything out atomically."""
 
 from __future__ import annotations
 
+import gzip
 import os
 import tempfile
+import zlib
 from pathlib import Path
 
 import yaml
@@ -30,6 +33,56 @@ def load_yaml_mapping(path: str | Path, what: str) -> dict:
     if not isinstance(data, dict):
         raise FileFormatError(f"{what} {path}: expected a mapping at the top level")
     return data
+
+
+#: The first two bytes of every gzip member (RFC 1952); a file is gzip by its content, not its name.
+GZIP_MAGIC = b"\x1f\x8b"
+#: Leading bytes of binary formats a measurement file is often mistaken for, and what they are.
+_BINARY_SIGNATURES = (
+    (b"PK\x03\x04", "a zip archive (an .xlsx workbook is one): unpack it or save the sheet as CSV"),
+    (b"\xd0\xcf\x11\xe0", "an old Excel (.xls) workbook: save the sheet as CSV"),
+    (b"\xfd7zXZ\x00", "xz-compressed: decompress it or recompress it with gzip"),
+    (b"BZh", "bzip2-compressed: decompress it or recompress it with gzip"),
+    (b"\x28\xb5\x2f\xfd", "zstd-compressed: decompress it or recompress it with gzip"),
+    (b"\x89HDF", "an HDF5 file: export the table as CSV"),
+    (b"PAR1", "a Parquet file: export the table as CSV"),
+    (b"MATLAB", "a MATLAB .mat file: export the table as CSV"),
+)
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The UTF-8 text of ``path``, decompressed first when its bytes are gzip (``.csv.gz``).
+
+    A leading byte-order mark is dropped. A file that is neither UTF-8 text nor gzip-compressed
+    UTF-8 text is refused in one line that says which it is not and, for common binary formats,
+    what it looks like instead.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise FileFormatError(f"{what} {path}: cannot read ({exc.strerror or exc})") from exc
+    compressed = raw.startswith(GZIP_MAGIC)
+    if compressed:
+        try:
+            raw = gzip.decompress(raw)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise FileFormatError(f"{what} {path}: gzip data is corrupt or truncated ({exc})") from exc
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(f"{what} {path}: {_not_text(raw, exc, compressed)}") from None
+
+
+def _not_text(raw: bytes, exc: UnicodeDecodeError, compressed: bool) -> str:
+    """Why bytes that do not decode are not a CSV file, for :func:`read_text`'s message."""
+    where = f"byte 0x{raw[exc.start]:02x} at offset {exc.start} is not UTF-8"
+    if compressed:
+        return f"gzip-compressed, but what it holds is not UTF-8 text ({where})"
+    kind = next((k for magic, k in _BINARY_SIGNATURES if raw.startswith(magic)), None)
+    if kind is not None:
+        return f"neither CSV text (UTF-8) nor gzip-compressed CSV; it looks like {kind}"
+    return f"neither CSV text (UTF-8) nor gzip-compressed CSV ({where})"
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -1,7 +1,8 @@
 """The CSV schema of the command line: measurements in, estimates out.
 
-Input: a header row, columns in any order. Required: ``time_s, current_a`` (positive on
-discharge), ``voltage_v, temperature_c``. Optional: ``soh`` (used when present),
+Input: a header row, columns in any order, as UTF-8 text or gzip-compressed UTF-8 text
+(``.csv.gz``, told by its bytes). Required: ``time_s, current_a`` (positive on discharge),
+``voltage_v, temperature_c``. Optional: ``soh`` (used when present),
 ``cycle`` (integer; each cycle is its own discharge record and the filter restarts),
 ``soc0`` (initial SOC of a record, read from its first accepted row; otherwise the OCV of
 that row is used), ``soc_true`` (reference SOC, for training and evaluation only). Other
@@ -26,7 +27,7 @@ import numpy as np
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.files import FileFormatError, atomic_write_text
+from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
 
 REQUIRED_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c")
 OPTIONAL_COLUMNS = ("soh", "cycle", "soc0", "soc_true")
@@ -66,12 +67,10 @@ def _parse(value: str) -> float:
 
 
 def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> MeasurementTable:
-    """Read a measurement CSV; a missing file, column or a non-number is named in the error."""
+    """Read a measurement CSV, plain or gzip-compressed (told by its bytes, so ``.csv.gz`` works);
+    a missing file, a binary file, a missing column or a non-number is named in the error."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(f"input {path}: cannot read ({exc})") from exc
+    text = read_text(path, "input")
     reader = csv.reader(io.StringIO(text))
     try:
         header = [h.strip() for h in next(reader)]

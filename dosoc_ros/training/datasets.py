@@ -1,7 +1,7 @@
 """Training data for the offline tools: the synthetic split, a NASA LOBO fold, or CSV files.
 
-CSV files (or folders of ``*.csv``) follow the ``dosoc estimate`` schema plus a
-``soc_true`` column; each file (or each ``cycle`` of it) is one record.
+CSV files (or folders of ``*.csv`` and ``*.csv.gz``) follow the ``dosoc estimate`` schema plus
+a ``soc_true`` column; each file (or each ``cycle`` of it) is one record.
 """
 
 from __future__ import annotations
@@ -24,15 +24,19 @@ class TrainingData:
     description: dict
 
 
+#: What a folder given as training or validation data contributes: plain and gzip-compressed CSV.
+CSV_PATTERNS = ("*.csv", "*.csv.gz")
+
+
 def csv_paths(items: list[str]) -> list[Path]:
     """Expand files and folders into CSV paths; an empty folder or missing path is an error."""
     paths: list[Path] = []
     for item in items:
         path = Path(item)
         if path.is_dir():
-            found = sorted(path.glob("*.csv"))
+            found = sorted(p for pattern in CSV_PATTERNS for p in path.glob(pattern))
             if not found:
-                raise FileFormatError(f"folder {path}: no *.csv files")
+                raise FileFormatError(f"folder {path}: no *.csv files (nor *.csv.gz)")
             paths += found
         elif path.is_file():
             paths.append(path)
