@@ -32,7 +32,16 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={"dosoc_ros.data": ["nasa_pcoe/*.csv.gz", "nasa_pcoe/*.csv", "nasa_pcoe/*.md"]},
+    package_data={
+        "dosoc_ros.data": [
+            "nasa_pcoe/*.csv.gz",
+            "nasa_pcoe/*.csv",
+            "nasa_pcoe/*.md",
+            "panasonic_18650pf/*.csv.gz",
+            "panasonic_18650pf/*.csv",
+            "panasonic_18650pf/*.md",
+        ]
+    },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml", "README.md"]),
