@@ -74,3 +74,14 @@ def test_coulomb_counting_with_previous_capacity_is_the_design_baseline(all_cycl
 def test_unknown_cell_is_named():
     with pytest.raises(ValueError, match="B9999"):
         nasa.lobo_fold("B9999")
+
+
+def test_absolute_time_runs_on_across_cycles_and_holds_the_rests(all_cycles):
+    """Each cycle's start stamp plus its own time: the gaps between cycles are the rests."""
+    cycles = all_cycles["B0005"][:5]
+    starts_s = nasa.cycle_start_ns("B0005")
+    for previous, cycle in itertools.pairwise(cycles):
+        before, now = nasa.absolute_time_s(previous), nasa.absolute_time_s(cycle)
+        assert now[0] == pytest.approx(starts_s[cycle.meta["cycle"]] / 1e9 + cycle.time_s[0], abs=1e-3)
+        assert now[0] - before[-1] == pytest.approx(cycle.rest_before_s, abs=1e-3)
+        np.testing.assert_allclose(np.diff(now), np.diff(cycle.time_s), atol=2e-3)

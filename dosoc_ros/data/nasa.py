@@ -16,6 +16,9 @@ in ``dosoc_ros/data/nasa_pcoe/`` (see its ``SOURCE.md`` for provenance and clean
 - Rest before a cycle: from the cycle start times of ``cycles_index.csv`` (taken as UTC),
   the time from the last sample of the previous discharge to the first of this one, the
   same gap a node sees between the stamps of a bag made with ``dosoc bag from-nasa``.
+  ``time_s`` restarts at 0 in every cycle; :func:`absolute_time_s` gives the time since
+  the epoch (the cycle's start plus ``time_s``), from which a reader of an export recovers
+  the same rests.
 - LOBO folds (section 2.2.3): three training cells, each split chronologically into its
   first 80 % of cycles for fitting and last 20 % for validation; the fourth cell is test.
 """
@@ -77,6 +80,12 @@ def cycle_start_ns(cell: str) -> dict[int, int]:
     return starts
 
 
+def absolute_time_s(record: Record) -> np.ndarray:
+    """Sample times of a cycle of :func:`load_cell` in seconds since the epoch (UTC), to the
+    millisecond (the resolution of both the start stamps and ``time_s``)."""
+    return np.round(record.meta["start_s"] + record.time_s, 3)
+
+
 def load_cell(cell: str) -> list[Record]:
     """All discharge cycles of one cell, in chronological order, with causal SOH and rest."""
     table = _read_table(cell)
@@ -108,6 +117,7 @@ def load_cell(cell: str) -> list[Record]:
                     "cycle": int(rows[0, 0]),
                     "capacity_ah": capacity,
                     "ambient_c": float(rows[0, 6]),
+                    "start_s": start_s,
                 },
                 soc0=FULL_SOC,
                 rest_before_s=rest_s,
