@@ -1,4 +1,4 @@
-"""``dosoc estimate``: run the DO-EKF(Res) pipeline over a measurement CSV.
+"""``dosoc estimate``: run the DO-EKF(Res) pipeline, or another registered estimator, over a CSV.
 
 Every input row gets an output row. Rows the screen rejects (non-finite values, time not
 increasing within a record) leave the filter untouched: their output repeats the last
@@ -17,6 +17,7 @@ import numpy as np
 from dosoc_ros.data.csv_table import OUTPUT_COLUMNS, RecordSet, read_table, split_records, write_estimates
 from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
 from dosoc_ros.estimation.pipeline import Pipeline, PipelineOutput, load_pipeline
+from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
 from dosoc_ros.files import FileFormatError
 
 
@@ -33,7 +34,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, help="output CSV (written atomically)")
     p.add_argument("--cell", required=True, help="cell profile YAML")
     p.add_argument("--qr", help="optimised Q/R YAML (default: the paper's theta0)")
-    p.add_argument("--residual", help="TorchScript residual model (default: DO-EKF SOC only)")
+    p.add_argument("--residual", help="TorchScript residual model (default: the estimator's SOC only)")
+    p.add_argument(
+        "--estimator",
+        choices=tuple(ESTIMATORS),
+        default=DEFAULT_ESTIMATOR,
+        help="; ".join(f"{name}: {text}" for name, text in DESCRIPTIONS.items())
+        + f" (default {DEFAULT_ESTIMATOR})",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,7 +76,7 @@ def _per_row(
 
 
 def run(args: argparse.Namespace) -> int:
-    pipeline = load_pipeline(args.cell, args.qr, args.residual)
+    pipeline = load_pipeline(args.cell, args.qr, args.residual, args.estimator)
     columns, recs = estimate_table(pipeline, args.input)
     if recs.screen.n_rejected:
         print(

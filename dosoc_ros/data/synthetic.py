@@ -31,8 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from dosoc_ros.cell import ecm
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record
+from dosoc_ros.units import S_PER_H
 
 DEFAULT_SEED = 447
 N_SCENARIOS = 150
@@ -180,9 +182,9 @@ def step_cell(
     model live, one sample at a time.
     """
     p = profile.effective(temperature_c, soh)
-    a = np.exp(-dt_s / (p.r1_ohm * p.c1_farad))
-    soc = soc - dt_s * current_a / (3600.0 * p.q_eff_ah)
-    vrc = a * vrc_v + (1.0 - a) * p.r1_ohm * current_a
+    a = ecm.rc_factor(dt_s, p)
+    soc = ecm.soc_after(soc, current_a, dt_s, p.q_eff_ah)
+    vrc = ecm.vrc_after(vrc_v, current_a, a, p.r1_ohm)
     heat_w = current_a * current_a * (p.r0_ohm + p.r1_ohm)
     temp = temperature_c + dt_s * (
         heat_w / _THERMAL_MASS_J_PER_K - (temperature_c - ambient_c) / _THERMAL_TAU_S
@@ -206,7 +208,7 @@ def _draw(index: int, seed: int, cell: CellProfile) -> dict:
     current = _current_profile(rng, cell.capacity_ah)
     q_eff = float(cell.effective(np.asarray(draw["ambient_c"]), np.asarray(draw["soh"])).q_eff_ah)
     for _ in range(20):
-        soc_path = draw["soc0"] - np.cumsum(current) * DT_S / (3600.0 * q_eff)
+        soc_path = draw["soc0"] - np.cumsum(current) * DT_S / (S_PER_H * q_eff)
         if soc_path.min() >= 0.05:
             break
         current = np.where(current > 0.0, current * 0.8, current)

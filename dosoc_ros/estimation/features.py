@@ -17,6 +17,7 @@ import numpy as np
 
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.ekf import EkfOutput
+from dosoc_ros.units import S_PER_H
 
 FEATURE_NAMES = (
     "voltage_v",
@@ -84,8 +85,8 @@ class FeatureState:
         ratio = dv_dt / np.where(conditioned, di_dt, 1.0)
         r_dyn = np.where(conditioned, np.clip(ratio, -R_DYN_LIMIT_OHM, R_DYN_LIMIT_OHM), self.r_dyn_ohm)
         elapsed = self.elapsed_s + dt_s
-        discharged = self.discharged_ah + current_a * dt_s / 3600.0
-        energy = self.cumulative_wh + voltage_v * current_a * dt_s / 3600.0
+        discharged = self.discharged_ah + current_a * dt_s / S_PER_H
+        energy = self.cumulative_wh + voltage_v * current_a * dt_s / S_PER_H
         soh = np.broadcast_to(np.asarray(soh, dtype=np.float64), voltage_v.shape)
         feats = np.stack(
             [

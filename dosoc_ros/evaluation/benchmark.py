@@ -13,21 +13,20 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation import metrics
-from dosoc_ros.estimation.baselines.mi_elm import MiElm
-from dosoc_ros.estimation.baselines.sage_husa import DEFAULT_FORGETTING, SageHusaEkf, run_sage_husa
-from dosoc_ros.estimation.coulomb import coulomb_count
-from dosoc_ros.estimation.ekf import BatchEkf, EkfOutput
-from dosoc_ros.estimation.features import FeatureState
+from dosoc_ros.estimation import estimator, metrics
+from dosoc_ros.estimation.baselines.mi_elm import MiElm, MiElmEstimator
+from dosoc_ros.estimation.baselines.sage_husa import DEFAULT_FORGETTING
+from dosoc_ros.estimation.estimator import Estimator
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.evaluation import stats
 from dosoc_ros.paths import share_dir
 
@@ -148,21 +147,53 @@ def reduction_pct(better: float | None, baseline: float | None) -> float | None:
     return 100.0 * (1.0 - better / baseline)
 
 
+def estimator_method(
+    name: str,
+    make: Callable[[], Estimator],
+    source: str,
+    trainable: int | None = 0,
+    prepare: Callable[[SequenceBatch], SequenceBatch] | None = None,
+    offline_seconds: float | None = None,
+) -> Method:
+    """A registered estimator (or any :class:`Estimator`) run by the one loop, offline and per record.
+
+    ``prepare`` adjusts a batch first (the profile's SOH forecast, where the method uses it).
+    """
+
+    def run(batch: SequenceBatch) -> np.ndarray:
+        return estimator.run(make(), prepare(batch) if prepare else batch).soc
+
+    return Method(name, run, source, trainable, run, offline_seconds)
+
+
 def pipeline_method(
     name: str, pipeline: Pipeline, source: str, trainable: int | None, offline_seconds: float | None = None
 ) -> Method:
-    """EKF, DO-EKF or DO-EKFRes: the shared pipeline, offline and sample by sample."""
+    """EKF or DO-EKF: the shared pipeline offline, its estimator alone sample by sample."""
+    method = estimator_method(name, pipeline.make_estimator, source, trainable, prepare_forecast(pipeline))
+    return replace(method, run=lambda b: pipeline.run(b).soc, offline_seconds=offline_seconds)
+
+
+def residual_method(
+    pipeline: Pipeline, source: str, trainable: int | None, offline_seconds: float | None = None
+) -> Method:
+    """DO-EKFRes: the shared pipeline offline; sample by sample, the online pipeline (estimator,
+    feature window and correction), as the nodes run it."""
 
     def stream(one: SequenceBatch) -> None:
         one = one.forecast(pipeline.profile)
         online = pipeline.online(1)
-        ekf = online.ekf
-        online.start_record(np.ones(1, dtype=bool), ekf.batch_initial_soc(one))
+        online.start_record(np.ones(1, dtype=bool), estimator.batch_initial_soc(online.estimator, one))
         dt = one.dt_s
         for k in range(one.n_steps):
             online.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
 
-    return Method(name, lambda b: pipeline.run(b).soc, source, trainable, stream, offline_seconds)
+    return Method(DO_EKFRES, lambda b: pipeline.run(b).soc, source, trainable, stream, offline_seconds)
+
+
+def prepare_forecast(pipeline: Pipeline) -> Callable[[SequenceBatch], SequenceBatch]:
+    """The batch with the SOH the pipeline's profile forecasts, as :meth:`Pipeline.run` uses it."""
+    return lambda batch: batch.forecast(pipeline.profile)
 
 
 def missing_method(name: str, reason: str) -> Method:
@@ -171,19 +202,12 @@ def missing_method(name: str, reason: str) -> Method:
 
 
 def sage_husa_method(profile: CellProfile, config: FilterConfig) -> Method:
-    """The Sage-Husa AEKF started from ``config``'s noise (theta0 in both benchmarks)."""
-
-    def stream(one: SequenceBatch) -> None:
-        filt = SageHusaEkf(profile, config)
-        filt.reset(filt.initial_soc(one), one.soh, known=np.isfinite(one.known_soc0))
-        dt = one.dt_s
-        for k in range(one.n_steps):
-            filt.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
-
-    def run(batch: SequenceBatch) -> np.ndarray:
-        return run_sage_husa(profile, config, batch).soc
-
-    return Method(SAGE_HUSA, run, f"theta0 start, forgetting factor {DEFAULT_FORGETTING}", 0, stream)
+    """The Sage-Husa AEKF started from theta0, with ``config``'s bounds and initial covariance."""
+    return estimator_method(
+        SAGE_HUSA,
+        lambda: make_estimator("sage_husa", profile, config),
+        f"theta0 start, forgetting factor {DEFAULT_FORGETTING}",
+    )
 
 
 def mi_elm_method(
@@ -193,29 +217,13 @@ def mi_elm_method(
     start = time.perf_counter()
     model = MiElm.fit(train, val, seed=seed, soc_bounds=soc_bounds)
     seconds = time.perf_counter() - start
-
-    def stream(one: SequenceBatch) -> None:
-        state = FeatureState.zeros(1)
-        zero = np.zeros(1)
-        no_filter = EkfOutput(*(zero for _ in EkfOutput.__dataclass_fields__))
-        dt = one.dt_s
-        width = len(model.input_mean)
-        for k in range(one.n_steps):
-            feats = state.step(
-                one.voltage_v[:, k],
-                one.current_a[:, k],
-                one.temperature_c[:, k],
-                dt[:, k],
-                one.soh,
-                no_filter,
-            )
-            model.predict_features(feats[:, :width])
-
     source = (
         f"fitted on {train.n_sequences} records, seed {seed}, input scale {model.input_scale:g}, "
         f"ridge {model.ridge:.0e}"
     )
-    return Method(MI_ELM, model.predict, source, model.n_parameters, stream, seconds)
+    return estimator_method(
+        MI_ELM, lambda: MiElmEstimator(model), source, model.n_parameters, offline_seconds=seconds
+    )
 
 
 def coulomb_method(
@@ -223,13 +231,8 @@ def coulomb_method(
 ) -> Method:
     """Coulomb counting with ``Q_eff`` from ``profile`` at the causal SOH (or, with ``forecast``,
     at the SOH the profile forecasts, as the filters use it), from the EKF's start."""
-    start = BatchEkf.from_config(profile, config)
-
-    def run(batch: SequenceBatch) -> np.ndarray:
-        batch = batch.forecast(profile) if forecast else batch
-        return coulomb_count(batch, profile, start.batch_initial_soc(batch), config.soc_bounds)
-
-    return Method(name, run, source, 0)
+    prepare = (lambda batch: batch.forecast(profile)) if forecast else None
+    return estimator_method(name, lambda: make_estimator("coulomb", profile, config), source, 0, prepare)
 
 
 def residual_parameters(residual: ResidualCorrector) -> int | None:
@@ -264,7 +267,7 @@ def load_residual_method(
     if trained_on is not None and (len(trained_on) != theta.size or not np.allclose(trained_on, theta)):
         source += f" (WARNING: trained on the DO-EKF with theta {np.round(trained_on, 3).tolist()})"
     seconds = getattr(residual, "training_seconds", None)
-    return pipeline_method(DO_EKFRES, pipeline_of(residual), source, trainable, seconds)
+    return residual_method(pipeline_of(residual), source, trainable, seconds)
 
 
 def repo_relative(path: Path) -> str:
