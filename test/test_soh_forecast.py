@@ -147,3 +147,18 @@ def test_coefficients_no_cell_has_give_no_forecast():
     """A record whose SOH is half its capacity (another cell's, or a wrong rating) is not fade."""
     records = [dataclasses.replace(r, soh=r.soh / 2.0) for r in aging_cell(30, seed=5)]
     assert fit_soh_forecast(records, capacity_ah=2.0) is None
+
+
+def test_what_is_not_fitted_comes_with_its_reason():
+    from dosoc_ros.training.soh_forecast import soh_forecast_fit, soh_prior_fit
+
+    records = aging_cell(12, seed=6)
+    assert soh_prior_fit(records, 2.0)[1] == "" and soh_forecast_fit(records, 2.0)[1] == ""
+    assert "no first records" in soh_prior_fit(records[1:], 2.0)[1]
+    value, reason = soh_prior_fit(records, capacity_ah=0.9)
+    assert value is None and "2.11 times capacity_ah 0.9 Ah, beyond the 2 a profile accepts" in reason
+    partial = [dataclasses.replace(records[0], soc_true=0.5 + 0.5 * records[0].soc_true)]
+    assert "none of the 1 first record(s) discharges over 80 %" in soh_prior_fit(partial, 2.0)[1]
+    assert "7 record(s) with a known rest" in soh_forecast_fit(records[:8], 2.0)[1]
+    halved = [dataclasses.replace(r, soh=r.soh / 2.0) for r in aging_cell(30, seed=5)]
+    assert "beyond the 10 % a cell has" in soh_forecast_fit(halved, 2.0)[1]

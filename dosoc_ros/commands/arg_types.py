@@ -38,3 +38,17 @@ def non_negative_float(text: str) -> float:
     if not value >= 0.0:
         raise argparse.ArgumentTypeError(f"must be zero or positive, got {value}")
     return value
+
+
+#: The word ``--capacity-ah`` takes for "the capacity the training data deliver".
+AUTO = "auto"
+
+
+def capacity_or_auto(text: str) -> float | str:
+    """A capacity in Ah, or ``auto`` (measure it from the data)."""
+    if text.strip().lower() == AUTO:
+        return AUTO
+    try:
+        return positive_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a capacity in Ah or {AUTO}, got {text!r}") from None

@@ -1,42 +1,140 @@
-"""``dosoc identify``: fit a cell profile (OCV, R0, R1, C1, k_T, SOH forecast) from training data only."""
+"""``dosoc identify``: fit a cell profile (OCV, R0, R1, C1, k_T, SOH forecast) from training data only.
+
+It prints how well the profile fits, per file and per temperature, on the training records
+and on the validation records (``--val``, scored only: they take no part in the fit), and a
+warning for each implausible result, naming the data that would fix it. A capacity that the
+data contradict is reported in one line; ``--capacity-ah auto`` takes the data's.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
 
+from dosoc_ros.commands.arg_types import AUTO, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
+from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
-from dosoc_ros.training.identify import identify_profile
+from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
+from dosoc_ros.training.datasets import TrainingData
+from dosoc_ros.training.fit_quality import VoltageFitTable, fit_warnings, voltage_fit_table
+from dosoc_ros.training.identify import IdentifyResult, identify_profile
+
+#: Default of ``--capacity-ah``: the rating of the built-in cells.
+DEFAULT_CAPACITY_AH = 2.0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("identify", help="identify a cell profile from training data")
+    p = sub.add_parser(
+        "identify",
+        help="identify a cell profile from training data",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_data_arguments(p, cell_required=False)
-    p.add_argument("--capacity-ah", type=float, default=2.0, help="nominal capacity of the cell (Ah)")
+    p.add_argument(
+        "--capacity-ah",
+        type=capacity_or_auto,
+        default=DEFAULT_CAPACITY_AH,
+        metavar="AH|auto",
+        help=f"nominal capacity of the cell (default {DEFAULT_CAPACITY_AH:g}); auto: what the training "
+        "files' first records deliver",
+    )
     p.add_argument("--t-ref-c", type=float, default=25.0, help="reference temperature of the profile")
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
     p.set_defaults(func=run)
 
 
+def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
+    """The records, read with the capacity they are fitted with (measured first for ``auto``)."""
+    if args.capacity_ah != AUTO:
+        return training_data(args, capacity_ah=args.capacity_ah, val_required=False), args.capacity_ah
+    if args.dataset is not None:
+        raise FileFormatError(
+            f"--capacity-ah {AUTO} measures the capacity of CSV training files; the built-in data sets' "
+            f"cells are rated {DEFAULT_CAPACITY_AH:g} Ah"
+        )
+    # The first records' capacity does not depend on the capacity they are read with.
+    probe = training_data(args, capacity_ah=DEFAULT_CAPACITY_AH, val_required=False)
+    measure = measure_capacity(probe.train)
+    if measure.capacity_ah is None:
+        raise FileFormatError(
+            f"--capacity-ah {AUTO}: the training files do not measure a capacity ({measure.basis}); "
+            "give it in Ah"
+        )
+    return training_data(args, capacity_ah=measure.capacity_ah, val_required=False), measure.capacity_ah
+
+
 def run(args: argparse.Namespace) -> int:
-    data = training_data(args, capacity_ah=args.capacity_ah)
-    result = identify_profile(data.train, args.capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
-    prov = provenance()
-    kt_note = "fitted" if result.fitted_temp_coeff else "not identifiable (fixed to 0)"
-    header = "\n".join(
-        [
-            f"Written by: {prov['command']}",
-            f"Revision: {prov['git_revision']}  ({prov['created_utc']})",
-            f"Fitted on: {data.description}",
-            f"Voltage fit RMSE: {1000 * result.rmse_v:.1f} mV, RC time constant {result.tau_s:.1f} s, "
-            f"temperature coefficient {kt_note}",
-            result.forecast_note(),
-        ]
+    data, capacity_ah = load_data(args)
+    result = identify_profile(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
+    table = voltage_fit_table(result.profile, data.train, data.val)
+    warnings = fit_warnings(result, table)
+    measure = measure_capacity(data.train)
+    capacity = capacity_line(
+        measure,
+        capacity_ah,
+        capacity_ah,
+        result.soh_prior,
+        result.prior_reason,
+        auto_allowed=args.dataset is None,
     )
-    result.profile.save(args.output, header=header)
+    if args.capacity_ah == AUTO:
+        capacity = f"capacity: capacity_ah {capacity_ah:.3f} Ah, what the data deliver ({measure.basis})"
+    # With a prior the first records count what they deliver; without one they do not.
+    kind = "note" if result.soh_prior is not None or args.capacity_ah == AUTO else "warning"
+    result.profile.save(args.output, header=_header(data, result, table, capacity, kind, warnings))
     print(
         f"dosoc identify: {args.output} "
         f"(fit RMSE {1000 * result.rmse_v:.1f} mV over {len(data.train)} records; {result.forecast_note()})"
     )
+    print("\n".join([*table.lines(), _parameters(result)]))
+    if capacity is not None:
+        print(f"dosoc identify: {kind}: {capacity}", file=sys.stderr)
+    if not data.val:
+        print(
+            "dosoc identify: note: no --val files, so the fit is scored on its training records only",
+            file=sys.stderr,
+        )
+    for line in warnings:
+        print(f"dosoc identify: warning: {line}", file=sys.stderr)
     return 0
+
+
+def _parameters(result: IdentifyResult) -> str:
+    """The fitted values a reader checks first, in the units a datasheet gives."""
+    p = result.profile
+    kt = f"{1000 * p.temp_coeff_v_per_c:+.2f} mV/degC" if result.fitted_temp_coeff else "not identifiable (0)"
+    return (
+        f"R0 {1000 * p.r0_ohm:.1f} mOhm, R1 {1000 * p.r1_ohm:.1f} mOhm, "
+        f"RC time constant {result.tau_s:.1f} s, temperature coefficient {kt}, "
+        f"OCV {p.ocv_v[0]:.3f}-{p.ocv_v[-1]:.3f} V, capacity_ah {p.capacity_ah:.3f}"
+    )
+
+
+def _header(
+    data: TrainingData,
+    result: IdentifyResult,
+    table: VoltageFitTable,
+    capacity: str | None,
+    capacity_kind: str,
+    warnings: list[str],
+) -> str:
+    """The comment block of the profile: how it was made and how well it fits."""
+    prov = provenance()
+    kt_note = "fitted" if result.fitted_temp_coeff else "not identifiable (fixed to 0)"
+    val = table.total.val_rmse_v
+    lines = [
+        f"Written by: {prov['command']}",
+        f"Revision: {prov['git_revision']}  ({prov['created_utc']})",
+        f"Fitted on: {data.description}",
+        f"Voltage fit RMSE: {1000 * result.rmse_v:.1f} mV, RC time constant {result.tau_s:.1f} s, "
+        f"temperature coefficient {kt_note}",
+    ]
+    if data.val:
+        lines.append(f"Validation voltage RMSE: {1000 * val:.1f} mV over {len(data.val)} records")
+    lines.append(result.forecast_note())
+    lines += [f"{capacity_kind.capitalize()}: {capacity}"] if capacity else []
+    lines += [f"Warning: {w}" for w in warnings]
+    return "\n".join(lines)

@@ -17,7 +17,11 @@ def add_data_arguments(p: argparse.ArgumentParser, cell_required: bool = True) -
     p.add_argument("--cell", required=cell_required, help="cell profile YAML the filter uses")
 
 
-def training_data(args: argparse.Namespace, capacity_ah: float | None = None) -> TrainingData:
+def training_data(
+    args: argparse.Namespace, capacity_ah: float | None = None, val_required: bool = True
+) -> TrainingData:
+    """The records of ``--dataset`` or ``--train``/``--val``, CSV SOH on ``capacity_ah`` (default:
+    the ``--cell`` profile's); ``val_required=False`` lets CSV data come without ``--val``."""
     if capacity_ah is None and getattr(args, "cell", None):
         capacity_ah = CellProfile.load(args.cell).capacity_ah
-    return load_training_data(args.dataset, args.test_cell, args.train, args.val, capacity_ah)
+    return load_training_data(args.dataset, args.test_cell, args.train, args.val, capacity_ah, val_required)

@@ -63,8 +63,13 @@ def load_training_data(
     train_files: list[str] | None = None,
     val_files: list[str] | None = None,
     capacity_ah: float | None = None,
+    val_required: bool = True,
 ) -> TrainingData:
-    """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands."""
+    """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands.
+
+    With ``val_required=False`` CSV training files may come without validation files (``val``
+    is then empty): ``dosoc identify`` scores on them when given but does not select with them.
+    """
     if dataset == "synthetic":
         split = synthetic.make_split()
         return TrainingData(
@@ -81,13 +86,14 @@ def load_training_data(
         )
     if dataset is not None:
         raise FileFormatError(f"unknown dataset {dataset!r}; use synthetic or nasa")
-    if not train_files or not val_files:
+    if not train_files or (val_required and not val_files):
         raise FileFormatError("give --dataset, or both --train and --val CSV files")
     if capacity_ah is None:
         raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
+    val_files = val_files or []
     return TrainingData(
         records_from_csv(train_files, capacity_ah),
-        records_from_csv(val_files, capacity_ah),
+        records_from_csv(val_files, capacity_ah) if val_files else [],
         {
             "dataset": "csv",
             "train": [str(p) for p in csv_paths(train_files)],

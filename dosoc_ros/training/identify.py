@@ -34,7 +34,7 @@ from scipy.optimize import lsq_linear
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
-from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, fit_soh_forecast, fit_soh_prior
+from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, soh_forecast_fit, soh_prior_fit
 
 DEFAULT_KNOTS = np.r_[0.0, 0.02, 0.05, np.arange(0.1, 0.95, 0.05), 0.95, 0.98, 1.0]
 DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
@@ -57,23 +57,34 @@ TEMPERATURE_COLLINEARITY = 0.9
 
 @dataclass(frozen=True)
 class IdentifyResult:
+    """The fitted profile with what the fit says about itself.
+
+    ``at_bounds`` names the parameters the bounded least squares left on a bound of their
+    search (a sign that the records do not determine them); the reasons say why no SOH
+    forecast or prior was fitted ("" where one was).
+    """
+
     profile: CellProfile
     rmse_v: float
     tau_s: float
     fitted_temp_coeff: bool
     soh_forecast: SohForecastFit | None = None
     soh_prior: float | None = None
+    forecast_reason: str = ""
+    prior_reason: str = ""
+    at_bounds: tuple[str, ...] = ()
 
     def forecast_note(self) -> str:
         """One line on the SOH forecast, for the profile's header."""
         f = self.soh_forecast
         prior = (
-            "SOH prior 1.0 (no first records)"
+            f"SOH prior 1.0 ({self.prior_reason or 'no first records'})"
             if self.soh_prior is None
             else f"SOH prior {self.soh_prior:.4f}"
         )
         if f is None:
-            return f"SOH forecast: none (fewer than {MIN_RECORDS} records with a known rest); {prior}"
+            reason = self.forecast_reason or f"fewer than {MIN_RECORDS} records with a known rest"
+            return f"SOH forecast: none ({reason}); {prior}"
         return (
             f"{prior}; "
             f"SOH forecast: fade {100 * f.fade_per_record:+.3f} % per record, recovery "
@@ -125,6 +136,31 @@ def _empty_rest_floor(batch: SequenceBatch) -> float:
     return float(np.median(batch.voltage_v[np.flatnonzero(has), last[has]]))
 
 
+def fit_mask(batch: SequenceBatch) -> np.ndarray:
+    """The samples the voltage fit uses: real, above empty, and not under load in the knee."""
+    loaded = np.abs(batch.current_a) >= REST_CURRENT_A
+    return batch.mask & (batch.soc_true > EMPTY_SOC) & ~(loaded & (batch.soc_true <= KNEE_SOC))
+
+
+def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
+    """The fit's voltage model at the reference SOC of ``batch``, from the fitted ``profile``:
+    what :func:`identify_profile` minimised, so held-out records can be scored the same way."""
+    d = 1.0 - batch.soh[:, None]
+    tau_s = profile.r1_ohm * profile.c1_farad
+    ocv = np.interp(batch.soc_true, profile.ocv_soc, profile.ocv_v)
+    r0 = profile.r0_ohm * (1.0 + profile.k_r0_age * d)
+    r1 = profile.r1_ohm * (1.0 + profile.k_r1_age * d)
+    temperature_term = profile.temp_coeff_v_per_c * (batch.temperature_c - profile.t_ref_c)
+    return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term
+
+
+def _bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:
+    """Names of the parameters within a relative 1e-6 of a bound of their search."""
+    scale = np.maximum(np.abs(x), 1e-9)
+    hit = (np.abs(x - lower) <= 1e-6 * scale) | (np.abs(upper - x) <= 1e-6 * scale)
+    return [name for name, h in zip(names, hit, strict=True) if h]
+
+
 def identify_profile(
     records: list[Record],
     nominal_capacity_ah: float,
@@ -142,8 +178,7 @@ def identify_profile(
         missing = [r.name for r in records if r.soc_true is None][:5]
         raise ValueError(f"identify needs a reference SOC (soc_true) in every record; missing in {missing}")
     batch = SequenceBatch.from_records(records)
-    loaded = np.abs(batch.current_a) >= REST_CURRENT_A
-    mask = batch.mask & (batch.soc_true > EMPTY_SOC) & ~(loaded & (batch.soc_true <= KNEE_SOC))
+    mask = fit_mask(batch)
     ocv_floor = _empty_rest_floor(batch)
     soc = batch.soc_true[mask]
     current = batch.current_a[mask]
@@ -188,8 +223,13 @@ def identify_profile(
         )
         rmse = float(np.sqrt(np.mean(sol.fun[: len(volt)] ** 2)))
         if best is None or rmse < best[0]:
-            best = (rmse, float(tau), sol.x)
-    rmse, tau, x = best
+            best = (rmse, float(tau), sol.x, lower[n_knots:], upper[n_knots:])
+    rmse, tau, x, lower_rest, upper_rest = best
+    names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
+    at_bounds = _bounds_hit(x[n_knots:], lower_rest, upper_rest, names)
+    at_bounds = [n for n in at_bounds if not n.startswith("k_r")]  # no aging is a valid answer
+    if len(taus_s) > 1 and tau in (float(taus_s[0]), float(taus_s[-1])):
+        at_bounds.append("rc_time_constant_s")
     # bvls may return increments a rounding error below 0; clip so the table is monotonic.
     ocv_v = np.cumsum(np.r_[x[0], np.maximum(x[1:n_knots], 0.0)])
     r0, r0_age, r1, r1_age = x[n_knots : n_knots + 4]
@@ -208,10 +248,12 @@ def identify_profile(
         k_r0_age=float(r0_age / r0),
         k_r1_age=float(r1_age / r1),
     )
-    forecast = fit_soh_forecast(records, nominal_capacity_ah)
+    forecast, forecast_reason = soh_forecast_fit(records, nominal_capacity_ah)
     if forecast is not None:
         profile = profile.replace(**forecast.profile_fields())
-    prior = fit_soh_prior(records, nominal_capacity_ah)
+    prior, prior_reason = soh_prior_fit(records, nominal_capacity_ah)
     if prior is not None:
         profile = profile.replace(soh_prior=prior)
-    return IdentifyResult(profile, rmse, tau, fit_kt, forecast, prior)
+    return IdentifyResult(
+        profile, rmse, tau, fit_kt, forecast, prior, forecast_reason, prior_reason, tuple(at_bounds)
+    )

@@ -15,6 +15,9 @@ nothing is fitted and the profile keeps no forecast.
 The SOH prior is the median capacity, over ``capacity_ah``, of the records whose SOH was a
 placeholder (a cell's first record): what a new cell of the type holds (the median, as
 there are few such records and one unusual cell should not move it).
+
+Where nothing is fitted, :func:`soh_forecast_fit` and :func:`soh_prior_fit` say why, so the
+profile's header and the command's output give the reason rather than a guess.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ MIN_SOC_SPAN = 0.8
 EMPTY_SOC = 0.01
 #: Largest fade per record or recovery per ln(rest) a profile accepts (10 %).
 MAX_STEP = 0.1
+#: Largest SOH prior a profile accepts (:class:`~dosoc_ros.cell.profile.CellProfile`).
+MAX_PRIOR = 2.0
 #: Rest below which a cell is taken as not recovering (the reference of ``x``).
 DEFAULT_REST_REF_S = 4 * 3600.0
 
@@ -94,15 +99,31 @@ def fit_soh_forecast(
 ) -> SohForecastFit | None:
     """Least-squares fade and (non-negative) recovery coefficients; None with too few records or
     with coefficients no cell has (beyond :data:`MAX_STEP`)."""
+    return soh_forecast_fit(records, capacity_ah, rest_ref_s)[0]
+
+
+def soh_forecast_fit(
+    records: list[Record], capacity_ah: float, rest_ref_s: float = DEFAULT_REST_REF_S
+) -> tuple[SohForecastFit | None, str]:
+    """:func:`fit_soh_forecast` with the reason when it fits nothing ("" when it fits)."""
     x, y = capacity_points(records, capacity_ah, rest_ref_s)
     if len(x) < MIN_RECORDS:
-        return None
+        return None, (
+            f"{len(x)} record(s) with a known rest and a discharge over {100 * MIN_SOC_SPAN:.0f} % of "
+            f"reference SOC, fewer than the {MIN_RECORDS} a fit needs"
+        )
     design = np.column_stack([np.ones_like(x), x])
     fade, recovery = np.linalg.lstsq(design, y, rcond=None)[0]
     if recovery < 0.0 or not np.any(x > 0.0):
         fade, recovery = float(np.mean(y)), 0.0
     if abs(fade) > MAX_STEP or recovery > MAX_STEP:
-        return None  # not a cell's fade and recovery: records of several cells, or not full discharges
+        # Not a cell's fade and recovery: records of several cells, a wrong capacity or
+        # records that are not full discharges.
+        return None, (
+            f"the fit gives fade {100 * fade:+.1f} % per record and recovery {100 * recovery:.1f} % "
+            f"per ln(rest), beyond the {100 * MAX_STEP:.0f} % a cell has (records of several cells, "
+            "or a capacity_ah that is not the cell's)"
+        )
     residual = y - (fade + recovery * x)
     return SohForecastFit(
         fade_per_record=float(fade),
@@ -111,14 +132,36 @@ def fit_soh_forecast(
         n_records=len(x),
         rms_error_before=float(np.sqrt(np.mean(y**2))),
         rms_error_after=float(np.sqrt(np.mean(residual**2))),
-    )
+    ), ""
 
 
 def fit_soh_prior(records: list[Record], capacity_ah: float) -> float | None:
     """Median capacity over ``capacity_ah`` of the records without a measured SOH; None if none."""
-    capacities = [reference_capacity_ah(r) for r in records if not r.soh_measured and r.soc_true is not None]
-    capacities = [c for c in capacities if c is not None]
+    return soh_prior_fit(records, capacity_ah)[0]
+
+
+def first_record_capacities_ah(records: list[Record]) -> tuple[int, list[float]]:
+    """How many records have a placeholder SOH, and the capacity of those that measure one."""
+    firsts = [r for r in records if not r.soh_measured and r.soc_true is not None]
+    capacities = [reference_capacity_ah(r) for r in firsts]
+    return len(firsts), [c for c in capacities if c is not None]
+
+
+def soh_prior_fit(records: list[Record], capacity_ah: float) -> tuple[float | None, str]:
+    """:func:`fit_soh_prior` with the reason when it fits nothing ("" when it fits)."""
+    n_first, capacities = first_record_capacities_ah(records)
+    if n_first == 0:
+        return None, "no first records (every record's SOH was measured or given)"
     if not capacities:
-        return None
-    prior = float(np.median(capacities) / capacity_ah)
-    return prior if 0.0 < prior <= 2.0 else None
+        return None, (
+            f"none of the {n_first} first record(s) discharges over {100 * MIN_SOC_SPAN:.0f} % of "
+            "reference SOC, so none measures a capacity"
+        )
+    median_ah = float(np.median(capacities))
+    prior = median_ah / capacity_ah
+    if not 0.0 < prior <= MAX_PRIOR:
+        return None, (
+            f"the first records deliver {median_ah:.3f} Ah, {prior:.2f} times capacity_ah "
+            f"{capacity_ah:g} Ah, beyond the {MAX_PRIOR:g} a profile accepts"
+        )
+    return prior, ""

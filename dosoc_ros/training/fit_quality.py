@@ -1,0 +1,211 @@
+"""How well an identified profile fits, on its training records and on held-out ones, and when
+to distrust it.
+
+:func:`voltage_fit_table` scores the fit's voltage model (:func:`~dosoc_ros.training.identify.model_voltage`)
+on the same samples the fit uses, per file and per temperature, for the training and the
+validation records. :func:`fit_warnings` turns what no lithium-ion cell does into one line
+each, naming what data would fix it: a voltage error that the one-RC model cannot explain, a
+parameter left on a bound of its search, or a temperature coefficient beyond what a cell's
+open-circuit voltage and resistance can give.
+
+Why these limits. The entropic OCV coefficient of lithium-ion cells lies within about
++-0.5 mV/degC; the fit's single coefficient also takes up the resistance's fall with
+temperature under load (a 50 mOhm cell at 2 A, about 2 %/degC: 2 mV/degC), so more than
+:data:`MAX_TEMP_COEFF_V_PER_C` is not a property of the cell but of what the records confound
+(temperature rising with depth of discharge, or one temperature per SOC range). The NASA
+profiles fit to 27-28 mV and their DO-EKF reaches 0.27 % SOC RMSE, so :data:`MAX_FIT_RMSE_V`
+leaves them alone and flags fits several times worse.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.training.identify import IdentifyResult, fit_mask, model_voltage
+
+#: Voltage fit RMSE (training or validation) above which the profile is called poor.
+MAX_FIT_RMSE_V = 0.040
+#: Largest |temperature coefficient| a cell's voltage plausibly has (see the module docstring).
+MAX_TEMP_COEFF_V_PER_C = 0.002
+#: Validation RMSE this many times the training RMSE (and above :data:`MIN_FLAGGED_RMSE_V`)
+#: means the profile does not carry over to the validation files.
+MAX_VALIDATION_RATIO = 2.0
+#: Below this a validation RMSE is not flagged, however it compares with training's (sensor noise).
+MIN_FLAGGED_RMSE_V = 0.010
+#: Width of the temperature bins of the table (degC): records are grouped by their median.
+TEMPERATURE_BIN_C = 5.0
+#: OCV segments inside [0.05, 0.95] left flat by the fit (its monotonic bound) before a warning.
+MAX_FLAT_OCV_SEGMENTS = 2
+
+_OCV_TEST = "an OCV test (a C/20 discharge, or rests of an hour at SOC steps)"
+_HPPC = "HPPC pulses (current steps with rests after them)"
+_TEMPERATURES = "records at more temperatures, each over the same SOC range"
+
+
+@dataclass(frozen=True)
+class RecordErrors:
+    """Sum of squared voltage errors and sample count of each record, with its file and temperature."""
+
+    sse_v2: np.ndarray
+    count: np.ndarray
+    files: list[str]
+    temperatures_c: np.ndarray
+
+    def rmse_v(self, pick: np.ndarray | None = None) -> float:
+        """Pooled RMSE over the picked records (all by default); NaN where nothing is picked."""
+        pick = np.ones(len(self.count), bool) if pick is None else pick
+        n = self.count[pick].sum()
+        return float(np.sqrt(self.sse_v2[pick].sum() / n)) if n else float("nan")
+
+
+def record_file(record: Record) -> str:
+    """The file a record came from (its cell for the built-in data), for grouping."""
+    source = record.meta.get("source") or record.meta.get("cell")
+    return Path(str(source)).name if source else record.name
+
+
+def record_errors(profile: CellProfile, records: list[Record]) -> RecordErrors:
+    """Voltage errors of the fit's model on the fit's samples of each record."""
+    batch = SequenceBatch.from_records(records)
+    mask = fit_mask(batch)
+    error = np.where(mask, batch.voltage_v - model_voltage(profile, batch), 0.0)
+    temperature = np.where(mask, batch.temperature_c, np.nan)
+    with np.errstate(all="ignore"):
+        median_c = np.nanmedian(np.where(mask.any(axis=1)[:, None], temperature, 0.0), axis=1)
+    return RecordErrors(
+        sse_v2=(error**2).sum(axis=1),
+        count=mask.sum(axis=1),
+        files=[record_file(r) for r in records],
+        temperatures_c=TEMPERATURE_BIN_C * np.round(median_c / TEMPERATURE_BIN_C),
+    )
+
+
+@dataclass(frozen=True)
+class FitRow:
+    """One row of the table: a file or a temperature, training and validation RMSE (NaN: none)."""
+
+    label: str
+    train_rmse_v: float
+    val_rmse_v: float
+
+
+@dataclass(frozen=True)
+class VoltageFitTable:
+    """Voltage fit RMSE by file, by temperature and over all records."""
+
+    by_file: list[FitRow]
+    by_temperature: list[FitRow]
+    total: FitRow
+
+    def lines(self) -> list[str]:
+        """The table as text, millivolts, ``-`` where a split has no records."""
+        rows = [*self.by_file, *self.by_temperature, self.total]
+        width = max(len(r.label) for r in rows)
+
+        def mv(value: float) -> str:
+            return f"{1000 * value:10.1f}" if np.isfinite(value) else f"{'-':>10}"
+
+        out = [f"voltage fit RMSE (mV)  {'':{width}}  training  validation"]
+        out += [f"  {r.label:{width + 20}}{mv(r.train_rmse_v)}  {mv(r.val_rmse_v)}" for r in rows]
+        return out
+
+
+def voltage_fit_table(profile: CellProfile, train: list[Record], val: list[Record]) -> VoltageFitTable:
+    """Score ``profile`` on the training and validation records (``val`` may be empty)."""
+    sets = [record_errors(profile, train), record_errors(profile, val) if val else None]
+
+    def row(label: str, file: str | None = None, temperature_c: float | None = None) -> FitRow:
+        values = []
+        for errors in sets:
+            if errors is None:
+                values.append(float("nan"))
+                continue
+            pick = np.ones(len(errors.count), bool)
+            if file is not None:
+                pick &= np.array([f == file for f in errors.files], bool)
+            if temperature_c is not None:
+                pick &= errors.temperatures_c == temperature_c
+            values.append(errors.rmse_v(pick))
+        return FitRow(label, *values)
+
+    present = [e for e in sets if e is not None]
+    files = list(dict.fromkeys(f for e in present for f in e.files))
+    temperatures = sorted({float(t) for e in present for t in e.temperatures_c})
+    return VoltageFitTable(
+        by_file=[row(f"file {name}", file=name) for name in files],
+        by_temperature=[row(f"{t:g} degC", temperature_c=t) for t in temperatures],
+        total=row("all records"),
+    )
+
+
+def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
+    """One line per implausible feature of the fit, each naming the data that would fix it."""
+    profile = result.profile
+    out = _error_warnings(table)
+    kt = profile.temp_coeff_v_per_c
+    if "temp_coeff_v_per_c" in result.at_bounds or abs(kt) > MAX_TEMP_COEFF_V_PER_C:
+        bound = " (at the bound of its search)" if "temp_coeff_v_per_c" in result.at_bounds else ""
+        out.append(
+            f"temperature coefficient {1000 * kt:+.2f} mV/degC{bound} is outside the +-"
+            f"{1000 * MAX_TEMP_COEFF_V_PER_C:g} mV/degC a cell has: it stands for a resistance that "
+            "changes with temperature, which the fit does not model, or for SOC or load confounded with "
+            f"temperature in these records; add {_TEMPERATURES}, or fit one profile per temperature"
+        )
+    for name, what in (("r0_ohm", "R0"), ("r1_ohm", "R1")):
+        if name in result.at_bounds:
+            out.append(
+                f"{what} = {1000 * getattr(profile, name):.4g} mOhm is at a bound of its search: the records "
+                f"do not separate it from the OCV; add {_HPPC}"
+            )
+    if "rc_time_constant_s" in result.at_bounds:
+        out.append(
+            f"RC time constant {result.tau_s:.4g} s is at the edge of the searched range: the records do "
+            f"not show the relaxation; add {_HPPC}"
+        )
+    flat = _flat_ocv_segments(profile)
+    if flat > MAX_FLAT_OCV_SEGMENTS:
+        out.append(
+            f"the OCV is flat over {flat} segments between 5 % and 95 % SOC (the fit wanted it to fall "
+            f"with SOC): the records do not pin the OCV down; add {_OCV_TEST}"
+        )
+    return out
+
+
+def _error_warnings(table: VoltageFitTable) -> list[str]:
+    """Warnings on the size of the voltage error, over all records and on validation."""
+    out = []
+    worst = max(
+        (r for r in [*table.by_temperature, table.total] if np.isfinite(r.train_rmse_v)),
+        key=lambda r: r.train_rmse_v,
+    )
+    if worst.train_rmse_v > MAX_FIT_RMSE_V:
+        where = "" if worst is table.total or len(table.by_temperature) < 2 else f" (worst at {worst.label})"
+        out.append(
+            f"voltage fit RMSE {1000 * table.total.train_rmse_v:.1f} mV{where} is above "
+            f"{1000 * MAX_FIT_RMSE_V:g} mV: the one-RC model does not explain these records; add "
+            f"{_OCV_TEST} and {_HPPC}, or fit one profile per temperature"
+        )
+    train, val = table.total.train_rmse_v, table.total.val_rmse_v
+    if (
+        np.isfinite(val)
+        and val > MIN_FLAGGED_RMSE_V
+        and (val > MAX_VALIDATION_RATIO * train or val > MAX_FIT_RMSE_V)
+    ):
+        out.append(
+            f"validation voltage RMSE {1000 * val:.1f} mV against {1000 * train:.1f} mV on training: "
+            "the profile does not carry over to the validation files; add training records like them "
+            "(their temperatures and loads)"
+        )
+    return out
+
+
+def _flat_ocv_segments(profile: CellProfile) -> int:
+    """OCV table segments inside [0.05, 0.95] SOC whose voltage does not rise."""
+    soc, ocv = np.asarray(profile.ocv_soc), np.asarray(profile.ocv_v)
+    inside = (soc[:-1] >= 0.05) & (soc[1:] <= 0.95)
+    return int(np.sum(inside & (np.diff(ocv) <= 1e-6)))
