@@ -11,7 +11,6 @@ of leaving it out or inventing numbers.
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.evaluation import stats
+from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.paths import share_dir
 
 EKF = "EKF"
@@ -214,9 +214,7 @@ def mi_elm_method(
     train: SequenceBatch, val: SequenceBatch, seed: int = 0, soc_bounds: tuple[float, float] = (0.0, 1.0)
 ) -> Method:
     """MI-ELM fitted on ``train``, hyperparameters chosen on ``val``."""
-    start = time.perf_counter()
-    model = MiElm.fit(train, val, seed=seed, soc_bounds=soc_bounds)
-    seconds = time.perf_counter() - start
+    model, seconds = timed(lambda: MiElm.fit(train, val, seed=seed, soc_bounds=soc_bounds))
     source = (
         f"fitted on {train.n_sequences} records, seed {seed}, input scale {model.input_scale:g}, "
         f"ridge {model.ridge:.0e}"

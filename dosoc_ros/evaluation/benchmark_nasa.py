@@ -13,7 +13,6 @@ averaged per battery, then macro-averaged.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.evaluation import benchmark as bm
 from dosoc_ros.evaluation import paper_results as paper
 from dosoc_ros.evaluation.targets import COULOMB_PREVIOUS, nasa_targets
+from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.files import load_yaml_mapping
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.identify import DEFAULT_TAUS_S, identify_profile
@@ -82,15 +82,16 @@ def _fold_profile(
     if path.is_file():
         return CellProfile.load(path), bm.repo_relative(path), None
     bm.log(f"benchmark: {path} missing, identifying a profile on {', '.join(fold.train_cells)}", quiet)
-    start = time.perf_counter()
     taus = np.geomspace(DEFAULT_TAUS_S[0], DEFAULT_TAUS_S[-1], settings.identify_taus)
-    result = identify_profile(
-        _thin(fold.fit, settings.cycle_stride),
-        nasa.NOMINAL_CAPACITY_AH,
-        taus_s=taus,
-        name=f"lobo-{fold.test_cell}",
+    result, seconds = timed(
+        lambda: identify_profile(
+            _thin(fold.fit, settings.cycle_stride),
+            nasa.NOMINAL_CAPACITY_AH,
+            taus_s=taus,
+            name=f"lobo-{fold.test_cell}",
+        )
     )
-    return result.profile, "identified by the benchmark (not shipped)", time.perf_counter() - start
+    return result.profile, "identified by the benchmark (not shipped)", seconds
 
 
 def _fold_qr(
@@ -107,17 +108,18 @@ def _fold_qr(
         f"benchmark: {path} missing, optimising Q/R ({settings.qr_epochs} epochs from {settings.qr_init})",
         quiet,
     )
-    start = time.perf_counter()
-    result = optimise_qr(
-        profile,
-        _thin(fold.fit, settings.cycle_stride),
-        _thin(fold.val, settings.cycle_stride),
-        config=FilterConfig(soc_bounds=NASA_SOC_BOUNDS),
-        settings=AdamSettings(max_epochs=settings.qr_epochs),
-        init=settings.qr_init,
+    result, seconds = timed(
+        lambda: optimise_qr(
+            profile,
+            _thin(fold.fit, settings.cycle_stride),
+            _thin(fold.val, settings.cycle_stride),
+            config=FilterConfig(soc_bounds=NASA_SOC_BOUNDS),
+            settings=AdamSettings(max_epochs=settings.qr_epochs),
+            init=settings.qr_init,
+        )
     )
     config = FilterConfig(NoiseModel(result.theta), NASA_SOC_BOUNDS)
-    return config, "optimised by the benchmark (not shipped)", time.perf_counter() - start
+    return config, "optimised by the benchmark (not shipped)", seconds
 
 
 def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quiet: bool):

@@ -10,7 +10,6 @@ first sample, and Coulomb counting starts from the same lookup.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from dosoc_ros.evaluation import benchmark as bm
 from dosoc_ros.evaluation import paper_results as paper
 from dosoc_ros.evaluation.benchmark_timing import timing_table
 from dosoc_ros.evaluation.targets import synthetic_targets
+from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.files import load_yaml_mapping
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
@@ -71,11 +71,11 @@ def _do_ekf_config(
         seconds = load_yaml_mapping(path, "Q/R file").get("seconds")
         return FilterConfig.load(path), bm.repo_relative(path), seconds
     bm.log(f"benchmark: {path} missing, fitting Q/R ({settings.qr_epochs} epochs)", quiet)
-    start = time.perf_counter()
-    result = optimise_qr(
-        profile, split.train, split.internal_val, settings=AdamSettings(max_epochs=settings.qr_epochs)
+    result, seconds = timed(
+        lambda: optimise_qr(
+            profile, split.train, split.internal_val, settings=AdamSettings(max_epochs=settings.qr_epochs)
+        )
     )
-    seconds = time.perf_counter() - start
     return (
         FilterConfig(NoiseModel(result.theta)),
         f"fitted by the benchmark ({settings.qr_epochs} epochs)",

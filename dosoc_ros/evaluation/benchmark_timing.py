@@ -3,8 +3,8 @@
 Two figures per method, because the paper's "per sample" mixes them:
 
 - streaming: one record, one sample at a time, through the code path a node runs
-  (:class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` for the EKF family, the
-  adaptive filter's ``step``, the feature state plus one ELM evaluation): the latency a BMS
+  (each estimator's ``step``; for DO-EKFRes the online pipeline with its feature window and
+  residual correction): the latency a BMS
   sees per measurement. Reported also per scenario (times the record's length).
 - batched: every evaluation record at once, vectorised over records: the cost of the
   offline tools, divided by the number of real samples.
@@ -14,24 +14,17 @@ Both are printed figures, never asserted: timings on a shared 2-core machine var
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.evaluation.benchmark import Method
-
-
-def _seconds(call, *args) -> float:
-    start = time.perf_counter()
-    call(*args)
-    return time.perf_counter() - start
+from dosoc_ros.evaluation.timing import seconds_per_call
 
 
 def batched_us_per_sample(method: Method, batch: SequenceBatch, repeats: int) -> float:
     """Median over ``repeats`` of the whole-batch wall time, per real sample, in microseconds."""
     samples = int(batch.length.sum())
-    times = [_seconds(method.run, batch) for _ in range(repeats)]
+    times = seconds_per_call(lambda: method.run(batch), repeats, warmup=0)
     return 1e6 * float(np.median(times)) / samples
 
 
@@ -45,8 +38,8 @@ def streaming_us_per_sample(
     for row in range(min(n_records, batch.n_sequences)):
         one = _truncated(batch.take(np.array([row])), max_samples)
         method.stream(_truncated(one, 10))  # warm-up: first calls pay for imports and caches
-        for _ in range(repeats):
-            per_sample.append(_seconds(method.stream, one) / one.n_steps)
+        times = seconds_per_call(lambda one=one: method.stream(one), repeats, warmup=0)
+        per_sample.extend(t / one.n_steps for t in times)
     return 1e6 * float(np.median(per_sample))
 
 

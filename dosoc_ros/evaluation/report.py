@@ -104,7 +104,7 @@ def _header(report: dict, title: str) -> list[str]:
 
 def _targets(report: dict) -> list[str]:
     rows = [[t["target"], t["value"] or DASH, t["status"]] for t in report["targets"]]
-    return ["", "## Targets (issue 3)", "", *table(["Target", "Measured", "Status"], rows)]
+    return ["", "## Targets", "", *table(["Target", "Measured", "Status"], rows)]
 
 
 def _friedman_line(friedman: dict, label: str, unit: str = "scenarios") -> str:

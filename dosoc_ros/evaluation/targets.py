@@ -1,4 +1,4 @@
-"""The issue's targets, checked against a benchmark report: pass, fail, or missing (no DO-EKFRes)."""
+"""Accuracy targets, checked against a benchmark report: pass, fail, or missing (no DO-EKFRes)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def _mean(report: dict, method: str) -> float | None:
 
 
 def synthetic_targets(report: dict) -> list[dict]:
-    """The five synthetic targets of the issue."""
+    """The five synthetic targets."""
     res, do = _mean(report, DO_EKFRES), _mean(report, DO_EKF)
     red = report["table1"]["reductions_pct"].get(DO_EKFRES, {})
     red_ekf, red_do = red.get(EKF), red.get(DO_EKF)
@@ -59,7 +59,7 @@ def synthetic_targets(report: dict) -> list[dict]:
 
 
 def nasa_targets(report: dict) -> list[dict]:
-    """The three NASA LOBO targets of the issue."""
+    """The three NASA LOBO targets."""
     macro = report["table3"]["macro"]
     res = macro.get(DO_EKFRES, {}).get("rmse_mean_pct")
     do = macro.get(DO_EKF, {}).get("rmse_mean_pct")

@@ -7,15 +7,14 @@ lookup and parameter model see realistic, varying inputs.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from dosoc_ros.data.records import Record
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.evaluation.timing import timed
 
-#: Cell counts of the issue: one cell, a pack, a fleet-sized batch.
+#: Cell counts measured: one cell, a pack, a fleet-sized batch.
 CELL_COUNTS = (1, 64, 1024)
 
 
@@ -39,10 +38,12 @@ def us_per_cell_sample(ekf: BatchEkf, inputs: dict[str, np.ndarray]) -> float:
     ekf.start(inputs["soc0"])
     n_steps, n_cells = inputs["current_a"].shape
     cur, volt, temp, dt, soh = (inputs[k] for k in ("current_a", "voltage_v", "temperature_c", "dt_s", "soh"))
-    start = time.perf_counter()
-    for k in range(n_steps):
-        ekf.step(cur[k], volt[k], temp[k], dt[k], soh)
-    return 1e6 * (time.perf_counter() - start) / (n_steps * n_cells)
+
+    def steps() -> None:
+        for k in range(n_steps):
+            ekf.step(cur[k], volt[k], temp[k], dt[k], soh)
+
+    return 1e6 * timed(steps)[1] / (n_steps * n_cells)
 
 
 def measure(

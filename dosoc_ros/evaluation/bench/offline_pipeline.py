@@ -7,17 +7,14 @@ The paper reports 93.5 us per sample for DO-EKFRes.
 
 from __future__ import annotations
 
-import time
-
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation.pipeline import Pipeline
+from dosoc_ros.evaluation.timing import timed
 
 
 def us_per_sample(pipeline: Pipeline, batch: SequenceBatch) -> float:
     """One timed ``Pipeline.run`` over ``batch``, per real sample (us)."""
-    start = time.perf_counter()
-    pipeline.run(batch)
-    return 1e6 * (time.perf_counter() - start) / int(batch.length.sum())
+    return 1e6 * timed(lambda: pipeline.run(batch))[1] / int(batch.length.sum())
 
 
 def measure(pipeline: Pipeline, records: list[Record], repeats: int) -> tuple[list[float], dict]:

@@ -9,16 +9,16 @@ real DO-EKF feature windows of the synthetic scenarios.
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
+from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.paths import display_path
 
-#: Cell counts of the issue.
+#: Cell counts measured: one cell, a pack, a fleet-sized batch.
 CELL_COUNTS = (1, 64, 1024)
 
 
@@ -50,9 +50,7 @@ def feature_windows(pipeline: Pipeline, records: list[Record], window: int, n_wi
 
 def ms_per_step(model: ResidualCorrector, windows: np.ndarray) -> float:
     """One timed ``correct`` call on all ``windows`` (one time step of that many cells), ms."""
-    start = time.perf_counter()
-    model.correct(windows)
-    return 1e3 * (time.perf_counter() - start)
+    return 1e3 * timed(lambda: model.correct(windows))[1]
 
 
 def measure(

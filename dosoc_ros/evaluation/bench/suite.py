@@ -1,6 +1,6 @@
 """Every bench measurement in order, with the settings of a full or a quick run.
 
-A full run uses the issue's sizes (30 validation scenarios, the paper's 160-epoch ``train qr``,
+A full run uses the target sizes (30 validation scenarios, the paper's 160-epoch ``train qr``,
 60 s ROS runs); a quick run shrinks each so the whole bench takes seconds, for CI, which
 checks that every figure is produced, not its value.
 """
@@ -23,7 +23,7 @@ from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.features import N_FEATURES
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.evaluation.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
-from dosoc_ros.evaluation.bench.timing import summary
+from dosoc_ros.evaluation.timing import summary
 from dosoc_ros.paths import params_dir
 
 #: Cells of the pack whose latency is measured.

@@ -1,4 +1,4 @@
-"""The issue's targets and the paper's figures, checked against a bench result.
+"""The project's speed targets and the paper's figures, checked against a bench result.
 
 Each target names a figure by its path in the result's ``figures`` and a limit; the status
 is ``pass``, ``miss`` or ``missing`` (the figure was not produced), with the ratio to the

@@ -7,18 +7,15 @@ on the 96 training scenarios with the 24 internal-validation scenarios for selec
 
 from __future__ import annotations
 
-import time
-
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.synthetic import SyntheticSplit
+from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.training.optimise_qr import AdamSettings, optimise_qr
 
 
 def seconds_once(profile: CellProfile, split: SyntheticSplit, settings: AdamSettings) -> tuple[float, dict]:
     """One timed optimisation: wall seconds, and the epochs and validation RMSE it reached."""
-    start = time.perf_counter()
-    result = optimise_qr(profile, split.train, split.internal_val, settings=settings)
-    seconds = time.perf_counter() - start
+    result, seconds = timed(lambda: optimise_qr(profile, split.train, split.internal_val, settings=settings))
     return seconds, {"epochs": result.epochs, "best_epoch": result.best_epoch, "val_rmse": result.val_rmse}
 
 

@@ -1,11 +1,21 @@
-"""Summaries of repeated timings: median and spread, the form every bench figure takes."""
+"""The one timing helper of the benchmarks and the bench: timed calls, and summaries of repeats."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
+
+
+def timed(call: Callable[[], T]) -> tuple[T, float]:
+    """The result of ``call()`` and its wall time in seconds."""
+    start = time.perf_counter()
+    result = call()
+    return result, time.perf_counter() - start
 
 
 def summary(values: Sequence[float]) -> dict:
@@ -33,9 +43,4 @@ def seconds_per_call(call: Callable[[], object], repeats: int, warmup: int = 1) 
     """Wall time of ``repeats`` calls of ``call`` after ``warmup`` untimed ones (caches, imports)."""
     for _ in range(warmup):
         call()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return times
+    return [timed(call)[1] for _ in range(repeats)]
