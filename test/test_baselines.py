@@ -9,9 +9,8 @@ import pytest
 
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation import metrics
+from dosoc_ros.estimation import estimator, metrics
 from dosoc_ros.estimation.baselines.mi_elm import MEASUREMENT_FEATURES, MiElm, measurement_features
-from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.baselines.sage_husa import SageHusaEkf, SageHusaSettings
 from dosoc_ros.estimation.ekf import BatchEkf, run_ekf
 from dosoc_ros.estimation.features import FEATURE_NAMES, compute_features

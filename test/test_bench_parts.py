@@ -11,7 +11,7 @@ from dosoc_ros.evaluation.bench.report import markdown, targets_table
 from dosoc_ros.evaluation.bench.stream_data import load_stream, pack_stream, save_stream
 from dosoc_ros.evaluation.bench.suite import latency_figure
 from dosoc_ros.evaluation.bench.targets import Target, check_all, lookup
-from dosoc_ros.evaluation.bench.timing import scaled, summary
+from dosoc_ros.evaluation.timing import scaled, summary
 
 
 def test_summary_is_median_quartiles_and_range():
