@@ -1,31 +1,26 @@
-"""One door: ``dosoc estimate`` on ``dosoc data nasa``'s export against the offline benchmark.
+"""One door: ``dosoc estimate`` on ``dosoc data nasa``'s export gives ``dosoc benchmark nasa``'s figures.
 
 A few cycles of one NASA cell are exported and estimated with the LOBO fold that never saw
-that cell (``params/nasa/folds/<CELL>/``), and compared with the pipeline ``dosoc benchmark
-nasa`` builds for that fold, run on the records it evaluates. The export carries everything
-of those records but one thing: the SOH. The benchmark's records take the causal SOH from
-the dataset's measured capacity of the previous cycle; the CSV reader (like a live stream)
-takes it from the charge discharged in the previous cycle, and drops the rests whenever a
-``soh`` column is given. So the CLI equals the benchmark on a cell's first cycle (both use
-the profile's SOH prior) and, on every cycle, the offline pipeline given the reader's SOH.
+that cell (``params/nasa/folds/<CELL>/``), and compared with the pipeline the benchmark
+builds for that fold, run on the records it evaluates. The export carries every field of
+those records: samples, reference SOC, known start, the SOH (the dataset's measured capacity
+of the previous cycle; empty on the first, so the profile's SOH prior applies) and, through
+absolute time, the rest before each cycle that the SOH forecast uses.
 """
 
 from __future__ import annotations
 
 import csv
-import dataclasses
-import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dosoc_ros.cell.profile import CellProfile
-from dosoc_ros.cell.soh import causal_soh, discharged_ah
 from dosoc_ros.cli import main
 from dosoc_ros.data import nasa
 from dosoc_ros.data.csv_table import read_table, split_records
-from dosoc_ros.data.records import Record, SequenceBatch, sample_intervals
+from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation import metrics
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
@@ -87,15 +82,6 @@ def _offline_rmse(pipeline: Pipeline, records: list[Record]) -> np.ndarray:
     return metrics.per_sequence(batch, pipeline.run(batch).soc)
 
 
-def _reader_soh(records: list[Record], capacity_ah: float) -> list[Record]:
-    """The records with the SOH the CSV reader gives them: the previous cycle's discharged charge."""
-    out = [records[0]]
-    for previous, record in itertools.pairwise(records):
-        charge_ah = float(discharged_ah(previous.current_a, sample_intervals(previous.time_s)))
-        out.append(dataclasses.replace(record, soh=causal_soh(charge_ah, capacity_ah)))
-    return out
-
-
 def test_export_reads_back_as_the_benchmark_records(export, benchmark_records, pipeline):
     """Samples, reference, known start, rest and first-record flag all come through the CSV."""
     recs = split_records(read_table(export), pipeline.profile.capacity_ah)
@@ -115,19 +101,9 @@ def test_export_reads_back_as_the_benchmark_records(export, benchmark_records, p
             assert got.rest_before_s == pytest.approx(want.rest_before_s, abs=1e-5)
 
 
-def test_estimate_equals_the_offline_pipeline_given_the_readers_soh(cli_rmse, benchmark_records, pipeline):
-    aligned = _reader_soh(benchmark_records, pipeline.profile.capacity_ah)
-    np.testing.assert_allclose(cli_rmse, _offline_rmse(pipeline, aligned), rtol=0, atol=RMSE_ATOL)
-
-
 def test_estimate_equals_the_benchmark_on_a_cells_first_cycle(cli_rmse, benchmark_records, pipeline):
     assert cli_rmse[0] == pytest.approx(_offline_rmse(pipeline, benchmark_records)[0], abs=RMSE_ATOL)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the CSV reader's causal SOH is the previous cycle's discharged charge, the NASA "
-    "loader's the dataset's measured capacity; with a soh column the reader drops the rests",
-)
 def test_estimate_equals_the_benchmark_on_every_cycle(cli_rmse, benchmark_records, pipeline):
     np.testing.assert_allclose(cli_rmse, _offline_rmse(pipeline, benchmark_records), rtol=0, atol=RMSE_ATOL)

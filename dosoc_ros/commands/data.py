@@ -7,9 +7,9 @@ written exactly (shortest round-trip form), so absolute times keep their millise
 
 - NASA: ``time_s`` is absolute (seconds since the epoch: each cycle's start stamp plus the
   time within it), so the reader recovers the rest between cycles that a profile's SOH
-  forecast uses. There is no ``soh`` column: the reader takes an ``soh`` column as final
-  and would drop the rests; without it, it applies the causal rule (the charge discharged
-  in the previous cycle over the profile's capacity), as for any other log.
+  forecast uses, and ``soh`` is the dataset's measured capacity of the previous cycle over
+  the nominal 2.0 Ah (empty on a cell's first cycle), the SOH the NASA benchmark uses, so
+  ``dosoc estimate`` on the export gives the benchmark's figures.
 - Panasonic: each file keeps its own ``time_s`` (the files are separate tests) and has
   ``soh = 1`` (the reference SOC counts against the nominal 2.9 Ah); without the column the
   reader would take the previous file's charge as this one's capacity.
@@ -140,7 +140,7 @@ def export_nasa(args: argparse.Namespace) -> int:
     wanted = parse_range(args.cycles, len(cycles))
     records = [cycles[i - 1] for i in wanted]
     times = [nasa.absolute_time_s(r) for r in records]
-    write_table(args.output, record_columns(records, list(wanted), time_s=times, soh=False))
+    write_table(args.output, record_columns(records, list(wanted), time_s=times))
     print(f"dosoc data: {len(records)} cycle(s) of {args.cell} -> {args.output}")
     return 0
 

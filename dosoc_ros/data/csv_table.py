@@ -139,9 +139,8 @@ def split_records(
         time_s = cols["time_s"][keep]
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
-        soh = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
-        measured = table.has("soh") or soh_was_measured(discharged_prev_ah)
-        rest_s = _rest_before_s(table, time_s[0], previous_end_s)
+        soh, measured = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
+        rest_s = _rest_before_s(time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
         previous_end_s = float(time_s[-1])
@@ -167,20 +166,24 @@ def split_records(
 
 def _record_soh(
     table: MeasurementTable, keep: np.ndarray, discharged_prev_ah: float | None, capacity_ah: float
-) -> float:
+) -> tuple[float, bool]:
+    """A record's SOH and whether it was measured: its ``soh`` value, else the causal rule.
+
+    A record whose ``soh`` fields are all empty (a cell's first cycle, whose capacity nobody
+    measured yet) takes the causal rule, which marks a first record as a placeholder.
+    """
     if table.has("soh"):
         value = _first_finite(table.columns["soh"][keep])
-        if value is None or value <= 0.0:
-            raise FileFormatError(
-                f"input {table.path}: column soh must hold a positive number in every record"
-            )
-        return value
-    return causal_soh(discharged_prev_ah, capacity_ah)
+        if value is not None:
+            if value <= 0.0:
+                raise FileFormatError(f"input {table.path}: column soh must be positive, got {value}")
+            return value, True
+    return causal_soh(discharged_prev_ah, capacity_ah), soh_was_measured(discharged_prev_ah)
 
 
-def _rest_before_s(table: MeasurementTable, start_s: float, previous_end_s: float | None) -> float | None:
-    """The rest since the previous cycle of the file, if the SOH is causal and time runs on."""
-    if table.has("soh") or previous_end_s is None or start_s < previous_end_s:
+def _rest_before_s(start_s: float, previous_end_s: float | None) -> float | None:
+    """The rest since the previous cycle of the file, where time runs on from one to the next."""
+    if previous_end_s is None or start_s < previous_end_s:
         return None
     return float(start_s - previous_end_s)
 
