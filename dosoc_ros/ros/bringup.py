@@ -16,8 +16,10 @@ its threads waiting on each other in ``wait_for_ready_callbacks``):
 When the bag is played and every answer is in, the recorder closes its bag; the report is
 computed from that recorded bag (so it also proves the recording): SOC of each estimator
 matched to the reference SOC by header stamp, RMSE over all samples and the mean of the
-per-cycle RMSEs (cycles split where stamps jump by more than ``CYCLE_GAP_S``), and a PNG of
-the SOC traces. Arguments before ``--ros-args`` are this program's; the rest go to ROS.
+per-cycle RMSEs, and a PNG of the SOC traces (:mod:`dosoc_ros.estimation.soc_report`).
+Arguments before ``--ros-args`` are this program's; the rest go to ROS. Exit status: 0 for a
+complete run, 1 for a run stopped early (a signal, or the timeout), 2 when a file or
+argument keeps it from starting (argparse's usage status).
 """
 
 from __future__ import annotations
@@ -29,7 +31,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import (
@@ -41,18 +42,16 @@ from rclpy.executors import (
 from rclpy.parameter import Parameter
 
 from dosoc_ros import bag
-from dosoc_ros.estimation.metrics import rmse
-from dosoc_ros.files import FileFormatError, atomic_write_bytes
+from dosoc_ros.estimation.soc_report import make_report, plot_report
 from dosoc_ros.paths import resolve
-from dosoc_ros.ros import topics
+from dosoc_ros.ros import messages, topics
 from dosoc_ros.ros.bag_player_node import BagPlayerNode
 from dosoc_ros.ros.ekf_node import EkfNode
+from dosoc_ros.ros.node_main import STARTUP_ERRORS
 from dosoc_ros.ros.recorder_node import RecorderNode
 from dosoc_ros.ros.residual_node import ResidualNode
 
 THETA0_NAMESPACE = "/theta0"
-#: A stamp gap longer than this separates two discharge cycles in the report.
-CYCLE_GAP_S = 600.0
 #: Estimators in the report: label -> topic whose ``percentage`` is the SOC.
 ESTIMATORS = {
     "EKF (theta0)": f"{THETA0_NAMESPACE}/{topics.EKF_STATE}",
@@ -196,87 +195,13 @@ def run_pipeline(pipe: Pipeline, executor: Executor, timeout_s: float, quiet: bo
     return complete()
 
 
-def _stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-
-
-def soc_traces(record: Path) -> dict[str, dict[int, float]]:
+def soc_traces(record: Path) -> tuple[dict[int, float], dict[str, dict[int, float]]]:
     """``percentage`` by header stamp of the truth and of every estimator in a recorded run."""
-    traces: dict[str, dict[int, float]] = {TRUTH: {}, **{t: {} for t in ESTIMATORS.values()}}
-    for message in bag.read_messages(record, topics=traces):
+    by_topic: dict[str, dict[int, float]] = {TRUTH: {}, **{t: {} for t in ESTIMATORS.values()}}
+    for message in bag.read_messages(record, topics=by_topic):
         msg = bag.deserialize(message)
-        traces[message.topic][_stamp_ns(msg)] = float(msg.percentage)
-    return traces
-
-
-@dataclass(frozen=True)
-class Report:
-    """Matched samples and the RMSE of each estimator against the reference SOC."""
-
-    stamps_ns: np.ndarray
-    truth: np.ndarray
-    estimates: dict[str, np.ndarray]
-    cycles: list[np.ndarray]
-
-    def rmse(self, label: str) -> float:
-        return rmse(self.estimates[label], self.truth)
-
-    def mean_cycle_rmse(self, label: str) -> float:
-        return float(np.mean([rmse(self.estimates[label][c], self.truth[c]) for c in self.cycles]))
-
-    def table(self) -> str:
-        lines = [f"{'estimator':<14} {'RMSE %':>8} {'mean per-cycle RMSE %':>22}"]
-        for label in self.estimates:
-            lines.append(
-                f"{label:<14} {100 * self.rmse(label):8.3f} {100 * self.mean_cycle_rmse(label):22.3f}"
-            )
-        return "\n".join(lines)
-
-
-def make_report(traces: dict[str, dict[int, float]]) -> Report:
-    """Samples that the truth and every estimator have, in stamp order, split into cycles."""
-    common = set(traces[TRUTH])
-    for label_topic in ESTIMATORS.values():
-        common &= set(traces[label_topic])
-    if not common:
-        raise FileFormatError("the recorded run holds no sample with the truth and every estimate")
-    stamps = np.array(sorted(common), dtype=np.int64)
-    truth = np.array([traces[TRUTH][s] for s in stamps])
-    estimates = {label: np.array([traces[topic][s] for s in stamps]) for label, topic in ESTIMATORS.items()}
-    breaks = np.flatnonzero(np.diff(stamps) > CYCLE_GAP_S * 1e9) + 1
-    cycles = np.split(np.arange(len(stamps)), breaks)
-    return Report(stamps, truth, estimates, cycles)
-
-
-def plot_report(report: Report, path: Path, title: str) -> Path:
-    """SOC traces against discharge time (cycles placed end to end), as a PNG written atomically."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    elapsed_h = np.zeros(len(report.stamps_ns))
-    offset = 0.0
-    for cycle in report.cycles:
-        t = (report.stamps_ns[cycle] - report.stamps_ns[cycle[0]]) / 3.6e12
-        elapsed_h[cycle] = offset + t
-        offset += t[-1] + 0.05
-    fig, ax = plt.subplots(figsize=(12, 4.5), dpi=110)
-    ax.plot(elapsed_h, 100 * report.truth, color="black", lw=1.6, label="reference (Coulomb counting)")
-    for label, soc in report.estimates.items():
-        ax.plot(elapsed_h, 100 * soc, lw=0.9, label=f"{label}: RMSE {100 * report.rmse(label):.2f} %")
-    ax.set_xlabel("discharge time, cycles end to end (h)")
-    ax.set_ylabel("SOC (%)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+        by_topic[message.topic][messages.stamp_to_ns(msg.header.stamp)] = float(msg.percentage)
+    return by_topic[TRUTH], {label: by_topic[topic] for label, topic in ESTIMATORS.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -285,20 +210,29 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv[:split])
     record = Path(args.record or f"out/bringup_{_dt.datetime.now():%Y_%m_%d-%H_%M_%S}")
     context = Context()
-    rclpy.init(args=["bringup", *argv[split:]], context=context)
+    try:
+        rclpy.init(args=["bringup", *argv[split:]], context=context)
+    except Exception as exc:  # unparsable --ros-args: rcl says why
+        print(f"bringup: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     pipe = None
     executor = None
+    finished = False
     try:
         executor = make_executor(args.threads, context)
         pipe = start_nodes(args, context, record)
         for node in [*pipe.nodes, pipe.recorder]:
             executor.add_node(node)
         finished = run_pipeline(pipe, executor, args.timeout_s, args.quiet)
-    except (FileFormatError, OSError, ValueError) as exc:
-        print(f"bringup: error: {exc}", file=sys.stderr)
-        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        finished = False
+        pass
+    except STARTUP_ERRORS as exc:
+        if context.ok():
+            print(f"bringup: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+    except Exception:
+        if context.ok():
+            raise  # else a signal shut the context down mid-spin: the run stops as on Ctrl-C
     finally:
         if pipe is not None:
             for node in [pipe.player, *pipe.nodes, pipe.recorder]:
@@ -310,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bringup: stopped before the end; the run so far is in {record}", file=sys.stderr)
         if not record.exists():
             return 1
-    report = make_report(soc_traces(record))
+    report = make_report(*soc_traces(record))
     partial = "" if finished else " (partial run: only the samples every estimator answered)"
     print(f"bringup: {len(report.stamps_ns)} samples in {len(report.cycles)} cycle(s) of {args.bag}{partial}")
     print(report.table())

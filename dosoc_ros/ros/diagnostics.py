@@ -18,7 +18,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
 
 
 def _text(value: object) -> str:
@@ -46,11 +45,6 @@ def make_array(stamp: Time, statuses: list[DiagnosticStatus]) -> DiagnosticArray
     msg.header.stamp = stamp
     msg.status = statuses
     return msg
-
-
-def worst(levels: list[bytes]) -> bytes:
-    """The most severe of some levels (OK when empty)."""
-    return max(levels, default=OK)
 
 
 @dataclass

@@ -10,7 +10,7 @@ cells carry the pack current (series string). Arrays returned here always have o
 per cell, so the nodes stay vectorised over cells. Fields a source does not measure are NaN.
 
 Stamps travel as integer nanoseconds inside the nodes, so intervals between samples are
-exact; :func:`stamp_to_seconds` is for screening and display only.
+exact.
 """
 
 from __future__ import annotations
@@ -46,11 +46,6 @@ def ns_to_stamp(stamp_ns: int) -> Time:
     """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
-
-
-def stamp_to_seconds(stamp: Time) -> float:
-    """A stamp as float seconds (sub-microsecond resolution is lost at epoch times)."""
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def seconds_to_ns(time_s: float) -> int:
@@ -236,7 +231,6 @@ EKF_COLUMNS = (
     "soc_max",
 )
 EKF_ROW_LABEL = "cell"
-EKF_COLUMN_LABEL = ",".join(EKF_COLUMNS)
 
 #: Columns of ``battery/cell_soc`` (the residual node's per-cell companion of ``battery/state``),
 #: one row per cell, same stamp as the ``battery/state`` message it accompanies.

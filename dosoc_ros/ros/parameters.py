@@ -3,7 +3,8 @@
 Each node lists its parameters as :class:`ParamSpec` entries. :func:`declare_parameters`
 registers one validation callback (so a bad value from a params file, ``-p`` or ``ros2
 param set`` is rejected with its reason, also at declaration) and declares every parameter
-with its description, range and read-only flag.
+with its description, range and read-only flag. The same lists make README's parameter
+tables (``test/ros/parameter_docs.py``).
 """
 
 from __future__ import annotations
@@ -15,13 +16,19 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+Value = bool | int | float | str | tuple[str, ...]
+
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: default (its type is the parameter's type), description and limits."""
+    """One parameter: default (its type is the parameter's type), description and limits.
+
+    A tuple default is a string array; an empty one is declared typed but unset, and reads
+    as an empty list.
+    """
 
     name: str
-    default: bool | int | float | str
+    default: Value
     description: str
     read_only: bool = True
     low: float | None = None
@@ -41,6 +48,12 @@ class ParamSpec:
             elif isinstance(self.default, int) and not isinstance(self.default, bool):
                 desc.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
         return desc
+
+    def declared_value(self) -> object:
+        """What ``declare_parameter`` gets: the default, a list, or the array type when empty."""
+        if isinstance(self.default, tuple):
+            return list(self.default) if self.default else Parameter.Type.STRING_ARRAY
+        return self.default
 
     def problem(self, value: object) -> str | None:
         """Why ``value`` is not acceptable, or ``None``."""
@@ -65,38 +78,10 @@ def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict[str, object]:
 
     node.add_on_set_parameters_callback(validate)
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
-    return {s.name: node.get_parameter(s.name).value for s in specs}
+        node.declare_parameter(spec.name, spec.declared_value(), spec.descriptor())
+    return {s.name: _value(node, s) for s in specs}
 
 
-def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """The ``main()`` of every node: init, construct, spin until Ctrl-C or SIGTERM, clean up.
-
-    A node that refuses to start (a bad file or parameter) prints why and returns 1.
-    """
-    import sys
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # unparsable --ros-args: say why, exit non-zero
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    node = None
-    try:
-        node = node_factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as exc:  # refused to start: say why, exit non-zero
-        if node is not None:
-            raise
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def _value(node: Node, spec: ParamSpec) -> object:
+    value = node.get_parameter_or(spec.name).value
+    return [] if value is None and isinstance(spec.default, tuple) else value

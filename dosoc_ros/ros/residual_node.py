@@ -20,54 +20,22 @@ for a bad model). The node never dies on a bad model or message.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
 from dosoc_ros.estimation.ekf import EkfOutput
-from dosoc_ros.estimation.features import N_FEATURES
 from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector
+from dosoc_ros.estimation.residual_loading import gate_note, load_checked_residual
 from dosoc_ros.paths import resolve
-from dosoc_ros.ros import diagnostics, messages, qos, topics
-from dosoc_ros.ros.parameters import ParamSpec, declare_parameters, run_node
+from dosoc_ros.ros import diagnostics, messages, node_parameters, qos, residual_outputs, topics
+from dosoc_ros.ros.node_main import run_node
+from dosoc_ros.ros.parameters import declare_parameters
 
-PARAMETERS = [
-    ParamSpec(
-        "model_file",
-        "params/nasa/residual.pt",
-        "TorchScript residual model (dosoc train residual); empty: publish the DO-EKF SOC",
-    ),
-    ParamSpec(
-        "end_of_life_soh", 0.7, "power_supply_health DEAD below this SOH (capacity fade)", low=0.0, high=1.0
-    ),
-    ParamSpec(
-        "overheat_c", 60.0, "power_supply_health OVERHEAT above this temperature, degC", low=-50.0, high=200.0
-    ),
-    ParamSpec(
-        "cold_c", -20.0, "power_supply_health COLD below this temperature, degC", low=-100.0, high=100.0
-    ),
-    ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.01, high=3600.0),
-    ParamSpec("frame_id", "", "header.frame_id of battery/state (empty: none)"),
-]
-
-
-def load_model(path: str) -> tuple[ResidualCorrector | None, str | None]:
-    """The residual model at ``path``, or ``None`` and the reason it cannot be used.
-
-    A model is accepted only if it corrects a window of zeros to a finite number, so a file
-    that loads but does not fit the 14 features is refused here, not at the first sample.
-    """
-    try:
-        from dosoc_ros.estimation.residual import load_residual  # torch only when a model is used
-
-        model = load_residual(str(path))
-        probe = np.asarray(model.correct(np.zeros((1, int(model.window), N_FEATURES))), dtype=np.float64)
-    except Exception as exc:  # any failure to load or run means: fall back, say why
-        return None, f"residual model {path}: {type(exc).__name__}: {exc}"
-    if probe.shape != (1,) or not np.all(np.isfinite(probe)):
-        return None, f"residual model {path}: a zero window gives {probe!r}, expected one finite number"
-    return model, None
+PARAMETERS = node_parameters.RESIDUAL_NODE
 
 
 class ResidualNode(Node):
@@ -75,21 +43,17 @@ class ResidualNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("residual_node", **kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
+        self.params = p = declare_parameters(self, PARAMETERS)
+        self.limits = residual_outputs.HealthLimits(p["overheat_c"], p["cold_c"], p["end_of_life_soh"])
         self.model: ResidualCorrector | None = None
         self.model_error: str | None = None
-        self.model_path = str(resolve(self.params["model_file"])) if self.params["model_file"] else ""
+        self.model_path = str(resolve(p["model_file"])) if p["model_file"] else ""
         if self.model_path:
-            self.model, self.model_error = load_model(self.model_path)
+            self.model, self.model_error = load_checked_residual(self.model_path)
         if self.model_error:
             self.get_logger().error(f"{self.model_error}; publishing the DO-EKF SOC")
-        gate = getattr(self.model, "metadata", {}).get("training", {}).get("validation_gate", {})
-        if gate.get("kept") is False:
-            self.get_logger().warning(
-                f"residual model {self.model_path} corrects nothing: its training found no consistent "
-                f"validation gain ({100 * gate['validation_gain']:.2f} %, "
-                f"Wilcoxon p {gate['wilcoxon_p']:.3g}), so battery/state equals the DO-EKF SOC"
-            )
+        if note := gate_note(self.model, self.model_path):
+            self.get_logger().warning(note)
         self.windows: FeatureWindow | None = None
         self.record_index: np.ndarray | None = None
         self.counters = diagnostics.StreamCounters()
@@ -132,8 +96,10 @@ class ResidualNode(Node):
         soc = np.clip(cols["soc"] + correction, cols["soc_min"], cols["soc_max"])
         for ok in active:
             self.counters.count(bool(ok), "not accepted by the EKF node")
-        self.state_pub.publish(self._state_msg(cols, soc, active))
-        self.cell_soc_pub.publish(self._cell_soc_msg(cols, soc, correction, full))
+        self.state_pub.publish(
+            residual_outputs.state_msg(cols, soc, active, self.limits, self.params["frame_id"])
+        )
+        self.cell_soc_pub.publish(residual_outputs.cell_soc_msg(cols, soc, correction, full))
 
     def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ekf = EkfOutput(*(cols[f] for f in EkfOutput.__dataclass_fields__))
@@ -157,54 +123,6 @@ class ResidualNode(Node):
         self.last_window_fill = int(self.windows.filled.min())
         self.corrected += int(np.sum(full & active)) if self.model is not None else 0
         return correction, full & (self.model is not None)
-
-    @staticmethod
-    def _cell_soc_msg(
-        cols: dict[str, np.ndarray], soc: np.ndarray, correction: np.ndarray, full: np.ndarray
-    ) -> Float64MultiArray:
-        """Every cell's SOC (and what it is made of) with the stamp of ``battery/state``."""
-        columns = {
-            "stamp_sec": cols["stamp_sec"],
-            "stamp_nanosec": cols["stamp_nanosec"],
-            "record_index": cols["record_index"],
-            "accepted": cols["accepted"],
-            "soc": soc,
-            "soc_ekf": cols["soc"],
-            "correction": correction,
-            "window_full": full.astype(np.float64),
-            "soh": cols["soh"],
-            "capacity_ah": cols["capacity_ah"],
-        }
-        return messages.table_msg(columns, messages.CELL_SOC_COLUMNS)
-
-    def _health(self, soh: float, temperature_c: float) -> int:
-        if temperature_c > self.params["overheat_c"]:
-            return BatteryState.POWER_SUPPLY_HEALTH_OVERHEAT
-        if temperature_c < self.params["cold_c"]:
-            return BatteryState.POWER_SUPPLY_HEALTH_COLD
-        if soh < self.params["end_of_life_soh"]:
-            return BatteryState.POWER_SUPPLY_HEALTH_DEAD
-        return BatteryState.POWER_SUPPLY_HEALTH_GOOD
-
-    def _state_msg(self, cols: dict[str, np.ndarray], soc: np.ndarray, active: np.ndarray) -> BatteryState:
-        """Pack view: the lowest SOC of the accepted cells; per-cell values in cell_voltage[]."""
-        idx = np.flatnonzero(active) if active.any() else np.arange(len(soc))
-        cell = int(idx[np.argmin(soc[idx])])
-        msg = messages.state_msg(
-            messages.stamp_from_columns(cols, cell),
-            float(soc[cell]),
-            float(cols["current_a"][cell]),
-            float(np.sum(cols["voltage_v"])),
-            float(np.max(cols["temperature_c"])),
-            float(cols["capacity_ah"][cell]),
-            float(cols["design_capacity_ah"][cell]),
-            self._health(float(np.min(cols["soh"])), float(np.max(cols["temperature_c"]))),
-            frame_id=self.params["frame_id"],
-        )
-        if len(soc) > 1:
-            msg.cell_voltage = [float(v) for v in cols["voltage_v"]]
-            msg.cell_temperature = [float(t) for t in cols["temperature_c"]]
-        return msg
 
     def diagnostic_status(self) -> diagnostics.DiagnosticStatus:
         """Model status, window fill and rates."""
@@ -244,8 +162,8 @@ class ResidualNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(ResidualNode, args)
+    return run_node("residual_node", ResidualNode, args)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -150,7 +150,7 @@ def test_gaps_are_clipped_and_long_rests_start_a_record_with_causal_soh(ros_cont
     causal_soh = np.sum(np.maximum(current, 0.0) * dt) / 3600.0 / 2.0
     rest_ns = messages.stamp_to_ns(second[0].header.stamp) - messages.stamp_to_ns(gap.header.stamp)
     rest_s = rest_ns / 1e9  # from the last accepted sample to the new record
-    profile = rig.ekf.stream.groups[0][1].pipeline.profile
+    profile = rig.ekf.stream.pipeline.profile  # the one cell of this node has the profile of cell_file
     expected_soh = profile.forecast_soh(causal_soh, rest_s)  # the profile's SOH forecast over the rest
     assert out[21]["soh"][0] == pytest.approx(float(expected_soh), rel=1e-12)
     assert out[0]["soh"][0] == profile.soh_prior  # a first record: nothing measured yet

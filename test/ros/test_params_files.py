@@ -3,16 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from node_helpers import REPO
+from node_helpers import REPO, node_parameters
 
-from dosoc_ros.ros import cell_sim_node, ekf_node, residual_node
-from dosoc_ros.ros.params_file import node_parameters
+from dosoc_ros.ros.node_parameters import BY_NODE
 
-SPECS = {
-    "cell_sim_node": cell_sim_node.PARAMETERS,
-    "ekf_node": ekf_node.PARAMETERS,
-    "residual_node": residual_node.PARAMETERS,
-}
+SPECS = {node: BY_NODE[node] for node in ("cell_sim_node", "ekf_node", "residual_node")}
 
 
 @pytest.mark.parametrize("params_file", ["nasa.params.yaml", "synthetic.params.yaml"])

@@ -16,10 +16,10 @@ from sensor_msgs.msg import BatteryState
 
 from dosoc_ros import bag
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.ros.bag_player_node import BagPlayerNode, playback_offsets_ns
+from dosoc_ros.ros.bag_player_node import BagPlayerNode
+from dosoc_ros.ros.bag_qos import offered_qos
 from dosoc_ros.ros.messages import measurement_to_msg
 from dosoc_ros.ros.qos import stream_qos
-from dosoc_ros.ros.recorder_node import offered_qos
 
 pytestmark = pytest.mark.ros
 T0_NS = 1_207_149_941_593_000_000
@@ -89,12 +89,6 @@ def play(ctx, node: BagPlayerNode, listener: Listener, timeout_s: float = 30.0, 
     assert node.finished.done()
 
 
-def test_offsets_shorten_long_gaps_only():
-    times = [0, 10**9, 2 * 10**9, 3602 * 10**9, 3603 * 10**9]
-    assert playback_offsets_ns(times, 0.0).tolist() == [0, 10**9, 2 * 10**9, 3602 * 10**9, 3603 * 10**9]
-    assert playback_offsets_ns(times, 5.0).tolist() == [0, 10**9, 2 * 10**9, 7 * 10**9, 8 * 10**9]
-
-
 def test_timed_playback_follows_the_recorded_spacing_over_the_rate(ros_context, tmp_path):
     path = make_bag(tmp_path / "b", n=16, spacing_s=0.5)
     node = player(ros_context, path, rate=5.0, wait_for_subscribers=1)
@@ -136,8 +130,10 @@ def test_keep_up_on_acknowledgements_delivers_everything(ros_context, tmp_path):
 
 def test_bad_parameters_are_refused_with_a_reason(ros_context, tmp_path):
     path = make_bag(tmp_path / "b", n=3, spacing_s=1.0)
-    with pytest.raises(FileFormatError, match="pace"):
+    with pytest.raises(InvalidParameterValueException, match="must be one of"):
         player(ros_context, path, pace="fast")
+    with pytest.raises(InvalidParameterValueException, match="bag is required"):
+        BagPlayerNode(context=ros_context)
     with pytest.raises(FileFormatError, match="no metadata"):
         player(ros_context, tmp_path / "missing")
     with pytest.raises(InvalidParameterValueException, match="rate"):

@@ -1,0 +1,110 @@
+"""What the EKF node publishes, built from one filter step: output table, pack state, status.
+
+``battery/ekf/output`` carries every cell's row (:data:`~dosoc_ros.ros.messages.EKF_COLUMNS`)
+so the residual node needs no second subscription; ``battery/ekf/state`` is the pack view,
+the lowest SOC of the accepted cells, because a series string is empty when its weakest
+cell is.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float64MultiArray
+
+from dosoc_ros.data.cell_sync import PackSample
+from dosoc_ros.estimation.stream import StreamStep
+from dosoc_ros.ros import diagnostics, messages
+from dosoc_ros.units import NS_PER_S
+
+
+def output_msg(
+    meas: messages.Measurement,
+    step: StreamStep,
+    capacity_ah: np.ndarray,
+    design_capacity_ah: np.ndarray,
+    soc_bounds: tuple[float, float],
+) -> Float64MultiArray:
+    """The ``battery/ekf/output`` table of one step, one row per cell."""
+    n = meas.n_cells
+    sec, nanosec = divmod(meas.stamp_ns, NS_PER_S)
+    ekf = step.ekf
+    columns = {
+        "stamp_sec": np.full(n, sec),
+        "stamp_nanosec": np.full(n, nanosec),
+        "record_index": step.record_index,
+        "accepted": step.accepted.astype(np.float64),
+        "soc": ekf.soc,
+        "soc_std": ekf.soc_std,
+        "vrc_v": ekf.vrc_v,
+        "voltage_pred_v": ekf.voltage_pred_v,
+        "innovation_v": ekf.innovation_v,
+        "innovation_var_v2": ekf.innovation_var_v2,
+        "soh": step.soh,
+        "voltage_v": meas.voltage_v,
+        "current_a": meas.current_a,
+        "temperature_c": meas.temperature_c,
+        "dt_s": step.dt_s,
+        "capacity_ah": capacity_ah,
+        "design_capacity_ah": design_capacity_ah,
+        "soc_min": np.full(n, soc_bounds[0]),
+        "soc_max": np.full(n, soc_bounds[1]),
+    }
+    return messages.ekf_output_msg(columns)
+
+
+def pack_state_msg(
+    meas: messages.Measurement,
+    step: StreamStep,
+    capacity_ah: np.ndarray,
+    design_capacity_ah: np.ndarray,
+    frame_id: str,
+) -> BatteryState:
+    """``battery/ekf/state``: the lowest SOC of the accepted cells, cell arrays kept for a pack."""
+    idx = np.flatnonzero(step.accepted)
+    cell = int(idx[np.argmin(step.ekf.soc[idx])])
+    out = messages.state_msg(
+        messages.ns_to_stamp(meas.stamp_ns),
+        float(step.ekf.soc[cell]),
+        float(meas.current_a[cell]),
+        meas.pack_voltage_v,
+        meas.pack_temperature_c,
+        float(capacity_ah[cell]),
+        float(design_capacity_ah[cell]),
+        frame_id=frame_id,
+    )
+    if meas.n_cells > 1:
+        out.cell_voltage = meas.voltage_v.tolist()
+        out.cell_temperature = meas.temperature_c.tolist()
+    return out
+
+
+def pack_measurement(sample: PackSample) -> messages.Measurement:
+    """A stamp's per-cell samples as one measurement: string voltage = sum, temperature = hottest."""
+    present = sample.present
+    return messages.Measurement(
+        sample.stamp_ns,
+        sample.current_a,
+        sample.voltage_v,
+        sample.temperature_c,
+        sample.full,
+        float(np.sum(sample.voltage_v[present])),
+        float(np.max(sample.temperature_c[present])),
+    )
+
+
+def filter_verdict(
+    counters: diagnostics.StreamCounters, nis_warn: float, state_valid: bool
+) -> tuple[bytes, str]:
+    """Level and message of the filter's status: WARN on rejections or a high NIS, ERROR when
+    the state became invalid (the next sample restarts the record)."""
+    if not state_valid:
+        return diagnostics.ERROR, "filter state invalid (restarting at next sample)"
+    if counters.rejected_in_period:
+        return diagnostics.WARN, f"{counters.rejected_in_period} sample(s) rejected this period"
+    nis_mean = counters.nis_mean
+    if math.isfinite(nis_mean) and nis_mean > nis_warn:
+        return diagnostics.WARN, f"mean NIS {nis_mean:.3g} above nis_warn"
+    return diagnostics.OK, "filtering" if counters.accepted else "waiting for measurements"

@@ -1,0 +1,77 @@
+"""The ``main()`` of every node executable: start, spin, shut down, one exit-code convention.
+
+Exit 0 when the node ends by itself or on SIGINT or SIGTERM; exit 1 with one line on stderr
+naming the problem when the ROS arguments, a parameter or a file keep the node from
+starting. A SIGTERM shuts the context down from a signal handler, so the executor may meet
+the dead context between two of its own checks (``RCLError: failed to initialize wait
+set``): once the context is down, whatever spin raised counts as that signal.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+
+#: What keeps a node from starting: bad files and values (``FileFormatError`` is a
+#: ``ValueError``), unreadable paths, rejected parameters and invalid names.
+STARTUP_ERRORS = (ValueError, OSError, ParameterException, NameValidationException)
+
+
+def run_node(
+    name: str,
+    make_node: Callable[[], Node],
+    args: list[str] | None = None,
+    *,
+    until: Callable[[Node], Future | None] | None = None,
+    linger_s: float = 0.0,
+) -> int:
+    """Run the node ``make_node()`` builds until a signal, or until ``until(node)`` completes.
+
+    ``linger_s``: after ``until`` completed, wait this long before the node goes, so that
+    reliable writers hand their last samples over. Returns the exit code.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # unparsable --ros-args: rcl says why
+        return _refused(name, exc)
+    context = rclpy.get_default_context()
+    executor = SingleThreadedExecutor(context=context)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor.add_node(node)
+        done = until(node) if until is not None else None
+        if done is None:
+            executor.spin()
+        else:
+            executor.spin_until_future_complete(done)
+            time.sleep(linger_s)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:
+        if not context.ok():
+            pass  # a signal shut the context down while the node started or spun
+        elif node is None and isinstance(exc, STARTUP_ERRORS):
+            code = _refused(name, exc)
+        else:
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return code
+
+
+def _refused(name: str, exc: BaseException) -> int:
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"{name}: error: {message}", file=sys.stderr)
+    return 1
