@@ -141,7 +141,7 @@ def test_cli_trains_and_writes_a_loadable_model(tmp_path, tiny_records, capsys):
     out = tmp_path / "model.pt"
     args = ["train", "residual", "--train", str(tmp_path / "train"), "--val", str(val_csv)]
     args += ["--cell", CELL, "--qr", str(qr_file(tmp_path)), "-o", str(out)]
-    args += ["--epochs", "1", "--stride", "20", "--val-stride", "20", "--quiet"]
+    args += ["--epochs", "1", "--stride", "20", "--val-stride", "20", "--max-val-p", "1", "--quiet"]
     assert main(args) == 0
     assert "val SOC RMSE DO-EKF" in capsys.readouterr().out
     model = load_residual(out)
@@ -156,7 +156,7 @@ def test_cli_names_a_training_file_without_soc_true(tmp_path, tiny_records, caps
     bad = write_csv(tmp_path / "no_truth.csv", train[0], with_truth=False)
     good = write_csv(tmp_path / "val.csv", val[0])
     args = ["train", "residual", "--train", str(bad), "--val", str(good), "--cell", CELL]
-    args += ["--qr", str(qr_file(tmp_path)), "-o", str(tmp_path / "m.pt"), "--quiet"]
+    args += ["--qr", str(qr_file(tmp_path)), "-o", str(tmp_path / "m.pt"), "--max-val-p", "1", "--quiet"]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "no_truth.csv" in err and "soc_true" in err
@@ -168,7 +168,7 @@ def test_cli_refuses_an_empty_folder_and_short_records(tmp_path, tiny_records, c
     (tmp_path / "empty").mkdir()
     good = write_csv(tmp_path / "val.csv", val[0])
     args = ["train", "residual", "--train", str(tmp_path / "empty"), "--val", str(good), "--cell", CELL]
-    args += ["--qr", str(qr_file(tmp_path)), "-o", str(tmp_path / "m.pt"), "--quiet"]
+    args += ["--qr", str(qr_file(tmp_path)), "-o", str(tmp_path / "m.pt"), "--max-val-p", "1", "--quiet"]
     assert main(args) == 2
     assert "empty: no *.csv files" in capsys.readouterr().err
     short = write_csv(tmp_path / "short.csv", dataclasses.replace(train[0], **_cut(train[0], 50)))

@@ -26,8 +26,16 @@ from dosoc_ros.estimation.filter_config import DEFAULT_P0, PAPER_SOC_BOUNDS, Fil
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
+from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.optimise_qr import GRAD_METHODS, INIT_METHODS, AdamSettings, optimise_qr
-from dosoc_ros.training.residual_settings import ResidualSettings
+from dosoc_ros.training.residual_settings import (
+    MAX_VAL_WINDOWS,
+    MAX_WINDOWS_PER_EPOCH,
+    ResidualSettings,
+    automatic_stride,
+    windows_at_stride_1,
+)
+from dosoc_ros.training.validation_gate import MIN_WILCOXON_RECORDS, WILCOXON, gate_note, gate_problem
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -112,18 +120,15 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
     res.add_argument(
         "--stride",
         type=positive_int,
-        default=d.stride,
-        help=f"every S-th training window per epoch, random offset each epoch (default {d.stride})",
+        help=f"every S-th training window per epoch, random offset each epoch (default {d.stride}, more "
+        f"where an epoch would exceed {MAX_WINDOWS_PER_EPOCH:,} windows and --batch-size is not given)",
     )
     res.add_argument(
         "--val-stride",
         type=positive_int,
-        default=d.val_stride,
-        help=f"validation windows (default {d.val_stride})",
+        help=f"validation windows (default {d.val_stride}, more beyond {MAX_VAL_WINDOWS:,} windows)",
     )
-    res.add_argument(
-        "--batch-size", type=positive_int, default=d.batch_size, help=f"(default {d.batch_size})"
-    )
+    res.add_argument("--batch-size", type=positive_int, help=f"(default {d.batch_size})")
     res.add_argument(
         "--lr",
         type=positive_float,
@@ -163,11 +168,87 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         type=probability,
         default=d.max_val_p,
         metavar="P",
-        help="validation gate: zero the network also unless a one-sided Wilcoxon test over the "
-        f"validation records gives p below this (default {d.max_val_p}; 1 disables the test)",
+        help="validation gate: zero the network also unless a one-sided test that it lowers the error "
+        f"gives p below this: Wilcoxon over records, or with fewer than {MIN_WILCOXON_RECORDS} records a "
+        f"bootstrap over blocks of samples (default {d.max_val_p}; 1 disables the test)",
+    )
+    res.add_argument(
+        "--val-block",
+        type=positive_int,
+        default=d.val_block,
+        metavar="SAMPLES",
+        help=f"validation gate with fewer than {MIN_WILCOXON_RECORDS} validation records: the size of the "
+        f"blocks its bootstrap draws (default {d.val_block})",
     )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
+
+
+def residual_settings(args: argparse.Namespace, data: TrainingData) -> tuple[ResidualSettings, list[str]]:
+    """The settings of a run, with the strides chosen for the data size where the user gave none,
+    and a line for each choice made."""
+    d = ResidualSettings()
+    notes = []
+    stride, val_stride, batch = args.stride, args.val_stride, args.batch_size
+    if stride is None:
+        stride = d.stride
+        if batch is None:
+            n = windows_at_stride_1([len(r) for r in data.train], d.window)
+            stride = automatic_stride(n, d.stride, MAX_WINDOWS_PER_EPOCH)
+            if stride != d.stride:
+                notes.append(f"stride {stride} (automatic: {n:,} training windows; --stride chooses)")
+    if val_stride is None:
+        n = windows_at_stride_1([len(r) for r in data.val], d.window)
+        val_stride = automatic_stride(n, d.val_stride, MAX_VAL_WINDOWS)
+        if val_stride != d.val_stride:
+            notes.append(f"validation stride {val_stride} (automatic: {n:,} windows; --val-stride chooses)")
+    settings = ResidualSettings(
+        max_epochs=args.epochs,
+        stride=stride,
+        val_stride=val_stride,
+        batch_size=d.batch_size if batch is None else batch,
+        learning_rate=args.lr,
+        seed=args.seed,
+        threads=args.threads,
+        voltage_offset_v=args.voltage_offset,
+        features=tuple(args.features),
+        min_val_gain=args.min_val_gain,
+        max_val_p=args.max_val_p,
+        val_block=args.val_block,
+    )
+    return settings, notes
+
+
+def check_validation_gate(data: TrainingData, settings: ResidualSettings) -> str | None:
+    """Refuse, before any training, validation data on which the gate could never keep a network;
+    otherwise the line that says which test it uses, if not the Wilcoxon test over records."""
+    lengths = [len(r) for r in data.val]
+    problem = gate_problem(lengths, settings.val_block, settings.max_val_p)
+    if problem is not None:
+        raise FileFormatError(f"validation data: {problem}")
+    return None if settings.max_val_p >= 1.0 else gate_note(lengths, settings.val_block)
+
+
+def plan_line(plan: dict, settings: ResidualSettings) -> str:
+    """The expected run time, printed before the first epoch."""
+    return (
+        f"dosoc train residual: {plan['windows_per_epoch']:,} windows per epoch (stride {settings.stride}, "
+        f"{plan['batches_per_epoch']:,} batches of {settings.batch_size}) and {plan['val_windows']:,} "
+        f"validation windows; one batch takes {1000 * plan['batch_s']:.0f} ms, so about "
+        f"{_duration(plan['epoch_s'])} per epoch and at most {_duration(plan['max_s'])} for "
+        f"{plan['max_epochs']} epochs (early stopping usually ends sooner)"
+    )
+
+
+def _duration(seconds: float) -> str:
+    """Seconds in the unit a reader plans with."""
+    if seconds < 10.0:
+        return f"{seconds:.1f} s"
+    if seconds < 90.0:
+        return f"{seconds:.0f} s"
+    if seconds < 5400.0:
+        return f"{seconds / 60.0:.0f} min"
+    return f"{seconds / 3600.0:.1f} h"
 
 
 def run_residual(args: argparse.Namespace) -> int:
@@ -177,19 +258,10 @@ def run_residual(args: argparse.Namespace) -> int:
     profile = CellProfile.load(args.cell)
     config = FilterConfig.load(args.qr)
     data = training_data(args)
-    settings = ResidualSettings(
-        max_epochs=args.epochs,
-        stride=args.stride,
-        val_stride=args.val_stride,
-        batch_size=args.batch_size,
-        learning_rate=args.lr,
-        seed=args.seed,
-        threads=args.threads,
-        voltage_offset_v=args.voltage_offset,
-        features=tuple(args.features),
-        min_val_gain=args.min_val_gain,
-        max_val_p=args.max_val_p,
-    )
+    settings, notes = residual_settings(args, data)
+    gate_line = check_validation_gate(data, settings)
+    for line in [*notes, *([gate_line] if gate_line else [])]:
+        print(f"dosoc train residual: note: {line}", file=sys.stderr)
     bar = None if args.quiet else tqdm(total=settings.max_epochs, unit="epoch", desc="train residual")
 
     def progress(h: dict) -> None:
@@ -201,19 +273,28 @@ def run_residual(args: argparse.Namespace) -> int:
         )
         bar.update(1)
 
+    def announce(plan: dict) -> None:
+        (tqdm.write if bar is not None else print)(plan_line(plan, settings), file=sys.stderr)
+
     try:
         result = train_residual(
-            profile, config, data.train, data.val, settings, None if bar is None else progress
+            profile, config, data.train, data.val, settings, None if bar is None else progress, announce
         )
     except ValueError as exc:  # unusable records: too short for one window, no soc_true
         raise FileFormatError(f"training data: {exc}") from exc
     finally:
         if bar is not None:
             bar.close()
-    report = soc_report(profile, config, result.net, data.val, settings.threads)
+
+    def report_now() -> dict:
+        return soc_report(
+            profile, config, result.net, data.val, settings.threads, settings.val_block, settings.seed
+        )
+
+    report = report_now()
     gate = apply_validation_gate(result.net, report, settings.min_val_gain, settings.max_val_p)
     if not gate["kept"]:
-        report = soc_report(profile, config, result.net, data.val, settings.threads)
+        report = report_now()
     save_residual(
         args.output,
         result.net,
@@ -240,8 +321,21 @@ def run_residual(args: argparse.Namespace) -> int:
     if not gate["kept"]:
         print(
             f"dosoc train residual: validation gain {100 * gate['validation_gain']:.2f} % "
-            f"(needed {100 * gate['min_validation_gain']:.2f} %), Wilcoxon p {gate['wilcoxon_p']:.3g} "
-            f"(needed < {gate['max_wilcoxon_p']:g}): output layer zeroed, the model corrects nothing",
+            f"(needed {100 * gate['min_validation_gain']:.2f} %), {_consistency(gate)} "
+            f"(needed < {gate['max_consistency_p']:g}): output layer zeroed, the model corrects nothing",
             file=sys.stderr,
         )
     return 0
+
+
+def _consistency(gate: dict) -> str:
+    """The gate's consistency test and its outcome, in words."""
+    if gate["consistency_test"] == WILCOXON:
+        return (
+            f"Wilcoxon p {gate['consistency_p']:.3g} over {gate['n_records']} records "
+            f"({gate['records_improved']} improved)"
+        )
+    return (
+        f"bootstrap p {gate['consistency_p']:.3g} over {gate['n_blocks']} blocks of about "
+        f"{gate['block_samples']} samples ({gate['blocks_improved']} improved)"
+    )

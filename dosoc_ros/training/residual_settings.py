@@ -18,12 +18,24 @@ trained network lowers the validation SOC RMSE (mean per record, through the pip
 the DO-EKF's by at least ``min_val_gain`` (relative) and does so consistently over the
 records (one-sided Wilcoxon signed-rank p below ``max_val_p``), its output layer is zeroed
 and the file corrects nothing, so the residual stage cannot make estimates worse on the
-strength of a gain validation never showed.
+strength of a gain validation never showed. With fewer than ten validation records the
+consistency test is a paired bootstrap over blocks of ``val_block`` samples instead
+(:mod:`dosoc_ros.training.validation_gate`): with two records the Wilcoxon p cannot go below 0.25.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+#: Training windows per epoch beyond which an automatic stride grows (the command line chooses
+#: the stride only when neither ``--stride`` nor ``--batch-size`` is given). The shipped
+#: recipes stay below it at stride 10: synthetic 7,690, NASA folds 7,246-8,028, NASA
+#: deployment 9,922 windows per epoch.
+MAX_WINDOWS_PER_EPOCH = 10_000
+#: Validation windows per epoch beyond which an automatic validation stride grows (synthetic
+#: 1,923, NASA deployment 2,354 at stride 10).
+MAX_VAL_WINDOWS = 4_000
 
 
 @dataclass(frozen=True)
@@ -50,9 +62,19 @@ class ResidualSettings:
     features: tuple[str, ...] = ()
     min_val_gain: float = 0.01
     max_val_p: float = 0.05
+    val_block: int = 1000
 
     def __post_init__(self) -> None:
-        for name in ("window", "max_epochs", "batch_size", "stride", "val_stride", "threads", "patience"):
+        for name in (
+            "window",
+            "max_epochs",
+            "batch_size",
+            "stride",
+            "val_stride",
+            "threads",
+            "patience",
+            "val_block",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 < self.clip < 1.0:
@@ -65,3 +87,19 @@ class ResidualSettings:
             raise ValueError(f"max_val_p must be in (0, 1], got {self.max_val_p}")
         if not self.voltage_offset_v >= 0.0:
             raise ValueError(f"voltage_offset_v must be >= 0, got {self.voltage_offset_v}")
+
+
+def windows_at_stride_1(lengths: list[int], window: int) -> int:
+    """Causal windows that records of these lengths hold (every sample with a full window behind it)."""
+    return sum(max(n - window + 1, 0) for n in lengths)
+
+
+def automatic_stride(n_windows: int, base: int, most_per_epoch: int) -> int:
+    """``base``, or the smallest larger stride that keeps an epoch within ``most_per_epoch`` windows.
+
+    Per window, a training step costs the same at batch 64 as at 128 or 256 on one CPU thread
+    (measured: 0.91, 0.92 and about 1 ms), so a larger batch would not shorten an epoch; fewer
+    windows per epoch do. The batch stays at its default, and with it the optimiser steps per
+    window the learning rate was set for.
+    """
+    return max(base, math.ceil(n_windows / most_per_epoch))

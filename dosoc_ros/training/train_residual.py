@@ -24,7 +24,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
-from scipy import stats
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
@@ -34,6 +33,12 @@ from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
 from dosoc_ros.training.residual_settings import ResidualSettings
+from dosoc_ros.training.validation_gate import (
+    WILCOXON,
+    BlockErrors,
+    consistency_test_for,
+    wilcoxon_less_p,
+)
 from dosoc_ros.training.windows import WindowSet
 
 #: Windows per forward pass when evaluating (no gradients, so larger is fine).
@@ -109,8 +114,13 @@ def train_residual(
     val: list[Record],
     settings: ResidualSettings | None = None,
     progress: Callable[[dict], None] | None = None,
+    on_start: Callable[[dict], None] | None = None,
 ) -> ResidualResult:
-    """Fit the residual network on ``train`` windows, selecting by residual RMSE on ``val``."""
+    """Fit the residual network on ``train`` windows, selecting by residual RMSE on ``val``.
+
+    ``on_start`` gets :func:`training_plan` before the first epoch (what an epoch holds and how
+    long the run may take); timing it leaves the training and its result unchanged.
+    """
     settings = settings or ResidualSettings()
     start = time.perf_counter()
     train_set = _window_set(train, "training", profile, config, settings)
@@ -118,6 +128,8 @@ def train_residual(
     val_seq, val_end = val_set.ends(settings.val_stride)
     with torch_settings(settings.threads, settings.seed):
         net = new_network(train_set.samples(), settings)
+        if on_start is not None:
+            on_start(training_plan(net, train_set, len(val_seq), settings))
         optimiser = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimiser,
@@ -163,6 +175,43 @@ def train_residual(
         n_val_windows=len(val_seq),
         history=history,
     )
+
+
+#: Timed training steps of :func:`training_plan` (after one untimed warm-up step).
+PLAN_STEPS = 2
+
+
+def training_plan(net: ResidualNet, train: WindowSet, n_val_windows: int, settings: ResidualSettings) -> dict:
+    """Windows and batches per epoch, and the run time extrapolated from timing training steps on a
+    copy of ``net`` (the network itself, its optimiser and the random streams are not touched)."""
+    seq, end = train.ends(settings.stride)
+    n_batch = min(settings.batch_size, len(seq))
+    probe = copy.deepcopy(net).train()
+    optimiser = torch.optim.Adam(probe.parameters(), lr=settings.learning_rate)
+    x, y = (torch.from_numpy(a) for a in train.gather(seq[:n_batch], end[:n_batch]))
+    times = []
+    for _ in range(1 + PLAN_STEPS):
+        start = time.perf_counter()
+        optimiser.zero_grad(set_to_none=True)
+        torch.mean((probe(x) - y) ** 2).backward()
+        optimiser.step()
+        times.append(time.perf_counter() - start)
+    batch_s = float(np.median(times[1:]))
+    probe.eval()
+    with torch.inference_mode():
+        start = time.perf_counter()
+        probe(x)
+        eval_per_window_s = (time.perf_counter() - start) / n_batch
+    epoch_s = batch_s * len(seq) / n_batch + eval_per_window_s * n_val_windows
+    return {
+        "windows_per_epoch": len(seq),
+        "batches_per_epoch": -(-len(seq) // settings.batch_size),
+        "val_windows": n_val_windows,
+        "batch_s": batch_s,
+        "epoch_s": epoch_s,
+        "max_epochs": settings.max_epochs,
+        "max_s": epoch_s * settings.max_epochs,
+    }
 
 
 def _window_set(
@@ -219,50 +268,77 @@ def evaluate(net: ResidualNet, data: WindowSet, seq: np.ndarray, end: np.ndarray
 
 def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float, max_p: float) -> dict:
     """Zero ``net``'s output unless it beat the DO-EKF on validation, by ``min_gain`` (relative)
-    in mean per-record RMSE and consistently (one-sided Wilcoxon over records, p < ``max_p``).
+    in mean per-record RMSE and consistently (p < ``max_p`` from the report's consistency test:
+    a one-sided Wilcoxon over records, or with few records a bootstrap over blocks of samples,
+    :mod:`~dosoc_ros.training.validation_gate`).
 
     ``report`` is :func:`soc_report` on the validation records. Returns what was decided, for
     the model file.
     """
     do_ekf, corrected = report["do_ekf_rmse"], report["do_ekfres_rmse"]
     gain = 1.0 - corrected / do_ekf if do_ekf > 0.0 else 0.0
-    kept = gain >= min_gain and report["wilcoxon_p"] < max_p
+    test = report.get("consistency_test", WILCOXON)
+    p = report.get("consistency_p", report["wilcoxon_p"])
+    kept = gain >= min_gain and p < max_p
     if not kept:
         net.silence()
-    return {
+    decision = {
         "validation_gain": gain,
         "min_validation_gain": min_gain,
         "wilcoxon_p": report["wilcoxon_p"],
         "max_wilcoxon_p": max_p,
         "records_improved": report["records_improved"],
         "n_records": report["n_records"],
+        "consistency_test": test,
+        "consistency_p": p,
+        "max_consistency_p": max_p,
         "kept": kept,
     }
+    for key in ("n_blocks", "blocks_improved", "block_samples"):
+        if key in report:
+            decision[key] = report[key]
+    return decision
 
 
 def soc_report(
-    profile: CellProfile, config: FilterConfig, net: ResidualNet, records: list[Record], threads: int = 1
+    profile: CellProfile,
+    config: FilterConfig,
+    net: ResidualNet,
+    records: list[Record],
+    threads: int = 1,
+    block_samples: int = ResidualSettings.val_block,
+    seed: int = 0,
 ) -> dict:
     """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline,
-    with how many records the correction improves and the one-sided Wilcoxon p that it does."""
+    with how many records the correction improves, the one-sided Wilcoxon p that it does, and the
+    gate's consistency test for this many records (with few, a bootstrap over blocks of
+    ``block_samples`` samples, seeded by ``seed``)."""
     batch = SequenceBatch.from_records(records)
     out = Pipeline(profile, config, ResidualModel(net.eval(), model_metadata(net), threads=threads)).run(
         batch
     )
     do_ekf = metrics.per_sequence(batch, out.ekf.soc)
     corrected = metrics.per_sequence(batch, out.soc)
-    return {
+    report = {
         "do_ekf_rmse": float(do_ekf.mean()),
         "do_ekfres_rmse": float(corrected.mean()),
         "n_records": len(records),
         "records_improved": int(np.sum(corrected < do_ekf)),
         "wilcoxon_p": wilcoxon_less_p(corrected, do_ekf),
+        "consistency_test": consistency_test_for(len(records)),
     }
-
-
-def wilcoxon_less_p(errors_a: np.ndarray, errors_b: np.ndarray) -> float:
-    """One-sided Wilcoxon signed-rank p-value that ``errors_a`` are smaller; 1 when all pairs tie."""
-    diff = np.asarray(errors_b, dtype=np.float64) - np.asarray(errors_a, dtype=np.float64)
-    if not np.any(diff != 0.0):
-        return 1.0
-    return float(stats.wilcoxon(errors_a, errors_b, alternative="less").pvalue)
+    if report["consistency_test"] == WILCOXON:
+        return {**report, "consistency_p": report["wilcoxon_p"]}
+    truth = batch.unpad(batch.soc_true)
+    blocks = BlockErrors.from_errors(
+        [e - t for e, t in zip(batch.unpad(out.soc), truth, strict=True)],
+        [e - t for e, t in zip(batch.unpad(out.ekf.soc), truth, strict=True)],
+        block_samples,
+    )
+    return {
+        **report,
+        "consistency_p": blocks.bootstrap_p(np.random.default_rng(seed)),
+        "n_blocks": blocks.n_blocks,
+        "blocks_improved": blocks.improved(),
+        "block_samples": block_samples,
+    }
