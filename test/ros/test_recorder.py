@@ -157,7 +157,9 @@ def test_sigkill_loses_at_most_about_a_second(ros_context, ros_domain, tmp_path)
     report = bag.recover_bag(tmp_path / "run")
     sent_before = sum(t < killed_at - 1.0 for t in source.sent_at)
     assert sent_before <= report.messages <= len(source.sent_at)
-    recovered = [bag.deserialize(m) for m in bag.read_messages(tmp_path / "run")]
+    # The recovered bag is report.output where recover_bag writes a new bag, else the bag itself.
+    recovered_bag = getattr(report, "output", None) or tmp_path / "run"
+    recovered = [bag.deserialize(m) for m in bag.read_messages(recovered_bag)]
     np.testing.assert_allclose(
         [m.voltage for m in recovered], 4.1 - 0.001 * np.arange(len(recovered)), rtol=1e-6
     )  # every recovered message, in order, none twice
