@@ -1,6 +1,9 @@
-"""DO-EKF covariance optimisation: gradients, selection, and the Q/R file it writes."""
+"""DO-EKF covariance optimisation: gradients, selection, the gain over theta0, mid-run starts,
+and the Q/R file it writes."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -13,6 +16,7 @@ from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import THETA0, NoiseModel
 from dosoc_ros.paths import params_dir
+from dosoc_ros.training.mid_starts import mid_start_records
 from dosoc_ros.training.optimise_qr import AdamSettings, FiniteDifferencePass, _exact_losses, optimise_qr
 
 
@@ -95,3 +99,61 @@ def test_empty_folder_is_refused(tmp_path, capsys):
     args = ["train", "qr", "--train", empty, "--val", empty, "--cell", cell, "-o", str(tmp_path / "q.yaml")]
     assert main(args) == 2
     assert "no *.csv" in capsys.readouterr().err
+
+
+def test_the_result_knows_the_validation_rmse_of_theta0(small):
+    train, val = small
+    profile = synthetic.estimator_profile()
+    plain = optimise_qr(profile, train, val, settings=AdamSettings(max_epochs=3))
+    assert plain.theta0_val_rmse == plain.history[0]["val_rmse"]
+    assert plain.gain_over_theta0 == pytest.approx(1.0 - plain.val_rmse / plain.theta0_val_rmse)
+    grid = optimise_qr(profile, train, val, settings=AdamSettings(max_epochs=1), init="grid")
+    assert grid.theta0_val_rmse == pytest.approx(plain.theta0_val_rmse, rel=1e-12)
+    assert grid.theta_shift == 0.0 and grid.best_epoch == 1
+
+
+def test_mid_start_copies_are_seeded_cuts_without_a_soc_hint(small):
+    train, _ = small
+    full = [dataclasses.replace(r, soc0=1.0, rest_before_s=3600.0) for r in train]
+    copies = mid_start_records(full, 2, seed=5)
+    assert len(copies) == 8 and [c.name for c in copies[:2]] == [
+        f"{train[0].name}_mid0",
+        f"{train[0].name}_mid1",
+    ]
+    assert [len(c) for c in copies] == [len(c) for c in mid_start_records(full, 2, seed=5)]
+    assert [len(c) for c in copies] != [len(c) for c in mid_start_records(full, 2, seed=6)]
+    for c in copies:
+        start = c.meta["mid_start_sample"]
+        assert 0.1 * 900 <= start < 0.9 * 900 and len(c) == 900 - start
+        assert c.soc0 is None and c.rest_before_s == 3600.0
+        np.testing.assert_array_equal(c.soc_true, full[copies.index(c) // 2].soc_true[start:])
+    assert np.all(np.isnan(SequenceBatch.from_records(copies).known_soc0))
+
+
+@pytest.fixture(scope="module")
+def csv_data(tmp_path_factory):
+    src = tmp_path_factory.mktemp("qr")
+    for name, scenarios in (("train.csv", "0-2"), ("val.csv", "3-4")):
+        assert main(["data", "synthetic", "--scenarios", scenarios, "-o", str(src / name)]) == 0
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    return ["train", "qr", "--train", str(src / "train.csv"), "--val", str(src / "val.csv"), "--cell", cell]
+
+
+def test_a_fit_that_ends_where_it_started_is_warned_about(csv_data, tmp_path, capsys):
+    assert main([*csv_data, "--epochs", "1", "-o", str(tmp_path / "qr.yaml"), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "0.0 % lower, +0.0000 points" in captured.out
+    assert (
+        "warning: the fit lowers the validation RMSE by 0.0 % against theta0, less than 2 %" in captured.err
+    )
+    assert "best epoch 1 of 1, theta moved at most 0.00 in log space" in captured.err
+    data = yaml.safe_load((tmp_path / "qr.yaml").read_text())
+    assert data["theta0_validation_rmse"] == data["validation_rmse"] and "mid_starts" not in data
+
+
+def test_mid_starts_are_added_to_training_and_validation(csv_data, tmp_path, capsys):
+    out = tmp_path / "qr.yaml"
+    assert main([*csv_data, "--epochs", "2", "--mid-starts", "2", "-o", str(out), "--quiet"]) == 0
+    assert "6 training and 4 validation records cut mid-run" in capsys.readouterr().err
+    data = yaml.safe_load(out.read_text())
+    assert (data["n_train"], data["n_val"], data["mid_starts"], data["mid_start_seed"]) == (9, 6, 2, 0)

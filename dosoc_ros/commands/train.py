@@ -8,6 +8,7 @@ file into one TorchScript model file.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from tqdm import tqdm
@@ -16,6 +17,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.commands.arg_types import (
     fraction,
     non_negative_float,
+    non_negative_int,
     positive_float,
     positive_int,
     probability,
@@ -27,7 +29,15 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.datasets import TrainingData
-from dosoc_ros.training.optimise_qr import GRAD_METHODS, INIT_METHODS, AdamSettings, optimise_qr
+from dosoc_ros.training.mid_starts import mid_start_records
+from dosoc_ros.training.optimise_qr import (
+    GRAD_METHODS,
+    INIT_METHODS,
+    MIN_USEFUL_GAIN,
+    AdamSettings,
+    QrResult,
+    optimise_qr,
+)
 from dosoc_ros.training.residual_settings import (
     MAX_VAL_WINDOWS,
     MAX_WINDOWS_PER_EPOCH,
@@ -52,15 +62,58 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--init", choices=INIT_METHODS, default="theta0", help="theta0: paper's start; grid: best of a grid"
     )
     qr.add_argument("--soc-bounds", type=float, nargs=2, default=PAPER_SOC_BOUNDS, metavar=("LOW", "HIGH"))
+    qr.add_argument(
+        "--mid-starts",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="add N copies of every training and validation record cut at a random sample, with no "
+        "SOC hint, so the fit is judged also on starts after a reset (default 0: off)",
+    )
+    qr.add_argument("--mid-start-seed", type=int, default=0, help="seed of the cuts (default 0)")
     qr.add_argument("-o", "--output", required=True, help="Q/R YAML to write")
     qr.add_argument("--quiet", action="store_true")
     qr.set_defaults(func=run_qr)
     add_residual_parser(which)
 
 
+def with_mid_starts(data: TrainingData, copies: int, seed: int) -> TrainingData:
+    """``data`` with ``copies`` mid-run copies of each training and validation record."""
+    if copies == 0:
+        return data
+    train = mid_start_records(data.train, copies, seed)
+    val = mid_start_records(data.val, copies, seed + 1)
+    print(
+        f"dosoc train qr: note: {len(train)} training and {len(val)} validation records cut mid-run "
+        f"(no SOC hint) added to {len(data.train)} and {len(data.val)}",
+        file=sys.stderr,
+    )
+    return dataclasses.replace(data, train=data.train + train, val=data.val + val)
+
+
+def gain_line(result: QrResult) -> str:
+    """The validation RMSE against theta0's, relative and absolute."""
+    delta = 100 * (result.val_rmse - result.theta0_val_rmse)
+    return (
+        f"val RMSE {100 * result.val_rmse:.4f} % (theta0 {100 * result.theta0_val_rmse:.4f} %: "
+        f"{100 * result.gain_over_theta0:.1f} % lower, {delta:+.4f} points)"
+    )
+
+
+def nothing_found_line(result: QrResult) -> str:
+    """Why a fit that did not beat theta0 is not worth using, and what to try."""
+    return (
+        f"the fit lowers the validation RMSE by {100 * result.gain_over_theta0:.1f} % against theta0, "
+        f"less than {100 * MIN_USEFUL_GAIN:g} % (best epoch {result.best_epoch} of {result.epochs}, theta "
+        f"moved at most {result.theta_shift:.2f} in log space): the optimiser found nothing better than "
+        "its start. Check the cell profile's voltage fit first (dosoc identify; a filter with a poor "
+        "model cannot be tuned), then try --init grid, more --epochs, or --mid-starts"
+    )
+
+
 def run_qr(args: argparse.Namespace) -> int:
     profile = CellProfile.load(args.cell)
-    data = training_data(args)
+    data = with_mid_starts(training_data(args), args.mid_starts, args.mid_start_seed)
     config = FilterConfig(NoiseModel.paper_default(), tuple(args.soc_bounds), DEFAULT_P0)
 
     def progress(h: dict) -> None:
@@ -83,6 +136,7 @@ def run_qr(args: argparse.Namespace) -> int:
         progress=progress,
     )
     fitted = FilterConfig(NoiseModel(result.theta), config.soc_bounds, config.p0)
+    mid = {"mid_starts": args.mid_starts, "mid_start_seed": args.mid_start_seed} if args.mid_starts else {}
     fitted.save(
         args.output,
         provenance={
@@ -90,10 +144,12 @@ def run_qr(args: argparse.Namespace) -> int:
             "cell_profile": str(args.cell),
             "grad": args.grad,
             "init": args.init,
+            **mid,
             "n_train": len(data.train),
             "n_val": len(data.val),
             "validation_rmse": result.val_rmse,
             "training_rmse": result.train_rmse,
+            "theta0_validation_rmse": result.theta0_val_rmse,
             "best_epoch": result.best_epoch,
             "epochs_run": result.epochs,
             "seconds": round(result.seconds, 2),
@@ -102,9 +158,11 @@ def run_qr(args: argparse.Namespace) -> int:
         header="DO-EKF noise covariances, written by dosoc train qr.",
     )
     print(
-        f"dosoc train qr: {args.output}  val RMSE {100 * result.val_rmse:.4f} %  "
+        f"dosoc train qr: {args.output}  {gain_line(result)}  "
         f"(best epoch {result.best_epoch}/{result.epochs}, {result.seconds:.1f} s)"
     )
+    if result.found_nothing():
+        print(f"dosoc train qr: warning: {nothing_found_line(result)}", file=sys.stderr)
     return 0
 
 

@@ -6,7 +6,8 @@ sequences once at ``theta`` and once per perturbed ``theta + h e_i``, all as row
 batch, plus a pass over the validation sequences. ``grad="exact"`` replaces the differences
 with autograd through the same EKF kernel run on torch tensors. The ``theta`` with the lowest
 validation RMSE is kept; training stops after ``patience`` epochs without an improvement
-larger than ``min_delta``.
+larger than ``min_delta``. The result also holds the validation RMSE of the paper's theta0,
+so that a fit which ends where it started says so.
 """
 
 from __future__ import annotations
@@ -39,9 +40,14 @@ class AdamSettings:
     fd_step: float = 1e-4
 
 
+#: Relative validation gain over theta0 below which a fit is reported as having found nothing.
+MIN_USEFUL_GAIN = 0.02
+
+
 @dataclass
 class QrResult:
-    """Best ``theta`` and the optimisation history."""
+    """Best ``theta`` and the optimisation history, with the validation RMSE of the paper's theta0
+    (the plain EKF the fit must beat) and of the optimiser's start."""
 
     theta: np.ndarray
     val_rmse: float
@@ -50,6 +56,22 @@ class QrResult:
     epochs: int
     seconds: float
     history: list[dict] = field(default_factory=list)
+    theta0_val_rmse: float = float("nan")
+
+    @property
+    def gain_over_theta0(self) -> float:
+        """Relative validation RMSE reduction against theta0 (positive: the fit is better)."""
+        return 1.0 - self.val_rmse / self.theta0_val_rmse if self.theta0_val_rmse > 0.0 else 0.0
+
+    @property
+    def theta_shift(self) -> float:
+        """Largest move of any entry of ``theta`` from the optimiser's start (log space)."""
+        start = np.asarray(self.history[0]["theta"]) if self.history else self.theta
+        return float(np.max(np.abs(np.asarray(self.theta) - start)))
+
+    def found_nothing(self, min_gain: float = MIN_USEFUL_GAIN) -> bool:
+        """Whether the fit is less than ``min_gain`` better than theta0 on validation."""
+        return self.gain_over_theta0 < min_gain
 
 
 GRAD_METHODS = ("fd", "exact")
@@ -193,6 +215,11 @@ def optimise_qr(
         m_hat = m / (1 - settings.beta1**epoch)
         v_hat = v / (1 - settings.beta2**epoch)
         theta = theta - settings.learning_rate * m_hat / (np.sqrt(v_hat) + settings.eps)
+    if theta0 is None and init == "theta0":
+        theta0_val = history[0]["val_rmse"]
+    else:
+        rows = np.repeat(initial_theta(adaptive)[None], val_batch.n_sequences, axis=0)
+        theta0_val = float(sequence_rmse(ekf, val_batch, rows).mean())
     return QrResult(
         theta=best[1],
         val_rmse=best[0],
@@ -201,4 +228,5 @@ def optimise_qr(
         epochs=epoch,
         seconds=time.perf_counter() - start,
         history=history,
+        theta0_val_rmse=theta0_val,
     )
