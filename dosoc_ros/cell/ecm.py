@@ -15,6 +15,7 @@ exponential needs the namespace ``xp`` (numpy, torch, or :data:`~dosoc_ros.scala
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -66,7 +67,10 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
         C1    = c1_farad    max(1 - k_c1_age d, 0.1)
         Q_eff = capacity_ah max(1 - k_q_age d, 0.05) max(1 - k_q_low_t cold, 0.5)
 
-    ``clip`` keeps a temperature factor within :data:`TEMP_FACTOR_RANGE`.
+    ``clip`` keeps a temperature factor within :data:`TEMP_FACTOR_RANGE`. A profile with
+    temperature tables (``r0_ohm_at_t`` and the like over ``table_temperature_c``) takes that
+    parameter's temperature dependence from its table instead, interpolated linearly and held
+    beyond the table's ends; the aging factor still applies.
     """
     if xp is np:
         temperature_c = np.asarray(temperature_c, dtype=np.float64)
@@ -79,7 +83,7 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     low, high = TEMP_FACTOR_RANGE
     g_r0 = clip(1.0 + cell.k_r0_low_t * cold - cell.k_r0_high_t * hot, low, high, xp)
     g_r1 = clip(1.0 + cell.k_r1_low_t * cold - cell.k_r1_high_t * hot, low, high, xp)
-    return EffectiveParams(
+    params = EffectiveParams(
         r0_ohm=cell.r0_ohm * (1.0 + cell.k_r0_age * d) * g_r0,
         r1_ohm=cell.r1_ohm * (1.0 + cell.k_r1_age * d) * g_r1,
         c1_farad=cell.c1_farad * xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
@@ -87,6 +91,38 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
         * xp.maximum(1.0 - cell.k_q_age * d, 0.05)
         * xp.maximum(1.0 - cell.k_q_low_t * cold, 0.5),
     )
+    if not getattr(cell, "table_temperature_c", ()):
+        return params
+    return _from_tables(cell, params, temperature_c, d, xp)
+
+
+def _from_tables(cell, params: EffectiveParams, temperature_c, d, xp) -> EffectiveParams:
+    """``params`` with each tabulated parameter read from its temperature table."""
+    grid = cell.table_temperature_c
+    aging = {
+        "r0_ohm_at_t": 1.0 + cell.k_r0_age * d,
+        "r1_ohm_at_t": 1.0 + cell.k_r1_age * d,
+        "c1_farad_at_t": xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
+        "capacity_ah_at_t": xp.maximum(1.0 - cell.k_q_age * d, 0.05),
+    }
+    fields = dict(
+        zip(("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t"), params.__dict__, strict=True)
+    )
+    values = dict(params.__dict__)
+    for table_key, name in fields.items():
+        table = getattr(cell, table_key)
+        if len(table):
+            values[name] = _interp(temperature_c, grid, table, xp) * aging[table_key]
+    return EffectiveParams(**values)
+
+
+def _interp(x, grid, table, xp):
+    """Piecewise-linear ``table(grid)`` at ``x``, held beyond the ends (floats or numpy)."""
+    if xp is np:
+        return np.interp(x, grid, table)
+    x = min(max(float(x), grid[0]), grid[-1])
+    i = min(max(bisect.bisect_right(grid, x) - 1, 0), len(grid) - 2)
+    return table[i] + (x - grid[i]) / (grid[i + 1] - grid[i]) * (table[i + 1] - table[i])
 
 
 def rc_factor(dt_s, params: EffectiveParams, xp=np):

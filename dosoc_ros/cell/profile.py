@@ -29,7 +29,7 @@ import numpy as np
 
 from dosoc_ros.cell import ecm
 from dosoc_ros.cell.ecm import EffectiveParams
-from dosoc_ros.cell.ocv import OcvTable
+from dosoc_ros.cell.ocv import OcvSurface, OcvTable
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
 _REQUIRED = (
@@ -54,6 +54,14 @@ _COEFFICIENTS = {
     "k_q_low_t": 0.0,
 }
 _FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s", "soh_prior")
+#: Parameters that may be given as tables over ``table_temperature_c``.
+_TEMPERATURE_TABLES = ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t")
+#: The temperature coefficients a table replaces (both at once would be ambiguous).
+_TABLE_REPLACES = {
+    "r0_ohm_at_t": ("k_r0_low_t", "k_r0_high_t"),
+    "r1_ohm_at_t": ("k_r1_low_t", "k_r1_high_t"),
+    "capacity_ah_at_t": ("k_q_low_t",),
+}
 
 
 class ProfileError(FileFormatError):
@@ -85,6 +93,12 @@ class CellProfile:
     soh_recovery_per_log_rest: float = 0.0
     soh_rest_ref_s: float = 14400.0
     soh_prior: float = 1.0
+    table_temperature_c: tuple[float, ...] = ()
+    r0_ohm_at_t: tuple[float, ...] = ()
+    r1_ohm_at_t: tuple[float, ...] = ()
+    c1_farad_at_t: tuple[float, ...] = ()
+    capacity_ah_at_t: tuple[float, ...] = ()
+    ocv_v_at_t: tuple[tuple[float, ...], ...] = ()
     name: str = "cell"
     description: str = ""
 
@@ -113,6 +127,68 @@ class CellProfile:
         object.__setattr__(self, "ocv_soc", tuple(float(x) for x in self.ocv_soc))
         object.__setattr__(self, "ocv_v", tuple(float(x) for x in self.ocv_v))
         object.__setattr__(self, "_ocv", table)
+        self._check_temperature_tables()
+        rows, temps = (
+            (self.ocv_v_at_t, self.table_temperature_c)
+            if self.ocv_v_at_t
+            else ((self.ocv_v,), (self.t_ref_c,))
+        )
+        try:
+            surface = OcvSurface(np.asarray(self.ocv_soc), np.asarray(temps), np.asarray(rows))
+        except ValueError as exc:
+            raise ProfileError(f"cell profile field ocv_v_at_t: {exc}") from exc
+        object.__setattr__(self, "_surface", surface)
+
+    def _check_temperature_tables(self) -> None:
+        """Tables over ``table_temperature_c`` replace the temperature coefficients of their parameter."""
+        grid = tuple(float(x) for x in self.table_temperature_c)
+        object.__setattr__(self, "table_temperature_c", grid)
+        tables = {key: getattr(self, key) for key in _TEMPERATURE_TABLES}
+        present = [key for key, values in tables.items() if len(values)] + (
+            ["ocv_v_at_t"] if self.ocv_v_at_t else []
+        )
+        if not present:
+            if grid:
+                raise ProfileError("cell profile field table_temperature_c is given but no table uses it")
+            return
+        if len(grid) < 2 or not np.all(np.isfinite(grid)) or np.any(np.diff(grid) <= 0.0):
+            raise ProfileError(
+                "cell profile field table_temperature_c must hold two or more increasing temperatures, "
+                f"got {list(grid)}"
+            )
+        for key, values in tables.items():
+            if not len(values):
+                continue
+            values = tuple(float(x) for x in values)
+            if len(values) != len(grid) or not np.all(np.isfinite(values)):
+                raise ProfileError(
+                    f"cell profile field {key} needs {len(grid)} finite values (one per table temperature)"
+                )
+            if min(values) < 0.0 or (key != "r0_ohm_at_t" and min(values) <= 0.0):
+                raise ProfileError(f"cell profile field {key} must be positive, got {list(values)}")
+            object.__setattr__(self, key, values)
+            for coeff in _TABLE_REPLACES.get(key, ()):
+                if getattr(self, coeff) != 0.0:
+                    raise ProfileError(
+                        f"cell profile fields {key} and {coeff} both set the temperature dependence; keep one"
+                    )
+        if self.ocv_v_at_t:
+            rows = tuple(tuple(float(x) for x in row) for row in self.ocv_v_at_t)
+            if len(rows) != len(grid) or any(len(r) != len(self.ocv_soc) for r in rows):
+                raise ProfileError(
+                    f"cell profile field ocv_v_at_t needs {len(grid)} rows of {len(self.ocv_soc)} voltages "
+                    "(one row per table temperature, on the ocv_soc grid)"
+                )
+            object.__setattr__(self, "ocv_v_at_t", rows)
+
+    @property
+    def ocv_surface(self) -> OcvSurface:
+        """OCV over SOC and temperature (one row, the ``ocv_v`` table, without ``ocv_v_at_t``)."""
+        return self._surface  # type: ignore[attr-defined]
+
+    @property
+    def has_temperature_tables(self) -> bool:
+        return bool(self.table_temperature_c)
 
     @property
     def ocv(self) -> OcvTable:
@@ -148,7 +224,7 @@ class CellProfile:
     ) -> np.ndarray:
         """Measurement model at ``soc`` (:func:`dosoc_ros.cell.ecm.terminal_voltage`)."""
         return ecm.terminal_voltage(
-            self.ocv.value(soc),
+            self.ocv_surface.value(soc, temperature_c),
             vrc_v,
             current_a,
             r0_ohm,
@@ -167,7 +243,7 @@ class CellProfile:
         """SOC whose model voltage, with V_rc = 0, equals a measured voltage (OCV lookup)."""
         r0 = self.effective(temperature_c, soh).r0_ohm
         ocv = ecm.rested_ocv(voltage_v, current_a, r0, temperature_c, self.temp_coeff_v_per_c, self.t_ref_c)
-        return self.ocv.inverse(ocv)
+        return self.ocv_surface.inverse(ocv, temperature_c)
 
     def replace(self, **changes: object) -> CellProfile:
         """A copy with some fields changed (validated again)."""
@@ -178,8 +254,12 @@ class CellProfile:
     def to_dict(self) -> dict:
         """Plain-Python form, the same keys as the YAML file."""
         data = asdict(self)
-        data["ocv_soc"] = list(self.ocv_soc)
-        data["ocv_v"] = list(self.ocv_v)
+        for key in ("ocv_soc", "ocv_v", "table_temperature_c", *_TEMPERATURE_TABLES):
+            data[key] = list(getattr(self, key))
+        data["ocv_v_at_t"] = [list(row) for row in self.ocv_v_at_t]
+        for key in ("table_temperature_c", *_TEMPERATURE_TABLES, "ocv_v_at_t"):
+            if not data[key]:
+                del data[key]
         return data
 
     def save(self, path: str | Path, header: str = "") -> Path:
@@ -201,10 +281,14 @@ class CellProfile:
         for key, value in data.items():
             if key in ("name", "description"):
                 values[key] = str(value)
-            elif key in ("ocv_soc", "ocv_v"):
+            elif key in ("ocv_soc", "ocv_v", "table_temperature_c", *_TEMPERATURE_TABLES):
+                values[key] = _as_floats(key, value, source)
+            elif key == "ocv_v_at_t":
                 if not isinstance(value, (list, tuple)):
-                    raise ProfileError(f"{source}: field {key} must be a list of numbers")
-                values[key] = tuple(_as_float(f"{key}[{i}]", v, source) for i, v in enumerate(value))
+                    raise ProfileError(f"{source}: field ocv_v_at_t must be a list of rows of numbers")
+                values[key] = tuple(
+                    _as_floats(f"ocv_v_at_t[{i}]", row, source) for i, row in enumerate(value)
+                )
             else:
                 values[key] = _as_float(key, value, source)
         try:
@@ -225,6 +309,12 @@ def _tidy(value: object) -> object:
     if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool):
         return float(f"{float(value):.10g}")
     return value
+
+
+def _as_floats(key: str, value: object, source: str) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)):
+        raise ProfileError(f"{source}: field {key} must be a list of numbers")
+    return tuple(_as_float(f"{key}[{i}]", v, source) for i, v in enumerate(value))
 
 
 def _as_float(key: str, value: object, source: str) -> float:

@@ -6,7 +6,8 @@ sample, 17.5 ms for 96 distinct cells). :class:`StackedProfile` holds every scal
 the cells' profiles as an array with one entry per cell and uses :class:`CellProfile`'s own
 ``effective``, ``terminal_voltage`` and ``soc_at_voltage``, whose elementwise formulas
 broadcast over those arrays, so :class:`~dosoc_ros.estimation.ekf.BatchEkf` filters all the
-cells in one step with each cell's own parameters. Only the OCV table must be shared.
+cells in one step with each cell's own parameters. Only the OCV and temperature tables must be
+shared.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 
-_TABLE_FIELDS = ("ocv_soc", "ocv_v")
+_TABLE_FIELDS = tuple(f.name for f in fields(CellProfile) if f.type.startswith("tuple"))
 _TEXT_FIELDS = ("name", "description")
 SCALAR_FIELDS = tuple(f.name for f in fields(CellProfile) if f.name not in (*_TABLE_FIELDS, *_TEXT_FIELDS))
 
@@ -30,13 +31,15 @@ class StackedProfile:
     terminal_voltage = CellProfile.terminal_voltage
     soc_at_voltage = CellProfile.soc_at_voltage
     ocv = CellProfile.ocv
+    ocv_surface = CellProfile.ocv_surface
 
     def __init__(self, profiles: list[CellProfile]):
         first = profiles[0]
-        if any(p.ocv_soc != first.ocv_soc or p.ocv_v != first.ocv_v for p in profiles):
-            raise ValueError("a stacked profile needs cells with the same OCV table")
-        self._ocv = first.ocv
-        self.ocv_soc, self.ocv_v = first.ocv_soc, first.ocv_v
+        if any(_tables(p) != _tables(first) for p in profiles):
+            raise ValueError("a stacked profile needs cells with the same OCV and temperature tables")
+        self._ocv, self._surface = first.ocv, first.ocv_surface
+        for name in _TABLE_FIELDS:
+            setattr(self, name, getattr(first, name))
         self.name = first.name
         for name in SCALAR_FIELDS:
             setattr(self, name, np.array([getattr(p, name) for p in profiles], dtype=np.float64))
@@ -50,10 +53,15 @@ def profile_groups(profiles: list[CellProfile]) -> list[tuple[CellProfile | Stac
     """
     by_table: dict[tuple, list[int]] = {}
     for index, profile in enumerate(profiles):
-        by_table.setdefault((profile.ocv_soc, profile.ocv_v), []).append(index)
+        by_table.setdefault(_tables(profile), []).append(index)
     groups = []
     for idx in by_table.values():
         members = [profiles[i] for i in idx]
         same = all(p == members[0] for p in members)
         groups.append((members[0] if same else StackedProfile(members), np.array(idx, dtype=np.int64)))
     return groups
+
+
+def _tables(profile: CellProfile) -> tuple:
+    """What cells of one vectorised group must share: the OCV and temperature tables."""
+    return tuple(getattr(profile, name) for name in _TABLE_FIELDS)

@@ -98,7 +98,7 @@ class CoulombCounter:
         )
         self.counted = counted if active is None else s.merged(counted, np.asarray(active, dtype=bool))
         out = self.state
-        ocv, slope = self.profile.ocv.value_and_slope(out.soc)
+        ocv, slope = self.profile.ocv_surface.value_and_slope(out.soc, temperature_c)
         v_pred = ecm.terminal_voltage(
             ocv,
             out.vrc_v,

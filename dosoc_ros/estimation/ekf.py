@@ -218,7 +218,7 @@ class BatchEkf:
         p01 = a * s.p01
         p11 = a * a * s.p11 + q_vrc
 
-        ocv, h0 = self.profile.ocv.value_and_slope(soc_p, xp)
+        ocv, h0 = self.profile.ocv_surface.value_and_slope(soc_p, temperature_c, xp)
         v_pred = ecm.terminal_voltage(
             ocv,
             vrc_p,
