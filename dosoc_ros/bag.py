@@ -10,27 +10,52 @@ Writing goes through ``mcap.writer.Writer`` rather than ``rosbags.rosbag2.Writer
 chunk size and the flush interval are ours: every chunk is written out and flushed to the
 operating system at least every ``flush_interval_s``, so a recorder killed with SIGKILL
 loses at most about that much data. Such a bag has no summary section and no
-``metadata.yaml``; :func:`recover_bag` reads every complete chunk with a streaming reader,
-rewrites a clean MCAP file and regenerates ``metadata.yaml``, each file atomically.
+``metadata.yaml``. :func:`recover_bag` salvages it, or a bag with damaged bytes: it keeps
+every chunk that passes its checks, skips the damaged ones and resynchronises after them,
+and writes a new bag beside the original (which it never modifies), reporting what it
+skipped and lost.
 """
 
 from __future__ import annotations
 
+import mmap
 import os
+import re
+import shutil
 import struct
 import tempfile
 import threading
 import time
+import zlib
+from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
+from io import BytesIO
 from pathlib import Path
 from typing import BinaryIO
 
 import yaml
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import Qos
@@ -414,18 +439,197 @@ def header_stamp_ns(data: bytes) -> int:
     return sec * NS_PER_S + nanosec
 
 
+# --- Recovery -------------------------------------------------------------------------------
+#
+# The MCAP file is read record by record from a read-only memory map, with the record classes
+# of the ``mcap`` package: each record is an opcode byte, a little-endian uint64 length and
+# that many bytes. A chunk is kept only if its header fields agree with its length, it
+# decompresses to exactly the size it declares and its CRC matches; it is skipped otherwise.
+# When a length cannot be trusted the walk resynchronises: it scans forward for the next
+# position holding a chunk that passes every check, or a message index record (both are
+# far too constrained to appear by chance). The summary section, when its CRC matches,
+# gives the channel definitions of chunks that were lost and the expected message counts.
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: Footer record: opcode, length, summary start, summary offset start, summary CRC.
+_FOOTER_RECORD = 1 + 8 + 8 + 8 + 4
+#: Largest uncompressed chunk recovery decompresses (a damaged size must not exhaust memory).
+MAX_CHUNK_BYTES = 1 << 30
+_KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
+_RECORD_CLASSES = {
+    Opcode.HEADER: Header,
+    Opcode.FOOTER: Footer,
+    Opcode.SCHEMA: Schema,
+    Opcode.CHANNEL: Channel,
+    Opcode.MESSAGE_INDEX: MessageIndex,
+    Opcode.CHUNK_INDEX: ChunkIndex,
+    Opcode.ATTACHMENT: Attachment,
+    Opcode.ATTACHMENT_INDEX: AttachmentIndex,
+    Opcode.STATISTICS: Statistics,
+    Opcode.METADATA: Metadata,
+    Opcode.METADATA_INDEX: MetadataIndex,
+    Opcode.SUMMARY_OFFSET: SummaryOffset,
+    Opcode.DATA_END: DataEnd,
+}
+_CHUNK_RECORDS = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE)
+_COMPRESSIONS = (b"", b"zstd", b"lz4")
+_RESYNC_CANDIDATE = re.compile(rb"[\x06\x07]")  # CHUNK, MESSAGE_INDEX
+
+
+class _DamagedError(Exception):
+    """A record that fails a check; the message says which."""
+
+
+class _ExactStream(ReadDataStream):
+    """The mcap library's record stream, refusing short reads (its own returns them silently)."""
+
+    def read(self, length: int) -> bytes:
+        data = super().read(length)
+        if len(data) != length:
+            raise EndOfFile()
+        return data
+
+
+def _record_name(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"unknown (opcode 0x{opcode:02x})"
+
+
+def _parse_record(opcode: int, body: bytes, exact: bool = False):
+    """One record's body read by the mcap library's record class; raises :class:`_DamagedError`.
+
+    Fields must not run past the body; bytes left over after them (padding, fields of a newer
+    format version) are accepted unless ``exact``.
+    """
+    stream = _ExactStream(BytesIO(body))
+    try:
+        if opcode == Opcode.MESSAGE:
+            if len(body) < 22:
+                raise _DamagedError("a message record shorter than its fixed fields")
+            return Message.read(stream, len(body))
+        record = _RECORD_CLASSES[opcode].read(stream)
+    except (McapError, struct.error, ValueError) as exc:
+        raise _DamagedError(f"unreadable {_record_name(opcode)} record ({type(exc).__name__})") from None
+    if exact and stream.count != len(body):
+        raise _DamagedError(f"a {_record_name(opcode)} record longer than its fields")
+    return record
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """A chunk's records, decompressed to at most ``size + 1`` bytes (so a lie is seen)."""
+    if compression == "":
+        return data
+    if compression == "zstd":
+        parts, total = [], 0
+        try:
+            with zstandard.ZstdDecompressor().stream_reader(data) as reader:
+                while total <= size:
+                    part = reader.read(size + 1 - total)
+                    if not part:
+                        break
+                    parts.append(part)
+                    total += len(part)
+        except zstandard.ZstdError as exc:
+            raise _DamagedError(f"its zstd data do not decompress ({exc})") from None
+        return b"".join(parts)
+    try:
+        import lz4.frame
+    except ImportError:
+        raise _DamagedError("lz4-compressed, and the lz4 package is not installed") from None
+    try:
+        declared = lz4.frame.get_frame_info(data).get("content_size", 0)
+        if declared and declared != size:
+            raise _DamagedError(f"its lz4 frame declares {declared} bytes, its header {size}")
+        return lz4.frame.decompress(data)
+    except RuntimeError as exc:
+        raise _DamagedError(f"its lz4 data do not decompress ({exc})") from None
+
+
+def _chunk_content(data: bytes) -> list:
+    """The schema, channel and message records of a chunk's decompressed data, with their offsets."""
+    records, pos, size = [], 0, len(data)
+    while pos < size:
+        if pos + 9 > size:
+            raise _DamagedError("its data end inside a record header")
+        opcode = data[pos]
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        end = pos + 9 + length
+        if end > size:
+            raise _DamagedError(f"a {_record_name(opcode)} record in it runs past its end")
+        if opcode in _CHUNK_RECORDS:
+            records.append((pos, _parse_record(opcode, data[pos + 9 : end])))
+        pos = end
+    return records
+
+
+@dataclass(frozen=True)
+class _ChunkAt:
+    """Where a chunk record's fields lie in the file."""
+
+    start: int
+    end: int
+    message_start_time: int
+    message_end_time: int
+    compression: str
+    uncompressed_size: int
+    crc: int
+    data_start: int
+    data_length: int
+
+
+@dataclass(frozen=True)
+class DamagedRange:
+    """Bytes ``[start, end)`` of the source file that recovery could not use, and why."""
+
+    start: int
+    end: int
+    reason: str
+
+    @property
+    def size(self) -> int:
+        return self.end - self.start
+
+
 @dataclass(frozen=True)
 class RecoveryReport:
-    """What :func:`recover_bag` found and kept."""
+    """What :func:`recover_bag` found, kept and lost."""
 
+    #: The bag read; it is never modified.
     path: Path
+    #: Its ``.mcap`` file.
+    source: Path
+    #: The recovered bag written, or None when the bag was complete and nothing was written.
+    output: Path | None
+    #: The source had its footer, a summary matching its CRC, no damage and a metadata.yaml.
     was_complete: bool
+    #: Chunks kept and chunks skipped (damaged).
     chunks: int
+    chunks_skipped: int
+    #: Messages kept, in all and per topic.
     messages: int
     counts: dict[str, int]
+    #: Messages known lost per topic ("channel N" where the definition was lost too).
+    lost: dict[str, int]
+    #: Whether ``lost`` counts every lost message (from the summary's statistics, or from the
+    #: message index records of every damaged span); otherwise it is a lower bound.
+    lost_exact: bool
+    #: The byte ranges of the source that were skipped, in file order.
+    damaged: tuple[DamagedRange, ...]
+    #: Findings that are no byte range (a data section failing its CRC, say).
+    notes: tuple[str, ...]
+    #: The file ends inside a record (a writer killed mid-write).
+    truncated: bool
     last_log_time_ns: int | None
-    dropped_bytes: int
-    stop_reason: str
+
+    @property
+    def dropped_bytes(self) -> int:
+        return sum(r.size for r in self.damaged)
+
+    @property
+    def lost_messages(self) -> int:
+        return sum(self.lost.values())
 
 
 def _mcap_file(path: Path) -> Path:
@@ -435,9 +639,7 @@ def _mcap_file(path: Path) -> Path:
     return files[0]
 
 
-def _topic_from_records(channel: Channel, schema: Schema | None) -> BagTopic:
-    if schema is None:
-        raise FileFormatError(f"channel {channel.topic}: its schema was not recovered")
+def _topic_from_records(channel: Channel, schema: Schema) -> BagTopic:
     qos = parse_qos(channel.metadata.get("offered_qos_profiles", ""))
     return BagTopic(
         channel.topic,
@@ -450,86 +652,455 @@ def _topic_from_records(channel: Channel, schema: Schema | None) -> BagTopic:
 
 
 class _Salvage:
-    """Copies every complete chunk of a (possibly truncated) MCAP stream into a new file."""
+    """Copies every intact chunk of a (possibly damaged or truncated) MCAP file into a new one."""
 
-    def __init__(self, out: McapBagFile):
+    def __init__(self, buf, out: McapBagFile):
+        self.buf = buf
+        self.size = len(buf)
         self.out = out
         self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, BagTopic] = {}
+        self.channels: dict[int, Channel] = {}
+        self.topics: dict[int, BagTopic | None] = {}
+        self.kept: Counter[int] = Counter()
+        self.index_lost: Counter[int] = Counter()
+        self.orphans: Counter[int] = Counter()
+        self.statistics: Statistics | None = None
+        self.damaged: list[DamagedRange] = []
         self.chunks = 0
+        self.skipped = 0
+        self.records = 0
+        self.magic = False
         self.complete = False
-        self.good_offset = 0
-        self.stop_reason = "end of file"
+        self.truncated = False
+        self.notes: list[str] = []
+        self._loss_open = False
+        self._loss_indexed = False
+        self._unindexed_losses = 0
+        self._index_chunk = 0
+        self._index_expected: dict[int, list[tuple[int, int]]] | None = None
 
-    def run(self, handle: BinaryIO) -> None:
-        reader = StreamReader(handle, emit_chunks=True, validate_crcs=True)
+    # The file as a whole.
+
+    def run(self) -> None:
+        limit = self._read_footer()
+        pos = 0
+        if self.buf[:8] == MCAP_MAGIC:
+            self.magic = True
+            pos = 8
+        else:
+            pos = self._scan_past(-1, limit, None, "no MCAP magic at the start of the file")
+        self._walk(pos, limit)
+        self._close_loss()
+
+    def _read_footer(self) -> int:
+        """Read the summary if the footer and its CRC are intact; returns where data end."""
+        buf, size = self.buf, self.size
+        footer = size - len(MCAP_MAGIC) - _FOOTER_RECORD
+        if footer < len(MCAP_MAGIC) or buf[size - len(MCAP_MAGIC) :] != MCAP_MAGIC:
+            return size
+        if buf[footer] != Opcode.FOOTER or struct.unpack_from("<Q", buf, footer + 1)[0] != 20:
+            self.damaged.append(DamagedRange(footer, size, "the footer record is damaged: summary unused"))
+            return footer  # walk everything before it
+        summary_start, _, crc = struct.unpack_from("<QQI", buf, footer + 9)
+        start = summary_start or footer
+        if not len(MCAP_MAGIC) <= start <= footer:
+            self.damaged.append(
+                DamagedRange(footer, size, "the footer's summary offset is damaged: summary unused")
+            )
+            return size  # walk everything
+        if crc and zlib.crc32(buf[start : size - len(MCAP_MAGIC) - 4]) != crc:
+            self.damaged.append(
+                DamagedRange(start, size, "the summary section fails its CRC: indexes and statistics ignored")
+            )
+            return start
         try:
-            for record in reader.records:
+            self._read_summary(start, footer)
+        except _DamagedError as exc:
+            self.damaged.append(DamagedRange(start, size, f"the summary section: {exc}"))
+            return start
+        self.complete = True
+        return start
+
+    def _read_summary(self, pos: int, end: int) -> None:
+        schemas, channels, statistics = {}, {}, None
+        while pos < end:
+            if pos + 9 > end:
+                raise _DamagedError("it ends inside a record header")
+            opcode = self.buf[pos]
+            (length,) = struct.unpack_from("<Q", self.buf, pos + 1)
+            if pos + 9 + length > end or opcode not in _KNOWN_OPCODES:
+                raise _DamagedError(f"a bad {_record_name(opcode)} record")
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.STATISTICS):
+                record = _parse_record(opcode, self.buf[pos + 9 : pos + 9 + length])
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                else:
+                    statistics = record
+            pos += 9 + length
+        self.schemas.update(schemas)
+        self.channels.update(channels)
+        self.statistics = statistics
+        self.records += 1
+
+    def _walk(self, pos: int, limit: int) -> None:
+        buf = self.buf
+        while pos < limit:
+            if pos + len(MCAP_MAGIC) == self.size and buf[pos:] == MCAP_MAGIC:
+                break  # the closing magic
+            if pos + 9 > limit:
+                pos = self._scan_past(pos, limit, None, "a bad record header", "a record header")
+                continue
+            opcode = buf[pos]
+            (length,) = struct.unpack_from("<Q", buf, pos + 1)
+            end = pos + 9 + length
+            if opcode == Opcode.CHUNK:
+                chunk = self._chunk_at(pos, limit, exact=False)
+                if chunk is None:
+                    self.skipped += 1
+                    pos = self._scan_past(pos, limit, end, "a chunk whose header is damaged", "a chunk")
+                    continue
+                try:
+                    content = self._chunk_content(chunk)
+                except _DamagedError as exc:
+                    self._skip_chunk(chunk, f"chunk skipped: {exc}")
+                else:
+                    self._keep_chunk(chunk, content)
+                pos = chunk.end
+            elif opcode in _KNOWN_OPCODES and end <= limit:
+                try:
+                    # Bytes left after a record's fields are allowed only where a record follows:
+                    # a damaged length must not carry the walk into the middle of a chunk.
+                    record = _parse_record(opcode, buf[pos + 9 : end], exact=not self._plausible(end, limit))
+                except _DamagedError as exc:
+                    pos = self._scan_past(pos, limit, end, str(exc))
+                    continue
                 self._take(record)
-                self.good_offset = handle.tell()
-        except (EndOfFile, struct.error):
-            self.stop_reason = "the file ends inside a record (truncated)"
-        except (McapError, ValueError) as exc:
-            self.stop_reason = f"damaged record ({type(exc).__name__}: {exc})"
+                if isinstance(record, DataEnd):
+                    self._check_data_crc(pos, record)
+                elif (
+                    isinstance(record, Footer)
+                    and end + len(MCAP_MAGIC) == self.size
+                    and buf[end:] != MCAP_MAGIC
+                ):
+                    self.damaged.append(DamagedRange(end, self.size, "the closing magic is damaged"))
+                    break
+                pos = end
+            elif opcode not in _KNOWN_OPCODES and end <= limit and self._plausible(end, limit):
+                pos = end  # a record type this reader does not know: skipped, as MCAP readers do
+            else:
+                name = f"a {_record_name(opcode)} record"
+                pos = self._scan_past(
+                    pos, limit, end, f"{name} that is damaged", name if opcode in _KNOWN_OPCODES else None
+                )
+
+    # Chunks.
+
+    def _chunk_at(self, pos: int, limit: int, exact: bool) -> _ChunkAt | None:
+        """The fields of a chunk record at ``pos`` if they agree with its length and fit."""
+        buf = self.buf
+        body = pos + 9
+        if body + 40 > limit:
+            return None
+        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        first, last, usize, crc, clen = struct.unpack_from("<QQQII", buf, body)
+        if length < 40 or clen > 4 or 40 + clen > length or body + length > limit:
+            return None
+        compression = buf[body + 32 : body + 32 + clen]
+        if compression not in _COMPRESSIONS:
+            return None
+        (dlen,) = struct.unpack_from("<Q", buf, body + 32 + clen)
+        used = 40 + clen + dlen
+        if used > length or (exact and used != length):
+            return None
+        return _ChunkAt(
+            pos, body + length, first, last, compression.decode(), usize, crc, body + 40 + clen, dlen
+        )
+
+    def _chunk_content(self, chunk: _ChunkAt) -> list:
+        if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+            raise _DamagedError(f"it claims {chunk.uncompressed_size} uncompressed bytes")
+        data = self.buf[chunk.data_start : chunk.data_start + chunk.data_length]
+        data = _decompress(chunk.compression, data, chunk.uncompressed_size)
+        if len(data) != chunk.uncompressed_size:
+            raise _DamagedError(
+                f"it holds {len(data)} bytes of records, its header says {chunk.uncompressed_size}"
+            )
+        if chunk.crc and zlib.crc32(data) != chunk.crc:
+            raise _DamagedError("its CRC does not match its content")
+        return _chunk_content(data)
+
+    def _keep_chunk(self, chunk: _ChunkAt, content: list) -> None:
+        self._close_loss()
+        self.chunks += 1
+        self.records += 1
+        index: dict[int, list[tuple[int, int]]] = {}
+        for offset, record in content:
+            self._take(record)
+            if isinstance(record, Message):
+                index.setdefault(record.channel_id, []).append((record.log_time, offset))
+        times = [t for entries in index.values() for t, _ in entries]
+        if times and (chunk.message_start_time, chunk.message_end_time) != (min(times), max(times)):
+            self.notes.append(
+                f"the chunk at byte {chunk.start} gives a time range its messages do not have "
+                "(an indexed reader could skip it): the recovered copy is correct"
+            )
+        self._index_chunk, self._index_expected = chunk.start, {c: sorted(e) for c, e in index.items()}
+
+    def _skip_chunk(self, chunk: _ChunkAt, reason: str) -> None:
+        self.skipped += 1
+        self.damaged.append(DamagedRange(chunk.start, chunk.end, reason))
+        self._open_loss()
+
+    # Records.
+
+    def _check_data_crc(self, pos: int, record: DataEnd) -> None:
+        if record.data_section_crc and zlib.crc32(self.buf[:pos]) != record.data_section_crc:
+            self.notes.append(
+                "the data section fails its CRC although every chunk kept passed its own checks "
+                "(damage in a header, index or time field, or in the CRC itself): the recovered copy is clean"
+            )
 
     def _take(self, record) -> None:
-        if isinstance(record, Chunk):
-            for inner in breakup_chunk(record, validate_crc=True):
-                self._take(inner)
-            self.chunks += 1
-        elif isinstance(record, Schema):
-            self.schemas[record.id] = record
-        elif isinstance(record, Channel) and record.id not in self.channels:
-            topic = _topic_from_records(record, self.schemas.get(record.schema_id))
-            self.channels[record.id] = topic
-            self.out.add_topic(topic)
-        elif isinstance(record, Message) and record.channel_id in self.channels:
-            self.out.write(
-                self.channels[record.channel_id].name, record.log_time, record.data, record.publish_time
-            )
-        elif isinstance(record, Footer):
-            self.complete = True
+        self.records += 1
+        if isinstance(record, Schema):
+            self.schemas.setdefault(record.id, record)
+        elif isinstance(record, Channel):
+            self.channels.setdefault(record.id, record)
+        elif isinstance(record, Message):
+            topic = self.topic(record.channel_id)
+            if topic is None:
+                self.orphans[record.channel_id] += 1
+            else:
+                self.out.write(topic.name, record.log_time, record.data, record.publish_time)
+                self.kept[record.channel_id] += 1
+        elif isinstance(record, MessageIndex) and self._loss_open:
+            self.index_lost[record.channel_id] += len(record.records)
+            self._loss_indexed = True
+        elif isinstance(record, MessageIndex) and self._index_expected is not None:
+            if sorted(record.records) != self._index_expected.get(record.channel_id):
+                self.notes.append(
+                    f"a message index of the chunk at byte {self._index_chunk} disagrees with the chunk: "
+                    "the recovered copy is correct"
+                )
+        elif isinstance(record, DataEnd):
+            self._index_expected = None
+
+    def topic(self, channel_id: int) -> BagTopic | None:
+        """The output topic of a channel, registered on first use; None if it cannot be."""
+        if channel_id not in self.topics:
+            channel = self.channels.get(channel_id)
+            schema = None if channel is None else self.schemas.get(channel.schema_id)
+            if schema is None:
+                return None  # perhaps defined further on (an unchunked file)
+            topic = _topic_from_records(channel, schema)
+            try:
+                self.out.add_topic(topic)
+            except ValueError:
+                topic = None  # a second channel of the topic with another type
+            self.topics[channel_id] = topic
+        return self.topics[channel_id]
+
+    def add_known_topics(self) -> None:
+        """Register the topics of every defined channel, those without a kept message too."""
+        for channel_id in sorted(self.channels):
+            self.topic(channel_id)
+
+    # Damage and resynchronisation.
+
+    def _scan_past(
+        self, pos: int, limit: int, claimed_end: int | None, reason: str, what: str | None = None
+    ) -> int:
+        """Record ``[pos, next usable record)`` as damaged; returns where to go on.
+
+        ``what`` names the record at ``pos`` if it may simply be cut short: when nothing
+        usable follows and it claims to run past the end of the file, that is the reason.
+        """
+        start = max(pos, 0)
+        nxt = self._resync(pos + 1, limit)
+        if what and nxt == self.size and (claimed_end is None or claimed_end > self.size):
+            self.truncated = True
+            reason = f"the file ends inside {what} (truncated)"
+        self.damaged.append(DamagedRange(start, nxt, reason))
+        self._open_loss()
+        return nxt
+
+    def _resync(self, start: int, limit: int) -> int:
+        for match in _RESYNC_CANDIDATE.finditer(self.buf, start, limit):
+            pos = match.start()
+            if self.buf[pos] == Opcode.CHUNK:
+                chunk = self._chunk_at(pos, limit, exact=True)
+                if chunk is not None:
+                    try:
+                        self._chunk_content(chunk)
+                    except _DamagedError:
+                        continue
+                    return pos
+            elif self._message_index_at(pos, limit):
+                return pos
+        return limit
+
+    def _message_index_at(self, pos: int, limit: int) -> bool:
+        if pos + 15 > limit:
+            return False
+        (length,) = struct.unpack_from("<Q", self.buf, pos + 1)
+        (records_length,) = struct.unpack_from("<I", self.buf, pos + 11)
+        return (
+            records_length >= 16
+            and records_length % 16 == 0
+            and length == 6 + records_length
+            and pos + 9 + length <= limit
+        )
+
+    def _plausible(self, pos: int, limit: int) -> bool:
+        """Whether a record (or the end) starts at ``pos``: used to skip unknown record types."""
+        if pos == limit or self.buf[pos : pos + len(MCAP_MAGIC)] == MCAP_MAGIC:
+            return True
+        if pos + 9 > limit or self.buf[pos] not in _KNOWN_OPCODES:
+            return False
+        return pos + 9 + struct.unpack_from("<Q", self.buf, pos + 1)[0] <= self.size
+
+    def _open_loss(self) -> None:
+        """A damaged span begins: message index records until the next kept chunk count its losses."""
+        self._close_loss()
+        self._index_expected = None
+        self._loss_open, self._loss_indexed = True, False
+
+    def _close_loss(self) -> None:
+        if self._loss_open and not self._loss_indexed:
+            self._unindexed_losses += 1
+        self._loss_open = False
+
+    # Results.
+
+    @property
+    def intact(self) -> bool:
+        return self.magic and self.complete and not (self.damaged or self.orphans or self.notes)
+
+    def channel_name(self, channel_id: int) -> str:
+        channel = self.channels.get(channel_id)
+        return channel.topic if channel is not None else f"channel {channel_id}"
+
+    def lost(self) -> tuple[dict[str, int], bool]:
+        """Lost messages per topic, and whether the count is exact."""
+        if self.statistics is not None:
+            per_channel = {
+                c: n - self.kept[c]
+                for c, n in self.statistics.channel_message_counts.items()
+                if n > self.kept[c]
+            }
+            exact = True
+        else:
+            per_channel = self.index_lost + self.orphans
+            exact = self._unindexed_losses == 0
+        lost: Counter[str] = Counter()
+        for channel_id, n in per_channel.items():
+            lost[self.channel_name(channel_id)] += n
+        return dict(sorted(lost.items())), exact
 
 
-def recover_bag(path: str | Path) -> RecoveryReport:
-    """Make a bag whose recorder was killed readable again.
+def _original_custom_data(path: Path) -> dict[str, str]:
+    try:
+        meta = yaml.safe_load((path / METADATA_FILE).read_text(encoding="utf-8"))
+        custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+        return {str(k): str(v) for k, v in custom.items()}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return {}
 
-    Keeps every message of every complete, CRC-valid chunk; rewrites the MCAP file and
-    ``metadata.yaml`` atomically. A bag that is already complete is left as it is, except
-    that a missing ``metadata.yaml`` is regenerated.
+
+def default_recovery_path(path: str | Path) -> Path:
+    """Where :func:`recover_bag` writes unless told: ``<bag>_recovered`` beside the bag."""
+    path = Path(path)
+    return path.with_name(f"{path.name}_recovered")
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryReport:
+    """Salvage a bag whose ``.mcap`` was cut short or damaged, never touching the original.
+
+    Every chunk that passes its checks is kept, the damaged ones are skipped and reading
+    resumes at the next intact chunk. The recovered bag (``output``, by default
+    ``<bag>_recovered`` beside the bag) is written whole into a temporary directory and then
+    renamed into place. A bag that is complete and intact is left alone and nothing is
+    written. Raises :class:`FileFormatError` if the path is not a bag, the output exists or
+    lies inside the bag, the file holds no MCAP at all, or no message could be recovered.
     """
     path = Path(path)
     if not path.is_dir():
         raise FileFormatError(f"bag {path}: not a directory")
     source = _mcap_file(path)
-    name = source.name
-    fd, tmp = tempfile.mkstemp(dir=path, prefix=f".{name}.", suffix=".tmp")
+    output = default_recovery_path(path) if output is None else Path(output)
+    if output.resolve().is_relative_to(path.resolve()):
+        raise FileFormatError(f"bag {path}: the recovered bag {output} must lie outside it")
+    if output.exists():
+        raise FileFormatError(f"{output} already exists; choose another output or remove it")
+    size = source.stat().st_size
+    if size == 0:
+        raise FileFormatError(f"{source}: an empty file, not MCAP")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{output.name}.", suffix=".tmp"))
+    mcap_name = f"{output.name}_0.mcap"
     try:
-        with os.fdopen(fd, "wb") as out_stream, source.open("rb") as handle:
+        with (
+            source.open("rb") as handle,
+            mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf,
+            (tmp / mcap_name).open("xb") as out_stream,
+        ):
             out = McapBagFile(out_stream)
-            salvage = _Salvage(out)
-            salvage.run(handle)
-            size = os.fstat(handle.fileno()).st_size
-            text = _dump(bag_metadata(out.topics.values(), out.stats, name))
-            out.finish(text)
-            out_stream.flush()
-            os.fsync(out_stream.fileno())
-        complete = salvage.complete and (path / METADATA_FILE).is_file()
-        if complete:
-            Path(tmp).unlink()
+            salvage = _Salvage(buf, out)
+            salvage.run()
+            if not salvage.magic and not salvage.records:
+                raise FileFormatError(
+                    f"{source}: not an MCAP file (no MCAP magic, no MCAP record in {size} bytes)"
+                )
+            intact = salvage.intact and (path / METADATA_FILE).is_file()
+            if not intact and out.stats.message_count == 0:
+                first = salvage.damaged[0].reason if salvage.damaged else "no chunk"
+                raise FileFormatError(f"{source}: no message could be recovered ({first})")
+            lost, exact = salvage.lost()
+            if not intact:
+                salvage.add_known_topics()
+                custom = _original_custom_data(path)
+                custom["dosoc_ros.recovered_from"] = f"{path.name}/{source.name}"
+                custom["dosoc_ros.recovery"] = (
+                    f"{salvage.chunks} chunk(s) kept, {salvage.skipped} skipped, "
+                    f"{sum(r.size for r in salvage.damaged)} byte(s) unusable"
+                )
+                text = _dump(bag_metadata(out.topics.values(), out.stats, mcap_name, custom))
+                out.finish(text)
+                out_stream.flush()
+                os.fsync(out_stream.fileno())
+        if intact:
+            shutil.rmtree(tmp)
         else:
-            os.replace(tmp, path / name)
-            atomic_write_text(path / METADATA_FILE, text)
+            atomic_write_text(tmp / METADATA_FILE, text)
+            os.chmod(tmp, 0o755)  # mkdtemp makes it private
+            os.rename(tmp, output)
+            _fsync_dir(output.parent)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
     return RecoveryReport(
-        path,
-        complete,
-        salvage.chunks,
-        out.stats.message_count,
-        dict(out.stats.counts),
-        out.stats.end_ns,
-        0 if salvage.complete else size - salvage.good_offset,
-        "complete" if salvage.complete else salvage.stop_reason,
+        path=path,
+        source=source,
+        output=None if intact else output,
+        was_complete=intact,
+        chunks=salvage.chunks,
+        chunks_skipped=salvage.skipped,
+        messages=out.stats.message_count,
+        counts=dict(out.stats.counts),
+        lost=lost,
+        lost_exact=exact,
+        damaged=tuple(sorted(salvage.damaged, key=lambda r: r.start)),
+        notes=tuple(salvage.notes),
+        truncated=salvage.truncated,
+        last_log_time_ns=out.stats.end_ns,
     )

@@ -1,8 +1,9 @@
-"""rosbag2 MCAP bags without ROS: write, read back with rosbags and mcap, recover truncated files."""
+"""rosbag2 MCAP bags without ROS: write, read back with rosbags and mcap, salvage killed or damaged files."""
 
 from __future__ import annotations
 
 import os
+import random
 import shutil
 
 import numpy as np
@@ -158,8 +159,31 @@ def test_unknown_type_and_unadded_topic_are_refused(tmp_path):
         writer.write("/x", 1, b"")
 
 
-def _chunked_bag(path, n_batches: int, per_batch: int) -> list[int]:
-    """A bag flushed after every batch; returns the file size before each batch's chunk."""
+def test_header_stamps_are_read_from_cdr_in_either_byte_order():
+    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
+    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
+
+    msg = Header(stamp=Time(sec=1_207_149_941, nanosec=593_000_000), frame_id="cell")
+    little = bag.serialize(msg, "std_msgs/msg/Header")
+    big = bytes(bag.typestore().serialize_cdr(msg, "std_msgs/msg/Header", little_endian=False))
+    assert bag.header_stamp_ns(little) == bag.header_stamp_ns(big) == 1_207_149_941_593_000_000
+    assert bag.starts_with_header("sensor_msgs/msg/BatteryState")
+    assert not bag.starts_with_header("std_msgs/msg/String")
+    assert not bag.starts_with_header("no_such/msg/Type")
+    with pytest.raises(FileFormatError, match="too short"):
+        bag.header_stamp_ns(little[:8])
+
+
+# --- Recovery -------------------------------------------------------------------------------
+
+BATCH = 25
+
+
+def _chunked_bag(path, n_batches: int, per_batch: int = BATCH, *, close: bool = False) -> list[int]:
+    """A bag with one chunk per batch; returns the file size before each batch's chunk.
+
+    ``close=False`` abandons it like a killed recorder (no summary, no metadata.yaml).
+    """
     writer = bag.BagWriter(path, flush_interval_s=3600.0)
     writer.add_topic(bag.BagTopic.of_type("/battery/measurement", BATTERY, [qos(QosReliability.RELIABLE)]))
     mcap_file = path / f"{path.name}_0.mcap"
@@ -170,46 +194,198 @@ def _chunked_bag(path, n_batches: int, per_batch: int) -> list[int]:
             writer.write("/battery/measurement", stamp_ns(k), battery(k))
         writer._file.flush()
         sizes.append(os.path.getsize(mcap_file))
-    writer._stream.close()  # abandoned like a killed process: no summary, no metadata.yaml
+    if close:
+        writer.close()
+    else:
+        writer._stream.close()
     return sizes
 
 
-@pytest.mark.parametrize("cut_into_batch", [0, 3, 7])
-def test_recover_keeps_every_complete_chunk(tmp_path, cut_into_batch):
+def _flip(path, offset: int) -> None:
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0x5A
+    path.write_bytes(bytes(data))
+
+
+def _chunk_length(mcap_file, chunk_start: int) -> int:
+    data = mcap_file.read_bytes()
+    assert data[chunk_start] == 0x06  # a chunk record starts there
+    return int.from_bytes(data[chunk_start + 1 : chunk_start + 9], "little")
+
+
+def _snapshot(directory) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(directory.iterdir())}
+
+
+def _voltages(path) -> list[float]:
+    with Reader(path) as reader:
+        return [bag.typestore().deserialize_cdr(raw, c.msgtype).voltage for c, _, raw in reader.messages()]
+
+
+def _expected_voltages(batches) -> np.ndarray:
+    k = np.concatenate([np.arange(b * BATCH, (b + 1) * BATCH) for b in batches])
+    return 4.0 - 0.001 * k
+
+
+def _no_leftovers(directory) -> None:
+    assert not any(p.name.endswith(".tmp") for p in directory.iterdir())
+
+
+@pytest.mark.parametrize("close", [False, True], ids=["killed", "closed"])
+def test_a_flipped_byte_in_the_middle_chunk_keeps_the_chunks_before_and_after(tmp_path, close):
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=8, close=close)
+    mcap_file = path / "run_0.mcap"
+    offset = sizes[4] + 9 + _chunk_length(mcap_file, sizes[4]) // 2  # inside chunk 4's data
+    _flip(mcap_file, offset)
+    before = _snapshot(path)
+    report = bag.recover_bag(path)
+    assert _snapshot(path) == before  # the original, byte for byte, and nothing added
+    assert report.output == tmp_path / "run_recovered" and not report.was_complete
+    assert (report.chunks, report.chunks_skipped, report.messages) == (7, 1, 7 * BATCH)
+    assert report.counts == {"/battery/measurement": 7 * BATCH}
+    assert report.lost == {"/battery/measurement": BATCH} and report.lost_exact
+    (span,) = report.damaged
+    assert span.start == sizes[4] and span.start <= offset < span.end <= sizes[5]
+    assert "CRC" in span.reason and not report.truncated
+    np.testing.assert_allclose(_voltages(report.output), _expected_voltages([0, 1, 2, 3, 5, 6, 7]), rtol=1e-6)
+    info = bag.bag_info(report.output)
+    assert info.counts == {"/battery/measurement": 7 * BATCH}
+    assert {t.name: t.offered_qos for t in info.topics}["/battery/measurement"] == (
+        qos(QosReliability.RELIABLE),
+    )
+    assert sorted(p.name for p in report.output.iterdir()) == ["metadata.yaml", "run_recovered_0.mcap"]
+    _no_leftovers(tmp_path)
+
+
+def test_a_damaged_chunk_length_is_resynchronised_past(tmp_path):
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=6)
+    mcap_file = path / "run_0.mcap"
+    _flip(mcap_file, sizes[2] + 6)  # a high byte of chunk 2's length: it now runs past the end
+    before = mcap_file.read_bytes()
+    report = bag.recover_bag(path)
+    assert mcap_file.read_bytes() == before
+    assert report.messages == 5 * BATCH and report.chunks == 5
+    (span,) = report.damaged
+    assert span.start == sizes[2] and sizes[2] < span.end < sizes[3]  # resumes at its message index
+    assert report.lost == {"/battery/measurement": BATCH} and report.lost_exact
+    np.testing.assert_allclose(_voltages(report.output), _expected_voltages([0, 1, 3, 4, 5]), rtol=1e-6)
+
+
+def test_a_damaged_first_chunk_of_a_closed_bag_keeps_later_chunks_through_the_summary(tmp_path):
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=4, close=True)
+    _flip(path / "run_0.mcap", sizes[0] + 9 + _chunk_length(path / "run_0.mcap", sizes[0]) // 2)
+    report = bag.recover_bag(path)  # chunk 0 held the schema and channel; the summary repeats them
+    assert (report.chunks, report.chunks_skipped, report.messages) == (3, 1, 3 * BATCH)
+    assert report.lost == {"/battery/measurement": BATCH} and report.lost_exact
+    np.testing.assert_allclose(_voltages(report.output), _expected_voltages([1, 2, 3]), rtol=1e-6)
+
+
+def test_a_killed_bag_whose_first_chunk_is_lost_says_so(tmp_path, capsys):
+    from dosoc_ros.cli import main as dosoc
+
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=3)
+    _flip(path / "run_0.mcap", sizes[0] + 9 + _chunk_length(path / "run_0.mcap", sizes[0]) // 2)
+    assert dosoc(["bag", "recover", str(path)]) == 2  # later chunks' channel was defined in chunk 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no message could be recovered" in err[0] and "CRC" in err[0]
+    assert not (tmp_path / "run_recovered").exists()
+    _no_leftovers(tmp_path)
+
+
+def test_damaged_magic_and_header_still_recover_every_chunk(tmp_path):
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=3)
+    _flip(path / "run_0.mcap", 0)
+    report = bag.recover_bag(path)
+    assert report.messages == 3 * BATCH and report.chunks == 3
+    assert [(s.start, s.end) for s in report.damaged] == [(0, sizes[0])]
+    assert "magic" in report.damaged[0].reason
+
+
+@pytest.mark.parametrize("cut_into_batch", [1, 3, 7])
+def test_a_truncated_file_recovers_every_complete_chunk(tmp_path, cut_into_batch):
     path = tmp_path / "killed"
-    sizes = _chunked_bag(path, n_batches=8, per_batch=25)
+    sizes = _chunked_bag(path, n_batches=8)
     mcap_file = path / "killed_0.mcap"
     os.truncate(mcap_file, sizes[cut_into_batch] + 20)  # inside the chunk of batch `cut_into_batch`
+    before = _snapshot(path)
     with pytest.raises(FileFormatError, match="dosoc bag recover"):
         bag.bag_info(path)
     report = bag.recover_bag(path)
-    assert not report.was_complete and "truncated" in report.stop_reason
-    assert report.messages == 25 * cut_into_batch
-    with Reader(path) as reader:
-        assert reader.message_count == 25 * cut_into_batch
-        stamps = [bag.typestore().deserialize_cdr(raw, c.msgtype).voltage for c, _, raw in reader.messages()]
-        if cut_into_batch:
-            assert reader.connections[0].ext.offered_qos_profiles == [qos(QosReliability.RELIABLE)]
-    np.testing.assert_allclose(stamps, 4.0 - 0.001 * np.arange(25 * cut_into_batch), rtol=1e-6)
-    assert not any(p.name.endswith(".tmp") for p in path.iterdir())
+    assert _snapshot(path) == before
+    assert report.truncated and report.messages == BATCH * cut_into_batch
+    (span,) = report.damaged
+    assert (span.start, span.end) == (sizes[cut_into_batch], sizes[cut_into_batch] + 20)
+    assert "truncated" in span.reason
+    assert not report.lost_exact  # the cut chunk's message count was never written
+    with Reader(report.output) as reader:
+        assert reader.message_count == BATCH * cut_into_batch
+        assert reader.connections[0].ext.offered_qos_profiles == [qos(QosReliability.RELIABLE)]
+    np.testing.assert_allclose(_voltages(report.output), _expected_voltages(range(cut_into_batch)), rtol=1e-6)
+    _no_leftovers(tmp_path)
 
 
-def test_recover_leaves_a_complete_bag_and_restores_its_metadata(two_topic_bag):
-    before = (two_topic_bag / "run_0.mcap").read_bytes()
+def test_a_bag_killed_before_its_first_chunk_has_nothing_to_recover(tmp_path):
+    path = tmp_path / "killed"
+    _chunked_bag(path, n_batches=0)
+    with pytest.raises(FileFormatError, match="no message could be recovered"):
+        bag.recover_bag(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["killed"]
+
+
+@pytest.mark.parametrize(
+    "content", [b"", random.Random(0).randbytes(50_000), b"\x06" * 4096], ids=["empty", "random", "opcodes"]
+)
+def test_bytes_that_are_no_mcap_exit_nonzero_with_one_line(tmp_path, capsys, content):
+    from dosoc_ros.cli import main as dosoc
+
+    path = tmp_path / "junk"
+    path.mkdir()
+    (path / "junk_0.mcap").write_bytes(content)
+    assert dosoc(["bag", "recover", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not MCAP" in err[0].replace("not an MCAP", "not MCAP"), err
+    assert (path / "junk_0.mcap").read_bytes() == content
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["junk"]
+
+
+def test_a_complete_bag_is_left_alone_and_one_without_metadata_is_copied(two_topic_bag):
+    before = _snapshot(two_topic_bag)
     report = bag.recover_bag(two_topic_bag)
-    assert report.was_complete and report.messages == 132 and report.dropped_bytes == 0
-    assert (two_topic_bag / "run_0.mcap").read_bytes() == before
+    assert report.was_complete and report.output is None and report.messages == 132
+    assert report.damaged == () and report.lost == {}
+    assert not bag.default_recovery_path(two_topic_bag).exists()
     (two_topic_bag / "metadata.yaml").unlink()
+    before.pop("metadata.yaml")
     report = bag.recover_bag(two_topic_bag)
-    assert not report.was_complete and bag.bag_info(two_topic_bag).counts["/diagnostics"] == 12
+    assert not report.was_complete and report.damaged == () and report.lost == {}
+    assert _snapshot(two_topic_bag) == before  # no metadata.yaml written into the original
+    assert bag.bag_info(report.output).counts == {"/battery/measurement": 120, "/diagnostics": 12}
+    meta = yaml.safe_load((report.output / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["dosoc_ros.recovered_from"] == "run/run_0.mcap"
 
 
-def test_recover_rejects_what_is_not_a_bag(tmp_path):
+def test_recover_rejects_what_is_not_a_bag_and_unsafe_outputs(tmp_path, two_topic_bag):
     with pytest.raises(FileFormatError, match="not a directory"):
         bag.recover_bag(tmp_path / "missing")
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileFormatError, match="exactly one"):
         bag.recover_bag(tmp_path / "empty")
+    (two_topic_bag / "metadata.yaml").unlink()
+    with pytest.raises(FileFormatError, match="must lie outside it"):
+        bag.recover_bag(two_topic_bag, two_topic_bag / "inside")
+    with pytest.raises(FileFormatError, match="must lie outside it"):
+        bag.recover_bag(two_topic_bag, two_topic_bag)
+    (tmp_path / "taken").mkdir()
+    with pytest.raises(FileFormatError, match="already exists"):
+        bag.recover_bag(two_topic_bag, tmp_path / "taken")
+    report = bag.recover_bag(two_topic_bag, tmp_path / "out" / "fixed")
+    assert report.output == tmp_path / "out" / "fixed"
+    assert (report.output / "fixed_0.mcap").is_file() and bag.bag_info(report.output).message_count == 132
 
 
 def test_a_due_flush_puts_the_chunk_on_disk_before_close(tmp_path):
@@ -230,27 +406,69 @@ def test_cli_info_recover_and_errors(two_topic_bag, tmp_path, capsys):
     assert (
         "/battery/measurement  sensor_msgs/msg/BatteryState  120 msgs  [reliable, volatile, unknown]" in out
     )
+    assert dosoc(["bag", "recover", str(two_topic_bag)]) == 0
+    assert "complete and intact (132 messages); nothing to do" in capsys.readouterr().out
     path = tmp_path / "killed"
     sizes = _chunked_bag(path, n_batches=4, per_batch=10)
+    _flip(path / "killed_0.mcap", sizes[1] + 9 + _chunk_length(path / "killed_0.mcap", sizes[1]) // 2)
     os.truncate(path / "killed_0.mcap", sizes[3] + 20)
     assert dosoc(["bag", "info", str(path)]) == 2
     assert "dosoc bag recover" in capsys.readouterr().err
-    assert dosoc(["bag", "recover", str(path)]) == 0
-    assert "recovered 30 messages from 3 complete chunk(s)" in capsys.readouterr().out
-    assert dosoc(["bag", "recover", str(path)]) == 0
-    assert "nothing to recover" in capsys.readouterr().out
+    assert dosoc(["bag", "recover", str(path), "-o", str(tmp_path / "saved")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "recovered 20 messages from 2 intact chunk(s)" in lines[0] and "original is unchanged" in lines[0]
+    assert lines[1] == "  kept: /battery/measurement 20"
+    assert lines[2].startswith("  lost: at least 10 messages (/battery/measurement 10); 2 damaged chunk(s)")
+    assert lines[3].startswith(f"  bytes {sizes[1]}-") and "CRC" in lines[3]
+    assert lines[4] == f"  bytes {sizes[3]}-{sizes[3] + 19} (20 bytes): " + lines[4].split(": ", 1)[1]
+    assert "truncated" in lines[4]
+    assert dosoc(["bag", "recover", str(path), "-o", str(tmp_path / "saved")]) == 2
+    assert "already exists" in capsys.readouterr().err
 
 
-def test_header_stamps_are_read_from_cdr_in_either_byte_order():
-    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
-    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
+def _fuzz_offsets(sizes: list[int], size: int) -> list[int]:
+    """Offsets to damage: record headers densely (magic, header, each chunk's fields, the
+    message index after a chunk, summary and footer), and a seeded sample of the rest."""
+    dense = (
+        set(range(0, sizes[0], 3)) | set(range(size - 64, size, 3)) | set(range(sizes[2] - 60, sizes[2], 4))
+    )
+    for start in sizes[:-1]:
+        dense |= set(range(start, start + 46, 3))
+    return sorted(dense | set(random.Random(1).sample(range(size), 24)))
 
-    msg = Header(stamp=Time(sec=1_207_149_941, nanosec=593_000_000), frame_id="cell")
-    little = bag.serialize(msg, "std_msgs/msg/Header")
-    big = bytes(bag.typestore().serialize_cdr(msg, "std_msgs/msg/Header", little_endian=False))
-    assert bag.header_stamp_ns(little) == bag.header_stamp_ns(big) == 1_207_149_941_593_000_000
-    assert bag.starts_with_header("sensor_msgs/msg/BatteryState")
-    assert not bag.starts_with_header("std_msgs/msg/String")
-    assert not bag.starts_with_header("no_such/msg/Type")
-    with pytest.raises(FileFormatError, match="too short"):
-        bag.header_stamp_ns(little[:8])
+
+def _mcap_voltages(mcap_file) -> list[float]:
+    with mcap_file.open("rb") as handle:
+        reader = make_reader(handle)
+        return [
+            bag.typestore().deserialize_cdr(m.data, BATTERY).voltage for _, _, m in reader.iter_messages()
+        ]
+
+
+@pytest.mark.parametrize("close", [False, True], ids=["killed", "closed"])
+def test_any_flipped_byte_loses_at_most_its_chunk_and_never_invents_data(tmp_path, close):
+    source = tmp_path / "run"
+    sizes = _chunked_bag(source, n_batches=4, close=close)
+    pristine = (source / "run_0.mcap").read_bytes()
+    metadata = (source / "metadata.yaml").read_bytes() if close else None
+    expected = set(_expected_voltages(range(4)).astype(np.float32).tolist())
+    for n, offset in enumerate(_fuzz_offsets(sizes, len(pristine))):
+        path = tmp_path / f"flip{n}"
+        path.mkdir()
+        damaged = bytearray(pristine)
+        damaged[offset] ^= 0xFF
+        (path / "flip_0.mcap").write_bytes(bytes(damaged))
+        if metadata is not None:
+            (path / "metadata.yaml").write_bytes(metadata)
+        try:
+            report = bag.recover_bag(path)
+        except FileFormatError as exc:  # only a lost first chunk of a killed bag loses every channel
+            assert not close and sizes[0] <= offset < sizes[1], (offset, exc)
+            continue
+        assert (path / "flip_0.mcap").read_bytes() == bytes(damaged)
+        assert report.chunks >= 3 and report.chunks_skipped <= 1 and report.messages == BATCH * report.chunks
+        assert report.was_complete == (report.output is None)
+        if report.output is not None:
+            assert report.damaged or report.notes or not close, offset  # a closed bag's damage is named
+            recovered = np.float32(_mcap_voltages(report.output / f"flip{n}_recovered_0.mcap")).tolist()
+            assert set(recovered) <= expected and len(recovered) == report.messages, offset

@@ -1,4 +1,4 @@
-"""``dosoc bag``: make rosbag2 MCAP bags of NASA cycles, inspect bags, recover interrupted ones.
+"""``dosoc bag``: make rosbag2 MCAP bags of NASA cycles, inspect bags, salvage killed or damaged ones.
 
 ``from-nasa`` writes one ``battery/measurement`` message (``sensor_msgs/BatteryState``, ROS
 sign: current negative on discharge; unmeasured fields NaN) and one ``battery/soc_truth``
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import sys
 
 from dosoc_ros import bag
 from dosoc_ros.commands.data import parse_range
@@ -33,8 +32,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     n.add_argument("-o", "--output", required=True, help="bag directory to create")
     n.add_argument("--overwrite", action="store_true", help="replace an existing bag directory")
     n.set_defaults(func=run_from_nasa)
-    r = which.add_parser("recover", help="rewrite a bag whose recorder was killed (keeps complete chunks)")
+    r = which.add_parser(
+        "recover",
+        help="salvage a killed or damaged bag into a new bag; the original is never modified",
+        description="Keeps every intact chunk of the bag's .mcap, skips damaged ones and reads on after "
+        "them, and writes the result as a new bag (temporary directory + rename). Reports the chunks "
+        "skipped, the messages kept and lost per topic and the byte ranges it could not use. Exit "
+        "status 2 if the file holds no MCAP or no message survived.",
+    )
     r.add_argument("bag", help="bag directory")
+    r.add_argument(
+        "-o",
+        "--output",
+        help="bag directory to write (default: <bag>_recovered beside the bag); must not exist",
+    )
     r.set_defaults(func=run_recover)
     i = which.add_parser("info", help="topics, types, QoS, counts and time span of a bag")
     i.add_argument("bag", help="bag directory")
@@ -96,17 +107,32 @@ def run_from_nasa(args: argparse.Namespace) -> int:
     return 0
 
 
+def _per_topic(counts: dict[str, int]) -> str:
+    return ", ".join(f"{topic} {n}" for topic, n in sorted(counts.items())) or "none"
+
+
 def run_recover(args: argparse.Namespace) -> int:
-    report = bag.recover_bag(args.bag)
-    if report.was_complete:
-        print(f"dosoc bag: {report.path} is complete ({report.messages} messages); nothing to recover")
+    report = bag.recover_bag(args.bag, args.output)
+    if report.output is None:
+        print(f"dosoc bag: {report.path} is complete and intact ({report.messages} messages); nothing to do")
         return 0
-    counts = ", ".join(f"{t} {n}" for t, n in sorted(report.counts.items())) or "none"
     print(
-        f"dosoc bag: {report.path}: recovered {report.messages} messages from {report.chunks} complete "
-        f"chunk(s) ({counts}); stopped at {report.stop_reason}, {report.dropped_bytes} bytes dropped",
-        file=sys.stdout,
+        f"dosoc bag: recovered {report.messages} messages from {report.chunks} intact chunk(s) of "
+        f"{report.source} into {report.output} (the original is unchanged)"
     )
+    print(f"  kept: {_per_topic(report.counts)}")
+    if report.damaged or report.lost:
+        bound = "" if report.lost_exact else "at least "
+        print(
+            f"  lost: {bound}{report.lost_messages} messages ({_per_topic(report.lost)}); "
+            f"{report.chunks_skipped} damaged chunk(s) skipped, {report.dropped_bytes} bytes unusable"
+        )
+    for span in report.damaged:
+        print(f"  bytes {span.start}-{span.end - 1} ({span.size} bytes): {span.reason}")
+    for note in report.notes:
+        print(f"  note: {note}")
+    if not (report.damaged or report.lost or report.notes):
+        print("  lost: nothing (the .mcap is intact; the bag lacked its metadata.yaml)")
     return 0
 
 
