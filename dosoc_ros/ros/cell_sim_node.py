@@ -1,18 +1,12 @@
-"""``cell_sim_node``: a simulated or replayed cell (or pack) publishing ``battery/measurement``.
+"""``cell_sim_node``: a replayed NASA cell or a simulated cell or pack on ``battery/measurement``.
 
-Publishes BatteryState with voltage, current (ROS sign: negative on discharge) and
-temperature, ``header.stamp`` = the sample time, every unmeasured field NaN; and the truth
-(``percentage`` = reference or true SOC) on ``battery/soc_truth`` with the same stamp, for
-evaluation only: no estimator subscribes to it. A synthetic pack (``n_cells`` > 1, a series
-string with a seeded cell-to-cell spread) publishes one BatteryState per sample with
-``cell_voltage[]``/``cell_temperature[]``, or with ``measurement_mode: cell_topics`` one
-per cell on ``battery/cell_<i>/measurement``; its truth is the lowest cell's SOC, with the
-true cell voltages in ``cell_voltage[]``.
-
-A fixed-rate timer on the node clock (so ``use_sim_time`` works) publishes every sample that
-is due: the playback clock runs ``rate_factor`` times faster than the node clock, at most
-``max_burst`` samples per tick. The stamp of a sample is the node-clock time of the first
-tick plus the sample's time in the data (see :mod:`dosoc_ros.data.simulation`).
+Each sample is a BatteryState (current negative on discharge, the message's convention,
+unmeasured fields NaN) stamped with the sample time, plus the truth on
+``battery/soc_truth`` for evaluation only (:mod:`dosoc_ros.ros.sim_outputs`). The source
+comes from :mod:`dosoc_ros.data.simulation_setup`. A timer on the node clock (so
+``use_sim_time`` works) publishes every sample that is due, the playback clock running
+``rate_factor`` times faster, at most ``max_burst`` per tick; a stamp is the node-clock time
+of the first tick plus the sample's time in the data.
 """
 
 from __future__ import annotations

@@ -34,8 +34,6 @@ from dosoc_ros.ros.parameters import declare_parameters
 
 CELL_COUNT_MISMATCH = "cell count mismatch"
 LATE_SAMPLE = "late for its stamp (already filtered without it)"
-
-
 PARAMETERS = node_parameters.EKF_NODE
 
 

@@ -1,21 +1,12 @@
 """``residual_node``: the BiLSTM residual correction on the EKF node's output (DO-EKFRes).
 
-Subscribes ``battery/ekf/output`` (one labelled row per cell, see
-:data:`~dosoc_ros.ros.messages.EKF_COLUMNS`), keeps the last ``window`` samples of the 14
-causal features of each cell's record (:class:`~dosoc_ros.estimation.pipeline.FeatureWindow`,
-the code :class:`~dosoc_ros.estimation.pipeline.OnlineEstimator` runs) and publishes
-``battery/state`` (BatteryState) with the measurement's stamp: ``percentage`` = corrected SOC
-in [0, 1], ``capacity`` (at the causal SOH), ``design_capacity``, ``charge``, status from the
-current and health from SOH and temperature. For a pack, ``percentage`` is the pack SOC: the
-lowest cell's (a series string is empty when its weakest cell is), ``cell_voltage[]`` and
-``cell_temperature[]`` are kept, and every cell's SOC goes, with the same stamp, in
-``battery/cell_soc`` (Float64MultiArray, one labelled row per cell,
-:data:`~dosoc_ros.ros.messages.CELL_SOC_COLUMNS`). All cells are corrected by one batched
-forward pass of the network per sample.
-
-Until a record's window is full, or when the model file is missing or invalid, the DO-EKF
-SOC is published unchanged and ``/diagnostics`` says so (ERROR naming the file and reason
-for a bad model). The node never dies on a bad model or message.
+Subscribes ``battery/ekf/output`` (one row per cell) and keeps each cell's window of causal
+features (:class:`~dosoc_ros.estimation.pipeline.FeatureWindow`, what ``OnlineEstimator``
+runs offline); all cells are corrected by one batched forward pass per sample. Publishes
+``battery/state`` (the pack's lowest corrected SOC) and ``battery/cell_soc`` (every cell),
+built in :mod:`dosoc_ros.ros.residual_outputs`. Until a window is full, or with a missing or
+invalid model, the DO-EKF SOC goes out unchanged and ``/diagnostics`` says why: the node
+never dies on a bad model or message.
 """
 
 from __future__ import annotations

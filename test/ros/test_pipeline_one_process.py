@@ -11,11 +11,12 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
 from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.estimation.filter_files import load_filter_files
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualNet, load_residual, save_residual
 from dosoc_ros.ros import messages, topics
 from dosoc_ros.ros.cell_sim_node import CellSimNode
-from dosoc_ros.ros.ekf_node import EkfNode, load_filter_files
+from dosoc_ros.ros.ekf_node import EkfNode
 from dosoc_ros.ros.residual_node import ResidualNode
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
