@@ -10,19 +10,20 @@ from __future__ import annotations
 from dosoc_ros.cell.pack import PackSpec, load_pack_file
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
+from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR
 from dosoc_ros.files import FileFormatError, load_yaml_mapping
 from dosoc_ros.paths import resolve
 
 
-def load_filter_files(cell_file: str, qr_file: str) -> Pipeline:
-    """Profile and Q/R file (empty: the paper's theta0) as a filter-only pipeline.
+def load_filter_files(cell_file: str, qr_file: str, estimator: str = DEFAULT_ESTIMATOR) -> Pipeline:
+    """Profile and Q/R file (empty: the paper's theta0) as a filter-only pipeline of ``estimator``.
 
     A Q/R file records the profile it was optimised with (``cell_profile``); when that file
     can be read and its profile name differs from ``cell_file``'s, the pair is refused.
     """
     cell_path = resolve(cell_file)
     qr_path = resolve(qr_file) if qr_file else None
-    pipeline = load_pipeline(str(cell_path), str(qr_path) if qr_path else None)
+    pipeline = load_pipeline(str(cell_path), str(qr_path) if qr_path else None, estimator=estimator)
     if qr_path is not None:
         fitted_for = load_yaml_mapping(qr_path, "Q/R file").get("cell_profile")
         if isinstance(fitted_for, str) and resolve(fitted_for).is_file():

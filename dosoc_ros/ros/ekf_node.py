@@ -44,7 +44,7 @@ class EkfNode(Node):
         super().__init__("ekf_node", **kwargs)
         self.params = declare_parameters(self, PARAMETERS)
         p = self.params
-        pipeline = load_filter_files(p["cell_file"], p["qr_file"])
+        pipeline = load_filter_files(p["cell_file"], p["qr_file"], p["estimator"])
         pack = load_pack(p["pack_file"], p["cell_file"], p["n_cells"], pipeline)
         profile = pipeline.profile
         self.files = {
@@ -54,7 +54,10 @@ class EkfNode(Node):
         if pack.n_cells > 1:
             self.files["pack_file"] = str(resolve(p["pack_file"])) if p["pack_file"] else "none"
         limits = ScreenLimits.around_ocv(
-            profile.ocv.v_min, profile.ocv.v_max, p["voltage_margin_v"], p["current_max_abs_a"]
+            profile.ocv_surface.v_min,
+            profile.ocv_surface.v_max,
+            p["voltage_margin_v"],
+            p["current_max_abs_a"],
         )
         self.stream = EkfStream(
             pipeline,

@@ -13,6 +13,7 @@ from dosoc_ros import bag
 from dosoc_ros.data import nasa
 from dosoc_ros.data.simulation import CURRENT_SOURCES
 from dosoc_ros.data.simulation_setup import SOURCES
+from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
 from dosoc_ros.ros import qos, topics
 from dosoc_ros.ros.parameters import ParamSpec
 
@@ -124,6 +125,12 @@ EKF_NODE = [
     ),
     ParamSpec(
         "qr_file", "params/nasa/qr.yaml", "optimised Q/R YAML of dosoc train qr; empty: the paper's theta0"
+    ),
+    ParamSpec(
+        "estimator",
+        DEFAULT_ESTIMATOR,
+        "estimator by name: " + "; ".join(f"{name}: {text}" for name, text in DESCRIPTIONS.items()),
+        choices=tuple(ESTIMATORS),
     ),
     ParamSpec(
         "n_cells",

@@ -74,7 +74,7 @@ def test_nodes_match_offline_pipeline_sample_for_sample(ros_context, small_model
     filt = load_filter_files("params/nasa/cell.yaml", "params/nasa/qr.yaml")
     pipeline = Pipeline(filt.profile, filt.config, load_residual(small_model))
     profile = pipeline.profile
-    limits = ScreenLimits.around_ocv(profile.ocv.v_min, profile.ocv.v_max, 1.6, 10.0)
+    limits = ScreenLimits.around_ocv(profile.ocv_surface.v_min, profile.ocv_surface.v_max, 1.6, 10.0)
     measurements = got.messages[topics.MEASUREMENT]
     table = table_from_measurements(measurements, record_index)
     # Every NASA cycle starts with rest samples after its charge, published as FULL: the
