@@ -129,7 +129,12 @@ def test_csv_cycles_whose_time_runs_on_carry_the_rest_between_them(tmp_path):
     assert [r.rest_before_s for r in records] == [None, 7200.0, None]
     with_soh = tmp_path / "with_soh.csv"
     with_soh.write_text("\n".join([rows[0] + ",soh", *(r + ",0.9" for r in rows[1:])]) + "\n")
-    assert all(r.rest_before_s is None for r in split_records(read_table(with_soh), capacity_ah=2.0).records)
+    # A given SOH keeps the rests too (the reader's rule since NASA exports carry their SOH).
+    assert [r.rest_before_s for r in split_records(read_table(with_soh), capacity_ah=2.0).records] == [
+        None,
+        7200.0,
+        None,
+    ]
 
 
 def test_a_placeholder_soh_is_replaced_by_the_prior_of_new_cells(base):
