@@ -179,16 +179,15 @@ def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
 def _error_warnings(table: VoltageFitTable) -> list[str]:
     """Warnings on the size of the voltage error, over all records and on validation."""
     out = []
-    worst = max(
-        (r for r in [*table.by_temperature, table.total] if np.isfinite(r.train_rmse_v)),
-        key=lambda r: r.train_rmse_v,
-    )
-    if worst.train_rmse_v > MAX_FIT_RMSE_V:
-        where = "" if worst is table.total or len(table.by_temperature) < 2 else f" (worst at {worst.label})"
+    total = table.total.train_rmse_v
+    if total > MAX_FIT_RMSE_V:
+        bins = [r for r in table.by_temperature if np.isfinite(r.train_rmse_v)]
+        worst = max(bins, key=lambda r: r.train_rmse_v) if len(bins) > 1 else None
+        where = "" if worst is None else f" ({1000 * worst.train_rmse_v:.1f} mV at {worst.label})"
         out.append(
-            f"voltage fit RMSE {1000 * table.total.train_rmse_v:.1f} mV{where} is above "
-            f"{1000 * MAX_FIT_RMSE_V:g} mV: the one-RC model does not explain these records; add "
-            f"{_OCV_TEST} and {_HPPC}, or fit one profile per temperature"
+            f"voltage fit RMSE {1000 * total:.1f} mV{where} is above {1000 * MAX_FIT_RMSE_V:g} mV: the "
+            f"one-RC model does not explain these records; add {_OCV_TEST} and {_HPPC}, or fit one "
+            "profile per temperature"
         )
     train, val = table.total.train_rmse_v, table.total.val_rmse_v
     if (
