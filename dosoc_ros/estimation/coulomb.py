@@ -54,6 +54,7 @@ class CoulombCounter:
         known: np.ndarray | bool = False,
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
+        rested: np.ndarray | bool = True,
     ) -> None:
         """Start counting at ``soc0`` for the cells in ``which`` (default: all)."""
         soc0 = np.asarray(soc0, dtype=np.float64)
@@ -61,10 +62,12 @@ class CoulombCounter:
             shape = self.counted.soc.shape
             soc0, known = np.broadcast_to(soc0, shape), np.broadcast_to(known, shape)
         shape = soc0.shape
+        c = self.config
         fresh = EkfState(
             soc=soc0.copy(),
             vrc_v=np.zeros(shape),
-            p00=np.where(known, self.config.p0_known_soc, self.config.p0[0]) * np.ones(shape),
+            p00=np.where(known, c.p0_known_soc, np.where(rested, c.p0[0], c.p0_unrested_soc))
+            * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.config.p0[1]),
         )

@@ -37,6 +37,7 @@ from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfOutput, EkfState
 from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0,
     DEFAULT_P0_KNOWN_SOC,
+    DEFAULT_P0_UNRESTED_SOC,
     PAPER_SOC_BOUNDS,
     FilterConfig,
 )
@@ -59,6 +60,8 @@ class BatchEkf:
         soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS,
         p0: tuple[float, float] = DEFAULT_P0,
         p0_known_soc: float = DEFAULT_P0_KNOWN_SOC,
+        p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC,
+        load_noise_rel: float = 0.0,
     ) -> None:
         lo, hi = soc_bounds
         if not 0.0 <= lo < hi <= 1.0:
@@ -70,26 +73,42 @@ class BatchEkf:
         self.soc_bounds = (float(lo), float(hi))
         self.p0 = (float(p0[0]), float(p0[1]))
         self.p0_known_soc = float(p0_known_soc)
+        self.p0_unrested_soc = float(p0_unrested_soc)
+        self.load_noise_rel = float(load_noise_rel)
         self.state: EkfState | None = None
 
     @classmethod
     def from_config(cls, profile: CellProfile, config: FilterConfig) -> BatchEkf:
         """An EKF with the noise, bounds and initial covariance of a Q/R file."""
-        return cls(profile, config.noise, config.soc_bounds, config.p0, config.p0_known_soc)
+        return cls(
+            profile,
+            config.noise,
+            config.soc_bounds,
+            config.p0,
+            config.p0_known_soc,
+            config.p0_unrested_soc,
+            config.load_noise_rel,
+        )
 
     def reset(
-        self, soc0: np.ndarray, vrc0_v: np.ndarray | float = 0.0, known: np.ndarray | bool = False
+        self,
+        soc0: np.ndarray,
+        vrc0_v: np.ndarray | float = 0.0,
+        known: np.ndarray | bool = False,
+        rested: np.ndarray | bool = True,
     ) -> EkfState:
         """Start (or restart) every filter at ``soc0``; ``known`` marks an SOC that was not guessed.
 
-        A guessed (OCV) start gets variance ``p0[0]``, a known one ``p0_known_soc``.
+        A known start gets variance ``p0_known_soc``, a guess (OCV) from a rested cell ``p0[0]``,
+        a guess from a cell under load ``p0_unrested_soc``.
         """
         soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
         shape = soc0.shape
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
-            p00=np.where(known, self.p0_known_soc, self.p0[0]) * np.ones(shape),
+            p00=np.where(known, self.p0_known_soc, np.where(rested, self.p0[0], self.p0_unrested_soc))
+            * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
         )
@@ -104,14 +123,19 @@ class BatchEkf:
         known: np.ndarray | bool = False,
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
+        rested: np.ndarray | bool = True,
     ) -> None:
         """Start a record at ``soc0`` (``V_rc = 0``) for the cells in ``which`` (default: all)."""
         previous = self.state
         if which is None or previous is None:
-            self.reset(soc0, known=known)
+            self.reset(soc0, known=known, rested=rested)
             return
         shape = np.shape(previous.soc)
-        fresh = self.reset(np.broadcast_to(soc0, shape), known=np.broadcast_to(known, shape))
+        fresh = self.reset(
+            np.broadcast_to(soc0, shape),
+            known=np.broadcast_to(known, shape),
+            rested=np.broadcast_to(rested, shape),
+        )
         self.state = previous.merged(fresh, np.asarray(which, dtype=bool))
 
     def initial_soc(
@@ -139,6 +163,8 @@ class BatchEkf:
             return self._step_one(current_a, voltage_v, temperature_c, dt_s, soh, active)
         params = self.profile.effective(temperature_c, soh)
         q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
+        if self.load_noise_rel > 0.0:
+            r = r + self._load_variance(params, current_a)
         xp = array_namespace(q_soc)
         if xp is not array_namespace(np.zeros(0)):
             params = EffectiveParams(
@@ -168,9 +194,15 @@ class BatchEkf:
         temp, health = _item(temperature_c), _item(soh)
         s = self.state
         self.state = EkfState(s.soc.item(), s.vrc_v.item(), s.p00.item(), s.p01.item(), s.p11.item())
+        params = self.profile.effective(temp, health, SCALARS)
+        q_soc, q_vrc, r = self.noise.covariances_one(health)
+        if self.load_noise_rel > 0.0:
+            r = r + self._load_variance(params, current_a.item())
         out = self.advance(
-            self.profile.effective(temp, health, SCALARS),
-            *self.noise.covariances_one(health),
+            params,
+            q_soc,
+            q_vrc,
+            r,
             current_a.item(),
             _item(voltage_v),
             temp,
@@ -189,6 +221,11 @@ class BatchEkf:
             np.array([out.innovation_v]),
             np.array([out.innovation_var_v2]),
         )
+
+    def _load_variance(self, params: EffectiveParams, current_a):
+        """The measurement variance a resistance error of ``load_noise_rel`` adds at ``current_a``."""
+        spread = self.load_noise_rel * (params.r0_ohm + params.r1_ohm) * current_a
+        return spread * spread
 
     def advance(
         self,
@@ -294,7 +331,15 @@ def iterate_ekf(
     tensor runs the whole pass in torch, so the outputs carry gradients with respect to it.
     """
     if theta is not None:
-        ekf = BatchEkf(ekf.profile, NoiseModel(theta), ekf.soc_bounds, ekf.p0, ekf.p0_known_soc)
+        ekf = BatchEkf(
+            ekf.profile,
+            NoiseModel(theta),
+            ekf.soc_bounds,
+            ekf.p0,
+            ekf.p0_known_soc,
+            ekf.p0_unrested_soc,
+            ekf.load_noise_rel,
+        )
     return estimator.iterate(ekf, batch, soc0)
 
 

@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from dosoc_ros.cell.ocv import clip
+from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 
 
@@ -80,10 +81,18 @@ class EkfOutput:
 OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)
 
 
+#: A start counts as rested below this current, in units of the cell's capacity (C/20).
+REST_C_RATE = 0.05
+
+
 class Estimator(Protocol):
-    """One SOC estimator per cell, all advanced together (current positive on discharge)."""
+    """One SOC estimator per cell, all advanced together (current positive on discharge).
+
+    ``profile`` is the cell model it runs on (None for a purely data-driven estimator).
+    """
 
     soc_bounds: tuple[float, float]
+    profile: CellProfile | None
 
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
@@ -97,10 +106,12 @@ class Estimator(Protocol):
         known: np.ndarray | bool = False,
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
+        rested: np.ndarray | bool = True,
     ) -> None:
         """Start a record at ``soc0`` for the cells in ``which`` (default: all, sizing the estimator).
 
-        ``known`` marks an SOC that was given rather than guessed (it starts more certain).
+        ``known`` marks an SOC that was given rather than guessed (it starts most certain);
+        a guess from a cell that was not ``rested`` (under load) starts least certain.
         """
         ...
 
@@ -131,17 +142,29 @@ def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
     return np.where(np.isfinite(known), np.clip(known, *estimator.soc_bounds), from_ocv)
 
 
+def rested_at_start(estimator: Estimator, current_a: np.ndarray) -> np.ndarray:
+    """Whether each cell's first sample is at rest (``|I|`` at most :data:`REST_C_RATE`), so that
+    its voltage is near the OCV; a cell under load gives only a rough OCV guess."""
+    profile = estimator.profile
+    if profile is None:
+        return np.ones(np.shape(current_a), dtype=bool)
+    return np.abs(current_a) <= REST_C_RATE * profile.capacity_ah
+
+
 def iterate(
     estimator: Estimator, batch: SequenceBatch, soc0: np.ndarray | None = None
 ) -> Iterator[EkfOutput]:
     """Run ``estimator`` over every record of ``batch``, yielding each time step's outputs.
 
-    ``soc0`` defaults to each record's known ``soc0``, else the OCV of its first sample.
+    ``soc0`` defaults to each record's known ``soc0``, else the OCV of its first sample, with
+    the wide initial variance of a start under load where that sample is not at rest.
     """
+    rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
-        estimator.start(batch_initial_soc(estimator, batch), np.isfinite(batch.known_soc0), batch.soh)
+        known = np.isfinite(batch.known_soc0)
+        estimator.start(batch_initial_soc(estimator, batch), known, batch.soh, rested=rested)
     else:
-        estimator.start(soc0, False, batch.soh)
+        estimator.start(soc0, False, batch.soh, rested=rested)
     dt = batch.dt_s
     mask = batch.mask
     full = bool(mask.all())

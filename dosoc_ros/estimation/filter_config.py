@@ -21,16 +21,33 @@ PAPER_SOC_BOUNDS = (0.01, 0.99)
 DEFAULT_P0 = (1.0e-3, 1.0e-4)
 #: Initial SOC variance when the record's initial SOC is known (e.g. full after a CC-CV charge).
 DEFAULT_P0_KNOWN_SOC = 1.0e-6
+#: Initial SOC variance of a start under load (not rested): the OCV lookup is then only a
+#: rough guess, so the filter is told so and lets the voltage pull it in (std 20 %).
+DEFAULT_P0_UNRESTED_SOC = 0.04
 
 
 @dataclass(frozen=True)
 class FilterConfig:
-    """Noise model, SOC bounds and initial covariance of the EKF."""
+    """Noise model, SOC bounds and initial covariance of the EKF.
+
+    ``load_noise_rel`` widens the measurement variance under load: ``r + (load_noise_rel
+    (R0 + R1) I)^2``. A resistance known only to within that fraction makes the predicted
+    voltage wrong by as much times the current, so voltage under heavy load should pull the
+    SOC less than voltage near rest (0: the paper's constant ``r``).
+    """
 
     noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
     soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS
     p0: tuple[float, float] = DEFAULT_P0
     p0_known_soc: float = DEFAULT_P0_KNOWN_SOC
+    p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC
+    load_noise_rel: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.p0_unrested_soc > 0.0:
+            raise ValueError(f"p0_unrested_soc must be a positive variance, got {self.p0_unrested_soc}")
+        if not 0.0 <= self.load_noise_rel <= 100.0:
+            raise ValueError(f"load_noise_rel must be in [0, 100], got {self.load_noise_rel}")
 
     @classmethod
     def load(cls, path: str | Path) -> FilterConfig:
@@ -43,6 +60,8 @@ class FilterConfig:
             bounds = tuple(float(x) for x in data.get("soc_bounds", PAPER_SOC_BOUNDS))
             p0 = tuple(float(x) for x in data.get("p0", DEFAULT_P0))
             p0_known = float(data.get("p0_known_soc", DEFAULT_P0_KNOWN_SOC))
+            p0_unrested = float(data.get("p0_unrested_soc", DEFAULT_P0_UNRESTED_SOC))
+            load_noise = float(data.get("load_noise_rel", 0.0))
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
         if len(bounds) != 2 or not 0.0 <= bounds[0] < bounds[1] <= 1.0:
@@ -55,7 +74,10 @@ class FilterConfig:
             )
         if noise.theta.ndim != 1:
             raise FileFormatError(f"Q/R file {path}: theta must be a flat list of 3 or 6 numbers")
-        return cls(noise, bounds, p0, p0_known)
+        try:
+            return cls(noise, bounds, p0, p0_known, p0_unrested, load_noise)
+        except ValueError as exc:
+            raise FileFormatError(f"Q/R file {path}: {exc}") from exc
 
     def to_dict(self) -> dict:
         """The fields the filter reads, with Q and R spelled out for people."""
@@ -69,6 +91,8 @@ class FilterConfig:
             "soc_bounds": list(self.soc_bounds),
             "p0": list(self.p0),
             "p0_known_soc": self.p0_known_soc,
+            "p0_unrested_soc": self.p0_unrested_soc,
+            "load_noise_rel": self.load_noise_rel,
         }
 
     def save(self, path: str | Path, provenance: dict | None = None, header: str = "") -> Path:

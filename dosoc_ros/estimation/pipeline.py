@@ -199,6 +199,7 @@ class OnlineEstimator:
         soc0: np.ndarray,
         known: np.ndarray | bool = False,
         soh: np.ndarray | float = 1.0,
+        rested: np.ndarray | bool = True,
     ) -> None:
         """Begin a new record (a discharge cycle) for the cells in ``which``, at their ``soh``.
 
@@ -207,11 +208,11 @@ class OnlineEstimator:
         """
         which = np.asarray(which, dtype=bool)
         shape = (self.n_cells,)
-        soc0, known = np.broadcast_to(soc0, shape), np.broadcast_to(known, shape)
+        soc0, known, rested = (np.broadcast_to(x, shape) for x in (soc0, known, rested))
         if self.started.any():
-            self.estimator.start(soc0, known, soh, which)
+            self.estimator.start(soc0, known, soh, which, rested)
         else:
-            self.estimator.start(np.where(which, soc0, 0.5), known & which, soh)
+            self.estimator.start(np.where(which, soc0, 0.5), known & which, soh, rested=rested)
         self.windows.reset(which)
         self.started |= which
 

@@ -34,7 +34,7 @@ from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, STATE_FIELDS, EkfOutput, EkfState
+from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, REST_C_RATE, STATE_FIELDS, EkfOutput, EkfState
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.units import NS_PER_S
@@ -230,12 +230,16 @@ class EkfStream:
         self.record_discharged_ah = np.where(which, 0.0, self.record_discharged_ah)
         given = first & np.isfinite(self.cell_soc0)
         known = given | full
+        # After a stamp gap the cell rested; a stream that starts under load gives a rough guess.
+        rested = (~first & (rest_s * NS_PER_S > self.reinit_gap_ns)) | (
+            np.abs(current_a) <= REST_C_RATE * self.capacity_ah
+        )
         _, upper = self.soc_bounds
         for idx, _, estimator in self.groups:
             soc0 = estimator.initial_soc(voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx])
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
-            estimator.start(soc0, known[idx], self.soh[idx], which[idx])
+            estimator.start(soc0, known[idx], self.soh[idx], which[idx], rested[idx])
 
     @property
     def ekf_state(self) -> EkfState:

@@ -12,6 +12,7 @@ so that a fit which ends where it started says so.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -176,8 +177,8 @@ def optimise_qr(
             raise ValueError(f"optimise_qr: {name} records without soc_true: {missing[:5]}")
     train_batch = SequenceBatch.from_records(train).forecast(profile)
     val_batch = SequenceBatch.from_records(val).forecast(profile)
-    ekf = BatchEkf(
-        profile, NoiseModel(initial_theta(adaptive)), config.soc_bounds, config.p0, config.p0_known_soc
+    ekf = BatchEkf.from_config(
+        profile, dataclasses.replace(config, noise=NoiseModel(initial_theta(adaptive)))
     )
     start = time.perf_counter()
     if theta0 is not None:

@@ -166,6 +166,7 @@ class MiElmEstimator:
 
     def __init__(self, model: MiElm) -> None:
         self.model = model
+        self.profile = None
         self.soc_bounds = model.soc_bounds
         self.features: FeatureState | None = None
         self.soc = np.zeros(0)
@@ -191,6 +192,7 @@ class MiElmEstimator:
         known: np.ndarray | bool = False,
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
+        rested: np.ndarray | bool = True,
     ) -> None:
         """Forget the feature history of the cells in ``which`` (default: all)."""
         n = np.shape(soc0)[0] if which is None or self.features is None else len(self.soc)

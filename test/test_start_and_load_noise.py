@@ -1,0 +1,72 @@
+"""Where a start comes from sets its uncertainty, and voltage under load counts for less."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dosoc_ros.data import synthetic
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation import estimator
+from dosoc_ros.estimation.ekf import BatchEkf
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.files import FileFormatError
+
+PROFILE = synthetic.estimator_profile()
+
+
+def test_a_start_under_load_is_less_certain_than_a_rested_or_known_one():
+    config = FilterConfig()
+    ekf = BatchEkf.from_config(PROFILE, config)
+    ekf.start(np.full(3, 0.5), known=np.array([True, False, False]), rested=np.array([True, True, False]))
+    np.testing.assert_allclose(ekf.state.p00, [config.p0_known_soc, config.p0[0], config.p0_unrested_soc])
+
+
+def test_the_run_loop_tells_a_mid_run_start_from_a_rested_one():
+    rec = synthetic.make_scenarios([2])[0]
+    loaded = int(np.argmax(np.abs(rec.current_a) > 1.0))
+    cut = dataclasses.replace(
+        rec,
+        **{
+            k: getattr(rec, k)[loaded:]
+            for k in ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
+        },
+    )
+    batch = SequenceBatch.from_records([rec, cut])
+    ekf = BatchEkf.from_config(PROFILE, FilterConfig())
+    assert list(estimator.rested_at_start(ekf, batch.current_a[:, 0])) == [True, False]
+    first = next(estimator.iterate(ekf, batch))
+    assert first.soc_std[1] > first.soc_std[0]  # the guess under load starts wider, even after one update
+
+
+def test_load_noise_widens_the_innovation_variance_with_the_current():
+    plain = BatchEkf.from_config(PROFILE, FilterConfig())
+    loaded = BatchEkf.from_config(PROFILE, FilterConfig(load_noise_rel=0.5))
+    outs = []
+    for ekf in (plain, loaded):
+        ekf.start(np.full(2, 0.6))
+        outs.append(
+            ekf.step(np.array([0.0, 4.0]), np.array([3.8, 3.6]), np.full(2, 25.0), np.ones(2), np.ones(2))
+        )
+    assert outs[1].innovation_var_v2[0] == pytest.approx(outs[0].innovation_var_v2[0])
+    params = PROFILE.effective(25.0, 1.0)
+    extra = (0.5 * (float(params.r0_ohm) + float(params.r1_ohm)) * 4.0) ** 2
+    assert outs[1].innovation_var_v2[1] == pytest.approx(outs[0].innovation_var_v2[1] + extra, rel=1e-6)
+    one = BatchEkf.from_config(PROFILE, FilterConfig(load_noise_rel=0.5))
+    one.start(np.array([0.6]))
+    single = one.step(np.array([4.0]), np.array([3.6]), np.array([25.0]), np.ones(1), np.ones(1))
+    assert single.innovation_var_v2[0] == pytest.approx(outs[1].innovation_var_v2[1], rel=1e-12)
+
+
+def test_q_r_files_carry_the_new_fields_and_old_ones_load_with_defaults(tmp_path):
+    config = FilterConfig(p0_unrested_soc=0.09, load_noise_rel=1.5)
+    again = FilterConfig.load(config.save(tmp_path / "qr.yaml"))
+    assert again.p0_unrested_soc == 0.09 and again.load_noise_rel == 1.5
+    (tmp_path / "old.yaml").write_text("theta: [-11.5, -16.1, -7.6]\n")
+    old = FilterConfig.load(tmp_path / "old.yaml")
+    assert old.load_noise_rel == 0.0 and old.p0_unrested_soc == FilterConfig().p0_unrested_soc
+    (tmp_path / "bad.yaml").write_text("theta: [-11.5, -16.1, -7.6]\nload_noise_rel: -1\n")
+    with pytest.raises(FileFormatError, match="load_noise_rel"):
+        FilterConfig.load(tmp_path / "bad.yaml")
