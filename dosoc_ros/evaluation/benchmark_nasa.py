@@ -27,6 +27,7 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.evaluation import benchmark as bm
 from dosoc_ros.evaluation import paper_results as paper
+from dosoc_ros.evaluation import uncertainty as unc
 from dosoc_ros.evaluation.targets import COULOMB_PREVIOUS, nasa_targets
 from dosoc_ros.evaluation.timing import timed
 from dosoc_ros.files import load_yaml_mapping
@@ -134,19 +135,21 @@ def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quie
     causal = profile.replace(capacity_ah=nasa.NOMINAL_CAPACITY_AH, k_q_age=1.0, k_q_low_t=0.0)
     counting = FilterConfig(soc_bounds=(0.0, 1.0))
     methods = [
-        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
-        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        bm.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
-        bm.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
-        bm.coulomb_method(
+        unc.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        unc.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        unc.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
+        unc.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
+        unc.coulomb_method(
             COULOMB_FORECAST,
             causal,
             counting,
             "Q_eff = previous cycle's capacity moved by the profile's SOH forecast, SOC0 = 1",
             forecast=True,
         ),
-        bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"),
-        bm.sage_husa_method(profile, theta0),
+        unc.coulomb_method(
+            COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"
+        ),
+        unc.sage_husa_method(profile, theta0),
         bm.mi_elm_method(fit, val, soc_bounds=NASA_SOC_BOUNDS),
     ]
     sources = {
@@ -163,12 +166,14 @@ def run_nasa(params: Path, settings: NasaSettings, quiet: bool = False) -> bm.Be
     evaluations = []
     folds = {}
     method_info: dict[str, dict] = {}
+    spreads = {}
     for cell in settings.cells:
         fold = nasa.lobo_fold(cell)
         methods, sources = fold_methods(params, fold, settings, quiet)
         test = SequenceBatch.from_records(_thin(fold.test, settings.cycle_stride))
         bm.log(f"benchmark: fold {cell}: evaluating on {test.n_sequences} cycles", quiet)
         scores = bm.evaluate(methods, test)
+        spreads[cell] = unc.sequence_scores(methods, test, scores)
         evaluations.append((cell, test, scores))
         folds[cell] = {
             **sources,
@@ -190,6 +195,7 @@ def run_nasa(params: Path, settings: NasaSettings, quiet: bool = False) -> bm.Be
         "methods": method_info,
         "table3": table3(evaluations),
         "cycle_statistics": cycle_statistics(evaluations),
+        "uncertainty": unc.grouped_table(spreads),
         "settings": {**settings.__dict__, "cells": list(settings.cells)},
         "paper": {"table3": paper.NASA, "measured_baselines_macro_pct": paper.NASA_MEASURED_BASELINES},
     }

@@ -21,6 +21,7 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.evaluation import benchmark as bm
 from dosoc_ros.evaluation import paper_results as paper
+from dosoc_ros.evaluation import uncertainty as unc
 from dosoc_ros.evaluation.benchmark_timing import timing_table
 from dosoc_ros.evaluation.targets import synthetic_targets
 from dosoc_ros.evaluation.timing import timed
@@ -91,16 +92,16 @@ def build_methods(params: Path, split: synthetic.SyntheticSplit, settings: Synth
     n_theta = int(config.noise.theta.shape[-1])
     bm.log("benchmark: fitting MI-ELM", quiet)
     methods = [
-        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
-        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        bm.load_residual_method(
+        unc.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        unc.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        unc.load_residual_method(
             params / "synthetic" / "residual.pt", config, lambda res: Pipeline(profile, config, res)
         ),
-        bm.sage_husa_method(profile, theta0),
+        unc.sage_husa_method(profile, theta0),
         bm.mi_elm_method(
             SequenceBatch.from_records(split.train), SequenceBatch.from_records(split.internal_val)
         ),
-        bm.coulomb_method(
+        unc.coulomb_method(
             bm.COULOMB, profile, config, "estimator profile, Q_eff at the causal SOH, OCV start"
         ),
     ]
@@ -139,6 +140,7 @@ def run_synthetic(params: Path, settings: SyntheticSettings, quiet: bool = False
             scores, bm.DO_EKF, tuple(m.name for m in methods if m.name != bm.DO_EKFRES)
         ),
         "table6": timing,
+        "uncertainty": unc.uncertainty_table(methods, batch, scores),
         "settings": settings.__dict__,
         "paper": {
             "methods": paper.SYNTHETIC,

@@ -16,7 +16,14 @@ from PIL import Image
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.evaluation import benchmark as bm
 from dosoc_ros.evaluation.benchmark_nasa import COULOMB_FORECAST, COULOMB_NOMINAL, METHOD_ORDER
-from dosoc_ros.evaluation.targets import COULOMB_PREVIOUS
+from dosoc_ros.evaluation.benchmark_panasonic import ALL, START_LABELS
+from dosoc_ros.evaluation.benchmark_panasonic import METHOD_ORDER as PANASONIC_ORDER
+from dosoc_ros.evaluation.targets import (
+    COULOMB_EKF_START,
+    COULOMB_ORACLE,
+    COULOMB_PREVIOUS,
+    PANASONIC_COVERAGE_PCT,
+)
 from dosoc_ros.files import atomic_write_bytes
 
 DPI = 100
@@ -30,6 +37,8 @@ COLOURS = {
     COULOMB_PREVIOUS: "tab:gray",
     COULOMB_NOMINAL: "tab:brown",
     COULOMB_FORECAST: "tab:olive",
+    COULOMB_ORACLE: "tab:cyan",
+    COULOMB_EKF_START: "tab:gray",
 }
 SYNTHETIC_ORDER = (bm.EKF, bm.DO_EKF, bm.DO_EKFRES, bm.MI_ELM, bm.SAGE_HUSA, bm.COULOMB)
 
@@ -223,3 +232,92 @@ def nasa_figures(run: bm.BenchmarkRun, out_dir: Path) -> list[str]:
             panels, order, out_dir / "nasa_traces.png", "NASA held-out cycles (last cycle of each battery)"
         ),
     ]
+
+
+def _grouped_bars(ax, groups: list[str], values: dict[str, list[float]]) -> None:
+    """Bars of each method side by side within each group; a missing value leaves a gap."""
+    names = list(values)
+    width = 0.8 / max(len(names), 1)
+    for j, name in enumerate(names):
+        heights = [np.nan if v is None else v for v in values[name]]
+        x = np.arange(len(groups)) + (j - (len(names) - 1) / 2) * width
+        ax.bar(x, heights, width, color=COLOURS[name], label=name)
+    ax.set_xticks(range(len(groups)), groups, fontsize=8)
+    ax.grid(alpha=0.3, axis="y", which="both")
+
+
+def _group_labels(keys: list[str]) -> list[str]:
+    """Ambient temperatures as tick labels (the axis says degC), and the all-temperature group."""
+    return ["all" if k == ALL else k for k in keys]
+
+
+def panasonic_error_per_temperature(report: dict, path: Path) -> str:
+    """Mean RMSE over the test files at each temperature, per method, from each start (log scale)."""
+    fig, axes = _figure(9.0, 3.4, 1, len(START_LABELS), sharey=True)
+    for ax, (start, label) in zip(axes[0], START_LABELS.items(), strict=True):
+        by_key = report["tables"][start]
+        names = [n for n in PANASONIC_ORDER if all(n in m for m in by_key.values())]
+        values = {n: [by_key[k][n]["rmse_pct"] for k in by_key] for n in names}
+        _grouped_bars(ax, _group_labels(list(by_key)), values)
+        ax.set_yscale("log")
+        ax.set_title(f"{label} start", fontsize=9)
+        ax.set_xlabel("ambient temperature (degC)", fontsize=8)
+    axes[0, 0].set_ylabel("mean RMSE (%)")
+    _legend_below(fig, axes[0, 0])
+    fig.suptitle("Panasonic 18650PF: SOC RMSE per temperature", fontsize=10, y=1.02)
+    return _save(fig, path)
+
+
+def panasonic_coverage_nees(report: dict, path: Path) -> str:
+    """2-sigma coverage (with the 85-99 % band) and NEES (log, 1 marked) per temperature and start."""
+    fig, axes = _figure(9.0, 5.6, 2, len(START_LABELS), sharey="row")
+    lo, hi = PANASONIC_COVERAGE_PCT
+    for col, (start, label) in enumerate(START_LABELS.items()):
+        by_key = report["tables"][start]
+        names = [
+            n
+            for n in PANASONIC_ORDER
+            if all(n in m and m[n]["coverage_2sigma_pct"] is not None for m in by_key.values())
+        ]
+        groups = _group_labels(list(by_key))
+        coverage = {n: [by_key[k][n]["coverage_2sigma_pct"] for k in by_key] for n in names}
+        nees = {n: [by_key[k][n]["nees"] for k in by_key] for n in names}
+        _grouped_bars(axes[0, col], groups, coverage)
+        axes[0, col].axhspan(lo, hi, color="tab:green", alpha=0.12, lw=0)
+        axes[0, col].set_title(f"{label} start", fontsize=9)
+        _grouped_bars(axes[1, col], groups, nees)
+        axes[1, col].axhline(1.0, color="black", lw=0.8)
+        axes[1, col].set_yscale("log")
+        axes[1, col].set_xlabel("ambient temperature (degC)", fontsize=8)
+    axes[0, 0].set_ylabel("2σ coverage (%)")
+    axes[1, 0].set_ylabel("NEES")
+    _legend_below(fig, axes[1, 0])
+    title = f"Panasonic 18650PF: uncertainty (band: {lo:g}-{hi:g} % coverage; line: NEES 1)"
+    fig.suptitle(title, fontsize=10, y=1.01)
+    return _save(fig, path)
+
+
+def _panasonic_panels(run: bm.BenchmarkRun, start: str, profile: str) -> list:
+    """One trace panel per temperature: the first record of ``profile`` from ``start``."""
+    _, batch, scores = run.evaluations[0]
+    panels, seen = [], set()
+    for name, record in run.report["records"].items():
+        temperature = record["ambient_c"]
+        if record["start"] != start or temperature in seen or not record["profile"].startswith(profile):
+            continue
+        seen.add(temperature)
+        panels.append((f"{name} ({temperature:g} degC)", batch, scores, batch.names.index(name)))
+    return panels
+
+
+def panasonic_figures(run: bm.BenchmarkRun, out_dir: Path) -> list[str]:
+    """SOC traces of one test drive per temperature from each start, RMSE and uncertainty per temperature."""
+    files = []
+    profile = run.report["settings"]["test_profiles"][0]
+    for start, label in START_LABELS.items():
+        panels = _panasonic_panels(run, start, profile)
+        title = f"Panasonic 18650PF {profile}, {label} start"
+        files.append(traces(panels, PANASONIC_ORDER, out_dir / f"panasonic_traces_{start}.png", title))
+    files.append(panasonic_error_per_temperature(run.report, out_dir / "panasonic_rmse_per_temperature.png"))
+    files.append(panasonic_coverage_nees(run.report, out_dir / "panasonic_coverage_nees.png"))
+    return files

@@ -3,6 +3,7 @@
 Percentages are as printed in the paper; ``None`` where the paper gives no value. The two
 NASA Coulomb-counting rows are not from the paper: they are the causal baselines measured
 for this project (DESIGN.md), the bar the paper's NASA figures miss by a factor of 29.
+:data:`PANASONIC` holds other authors' published results on the Panasonic 18650PF set.
 """
 
 from __future__ import annotations
@@ -111,3 +112,30 @@ NASA_MEASURED_BASELINES = {
     f"{COULOMB} (previous-cycle capacity)": 0.399,
     f"{COULOMB} (nominal capacity)": 13.24,
 }
+
+#: Published results on the Panasonic 18650PF set (``dosoc_ros/data/panasonic_18650pf/SOURCE.md``),
+#: SOC MAE in percent against the nominal 2.9 Ah. Their models, training data and test drives
+#: are the authors' own, so they are figures for orientation, not the same experiment.
+PANASONIC = [
+    {
+        "source": "Chemali et al., IEEE Trans. Ind. Electron. 65 (2018)",
+        "model": "LSTM",
+        "condition": "fixed ambient temperature (compared with 25 degC here)",
+        "temperature_c": 25.0,
+        "mae_pct": 0.573,
+    },
+    {
+        "source": "Chemali et al., J. Power Sources 400 (2018)",
+        "model": "deep feedforward network",
+        "condition": "25 degC",
+        "temperature_c": 25.0,
+        "mae_pct": 1.10,
+    },
+    {
+        "source": "Chemali et al., J. Power Sources 400 (2018)",
+        "model": "deep feedforward network",
+        "condition": "-20 degC",
+        "temperature_c": -20.0,
+        "mae_pct": 2.17,
+    },
+]

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.evaluation import benchmark as bm
+from dosoc_ros.evaluation import benchmark_panasonic as pan
 from dosoc_ros.evaluation import paper_results as paper
 from dosoc_ros.evaluation.benchmark_nasa import METHOD_ORDER as NASA_ORDER
 from dosoc_ros.files import atomic_write_text
@@ -75,8 +76,10 @@ def _json_default(value: object) -> object:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-#: A JSON list of numbers only, as ``json.dumps(indent=...)`` spreads it over many lines.
-_NUMBER_LIST = re.compile(r"\[\s+((?:-?[\d.eE+-]+,\s+)*-?[\d.eE+-]+)\s+\]")
+#: A JSON list of numbers only (``null`` where one is undefined), as ``json.dumps(indent=...)``
+#: spreads it over many lines.
+_NUMBER = r"(?:-?[\d.eE+-]+|null)"
+_NUMBER_LIST = re.compile(rf"\[\s+((?:{_NUMBER},\s+)*{_NUMBER})\s+\]")
 
 
 def write_json(report: dict, path: Path) -> Path:
@@ -271,6 +274,60 @@ def _figures(files: list[str]) -> list[str]:
     return ["", "## Figures", "", *[f"![{Path(f).stem}]({f})" for f in files]]
 
 
+#: Columns of the uncertainty tables (synthetic and NASA).
+UNCERTAINTY_COLUMNS = ["2σ coverage (%)", "NEES", "Max error (%)", "Worst max error (%)"]
+UNCERTAINTY_NOTE = (
+    "2σ coverage: the share of samples whose error lies within twice the standard deviation the "
+    "method reports (about 95 % for an honest one); NEES: the mean of error² / variance (about 1; "
+    "above 1: overconfident). Both are means over {unit}s. Max error: the largest |error| of a "
+    "{unit}, averaged over {unit}s, and its worst. DO-EKFRes is scored against the DO-EKF's standard "
+    "deviation, the band published with it; a dash: the method reports no covariance (MI-ELM)."
+)
+
+
+def _uncertainty_cells(row: dict) -> list[str]:
+    return [
+        fmt(row["coverage_2sigma_pct"], 1),
+        fmt_sig(row["nees_mean"]),
+        fmt(row["max_error_pct"]),
+        fmt(row["max_error_worst_pct"]),
+    ]
+
+
+def _uncertainty(section: dict | None, order: tuple[str, ...], unit: str) -> list[str]:
+    """The coverage / NEES table of the synthetic benchmark (one row per method)."""
+    if not section:
+        return []
+    rows = [[name, *_uncertainty_cells(section[name])] for name in order if name in section]
+    return [
+        "",
+        "## Uncertainty: 2σ coverage, NEES and largest error",
+        "",
+        *table(["Method", *UNCERTAINTY_COLUMNS], rows),
+        "",
+        UNCERTAINTY_NOTE.format(unit=unit),
+    ]
+
+
+def _nasa_uncertainty(section: dict | None) -> list[str]:
+    """The coverage / NEES table of the NASA benchmark, per held-out battery and macro."""
+    if not section:
+        return []
+    rows = []
+    groups = [*section["cells"].items(), ("LOBO macro", section["macro"])]
+    for label, methods in groups:
+        rows += [[label, name, *_uncertainty_cells(methods[name])] for name in NASA_ORDER if name in methods]
+    return [
+        "",
+        "## Uncertainty: 2σ coverage, NEES and largest error",
+        "",
+        *table(["Battery", "Method", *UNCERTAINTY_COLUMNS], rows),
+        "",
+        UNCERTAINTY_NOTE.format(unit="cycle")
+        + " The macro row averages the batteries (its worst max error is the worst of them).",
+    ]
+
+
 def synthetic_markdown(report: dict, figures: list[str]) -> str:
     data = report["data"]
     table1, table4 = report["table1"], report["table4"]
@@ -310,6 +367,7 @@ def synthetic_markdown(report: dict, figures: list[str]) -> str:
         + f" Paper (five-way): chi2 = {paper.FRIEDMAN_TABLE4['chi2']}, "
         f"p < {paper.FRIEDMAN_TABLE4['p_value_below']}."
         " Coulomb counting is not in the paper's comparison and is not ranked.",
+        *_uncertainty(report.get("uncertainty"), (*bm.TABLE4_METHODS, bm.COULOMB), "scenario"),
         *_pairwise(report["table5"], "Table 5: DO-EKFRes against each method", with_paper=True),
         *_pairwise(
             report["table5_do_ekf"], "Table 5b: DO-EKF against each baseline (not in the paper)", False
@@ -376,6 +434,7 @@ def nasa_markdown(report: dict, figures: list[str]) -> str:
         _reduction_line(reductions, bm.DO_EKF, {bm.EKF: _paper_reduction(NASA_PAPER_MACRO, bm.DO_EKF)}),
         "",
         f"Causal baselines measured for this project before any estimator existed (DESIGN.md): {measured}.",
+        *_nasa_uncertainty(report.get("uncertainty")),
         "",
         "## Cycle-level statistics (descriptive)",
         "",
@@ -413,10 +472,160 @@ def _fold_sources(folds: dict) -> list[str]:
     return ["", "## Per-fold parameters", "", *table(header, rows)]
 
 
+#: Columns of the Panasonic tables after the method (or start) columns.
+PANASONIC_COLUMNS = [
+    "RMSE (%)",
+    "MAE (%)",
+    "Max error (%)",
+    "Time to 2 % (s)",
+    "2σ coverage (%)",
+    "NEES",
+]
+
+
+def _settle_cell(row: dict) -> str:
+    """Mean seconds to within 2 %, or how many records never got there."""
+    if row["never_settled"]:
+        return f"never on {row['never_settled']}/{row['n_records']}"
+    return fmt(row["time_to_2pct_s"], 0)
+
+
+def _panasonic_cells(row: dict) -> list[str]:
+    return [
+        fmt(row["rmse_pct"]),
+        fmt(row["mae_pct"]),
+        fmt(row["max_error_pct"]),
+        _settle_cell(row),
+        fmt(row["coverage_2sigma_pct"], 1),
+        fmt_sig(row["nees"]),
+    ]
+
+
+def _temperature_label(key: str) -> str:
+    return "all temperatures" if key == pan.ALL else f"{key} degC"
+
+
+def _panasonic_summary(report: dict) -> list[str]:
+    """The judged method per temperature and start (means over the files at each)."""
+    method = report["subject"]
+    rows = []
+    for start in pan.START_LABELS:
+        for key, methods in report["tables"][start].items():
+            if method in methods:
+                rows.append(
+                    [_temperature_label(key), pan.START_LABELS[start], *_panasonic_cells(methods[method])]
+                )
+    return [
+        "",
+        f"## Summary: {method} per temperature",
+        "",
+        *table(["Temperature", "Start", *PANASONIC_COLUMNS], rows),
+    ]
+
+
+def _panasonic_start_table(report: dict, start: str) -> list[str]:
+    """Every method at every temperature from one start."""
+    rows = []
+    for key, methods in report["tables"][start].items():
+        rows += [[_temperature_label(key), name, *_panasonic_cells(methods[name])] for name in methods]
+    label = pan.START_LABELS[start]
+    what = "from the file's start, soc0 = 1" if start == "full" else "from 20 % of the rows, no SOC hint"
+    return [
+        "",
+        f"## {label} start ({what}): every method, means over files",
+        "",
+        *table(["Temperature", "Method", *PANASONIC_COLUMNS], rows),
+    ]
+
+
+def _panasonic_published(report: dict) -> list[str]:
+    names = [n for n in (bm.DO_EKF, bm.DO_EKFRES) if report["methods"].get(n, {}).get("available")]
+    header = ["Published", "Model", "Condition", "Published MAE (%)"]
+    header += [f"{n} {pan.START_LABELS[s]} MAE (%)" for n in names for s in pan.START_LABELS]
+    rows = []
+    for entry in report["published_beside_ours"]:
+        ours = [fmt(entry["ours_mae_pct"][s].get(n)) for n in names for s in pan.START_LABELS]
+        rows.append([entry["source"], entry["model"], entry["condition"], fmt(entry["mae_pct"]), *ours])
+    note = (
+        "Ours: mean MAE over the test files at that temperature. The published networks were trained "
+        "and tested on the authors' own splits of the set (other drive cycles among them), so these "
+        "are figures for orientation, not one experiment; all count SOC against the nominal 2.9 Ah."
+    )
+    return ["", "## Published results on this set", "", *table(header, rows), "", note]
+
+
+def _panasonic_records(report: dict) -> list[str]:
+    names = [n for n in pan.METHOD_ORDER if report["methods"].get(n, {}).get("available")]
+    rows = [
+        [
+            name,
+            pan.START_LABELS[r["start"]],
+            f"{r['ambient_c']:g}",
+            fmt(r["duration_s"] / 60.0, 0),
+            *[fmt(r["methods"][n]["rmse_pct"]) for n in names],
+        ]
+        for name, r in report["records"].items()
+    ]
+    return [
+        "",
+        "## RMSE (%) of every test record",
+        "",
+        *table(["Record", "Start", "degC", "Minutes", *names], rows),
+    ]
+
+
+def _panasonic_parameters(report: dict) -> list[str]:
+    p = report["parameters"]
+    rows = [
+        ["Cell profile", p["cell_profile"]],
+        [
+            "Q/R (DO-EKF)",
+            f"{p['qr']} (theta {[round(x, 3) for x in p['theta']]}, SOC bounds {p['soc_bounds']})",
+        ],
+        ["Residual model", report["methods"][bm.DO_EKFRES]["source"]],
+    ]
+    lines = ["", "## Parameters", "", *table(["What", "Source"], rows)]
+    if p["fitted_here"]:
+        lines += ["", "Some parameters were fitted by this run on the fit set, not read from shipped files."]
+    return lines
+
+
+def panasonic_markdown(report: dict, figures: list[str]) -> str:
+    data = report["data"]
+    temps = ", ".join(f"{t:g}" for t in data["temperatures_c"])
+    lines = [
+        *_header(report, "Panasonic 18650PF benchmark: test drives at five temperatures, full and mid start"),
+        "",
+        f"{data['dataset']}. Fit set (everything an estimator learns): Cycle 1-4 and NN at {temps} degC. "
+        f"Test set (only evaluated): {len(data['test_files'])} files, {' and '.join(data['test_profiles'])} "
+        "at each temperature, "
+        f"{data['n_records']} records: each file from its start with soc0 = 1 known (FULL; every test "
+        f"follows a CC-CV charge) and from {100 * data['mid_start_fraction']:g} % of its rows with no SOC "
+        f"hint (MID). Reference: {data['reference']}. Errors are against that reference at every sample; "
+        "time to 2 %: from the record's first sample until the error stays within 2 points to its end.",
+        *_targets(report),
+        *_panasonic_summary(report),
+        *_panasonic_published(report),
+        *_panasonic_start_table(report, "full"),
+        *_panasonic_start_table(report, "mid"),
+        "",
+        UNCERTAINTY_NOTE.format(unit="file").split(" Max error:")[0]
+        + " Coulomb (oracle start) starts at the reference SOC, which no estimator knows on a MID start.",
+        *_panasonic_records(report),
+        *_panasonic_parameters(report),
+        *_sources(report["methods"]),
+        *_figures(figures),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+MARKDOWN = {"synthetic": synthetic_markdown, "nasa": nasa_markdown, "panasonic": panasonic_markdown}
+
+
 def write_report(run: bm.BenchmarkRun, out_dir: Path, figures: list[str]) -> list[Path]:
     """``benchmark.json`` and ``benchmark.md`` in ``out_dir``; returns the paths written."""
     report = {**run.report, "figures": figures}
-    render = synthetic_markdown if report["benchmark"] == "synthetic" else nasa_markdown
+    render = MARKDOWN[report["benchmark"]]
     return [
         write_json(report, out_dir / "benchmark.json"),
         atomic_write_text(out_dir / "benchmark.md", render(report, figures)),
