@@ -17,11 +17,15 @@ from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
 from dosoc_ros.training.datasets import TrainingData
-from dosoc_ros.training.fit_quality import VoltageFitTable, fit_warnings, voltage_fit_table
+from dosoc_ros.training.fit_quality import VoltageFitTable, error_warnings, fit_warnings, voltage_fit_table
 from dosoc_ros.training.identify import IdentifyResult, identify_profile
+from dosoc_ros.training.identify_rests import identify_from_rests
+from dosoc_ros.training.identify_temperature import identify_over_temperature
 
 #: Default of ``--capacity-ah``: the rating of the built-in cells.
 DEFAULT_CAPACITY_AH = 2.0
+#: The ways ``--by-temperature`` fits temperature tables.
+BY_TEMPERATURE = ("drive", "rests")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +45,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "files' first records deliver",
     )
     p.add_argument("--t-ref-c", type=float, default=25.0, help="reference temperature of the profile")
+    p.add_argument(
+        "--by-temperature",
+        choices=BY_TEMPERATURE,
+        default=None,
+        help="fit temperature tables: drive (one ECM fit per temperature of the records) or rests "
+        "(OCV from the ends of long rests, e.g. HPPC or C/20 tests, then resistances with that OCV held)",
+    )
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
     p.set_defaults(func=run)
@@ -68,6 +79,8 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
 
 def run(args: argparse.Namespace) -> int:
     data, capacity_ah = load_data(args)
+    if args.by_temperature:
+        return run_tabulated(args, data, capacity_ah)
     result = identify_profile(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
     table = voltage_fit_table(result.profile, data.train, data.val)
     warnings = fit_warnings(result, table)
@@ -100,6 +113,64 @@ def run(args: argparse.Namespace) -> int:
     for line in warnings:
         print(f"dosoc identify: warning: {line}", file=sys.stderr)
     return 0
+
+
+def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> int:
+    """``--by-temperature``: a profile with temperature tables, scored per file and temperature."""
+    fit = identify_over_temperature if args.by_temperature == "drive" else identify_from_rests
+    try:
+        result = fit(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
+    except ValueError as exc:
+        raise FileFormatError(f"identify --by-temperature {args.by_temperature}: {exc}") from exc
+    table = voltage_fit_table(result.profile, data.train, data.val)
+    warnings = list(dict.fromkeys(error_warnings(table) + _row_warnings(result, table)))
+    prov = provenance()
+    rows = _table_rows(result)
+    header = "\n".join(
+        [
+            f"Written by: {prov['command']}",
+            f"Revision: {prov['git_revision']}  ({prov['created_utc']})",
+            f"Fitted on: {data.description}",
+            *rows,
+            *([f"Validation voltage RMSE: {1000 * table.total.val_rmse_v:.1f} mV"] if data.val else []),
+            *[f"Warning: {w}" for w in warnings],
+        ]
+    )
+    result.profile.save(args.output, header=header)
+    temps = ", ".join(f"{t:g}" for t in result.profile.table_temperature_c)
+    print(f"dosoc identify: {args.output} (tables at {temps} degC; worst row {1000 * result.rmse_v:.1f} mV)")
+    print("\n".join([*table.lines(), *rows]))
+    for line in warnings:
+        print(f"dosoc identify: warning: {line}", file=sys.stderr)
+    return 0
+
+
+def _table_rows(result) -> list[str]:
+    """One line per table temperature: its parameters and its own fit error."""
+    p = result.profile
+    lines = []
+    for k, t in enumerate(p.table_temperature_c):
+        tau = p.r1_ohm_at_t[k] * p.c1_farad_at_t[k]
+        fit_mv = 1000 * (
+            result.fits[k].result.rmse_v if hasattr(result, "fits") else result.rows[k].fit_rmse_v
+        )
+        lines.append(
+            f"{t:7.2f} degC: R0 {1000 * p.r0_ohm_at_t[k]:.1f} mOhm, R1 {1000 * p.r1_ohm_at_t[k]:.1f} mOhm, "
+            f"RC time constant {tau:.1f} s, OCV {p.ocv_v_at_t[k][0]:.3f}-{p.ocv_v_at_t[k][-1]:.3f} V, "
+            f"fit RMSE {fit_mv:.1f} mV"
+        )
+    return lines
+
+
+def _row_warnings(result, table: VoltageFitTable) -> list[str]:
+    """The per-temperature fits' own warnings (drive-cycle fits), each with its temperature."""
+    shared = set(error_warnings(table))
+    out = []
+    for fit in getattr(result, "fits", ()):
+        out += [
+            f"at {fit.temperature_c:g} degC: {w}" for w in fit_warnings(fit.result, table) if w not in shared
+        ]
+    return out
 
 
 def _parameters(result: IdentifyResult) -> str:

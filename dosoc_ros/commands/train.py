@@ -71,6 +71,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "SOC hint, so the fit is judged also on starts after a reset (default 0: off)",
     )
     qr.add_argument("--mid-start-seed", type=int, default=0, help="seed of the cuts (default 0)")
+    qr.add_argument(
+        "--load-noise",
+        type=float,
+        default=0.0,
+        metavar="A",
+        help="measurement variance r + (A (R0 + R1) I)^2: how uncertain the resistance is, as a fraction "
+        "(default 0: the paper's constant r); written to the Q/R file",
+    )
     qr.add_argument("-o", "--output", required=True, help="Q/R YAML to write")
     qr.add_argument("--quiet", action="store_true")
     qr.set_defaults(func=run_qr)
@@ -114,7 +122,12 @@ def nothing_found_line(result: QrResult) -> str:
 def run_qr(args: argparse.Namespace) -> int:
     profile = CellProfile.load(args.cell)
     data = with_mid_starts(training_data(args), args.mid_starts, args.mid_start_seed)
-    config = FilterConfig(NoiseModel.paper_default(), tuple(args.soc_bounds), DEFAULT_P0)
+    try:
+        config = FilterConfig(
+            NoiseModel.paper_default(), tuple(args.soc_bounds), DEFAULT_P0, load_noise_rel=args.load_noise
+        )
+    except ValueError as exc:
+        raise FileFormatError(f"train qr: {exc}") from exc
 
     def progress(h: dict) -> None:
         if not args.quiet and (h["epoch"] % 10 == 0 or h["epoch"] == 1):
@@ -135,7 +148,7 @@ def run_qr(args: argparse.Namespace) -> int:
         init=args.init,
         progress=progress,
     )
-    fitted = FilterConfig(NoiseModel(result.theta), config.soc_bounds, config.p0)
+    fitted = dataclasses.replace(config, noise=NoiseModel(result.theta))
     mid = {"mid_starts": args.mid_starts, "mid_start_seed": args.mid_start_seed} if args.mid_starts else {}
     fitted.save(
         args.output,

@@ -146,7 +146,7 @@ def voltage_fit_table(profile: CellProfile, train: list[Record], val: list[Recor
 def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
     """One line per implausible feature of the fit, each naming the data that would fix it."""
     profile = result.profile
-    out = _error_warnings(table)
+    out = error_warnings(table)
     kt = profile.temp_coeff_v_per_c
     if "temp_coeff_v_per_c" in result.at_bounds or abs(kt) > MAX_TEMP_COEFF_V_PER_C:
         bound = " (at the bound of its search)" if "temp_coeff_v_per_c" in result.at_bounds else ""
@@ -176,7 +176,7 @@ def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
     return out
 
 
-def _error_warnings(table: VoltageFitTable) -> list[str]:
+def error_warnings(table: VoltageFitTable) -> list[str]:
     """Warnings on the size of the voltage error, over all records and on validation."""
     out = []
     total = table.total.train_rmse_v

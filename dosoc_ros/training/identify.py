@@ -144,7 +144,11 @@ def fit_mask(batch: SequenceBatch) -> np.ndarray:
 
 def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     """The fit's voltage model at the reference SOC of ``batch``, from the fitted ``profile``:
-    what :func:`identify_profile` minimised, so held-out records can be scored the same way."""
+    what :func:`identify_profile` minimised, so held-out records can be scored the same way.
+
+    A profile with temperature tables is scored with each sample's own R0, R1, C1 and OCV."""
+    if profile.has_temperature_tables:
+        return _tabulated_model_voltage(profile, batch)
     d = 1.0 - batch.soh[:, None]
     tau_s = profile.r1_ohm * profile.c1_farad
     ocv = np.interp(batch.soc_true, profile.ocv_soc, profile.ocv_v)
@@ -152,6 +156,21 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     r1 = profile.r1_ohm * (1.0 + profile.k_r1_age * d)
     temperature_term = profile.temp_coeff_v_per_c * (batch.temperature_c - profile.t_ref_c)
     return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term
+
+
+def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
+    """:func:`model_voltage` with the parameters of every sample's temperature."""
+    params = profile.effective(batch.temperature_c, batch.soh[:, None])
+    a = np.exp(-batch.dt_s / (params.r1_ohm * params.c1_farad))
+    i_tau = np.empty_like(batch.current_a)
+    state = np.zeros(batch.n_sequences)
+    for k in range(batch.n_steps):
+        state = a[:, k] * state + (1.0 - a[:, k]) * batch.current_a[:, k]
+        i_tau[:, k] = state
+    soc = np.clip(batch.soc_true, 0.0, 1.0)
+    return profile.terminal_voltage(
+        soc, params.r1_ohm * i_tau, batch.current_a, batch.temperature_c, params.r0_ohm
+    )
 
 
 def _bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:
@@ -169,9 +188,13 @@ def identify_profile(
     taus_s: np.ndarray = DEFAULT_TAUS_S,
     smoothness: float = DEFAULT_SMOOTHNESS,
     name: str = "identified",
+    temp_coeff: bool = True,
 ) -> IdentifyResult:
     """Fit OCV table, R0, R1, C1 (with SOH dependence), k_T where identifiable, and the SOH
-    forecast where the records carry their rests (:mod:`dosoc_ros.training.soh_forecast`)."""
+    forecast where the records carry their rests (:mod:`dosoc_ros.training.soh_forecast`).
+
+    ``temp_coeff=False`` never fits k_T (a fit at one temperature, whose tables carry it).
+    """
     if not records:
         raise ValueError("identify needs at least one record")
     if any(r.soc_true is None for r in records):
@@ -191,7 +214,7 @@ def identify_profile(
 
     temp_fit = np.linalg.lstsq(basis, temp, rcond=None)[0]
     r2 = 1.0 - np.var(temp - basis @ temp_fit) / max(np.var(temp), 1e-12)
-    fit_kt = r2 < TEMPERATURE_COLLINEARITY
+    fit_kt = temp_coeff and r2 < TEMPERATURE_COLLINEARITY
 
     n_knots = len(knots)
     n_extra = 4 + int(fit_kt)

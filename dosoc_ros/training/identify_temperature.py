@@ -91,7 +91,9 @@ def _fit_group(
     group: list[Record], nominal_capacity_ah: float, knots: np.ndarray, name: str
 ) -> TemperatureFit:
     temperature = float(np.median(np.concatenate([r.temperature_c for r in group])))
-    result = identify_profile(group, nominal_capacity_ah, t_ref_c=temperature, knots=knots, name=name)
+    result = identify_profile(
+        group, nominal_capacity_ah, t_ref_c=temperature, knots=knots, name=name, temp_coeff=False
+    )
     return TemperatureFit(round(temperature, 2), tuple(r.name for r in group), result)
 
 
