@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -23,32 +25,31 @@ def batch() -> SequenceBatch:
     return SequenceBatch.from_records(synthetic.make_split(n_scenarios=15).final_val[:3])
 
 
-def test_wrapped_methods_estimate_the_same_soc_and_report_the_estimators_std(batch):
+def test_methods_report_the_std_of_the_run_that_was_scored(batch):
     profile = synthetic.estimator_profile()
     config = FilterConfig(NoiseModel(np.array([-10.0, -15.0, -8.0])))
     pipeline = Pipeline(profile, config)
-    plain = bm.pipeline_method(bm.DO_EKF, pipeline, "test", 3)
-    wrapped = unc.pipeline_method(bm.DO_EKF, pipeline, "test", 3)
-    assert isinstance(wrapped, unc.SpreadMethod) and wrapped.trainable_parameters == 3
-    np.testing.assert_array_equal(wrapped.run(batch), plain.run(batch))
-    np.testing.assert_array_equal(unc.spread(wrapped, batch), pipeline.run(batch).ekf.soc_std)
+    method = bm.pipeline_method(bm.DO_EKF, pipeline, "test", 3)
+    out = pipeline.run(batch)
+    np.testing.assert_array_equal(method.run(batch), out.soc)
+    np.testing.assert_array_equal(unc.spread(method, batch), out.ekf.soc_std)
 
-    counter = unc.coulomb_method(bm.COULOMB, profile, config, "test")
+    counter = bm.coulomb_method(bm.COULOMB, profile, config, "test")
     expected = estimator.run(make_estimator("coulomb", profile, config), batch).soc_std
     np.testing.assert_array_equal(unc.spread(counter, batch), expected)
     assert np.all(np.diff(expected[:, 1:], axis=1) > 0.0)  # counting only ever grows the variance
-    sage = unc.sage_husa_method(profile, FilterConfig())
+    sage = bm.sage_husa_method(profile, FilterConfig())
     assert np.isfinite(unc.spread(sage, batch)).all()
 
 
 def test_methods_without_a_std_or_without_parameters_are_scored_as_such(batch, tmp_path):
-    missing = unc.load_residual_method(tmp_path / "residual.pt", FilterConfig(), lambda res: None)
+    missing = bm.load_residual_method(tmp_path / "residual.pt", FilterConfig(), lambda res: None)
     assert not missing.available and unc.spread(missing, batch) is None
     profile = synthetic.estimator_profile()
     pipeline = Pipeline(profile, FilterConfig())
     methods = [
-        bm.pipeline_method(bm.EKF, pipeline, "plain", 0),
-        unc.pipeline_method(bm.DO_EKF, pipeline, "x", 3),
+        dataclasses.replace(bm.pipeline_method(bm.EKF, pipeline, "plain", 0), soc_std=None),
+        bm.pipeline_method(bm.DO_EKF, pipeline, "x", 3),
     ]
     scores = bm.evaluate(methods, batch)
     rows = unc.sequence_scores([*methods, missing], batch, scores)

@@ -53,6 +53,7 @@ class Method:
     trainable_parameters: int | None = 0
     stream: Callable[[SequenceBatch], None] | None = None
     offline_seconds: float | None = None
+    soc_std: Runner | None = None
 
     @property
     def available(self) -> bool:
@@ -158,12 +159,16 @@ def estimator_method(
     """A registered estimator (or any :class:`Estimator`) run by the one loop, offline and per record.
 
     ``prepare`` adjusts a batch first (the profile's SOH forecast, where the method uses it).
+    ``soc_std`` reruns the (deterministic) estimator for the standard deviation it reports.
     """
 
-    def run(batch: SequenceBatch) -> np.ndarray:
-        return estimator.run(make(), prepare(batch) if prepare else batch).soc
+    def outputs(batch: SequenceBatch):
+        return estimator.run(make(), prepare(batch) if prepare else batch)
 
-    return Method(name, run, source, trainable, run, offline_seconds)
+    def run(batch: SequenceBatch) -> np.ndarray:
+        return outputs(batch).soc
+
+    return Method(name, run, source, trainable, run, offline_seconds, lambda b: outputs(b).soc_std)
 
 
 def pipeline_method(
@@ -178,7 +183,8 @@ def residual_method(
     pipeline: Pipeline, source: str, trainable: int | None, offline_seconds: float | None = None
 ) -> Method:
     """DO-EKFRes: the shared pipeline offline; sample by sample, the online pipeline (estimator,
-    feature window and correction), as the nodes run it."""
+    feature window and correction), as the nodes run it. Its band is its estimator's standard
+    deviation, the one the nodes publish with the corrected SOC."""
 
     def stream(one: SequenceBatch) -> None:
         one = one.forecast(pipeline.profile)
@@ -188,7 +194,12 @@ def residual_method(
         for k in range(one.n_steps):
             online.step(one.current_a[:, k], one.voltage_v[:, k], one.temperature_c[:, k], dt[:, k], one.soh)
 
-    return Method(DO_EKFRES, lambda b: pipeline.run(b).soc, source, trainable, stream, offline_seconds)
+    def soc_std(batch: SequenceBatch) -> np.ndarray:
+        return estimator.run(pipeline.make_estimator(), batch.forecast(pipeline.profile)).soc_std
+
+    return Method(
+        DO_EKFRES, lambda b: pipeline.run(b).soc, source, trainable, stream, offline_seconds, soc_std
+    )
 
 
 def prepare_forecast(pipeline: Pipeline) -> Callable[[SequenceBatch], SequenceBatch]:

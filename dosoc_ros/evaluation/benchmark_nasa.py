@@ -135,21 +135,19 @@ def fold_methods(params: Path, fold: nasa.LoboFold, settings: NasaSettings, quie
     causal = profile.replace(capacity_ah=nasa.NOMINAL_CAPACITY_AH, k_q_age=1.0, k_q_low_t=0.0)
     counting = FilterConfig(soc_bounds=(0.0, 1.0))
     methods = [
-        unc.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
-        unc.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        unc.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
-        unc.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
-        unc.coulomb_method(
+        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        bm.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
+        bm.coulomb_method(COULOMB_PREVIOUS, causal, counting, "Q_eff = previous cycle's capacity, SOC0 = 1"),
+        bm.coulomb_method(
             COULOMB_FORECAST,
             causal,
             counting,
             "Q_eff = previous cycle's capacity moved by the profile's SOH forecast, SOC0 = 1",
             forecast=True,
         ),
-        unc.coulomb_method(
-            COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"
-        ),
-        unc.sage_husa_method(profile, theta0),
+        bm.coulomb_method(COULOMB_NOMINAL, causal.replace(k_q_age=0.0), counting, "Q_eff = 2.0 Ah, SOC0 = 1"),
+        bm.sage_husa_method(profile, theta0),
         bm.mi_elm_method(fit, val, soc_bounds=NASA_SOC_BOUNDS),
     ]
     sources = {

@@ -231,18 +231,18 @@ def build_methods(params: Path, settings: PanasonicSettings, quiet: bool) -> tup
     theta0 = FilterConfig(NoiseModel.paper_default(), config.soc_bounds, config.p0, config.p0_known_soc)
     n_theta = int(config.noise.theta.shape[-1])
     methods = [
-        unc.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        unc.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
-        unc.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
-        unc.sage_husa_method(profile, theta0),
-        unc.estimator_method(
+        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        bm.load_residual_method(folder / "residual.pt", config, lambda res: Pipeline(profile, config, res)),
+        bm.sage_husa_method(profile, theta0),
+        bm.estimator_method(
             COULOMB_ORACLE,
             lambda: make_estimator("coulomb", profile, config),
             "Q_eff from the cell profile at the measured temperature; SOC0 = the reference SOC at the "
             "record's first sample (an oracle)",
             prepare=oracle_start,
         ),
-        unc.coulomb_method(
+        bm.coulomb_method(
             COULOMB_EKF_START,
             profile,
             config,

@@ -92,16 +92,16 @@ def build_methods(params: Path, split: synthetic.SyntheticSplit, settings: Synth
     n_theta = int(config.noise.theta.shape[-1])
     bm.log("benchmark: fitting MI-ELM", quiet)
     methods = [
-        unc.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
-        unc.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
-        unc.load_residual_method(
+        bm.pipeline_method(bm.EKF, Pipeline(profile, theta0), "theta0 (paper)", 0),
+        bm.pipeline_method(bm.DO_EKF, Pipeline(profile, config), qr_source, n_theta, qr_seconds),
+        bm.load_residual_method(
             params / "synthetic" / "residual.pt", config, lambda res: Pipeline(profile, config, res)
         ),
-        unc.sage_husa_method(profile, theta0),
+        bm.sage_husa_method(profile, theta0),
         bm.mi_elm_method(
             SequenceBatch.from_records(split.train), SequenceBatch.from_records(split.internal_val)
         ),
-        unc.coulomb_method(
+        bm.coulomb_method(
             bm.COULOMB, profile, config, "estimator profile, Q_eff at the causal SOH, OCV start"
         ),
     ]

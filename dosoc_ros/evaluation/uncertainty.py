@@ -1,121 +1,30 @@
 """How honest each method's SOC uncertainty is: 2-sigma coverage, NEES, and the largest error.
 
-A :class:`~dosoc_ros.evaluation.benchmark.Method` reports only its SOC. The builders here have
-the signatures of those in :mod:`dosoc_ros.evaluation.benchmark` and return the same method
-with one more callable, ``soc_std``: the standard deviation its estimator reports for each
-sample. The benchmarks build their methods through them, run them as before (so the SOC and
-every RMSE are the same numbers), and then score the standard deviation against the error.
-
-``soc_std`` reruns the method's estimator alone (no residual network): the estimators are
-deterministic, so it is the standard deviation of the very run that was scored, at a fraction
-of the cost. DO-EKFRes has no covariance of its own; its column scores the corrected SOC
-against the DO-EKF's standard deviation, the band the nodes publish with it. MI-ELM has no
-covariance at all: its coverage and NEES are NaN, shown as a dash.
+Each :class:`~dosoc_ros.evaluation.benchmark.Method` reports, besides its SOC, the standard
+deviation its estimator gives for each sample (``soc_std``). The scores here set that band
+against the error of the very run that was scored. DO-EKFRes has no covariance of its own;
+its column scores the corrected SOC against the DO-EKF's standard deviation, the band the
+nodes publish with it. MI-ELM has no covariance at all: its coverage and NEES are NaN, shown
+as a dash.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation import estimator, metrics
-from dosoc_ros.estimation.estimator import Estimator
-from dosoc_ros.estimation.filter_config import FilterConfig
-from dosoc_ros.estimation.pipeline import Pipeline, ResidualCorrector
-from dosoc_ros.estimation.registry import make_estimator
+from dosoc_ros.estimation import metrics
 from dosoc_ros.evaluation import benchmark as bm
 
-SpreadRunner = Callable[[SequenceBatch], np.ndarray]
 #: Per-sequence scores of :func:`sequence_scores`, by key (fractions, seconds, ratios).
 SCORE_KEYS = ("coverage", "nees", "max_error", "time_to_2pct_s")
 
 
-@dataclass
-class SpreadMethod(bm.Method):
-    """A compared method that also reports its SOC standard deviation (``soc_std``; None: none)."""
-
-    soc_std: SpreadRunner | None = None
-
-
-def with_spread(method: bm.Method, soc_std: SpreadRunner | None) -> bm.Method:
-    """``method`` with ``soc_std`` attached; a missing method stays as it is."""
-    if not method.available:
-        return method
-    return SpreadMethod(**{f.name: getattr(method, f.name) for f in fields(bm.Method)}, soc_std=soc_std)
-
-
-def estimator_spread(
-    make: Callable[[], Estimator], prepare: Callable[[SequenceBatch], SequenceBatch] | None = None
-) -> SpreadRunner:
-    """The standard deviation an estimator reports over a batch, run by the one loop."""
-    return lambda batch: estimator.run(make(), prepare(batch) if prepare else batch).soc_std
-
-
-def pipeline_spread(pipeline: Pipeline) -> SpreadRunner:
-    """The standard deviation of a pipeline's estimator, with the SOH its profile forecasts."""
-    return estimator_spread(pipeline.make_estimator, bm.prepare_forecast(pipeline))
-
-
-def estimator_method(
-    name: str,
-    make: Callable[[], Estimator],
-    source: str,
-    trainable: int | None = 0,
-    prepare: Callable[[SequenceBatch], SequenceBatch] | None = None,
-    offline_seconds: float | None = None,
-) -> bm.Method:
-    """:func:`bm.estimator_method` with the estimator's standard deviation."""
-    method = bm.estimator_method(name, make, source, trainable, prepare, offline_seconds)
-    return with_spread(method, estimator_spread(make, prepare))
-
-
-def pipeline_method(
-    name: str, pipeline: Pipeline, source: str, trainable: int | None, offline_seconds: float | None = None
-) -> bm.Method:
-    """:func:`bm.pipeline_method` with the standard deviation of the pipeline's estimator."""
-    method = bm.pipeline_method(name, pipeline, source, trainable, offline_seconds)
-    return with_spread(method, pipeline_spread(pipeline))
-
-
-def load_residual_method(
-    path: Path, config: FilterConfig, pipeline_of: Callable[[ResidualCorrector], Pipeline]
-) -> bm.Method:
-    """:func:`bm.load_residual_method` with the standard deviation of the DO-EKF under it."""
-    built: list[Pipeline] = []
-
-    def keep(residual: ResidualCorrector) -> Pipeline:
-        built.append(pipeline_of(residual))
-        return built[-1]
-
-    method = bm.load_residual_method(path, config, keep)
-    return with_spread(method, pipeline_spread(built[0])) if built else method
-
-
-def sage_husa_method(profile: CellProfile, config: FilterConfig) -> bm.Method:
-    """:func:`bm.sage_husa_method` with the adaptive filter's own standard deviation."""
-    method = bm.sage_husa_method(profile, config)
-    return with_spread(method, estimator_spread(lambda: make_estimator("sage_husa", profile, config)))
-
-
-def coulomb_method(
-    name: str, profile: CellProfile, config: FilterConfig, source: str, forecast: bool = False
-) -> bm.Method:
-    """:func:`bm.coulomb_method` with the counter's growing standard deviation (``p00 + n q_SOC``)."""
-    method = bm.coulomb_method(name, profile, config, source, forecast)
-    prepare = (lambda batch: batch.forecast(profile)) if forecast else None
-    return with_spread(method, estimator_spread(lambda: make_estimator("coulomb", profile, config), prepare))
-
-
 def spread(method: bm.Method, batch: SequenceBatch) -> np.ndarray | None:
     """The method's SOC standard deviation over ``batch``, or None when it reports none."""
-    runner = getattr(method, "soc_std", None)
-    return None if runner is None else runner(batch)
+    return None if method.soc_std is None else method.soc_std(batch)
 
 
 def sequence_scores(methods: list[bm.Method], batch: SequenceBatch, scores: bm.Scores) -> dict:
