@@ -36,7 +36,8 @@ residual() {
 
 synthetic() {
   "${DOSOC[@]}" profile synthetic -o params/synthetic
-  "${DOSOC[@]}" train qr --dataset synthetic --cell params/synthetic/cell.yaml -o params/synthetic/qr.yaml
+  "${DOSOC[@]}" train qr --dataset synthetic --cell params/synthetic/cell.yaml --soc-bounds 0.01 0.99 \
+    -o params/synthetic/qr.yaml
   residual --dataset synthetic --cell params/synthetic/cell.yaml --qr params/synthetic/qr.yaml \
     -o params/synthetic/residual.pt
 }

@@ -70,3 +70,12 @@ def test_q_r_files_carry_the_new_fields_and_old_ones_load_with_defaults(tmp_path
     (tmp_path / "bad.yaml").write_text("theta: [-11.5, -16.1, -7.6]\nload_noise_rel: -1\n")
     with pytest.raises(FileFormatError, match="load_noise_rel"):
         FilterConfig.load(tmp_path / "bad.yaml")
+
+
+def test_a_full_cell_reads_one_by_default_and_the_paper_bounds_remain_available():
+    rec = dataclasses.replace(synthetic.make_scenarios([0])[0], soc0=1.0)
+    batch = SequenceBatch.from_records([rec])
+    soc = estimator.run(BatchEkf.from_config(PROFILE, FilterConfig()), batch).soc[0]
+    assert soc[0] == pytest.approx(1.0, abs=1e-3) and soc.max() <= 1.0
+    paper = FilterConfig(soc_bounds=(0.01, 0.99))
+    assert estimator.run(BatchEkf.from_config(PROFILE, paper), batch).soc[0].max() <= 0.99

@@ -24,7 +24,7 @@ from dosoc_ros.commands.arg_types import (
 )
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.estimation.features import FEATURE_NAMES
-from dosoc_ros.estimation.filter_config import DEFAULT_P0, PAPER_SOC_BOUNDS, FilterConfig
+from dosoc_ros.estimation.filter_config import DEFAULT_P0, DEFAULT_SOC_BOUNDS, FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
@@ -61,7 +61,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     qr.add_argument(
         "--init", choices=INIT_METHODS, default="theta0", help="theta0: paper's start; grid: best of a grid"
     )
-    qr.add_argument("--soc-bounds", type=float, nargs=2, default=PAPER_SOC_BOUNDS, metavar=("LOW", "HIGH"))
+    qr.add_argument(
+        "--soc-bounds",
+        type=float,
+        nargs=2,
+        default=DEFAULT_SOC_BOUNDS,
+        metavar=("LOW", "HIGH"),
+        help="SOC clip bounds (default 0 1; the paper: 0.01 0.99)",
+    )
     qr.add_argument(
         "--mid-starts",
         type=non_negative_int,

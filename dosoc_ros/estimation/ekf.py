@@ -38,7 +38,7 @@ from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0,
     DEFAULT_P0_KNOWN_SOC,
     DEFAULT_P0_UNRESTED_SOC,
-    PAPER_SOC_BOUNDS,
+    DEFAULT_SOC_BOUNDS,
     FilterConfig,
 )
 from dosoc_ros.estimation.noise import NoiseModel
@@ -57,7 +57,7 @@ class BatchEkf:
         self,
         profile: CellProfile,
         noise: NoiseModel,
-        soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS,
+        soc_bounds: tuple[float, float] = DEFAULT_SOC_BOUNDS,
         p0: tuple[float, float] = DEFAULT_P0,
         p0_known_soc: float = DEFAULT_P0_KNOWN_SOC,
         p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC,

@@ -15,8 +15,10 @@ import numpy as np
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
-#: SOC bounds of Appendix B.9.2 / B.9.4.
+#: SOC bounds of Appendix B.9.2 / B.9.4 (the synthetic benchmark keeps them, to reproduce the paper).
 PAPER_SOC_BOUNDS = (0.01, 0.99)
+#: SOC bounds of everything else: a full cell reads 1, an empty one 0.
+DEFAULT_SOC_BOUNDS = (0.0, 1.0)
 #: Initial covariance diag(P0): SOC variance from an OCV lookup, V_rc variance (V^2).
 DEFAULT_P0 = (1.0e-3, 1.0e-4)
 #: Initial SOC variance when the record's initial SOC is known (e.g. full after a CC-CV charge).
@@ -37,7 +39,7 @@ class FilterConfig:
     """
 
     noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
-    soc_bounds: tuple[float, float] = PAPER_SOC_BOUNDS
+    soc_bounds: tuple[float, float] = DEFAULT_SOC_BOUNDS
     p0: tuple[float, float] = DEFAULT_P0
     p0_known_soc: float = DEFAULT_P0_KNOWN_SOC
     p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC
@@ -57,7 +59,7 @@ class FilterConfig:
             raise FileFormatError(f"Q/R file {path}: missing field 'theta'")
         try:
             noise = NoiseModel(np.asarray(data["theta"], dtype=np.float64))
-            bounds = tuple(float(x) for x in data.get("soc_bounds", PAPER_SOC_BOUNDS))
+            bounds = tuple(float(x) for x in data.get("soc_bounds", DEFAULT_SOC_BOUNDS))
             p0 = tuple(float(x) for x in data.get("p0", DEFAULT_P0))
             p0_known = float(data.get("p0_known_soc", DEFAULT_P0_KNOWN_SOC))
             p0_unrested = float(data.get("p0_unrested_soc", DEFAULT_P0_UNRESTED_SOC))

@@ -16,7 +16,7 @@ from pathlib import Path
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
-from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.filter_config import PAPER_SOC_BOUNDS, FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.evaluation import benchmark as bm
@@ -74,11 +74,15 @@ def _do_ekf_config(
     bm.log(f"benchmark: {path} missing, fitting Q/R ({settings.qr_epochs} epochs)", quiet)
     result, seconds = timed(
         lambda: optimise_qr(
-            profile, split.train, split.internal_val, settings=AdamSettings(max_epochs=settings.qr_epochs)
+            profile,
+            split.train,
+            split.internal_val,
+            config=FilterConfig(soc_bounds=PAPER_SOC_BOUNDS),
+            settings=AdamSettings(max_epochs=settings.qr_epochs),
         )
     )
     return (
-        FilterConfig(NoiseModel(result.theta)),
+        FilterConfig(NoiseModel(result.theta), PAPER_SOC_BOUNDS),
         f"fitted by the benchmark ({settings.qr_epochs} epochs)",
         seconds,
     )
@@ -87,7 +91,7 @@ def _do_ekf_config(
 def build_methods(params: Path, split: synthetic.SyntheticSplit, settings: SyntheticSettings, quiet: bool):
     """The six compared methods, with their parameters loaded or fitted from the development split."""
     profile, profile_source = _profile(params)
-    theta0 = FilterConfig()
+    theta0 = FilterConfig(soc_bounds=PAPER_SOC_BOUNDS)
     config, qr_source, qr_seconds = _do_ekf_config(params, profile, split, settings, quiet)
     n_theta = int(config.noise.theta.shape[-1])
     bm.log("benchmark: fitting MI-ELM", quiet)
