@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dosoc_ros.data import synthetic
-from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -73,9 +73,20 @@ def test_q_r_files_carry_the_new_fields_and_old_ones_load_with_defaults(tmp_path
 
 
 def test_a_full_cell_reads_one_by_default_and_the_paper_bounds_remain_available():
-    rec = dataclasses.replace(synthetic.make_scenarios([0])[0], soc0=1.0)
+    current = np.r_[np.zeros(30), np.full(60, 1.0)]
+    truth = synthetic.simulate(PROFILE, current[None, :], np.ones(1), np.ones(1), np.full(1, 25.0))
+    rec = Record(
+        name="full",
+        time_s=np.arange(len(current), dtype=float),
+        current_a=current,
+        voltage_v=truth["voltage_v"][0],
+        temperature_c=truth["temperature_c"][0],
+        soh=1.0,
+        soc_true=truth["soc"][0],
+        soc0=1.0,
+    )
     batch = SequenceBatch.from_records([rec])
     soc = estimator.run(BatchEkf.from_config(PROFILE, FilterConfig()), batch).soc[0]
-    assert soc[0] == pytest.approx(1.0, abs=1e-3) and soc.max() <= 1.0
+    assert soc[:30].min() > 0.999 and soc.max() <= 1.0
     paper = FilterConfig(soc_bounds=(0.01, 0.99))
     assert estimator.run(BatchEkf.from_config(PROFILE, paper), batch).soc[0].max() <= 0.99
