@@ -8,7 +8,9 @@
 #   nasa-folds       params/nasa/folds/<TESTCELL>/{cell,qr}.yaml and residual.pt, one LOBO fold per
 #                    NASA cell, each fitted on the other three cells only (what `dosoc benchmark nasa` reads)
 #   nasa             params/nasa/{cell,qr}.yaml and residual.pt, fitted on all four cells (deployment)
-#   benchmarks       results/synthetic and results/nasa from the files above
+#   panasonic        params/panasonic_18650pf/{cell,qr}.yaml: temperature tables from Cycle 1-4 at five
+#                    temperatures, Q/R validated on NN (full and mid-run starts); US06/HWFET held out
+#   benchmarks       results/synthetic, results/nasa and results/panasonic from the files above
 #
 # Set DOSOC_SKIP_RESIDUAL=1 to skip the residual networks (the slow part: minutes each on 2 cores),
 # DOSOC_CELLS="B0005 B0006" to make only those folds (two shells can then share the work).
@@ -30,7 +32,7 @@ residual() {
   if [[ "$SKIP_RESIDUAL" == 1 ]]; then
     echo "skipping (DOSOC_SKIP_RESIDUAL=1): dosoc train residual $*" >&2
   else
-    "${DOSOC[@]}" train residual "$@"
+    "${DOSOC[@]}" train residual --stride 10 --val-stride 10 --batch-size 64 "$@"
   fi
 }
 
@@ -60,19 +62,36 @@ nasa() {
     -o params/nasa/residual.pt
 }
 
+panasonic() {
+  # Fit on Cycle 1-4 at every temperature, validate on NN; US06 and HWFET are the benchmark's test.
+  local fit=out/panasonic_fit
+  mkdir -p "$fit"
+  for profile in Cycle_1 Cycle_2 Cycle_3 Cycle_4; do
+    "${DOSOC[@]}" data panasonic --profile "$profile" -o "$fit/train_$profile.csv.gz"
+  done
+  "${DOSOC[@]}" data panasonic --profile NN -o "$fit/val_NN.csv.gz"
+  "${DOSOC[@]}" identify --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --capacity-ah 2.9 \
+    --by-temperature drive --name panasonic-18650pf -o params/panasonic_18650pf/cell.yaml
+  "${DOSOC[@]}" train qr --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" \
+    --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 \
+    --load-noise 1.0 -o params/panasonic_18650pf/qr.yaml
+}
+
 benchmarks() {
   "${DOSOC[@]}" benchmark synthetic -o results/synthetic
   "${DOSOC[@]}" benchmark nasa -o results/nasa
+  "${DOSOC[@]}" benchmark panasonic -o results/panasonic
 }
 
 stages=("$@")
-[[ ${#stages[@]} -gt 0 ]] || stages=(synthetic nasa-folds nasa benchmarks)
+[[ ${#stages[@]} -gt 0 ]] || stages=(synthetic nasa-folds nasa panasonic benchmarks)
 for stage in "${stages[@]}"; do
   case "$stage" in
     synthetic) synthetic ;;
     nasa-folds) nasa_folds ;;
     nasa) nasa ;;
+    panasonic) panasonic ;;
     benchmarks) benchmarks ;;
-    *) echo "unknown stage '$stage' (synthetic, nasa-folds, nasa, benchmarks)" >&2; exit 2 ;;
+    *) echo "unknown stage '$stage' (synthetic, nasa-folds, nasa, panasonic, benchmarks)" >&2; exit 2 ;;
   esac
 done

@@ -102,7 +102,9 @@ class EkfNode(Node):
             self.create_timer(p["state_save_period_s"], self.save_state)
         cells = f"{pack.n_cells} cell(s), {len(self.stream.groups)} profile group(s)"
         files = ", ".join(f"{k} {v}" for k, v in self.files.items())
-        self.get_logger().info(f"DO-EKF on {where}: {cells}, {profile.name!r}; {files}; {self.state_note}")
+        self.get_logger().info(
+            f"{p['estimator']} on {where}: {cells}, {profile.name!r}; {files}; {self.state_note}"
+        )
 
     def on_measurement(self, msg: BatteryState) -> None:
         """Screen and filter one (pack) measurement; publish the estimate if any cell accepted it."""
@@ -165,36 +167,11 @@ class EkfNode(Node):
         """The filter's health this period: rates, rejections by reason, NIS, state, files."""
         now = self.get_clock().now()
         values = self.counters.period_values(max((now.nanoseconds - self.last_period_ns) * 1e-9, 1e-9))
+        values.update(ekf_outputs.diagnostic_values(self.stream, self.files, self.state_note, self.sync))
         state = self.stream.ekf_state
-        values.update(
-            {
-                "soc": float(state.soc[0]),
-                "soc_std": float(state.soc_std[0]),
-                "soh": float(self.stream.soh[0]),
-                "record_index": int(self.stream.record_index[0]),
-                "gaps_clipped": self.stream.gaps_clipped,
-                "cell_file": self.files["cell_file"],
-                "qr_file": self.files["qr_file"],
-                "state": self.state_note,
-            }
-        )
-        if self.stream.n_cells > 1:
-            low = int(np.argmin(state.soc))
-            values.update(
-                {
-                    "n_cells": self.stream.n_cells,
-                    "profile_groups": len(self.stream.groups),
-                    "pack_soc": float(state.soc[low]),
-                    "pack_soc_cell": self.stream.pack.cells[low].cell_id,
-                    "soc_max_cell": float(np.max(state.soc)),
-                    "pack_file": self.files["pack_file"],
-                }
-            )
-        if self.sync is not None:
-            values["stamps_incomplete"] = self.sync.incomplete
         nis_warn = self.get_parameter("nis_warn").value
         level, message = ekf_outputs.filter_verdict(self.counters, nis_warn, bool(state.is_valid().all()))
-        name = f"{self.get_fully_qualified_name()}: DO-EKF"
+        name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
         status = diagnostics.make_status(name, level, message, values)
         self.diag_pub.publish(diagnostics.make_array(now.to_msg(), [status]))
         self.counters.next_period()

@@ -108,3 +108,33 @@ def filter_verdict(
     if math.isfinite(nis_mean) and nis_mean > nis_warn:
         return diagnostics.WARN, f"mean NIS {nis_mean:.3g} above nis_warn"
     return diagnostics.OK, "filtering" if counters.accepted else "waiting for measurements"
+
+
+def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> dict:
+    """The key values of the EKF node's status: the first cell, the pack's weakest cell, the files."""
+    state = stream.ekf_state
+    values = {
+        "soc": float(state.soc[0]),
+        "soc_std": float(state.soc_std[0]),
+        "soh": float(stream.soh[0]),
+        "record_index": int(stream.record_index[0]),
+        "gaps_clipped": stream.gaps_clipped,
+        "cell_file": files["cell_file"],
+        "qr_file": files["qr_file"],
+        "state": state_note,
+    }
+    if stream.n_cells > 1:
+        low = int(np.argmin(state.soc))
+        values.update(
+            {
+                "n_cells": stream.n_cells,
+                "profile_groups": len(stream.groups),
+                "pack_soc": float(state.soc[low]),
+                "pack_soc_cell": stream.pack.cells[low].cell_id,
+                "soc_max_cell": float(np.max(state.soc)),
+                "pack_file": files["pack_file"],
+            }
+        )
+    if sync is not None:
+        values["stamps_incomplete"] = sync.incomplete
+    return values

@@ -118,7 +118,7 @@ def test_bad_samples_are_dropped_counted_and_warned_without_touching_the_filter(
         CURRENT_OUT_OF_RANGE: 1,
         TIME_NOT_INCREASING: 2,
     }
-    warned = [s for s in rig.diags if s.level == DiagnosticStatus.WARN and "DO-EKF" in s.name]
+    warned = [s for s in rig.diags if s.level == DiagnosticStatus.WARN and "do_ekf" in s.name]
     assert warned, "no WARN diagnostic after rejected samples"
     values = {kv.key: kv.value for kv in warned[-1].values}
     assert values["rejected"] == "6"
