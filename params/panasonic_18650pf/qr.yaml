@@ -1,33 +1,37 @@
 # DO-EKF noise covariances, written by dosoc train qr.
-theta: [-25.93808464280218, -8.437852757007658, -9.826225740005892]
+theta: [-24.06993731673919, -11.93016327403428, -3.9300192632020527]
 adaptive: false
 q_at_soh_1:
-- [5.435418253219231e-12, 0.0]
-- [0.0, 0.00021651456087542608]
-r_at_soh_1: 5.401624409803936e-05
+- [3.520132764883987e-11, 0.0]
+- [0.0, 6.58864217429336e-06]
+r_at_soh_1: 0.01964329415667642
 soc_bounds: [0.0, 1.0]
 p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
+p0_unrested_soc: 0.04
+load_noise_rel: 1.0
 fitted_on:
   dataset: csv
-  train: [out/panasonic_fit/train_full/Cycle_1.csv.gz, out/panasonic_fit/train_full/Cycle_2.csv.gz, out/panasonic_fit/train_full/Cycle_3.csv.gz,
-    out/panasonic_fit/train_full/Cycle_4.csv.gz, out/panasonic_fit/train_mid/Cycle_1.csv.gz, out/panasonic_fit/train_mid/Cycle_2.csv.gz,
-    out/panasonic_fit/train_mid/Cycle_3.csv.gz, out/panasonic_fit/train_mid/Cycle_4.csv.gz]
-  val: [out/panasonic_fit/val_full/NN.csv.gz, out/panasonic_fit/val_mid/NN.csv.gz]
+  train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
+    out/panasonic_fit/train_Cycle_4.csv.gz]
+  val: [out/panasonic_fit/val_NN.csv.gz]
 cell_profile: params/panasonic_18650pf/cell.yaml
 grad: fd
 init: grid
+mid_starts: 1
+mid_start_seed: 0
 n_train: 40
 n_val: 10
-validation_rmse: 0.0249207772927552
-training_rmse: 0.024627651996296056
-theta0_validation_rmse: 0.0727691951742802
-best_epoch: 78
-epochs_run: 103
-seconds: 461.58
+validation_rmse: 0.013025148905718941
+training_rmse: 0.028050140721511223
+theta0_validation_rmse: 0.03641161393977696
+best_epoch: 3
+epochs_run: 28
+seconds: 219.38
 dosoc_ros_version: 0.1.0
-git_revision: ec6df3c5b554bb981dbafae2351bd481480f92ea+dirty
-created_utc: '2026-12-16T06:47:04+00:00'
-command: dosoc train qr --train out/panasonic_fit/train_full out/panasonic_fit/train_mid --val out/panasonic_fit/val_full
-  out/panasonic_fit/val_mid --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid -o
-  params/panasonic_18650pf/qr.yaml
+git_revision: a5361722ef4c83be63a025807f7772970578d2f5+dirty
+created_utc: '2026-12-16T07:13:34+00:00'
+command: dosoc train qr --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
+  out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
+  --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 --load-noise
+  1.0 -o params/panasonic_18650pf/qr.yaml
