@@ -1,7 +1,8 @@
 # Node parameters for the NASA PCoE pipeline (ROS params-file format).
+# Sections are keyed /**/<node> so they reach the node in any namespace (-r __ns:=/pack2).
 #   ros2 run dosoc_ros ekf_node --ros-args --params-file params/ros/nasa.params.yaml
 # Relative file paths resolve in the working directory first, then in the package share.
-cell_sim_node:
+/**/cell_sim_node:
   ros__parameters:
     source: nasa
     nasa_cell: B0005
@@ -15,7 +16,7 @@ cell_sim_node:
     wait_for_subscribers: 0
     diagnostics_period_s: 1.0
 
-ekf_node:
+/**/ekf_node:
   ros__parameters:
     cell_file: params/nasa/cell.yaml
     qr_file: params/nasa/qr.yaml
@@ -31,7 +32,7 @@ ekf_node:
     nis_warn: 25.0
     frame_id: ""
 
-residual_node:
+/**/residual_node:
   ros__parameters:
     model_file: params/nasa/residual.pt
     end_of_life_soh: 0.7

@@ -1,6 +1,7 @@
 # Node parameters for the synthetic benchmark cell, simulated live (ROS params-file format).
+# Sections are keyed /**/<node> so they reach the node in any namespace (-r __ns:=/pack2).
 # The simulator steps the true cell; the EKF is given the deliberately wrong estimator cell.
-cell_sim_node:
+/**/cell_sim_node:
   ros__parameters:
     source: synthetic
     cell_file: params/synthetic/cell_reference.yaml
@@ -23,7 +24,7 @@ cell_sim_node:
     temperature_bias_max_c: 0.5
     frame_id: battery
 
-ekf_node:
+/**/ekf_node:
   ros__parameters:
     cell_file: params/synthetic/cell.yaml
     qr_file: params/synthetic/qr.yaml
@@ -32,6 +33,6 @@ ekf_node:
     voltage_margin_v: 1.0
     current_max_abs_a: 20.0
 
-residual_node:
+/**/residual_node:
   ros__parameters:
     model_file: params/synthetic/residual.pt

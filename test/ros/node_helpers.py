@@ -13,8 +13,7 @@ from dosoc_ros.data.csv_table import MeasurementTable, split_records
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation.pipeline import Pipeline
-from dosoc_ros.files import FileFormatError, load_yaml_mapping
-from dosoc_ros.ros import messages, qos
+from dosoc_ros.ros import messages, params_file, qos
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -86,18 +85,7 @@ def offline_soc(pipeline: Pipeline, table: MeasurementTable, limits: ScreenLimit
     )
 
 
-def node_parameters(path: str | Path, node_name: str) -> dict:
-    """The ``ros__parameters`` a params file gives ``node_name``: its ``/**`` section, then its own.
-
-    A node-name section wins over ``/**``, as in rcl.
-    """
-    data = load_yaml_mapping(path, "params file")
-    values: dict = {}
-    for key in ("/**", node_name, f"/{node_name}"):
-        section = data.get(key)
-        if section is None:
-            continue
-        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
-            raise FileFormatError(f"params file {path}: section {key!r} has no ros__parameters mapping")
-        values.update(section["ros__parameters"])
-    return values
+def node_parameters(path: str | Path, node_name: str, namespace: str = "") -> dict:
+    """The ``ros__parameters`` a params file gives ``namespace``/``node_name``, as rcl matches them
+    (:mod:`dosoc_ros.ros.params_file`)."""
+    return params_file.node_parameters(path, node_name, namespace)
