@@ -89,6 +89,12 @@ def run(args: argparse.Namespace) -> int:
             f"were clipped to {MAX_DT_S:.0f} s",
             file=sys.stderr,
         )
+    if fallbacks := getattr(pipeline.residual, "fallbacks", 0):
+        print(
+            f"dosoc estimate: warning: the residual model gave {fallbacks} non-finite or out-of-bound "
+            "correction(s); those samples carry the estimator's SOC",
+            file=sys.stderr,
+        )
     write_estimates(args.output, columns)
     n_records = len(recs.records)
     print(f"dosoc estimate: {len(columns['time_s'])} rows, {n_records} record(s) -> {args.output}")

@@ -25,7 +25,7 @@ import json
 import warnings
 import zipfile
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,8 @@ FORMAT_VERSION = 1
 METADATA_ENTRY = "dosoc_residual.json"
 #: Smallest feature standard deviation used for scaling (a constant feature is centred only).
 MIN_FEATURE_STD = 1e-6
+#: How far beyond its clip bound a correction may lie (float32 rounding) before it is refused.
+CLIP_TOLERANCE = 1e-6
 
 
 class ResidualNet(nn.Module):
@@ -156,6 +158,10 @@ class ResidualModel:
     metadata: dict
     path: Path | None = None
     threads: int = 1
+    #: Corrections (one per window) that were non-finite or beyond ``clip`` and fell back to 0.
+    fallbacks: int = 0
+    #: Which windows of the last :meth:`correct` call fell back.
+    last_fallback: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def window(self) -> int:
@@ -177,7 +183,24 @@ class ResidualModel:
         return None if seconds is None else float(seconds)
 
     def correct(self, windows: np.ndarray) -> np.ndarray:
-        """Corrections ``(n,)`` (float64, within ``+-clip``) for windows ``(n, window, 14)``."""
+        """Corrections ``(n,)`` (float64, within ``+-clip``) for windows ``(n, window, 14)``.
+
+        A model can pass the load-time dry run and still give NaN, infinity or a value beyond
+        its clip bound on real windows. Such a correction is replaced by 0, so that sample
+        carries the estimator's own SOC, and counted in :attr:`fallbacks` (and marked in
+        :attr:`last_fallback`). The nodes and ``dosoc estimate`` both correct through here,
+        so they fall back alike.
+        """
+        raw = self.raw_correct(windows)
+        bad = ~np.isfinite(raw) | (np.abs(raw) > self.clip + CLIP_TOLERANCE)
+        self.last_fallback = bad
+        if bad.any():
+            self.fallbacks += int(bad.sum())
+            raw = np.where(bad, 0.0, raw)
+        return raw
+
+    def raw_correct(self, windows: np.ndarray) -> np.ndarray:
+        """The network's output ``(n,)`` for windows ``(n, window, 14)``, unchecked (float64)."""
         windows = np.asarray(windows)
         if windows.ndim != 3 or windows.shape[1:] != (self.window, N_FEATURES):
             raise ValueError(
@@ -304,12 +327,12 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
 def _dry_run(model: ResidualModel, what: str) -> None:
     probe = np.zeros((2, model.window, N_FEATURES))
     try:
-        out = model.correct(probe)
+        out = model.raw_correct(probe)
     except (RuntimeError, ValueError) as exc:
         raise FileFormatError(
             f"{what}: dry run on a (2, {model.window}, {N_FEATURES}) input failed: {exc}"
         ) from exc
     if out.shape != (2,):
         raise FileFormatError(f"{what}: dry run returned shape {out.shape}, expected (2,)")
-    if not np.all(np.isfinite(out)) or np.any(np.abs(out) > model.clip + 1e-6):
+    if not np.all(np.isfinite(out)) or np.any(np.abs(out) > model.clip + CLIP_TOLERANCE):
         raise FileFormatError(f"{what}: dry run returned {out}, expected finite values within +-{model.clip}")

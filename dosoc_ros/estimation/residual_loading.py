@@ -20,7 +20,7 @@ def load_checked_residual(path: str) -> tuple[ResidualCorrector | None, str | No
         from dosoc_ros.estimation.residual import load_residual  # torch only when a model is used
 
         model = load_residual(str(path))
-        probe = np.asarray(model.correct(np.zeros((1, int(model.window), N_FEATURES))), dtype=np.float64)
+        probe = np.asarray(model.raw_correct(np.zeros((1, int(model.window), N_FEATURES))), dtype=np.float64)
     except Exception as exc:  # any failure to load or run means: fall back, say why
         return None, f"residual model {path}: {type(exc).__name__}: {exc}"
     if probe.shape != (1,) or not np.all(np.isfinite(probe)):

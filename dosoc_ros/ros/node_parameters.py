@@ -226,6 +226,14 @@ RESIDUAL_NODE = [
     ),
     ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.01, high=3600.0),
     ParamSpec("frame_id", "", "header.frame_id of battery/state (empty: none)"),
+    ParamSpec(
+        "fallback_error_count",
+        10,
+        "ERROR once this many corrections were non-finite or beyond the model's clip (those samples "
+        "carry the DO-EKF SOC; fewer: WARN)",
+        low=1,
+        high=2**31 - 1,
+    ),
 ]
 
 

@@ -49,6 +49,8 @@ class ResidualNode(Node):
         self.record_index: np.ndarray | None = None
         self.counters = diagnostics.StreamCounters()
         self.corrected = 0
+        self.fallbacks = 0
+        self.fallbacks_at_period_start = 0
         self.last_window_fill = 0
         self.last_period_ns = self.get_clock().now().nanoseconds
         self.state_pub = self.create_publisher(BatteryState, topics.STATE, qos.stream_qos())
@@ -112,6 +114,7 @@ class ResidualNode(Node):
             self.record_index = np.full(len(active), -1.0)
             return np.zeros(len(active)), np.zeros(len(active), dtype=bool)
         self.last_window_fill = int(self.windows.filled.min())
+        self.fallbacks = int(getattr(self.model, "fallbacks", self.fallbacks))
         self.corrected += int(np.sum(full & active)) if self.model is not None else 0
         return correction, full & (self.model is not None)
 
@@ -128,9 +131,16 @@ class ResidualNode(Node):
                 "window": self.window_length,
                 "window_filled": self.last_window_fill,
                 "corrected_samples": self.corrected,
+                "fallback_corrections": self.fallbacks,
             }
         )
-        if self.model_error:
+        fallback_note = (
+            f"{self.fallbacks} correction(s) non-finite or beyond the model's clip: "
+            "those samples carry the DO-EKF SOC"
+        )
+        if self.fallbacks >= self.params["fallback_error_count"]:
+            level, message = diagnostics.ERROR, f"residual model {self.model_path}: {fallback_note}"
+        elif self.model_error:
             level, message = diagnostics.ERROR, f"{self.model_error}; publishing the DO-EKF SOC"
         elif self.model is None:
             level, message = diagnostics.WARN, "no residual model configured: publishing the DO-EKF SOC"
@@ -141,6 +151,8 @@ class ResidualNode(Node):
             message = (
                 f"window filling ({self.last_window_fill}/{self.window_length}): publishing the DO-EKF SOC"
             )
+        elif self.fallbacks > self.fallbacks_at_period_start:
+            level, message = diagnostics.WARN, fallback_note
         else:
             level, message = diagnostics.OK, "correcting the DO-EKF SOC"
         return diagnostics.make_status(f"{self.get_fully_qualified_name()}: residual", level, message, values)
@@ -149,6 +161,7 @@ class ResidualNode(Node):
         status = self.diagnostic_status()
         self.diag_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
         self.counters.next_period()
+        self.fallbacks_at_period_start = self.fallbacks
         self.last_period_ns = self.get_clock().now().nanoseconds
 
 
