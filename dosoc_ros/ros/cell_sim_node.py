@@ -115,7 +115,11 @@ class CellSimNode(Node):
         if self.start_ns is None:
             message = "waiting for subscribers"
         status = diagnostics.make_status(
-            f"{self.get_fully_qualified_name()}: cell simulator", diagnostics.OK, message, values
+            f"{self.get_fully_qualified_name()}: cell simulator",
+            diagnostics.OK,
+            message,
+            values,
+            self.params["hardware_id"],
         )
         self.diag_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
         self.published_in_period = 0

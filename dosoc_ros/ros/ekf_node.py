@@ -172,7 +172,7 @@ class EkfNode(Node):
         nis_warn = self.get_parameter("nis_warn").value
         level, message = ekf_outputs.filter_verdict(self.counters, nis_warn, bool(state.is_valid().all()))
         name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
-        status = diagnostics.make_status(name, level, message, values)
+        status = diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
         self.diag_pub.publish(diagnostics.make_array(now.to_msg(), [status]))
         self.counters.next_period()
         self.last_period_ns = self.get_clock().now().nanoseconds

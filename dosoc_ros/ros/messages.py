@@ -245,6 +245,7 @@ CELL_SOC_COLUMNS = (
     "window_full",
     "soh",
     "capacity_ah",
+    "soc_std",
 )
 
 

@@ -34,6 +34,16 @@ def _required(value: object) -> str | None:
     return None if value else "is required: the bag directory to play"
 
 
+#: The battery these nodes estimate, named in every /diagnostics status they publish.
+HARDWARE_ID = ParamSpec(
+    "hardware_id",
+    "battery",
+    "hardware_id of every /diagnostics status (the pack or BMS this pipeline is for)",
+)
+#: ``power_supply_technology`` of battery/state, by BatteryState's constant names.
+TECHNOLOGIES = ("UNKNOWN", "NIMH", "LION", "LIPO", "LIFE", "NICD", "LIMN", "TERNARY", "VRLA")
+
+
 CELL_SIM_NODE = [
     ParamSpec("source", "nasa", "nasa: replay NASA cycles; synthetic: step the ECM live", choices=SOURCES),
     ParamSpec(
@@ -114,6 +124,7 @@ CELL_SIM_NODE = [
         high=1000,
     ),
     ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.01, high=3600.0),
+    HARDWARE_ID,
 ]
 
 
@@ -206,6 +217,7 @@ EKF_NODE = [
         high=1e12,
     ),
     ParamSpec("frame_id", "", "header.frame_id of the published messages (the measurement's when empty)"),
+    HARDWARE_ID,
 ]
 
 
@@ -234,6 +246,15 @@ RESIDUAL_NODE = [
         low=1,
         high=2**31 - 1,
     ),
+    ParamSpec("location", "", "BatteryState.location of battery/state (where the pack is installed)"),
+    ParamSpec("serial_number", "", "BatteryState.serial_number of battery/state"),
+    ParamSpec(
+        "power_supply_technology",
+        "LION",
+        "BatteryState.power_supply_technology of battery/state",
+        choices=TECHNOLOGIES,
+    ),
+    HARDWARE_ID,
 ]
 
 

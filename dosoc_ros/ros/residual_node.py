@@ -36,6 +36,10 @@ class ResidualNode(Node):
         super().__init__("residual_node", **kwargs)
         self.params = p = declare_parameters(self, PARAMETERS)
         self.limits = residual_outputs.HealthLimits(p["overheat_c"], p["cold_c"], p["end_of_life_soh"])
+        self.identity = residual_outputs.BatteryIdentity(
+            p["location"], p["serial_number"], p["power_supply_technology"]
+        )
+        self.last_soc: tuple[float, float] = (float("nan"), float("nan"))
         self.model: ResidualCorrector | None = None
         self.model_error: str | None = None
         self.model_path = str(resolve(p["model_file"])) if p["model_file"] else ""
@@ -89,9 +93,11 @@ class ResidualNode(Node):
         soc = np.clip(cols["soc"] + correction, cols["soc_min"], cols["soc_max"])
         for ok in active:
             self.counters.count(bool(ok), "not accepted by the EKF node")
-        self.state_pub.publish(
-            residual_outputs.state_msg(cols, soc, active, self.limits, self.params["frame_id"])
+        state = residual_outputs.state_msg(
+            cols, soc, active, self.limits, self.params["frame_id"], self.identity
         )
+        self.state_pub.publish(state)
+        self.last_soc = (float(state.percentage), residual_outputs.pack_soc_std(cols, soc, active))
         self.cell_soc_pub.publish(residual_outputs.cell_soc_msg(cols, soc, correction, full))
 
     def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,6 +138,8 @@ class ResidualNode(Node):
                 "window_filled": self.last_window_fill,
                 "corrected_samples": self.corrected,
                 "fallback_corrections": self.fallbacks,
+                "soc": self.last_soc[0],
+                "soc_std": self.last_soc[1],
             }
         )
         fallback_note = (
@@ -155,7 +163,8 @@ class ResidualNode(Node):
             level, message = diagnostics.WARN, fallback_note
         else:
             level, message = diagnostics.OK, "correcting the DO-EKF SOC"
-        return diagnostics.make_status(f"{self.get_fully_qualified_name()}: residual", level, message, values)
+        name = f"{self.get_fully_qualified_name()}: residual"
+        return diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
 
     def publish_diagnostics(self) -> None:
         status = self.diagnostic_status()

@@ -25,23 +25,54 @@ class HealthLimits:
     cold_c: float
     end_of_life_soh: float
 
-    def health(self, soh: float, temperature_c: float) -> int:
-        if temperature_c > self.overheat_c:
+    def health(self, soh: float, hottest_c: float, coldest_c: float) -> int:
+        """OVERHEAT from the hottest cell, COLD from the coldest, DEAD from the lowest SOH."""
+        if hottest_c > self.overheat_c:
             return BatteryState.POWER_SUPPLY_HEALTH_OVERHEAT
-        if temperature_c < self.cold_c:
+        if coldest_c < self.cold_c:
             return BatteryState.POWER_SUPPLY_HEALTH_COLD
         if soh < self.end_of_life_soh:
             return BatteryState.POWER_SUPPLY_HEALTH_DEAD
         return BatteryState.POWER_SUPPLY_HEALTH_GOOD
 
 
+@dataclass(frozen=True)
+class BatteryIdentity:
+    """What battery/state says about the battery itself (the node's parameters)."""
+
+    location: str = ""
+    serial_number: str = ""
+    technology: str = "LION"
+
+    def apply(self, msg: BatteryState) -> None:
+        msg.location = self.location
+        msg.serial_number = self.serial_number
+        msg.power_supply_technology = getattr(BatteryState, f"POWER_SUPPLY_TECHNOLOGY_{self.technology}")
+
+
+def pack_cell(soc: np.ndarray, active: np.ndarray) -> int:
+    """The cell whose SOC is the pack's: the lowest of the accepted cells (of all if none is)."""
+    idx = np.flatnonzero(active) if active.any() else np.arange(len(soc))
+    return int(idx[np.argmin(soc[idx])])
+
+
+def pack_soc_std(cols: dict[str, np.ndarray], soc: np.ndarray, active: np.ndarray) -> float:
+    """Standard deviation of the pack SOC: the DO-EKF's of the pack cell (the residual has none)."""
+    return float(cols["soc_std"][pack_cell(soc, active)])
+
+
 def state_msg(
-    cols: dict[str, np.ndarray], soc: np.ndarray, active: np.ndarray, limits: HealthLimits, frame_id: str
+    cols: dict[str, np.ndarray],
+    soc: np.ndarray,
+    active: np.ndarray,
+    limits: HealthLimits,
+    frame_id: str,
+    identity: BatteryIdentity | None = None,
 ) -> BatteryState:
     """``battery/state``: the lowest SOC of the accepted cells; per-cell values in cell_voltage[]."""
-    idx = np.flatnonzero(active) if active.any() else np.arange(len(soc))
-    cell = int(idx[np.argmin(soc[idx])])
+    cell = pack_cell(soc, active)
     hottest = float(np.max(cols["temperature_c"]))
+    coldest = float(np.min(cols["temperature_c"]))
     msg = messages.state_msg(
         messages.stamp_from_columns(cols, cell),
         float(soc[cell]),
@@ -50,9 +81,10 @@ def state_msg(
         hottest,
         float(cols["capacity_ah"][cell]),
         float(cols["design_capacity_ah"][cell]),
-        limits.health(float(np.min(cols["soh"])), hottest),
+        limits.health(float(np.min(cols["soh"])), hottest, coldest),
         frame_id=frame_id,
     )
+    (identity or BatteryIdentity()).apply(msg)
     if len(soc) > 1:
         msg.cell_voltage = [float(v) for v in cols["voltage_v"]]
         msg.cell_temperature = [float(t) for t in cols["temperature_c"]]
@@ -74,5 +106,6 @@ def cell_soc_msg(
         "window_full": full.astype(np.float64),
         "soh": cols["soh"],
         "capacity_ah": cols["capacity_ah"],
+        "soc_std": cols["soc_std"],
     }
     return messages.table_msg(columns, messages.CELL_SOC_COLUMNS)
