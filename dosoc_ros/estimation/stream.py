@@ -302,8 +302,7 @@ class EkfStream:
         except (KeyError, TypeError, ValueError) as exc:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
         restored = EkfState(**arrays)
-        if not restored.is_valid().all() or not np.all(np.isfinite(soh) & (soh > 0.0)):
-            raise StateMismatchError("state holds a non-finite value or an invalid covariance")
+        _check_restored(restored, soh)
         self._set_ekf_state(restored)
         self.soh, self.record_index, self.record_discharged_ah, self.last_stamp_ns = (
             soh,
@@ -319,3 +318,35 @@ class EkfStream:
         if not isinstance(values, list) or len(values) != self.n_cells:
             raise ValueError(f"expected a list of {self.n_cells} values, got {values!r}")
         return np.array([kind(v) for v in values], dtype=np.float64 if kind is float else np.int64)
+
+
+#: Most SOH a restored state may hold: above this the file is not a plausible saved state.
+MAX_RESTORED_SOH = 2.0
+
+
+def _check_restored(state: EkfState, soh: np.ndarray) -> None:
+    """Refuse a saved state no filter could have written: it would steer the filter off at once.
+
+    The SOC must lie in [0, 1], the covariance be finite and positive definite (``p00 > 0``,
+    ``det > 0``), and the SOH in (0, 2]; the message names the first offending cell and value.
+    """
+    checks = (
+        ("SOC", state.soc, np.isfinite(state.soc) & (state.soc >= 0.0) & (state.soc <= 1.0), "within [0, 1]"),
+        ("V_rc", state.vrc_v, np.isfinite(state.vrc_v), "finite"),
+        ("SOH", soh, np.isfinite(soh) & (soh > 0.0) & (soh <= MAX_RESTORED_SOH), "in (0, 2]"),
+    )
+    for name, values, ok, rule in checks:
+        if not ok.all():
+            cell = int(np.flatnonzero(~ok)[0])
+            raise StateMismatchError(
+                f"state holds {name} {float(values[cell])!r} for cell {cell}, expected {rule}"
+            )
+    det = state.p00 * state.p11 - state.p01**2
+    pd = np.isfinite(det) & np.isfinite(state.p01) & (state.p00 > 0.0) & (state.p11 > 0.0) & (det > 0.0)
+    if not pd.all():
+        cell = int(np.flatnonzero(~pd)[0])
+        raise StateMismatchError(
+            f"state holds a covariance that is not positive definite for cell {cell} "
+            f"(p00={float(state.p00[cell])!r}, p01={float(state.p01[cell])!r}, "
+            f"p11={float(state.p11[cell])!r})"
+        )

@@ -183,6 +183,10 @@ class EkfNode(Node):
             return
         try:
             self.stream.load_state_dict(load_yaml_mapping(path, "EKF state file"))
+        except UnicodeDecodeError as exc:
+            self.state_note = f"fresh start: state file {path} ignored (not UTF-8 text: {exc.reason})"
+            self.get_logger().warning(self.state_note)
+            return
         except (FileFormatError, StateMismatchError) as exc:
             self.state_note = f"fresh start: state file {path} ignored ({exc})"
             self.get_logger().warning(self.state_note)

@@ -202,8 +202,8 @@ EKF_NODE = [
     ParamSpec("state_file", "", "save the filter state here on shutdown and restore it at start; empty: off"),
     ParamSpec(
         "state_save_period_s",
-        60.0,
-        "also save the state this often, s; 0: only on shutdown",
+        1.0,
+        "also save the state this often, s (bounds what a kill -9 loses); 0: only on shutdown",
         low=0.0,
         high=86400.0,
     ),

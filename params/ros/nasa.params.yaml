@@ -27,7 +27,7 @@
     current_max_abs_a: 10.0
     measurement_qos: reliable
     state_file: ""
-    state_save_period_s: 60.0
+    state_save_period_s: 1.0
     diagnostics_period_s: 1.0
     nis_warn: 25.0
     frame_id: ""
