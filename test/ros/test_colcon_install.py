@@ -17,7 +17,7 @@ COLCON = Path(sys.executable).with_name("colcon")
 #: Executable -> a line its log prints once it is up.
 EXECUTABLES = {
     "cell_sim_node": "simulating a cell",
-    "ekf_node": "DO-EKF on",
+    "ekf_node": "do_ekf on",
     "residual_node": "residual correction on",
 }
 
