@@ -64,7 +64,13 @@ setup(
     extras_require={
         "torch": ["torch==2.13.0"],
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=8", "pytest-xdist>=3.5", "pytest-timeout>=2.3", "ruff==0.17.7", "import-linter>=2.1"],
+        "test": [
+            "pytest>=8",
+            "pytest-xdist>=3.5",
+            "pytest-timeout>=2.3",
+            "ruff==0.17.7",
+            "import-linter>=2.1",
+        ],
     },
     zip_safe=False,
     maintainer="dosoc_ros maintainers",

@@ -48,7 +48,10 @@ def test_read_text_takes_plain_and_gzip_text_by_content_not_name(tmp_path):
         (b"PK\x03\x04\x14\x00\x00\x00\x08\x00\xff\xfe", "neither CSV text (UTF-8) nor gzip-compressed CSV; "),
         (bytes(range(128, 256)), "neither CSV text (UTF-8) nor gzip-compressed CSV (byte 0x80 at offset 0"),
         (gzip.compress(b"time_s\n1\n", mtime=0)[:12], "gzip data is corrupt or truncated"),
-        (gzip.compress(bytes(range(128, 256)), mtime=0), "gzip-compressed, but what it holds is not UTF-8 text"),
+        (
+            gzip.compress(bytes(range(128, 256)), mtime=0),
+            "gzip-compressed, but what it holds is not UTF-8 text",
+        ),
     ],
 )
 def test_read_text_names_the_file_and_what_it_is_not(tmp_path, content, message):
