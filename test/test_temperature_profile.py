@@ -111,3 +111,21 @@ def test_inconsistent_tables_are_refused_naming_the_field(changes, message):
 def test_a_grid_without_tables_is_refused():
     with pytest.raises(ProfileError, match="no table uses it"):
         synthetic.estimator_profile().replace(table_temperature_c=GRID)
+
+
+def test_estimate_says_where_the_data_lie_beyond_the_temperature_tables(tmp_path, capsys):
+    import csv
+
+    from dosoc_ros.cli import main
+
+    cell = table_profile().save(tmp_path / "cell.yaml")
+    rec = synthetic.make_scenarios([1])[0]
+    hot = rec.temperature_c + 30.0  # beyond the 25 degC end of the grid
+    src = tmp_path / "in.csv"
+    with open(src, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["time_s", "current_a", "voltage_v", "temperature_c"])
+        writer.writerows(zip(rec.time_s, rec.current_a, rec.voltage_v, hot, strict=True))
+    assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(cell)]) == 0
+    err = capsys.readouterr().err
+    assert "beyond the profile's temperature tables (-20 to 25 degC)" in err and "nearest" in err

@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 
+from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.csv_table import OUTPUT_COLUMNS, RecordSet, read_table, split_records, write_estimates
 from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
 from dosoc_ros.estimation.pipeline import Pipeline, PipelineOutput, load_pipeline
@@ -75,6 +76,26 @@ def _per_row(
     return {"time_s": time_s, **values}
 
 
+#: How far (degC) a measured temperature may lie beyond a profile's table before it is said.
+TABLE_MARGIN_C = 2.0
+
+
+def temperature_coverage_note(profile: CellProfile, recs: RecordSet) -> str | None:
+    """What was assumed where the data lie beyond the profile's temperature tables, or None."""
+    if not profile.has_temperature_tables or not recs.records:
+        return None
+    temps = np.concatenate([r.temperature_c for r in recs.records])
+    low, high = profile.table_temperature_c[0], profile.table_temperature_c[-1]
+    outside = (temps < low - TABLE_MARGIN_C) | (temps > high + TABLE_MARGIN_C)
+    if not outside.any():
+        return None
+    return (
+        f"{100 * outside.mean():.1f} % of the samples ({temps.min():.1f} to {temps.max():.1f} degC) "
+        f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters of the nearest "
+        "table temperature were used"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     pipeline = load_pipeline(args.cell, args.qr, args.residual, args.estimator)
     columns, recs = estimate_table(pipeline, args.input)
@@ -89,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
             f"were clipped to {MAX_DT_S:.0f} s",
             file=sys.stderr,
         )
+    if note := temperature_coverage_note(pipeline.profile, recs):
+        print(f"dosoc estimate: warning: {note}", file=sys.stderr)
     if fallbacks := getattr(pipeline.residual, "fallbacks", 0):
         print(
             f"dosoc estimate: warning: the residual model gave {fallbacks} non-finite or out-of-bound "
