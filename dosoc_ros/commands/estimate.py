@@ -91,8 +91,8 @@ def temperature_coverage_note(profile: CellProfile, recs: RecordSet) -> str | No
         return None
     return (
         f"{100 * outside.mean():.1f} % of the samples ({temps.min():.1f} to {temps.max():.1f} degC) "
-        f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters of the nearest "
-        "table temperature were used"
+        f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters "
+        "of the nearest table temperature were used"
     )
 
 
