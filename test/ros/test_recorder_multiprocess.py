@@ -89,7 +89,7 @@ def test_pipeline_processes_recorded_to_a_complete_bag(ros_context, ros_domain, 
         )
         out = player.communicate(timeout=240)[0]
         assert player.returncode == 0, out
-        time.sleep(1.0)  # the player saw the last answer; let the recorder take it from its queue too
+        time.sleep(3.0)  # the player saw the last answer; let the recorder take it from its queue too
         logs = {name: stop(procs[name]) for name in ("ekf", "residual", "recorder")}
     finally:
         for proc in procs.values():
