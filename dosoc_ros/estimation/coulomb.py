@@ -18,7 +18,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.estimator import EkfOutput, EkfState
-from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.filter_config import FilterConfig, initial_soc_variance
 
 
 class CoulombCounter:
@@ -62,12 +62,10 @@ class CoulombCounter:
             shape = self.counted.soc.shape
             soc0, known = np.broadcast_to(soc0, shape), np.broadcast_to(known, shape)
         shape = soc0.shape
-        c = self.config
         fresh = EkfState(
             soc=soc0.copy(),
             vrc_v=np.zeros(shape),
-            p00=np.where(known, c.p0_known_soc, np.where(rested, c.p0[0], c.p0_unrested_soc))
-            * np.ones(shape),
+            p00=initial_soc_variance(self.config, known, rested) * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.config.p0[1]),
         )

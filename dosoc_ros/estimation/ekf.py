@@ -40,6 +40,7 @@ from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0_UNRESTED_SOC,
     DEFAULT_SOC_BOUNDS,
     FilterConfig,
+    initial_soc_variance,
 )
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.scalars import SCALARS
@@ -107,8 +108,7 @@ class BatchEkf:
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
-            p00=np.where(known, self.p0_known_soc, np.where(rested, self.p0[0], self.p0_unrested_soc))
-            * np.ones(shape),
+            p00=initial_soc_variance(self, known, rested) * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
         )
@@ -165,8 +165,8 @@ class BatchEkf:
         q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
         if self.load_noise_rel > 0.0:
             r = r + self._load_variance(params, current_a)
-        xp = array_namespace(q_soc)
-        if xp is not array_namespace(np.zeros(0)):
+        if not isinstance(q_soc, np.ndarray):  # torch noise (autograd): inputs follow it
+            xp = array_namespace(q_soc)
             params = EffectiveParams(
                 *(xp.asarray(getattr(params, f)) for f in EffectiveParams.__dataclass_fields__)
             )

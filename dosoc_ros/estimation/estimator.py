@@ -148,7 +148,12 @@ def rested_at_start(estimator: Estimator, current_a: np.ndarray) -> np.ndarray:
     profile = estimator.profile
     if profile is None:
         return np.ones(np.shape(current_a), dtype=bool)
-    return np.abs(current_a) <= REST_C_RATE * profile.capacity_ah
+    return is_rested(current_a, profile.capacity_ah)
+
+
+def is_rested(current_a: np.ndarray, capacity_ah: np.ndarray | float) -> np.ndarray:
+    """Whether a current is small enough (at most :data:`REST_C_RATE`) for the voltage to be near the OCV."""
+    return np.abs(current_a) <= REST_C_RATE * capacity_ah
 
 
 def iterate(

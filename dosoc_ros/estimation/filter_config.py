@@ -100,3 +100,12 @@ class FilterConfig:
     def save(self, path: str | Path, provenance: dict | None = None, header: str = "") -> Path:
         """Write a Q/R file atomically; ``provenance`` is appended under its own keys."""
         return dump_yaml(path, {**self.to_dict(), **(provenance or {})}, header=header)
+
+
+def initial_soc_variance(settings, known, rested):
+    """The SOC variance a record starts with: ``p0_known_soc`` for a given SOC, ``p0[0]`` for an
+    OCV guess at rest, ``p0_unrested_soc`` for one under load.
+
+    ``settings`` is a :class:`FilterConfig` or anything with its three fields (the EKF).
+    """
+    return np.where(known, settings.p0_known_soc, np.where(rested, settings.p0[0], settings.p0_unrested_soc))

@@ -34,7 +34,7 @@ from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, REST_C_RATE, STATE_FIELDS, EkfOutput, EkfState
+from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, STATE_FIELDS, EkfOutput, EkfState, is_rested
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.units import NS_PER_S
@@ -232,7 +232,7 @@ class EkfStream:
         known = given | full
         # After a stamp gap the cell rested; a stream that starts under load gives a rough guess.
         rested = (~first & (rest_s * NS_PER_S > self.reinit_gap_ns)) | (
-            np.abs(current_a) <= REST_C_RATE * self.capacity_ah
+            is_rested(current_a, self.capacity_ah)
         )
         _, upper = self.soc_bounds
         for idx, _, estimator in self.groups:

@@ -111,8 +111,8 @@ def _curvature(knots: np.ndarray) -> np.ndarray:
     return rows * np.sqrt(h[:-1] * h[1:])[:, None]
 
 
-def _low_pass(batch: SequenceBatch, tau_s: float) -> np.ndarray:
-    """Current through a first-order lag with time constant ``tau_s``, per sequence."""
+def _low_pass(batch: SequenceBatch, tau_s: float | np.ndarray) -> np.ndarray:
+    """Current through a first-order lag with time constant ``tau_s`` (one, or one per sample)."""
     a = np.exp(-batch.dt_s / tau_s)
     out = np.empty_like(batch.current_a)
     state = np.zeros(batch.n_sequences)
@@ -161,12 +161,7 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
 def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     """:func:`model_voltage` with the parameters of every sample's temperature."""
     params = profile.effective(batch.temperature_c, batch.soh[:, None])
-    a = np.exp(-batch.dt_s / (params.r1_ohm * params.c1_farad))
-    i_tau = np.empty_like(batch.current_a)
-    state = np.zeros(batch.n_sequences)
-    for k in range(batch.n_steps):
-        state = a[:, k] * state + (1.0 - a[:, k]) * batch.current_a[:, k]
-        i_tau[:, k] = state
+    i_tau = _low_pass(batch, params.r1_ohm * params.c1_farad)
     soc = np.clip(batch.soc_true, 0.0, 1.0)
     return profile.terminal_voltage(
         soc, params.r1_ohm * i_tau, batch.current_a, batch.temperature_c, params.r0_ohm
