@@ -19,8 +19,8 @@ from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
 from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import VoltageFitTable, error_warnings, fit_warnings, voltage_fit_table
 from dosoc_ros.training.identify import IdentifyResult, identify_profile
-from dosoc_ros.training.identify_rests import identify_from_rests
-from dosoc_ros.training.identify_temperature import identify_over_temperature
+from dosoc_ros.training.identify_rests import RestIdentifyResult, identify_from_rests
+from dosoc_ros.training.identify_temperature import TemperatureIdentifyResult, identify_over_temperature
 
 #: Default of ``--capacity-ah``: the rating of the built-in cells.
 DEFAULT_CAPACITY_AH = 2.0
@@ -145,19 +145,16 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
     return 0
 
 
-def _table_rows(result) -> list[str]:
+def _table_rows(result: TemperatureIdentifyResult | RestIdentifyResult) -> list[str]:
     """One line per table temperature: its parameters and its own fit error."""
     p = result.profile
     lines = []
     for k, t in enumerate(p.table_temperature_c):
         tau = p.r1_ohm_at_t[k] * p.c1_farad_at_t[k]
-        fit_mv = 1000 * (
-            result.fits[k].result.rmse_v if hasattr(result, "fits") else result.rows[k].fit_rmse_v
-        )
         lines.append(
             f"{t:7.2f} degC: R0 {1000 * p.r0_ohm_at_t[k]:.1f} mOhm, R1 {1000 * p.r1_ohm_at_t[k]:.1f} mOhm, "
             f"RC time constant {tau:.1f} s, OCV {p.ocv_v_at_t[k][0]:.3f}-{p.ocv_v_at_t[k][-1]:.3f} V, "
-            f"fit RMSE {fit_mv:.1f} mV"
+            f"fit RMSE {1000 * result.row_rmse_v[k]:.1f} mV"
         )
     return lines
 

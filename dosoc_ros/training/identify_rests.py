@@ -32,7 +32,7 @@ from dosoc_ros.training.identify import (
     _low_pass,
     fit_mask,
 )
-from dosoc_ros.training.identify_temperature import DEFAULT_GAP_C, group_by_temperature
+from dosoc_ros.training.identify_temperature import DEFAULT_GAP_C, group_by_gap, group_by_temperature
 
 #: Shortest rest whose last sample is taken as an OCV point, seconds.
 DEFAULT_MIN_REST_S = 600.0
@@ -69,9 +69,14 @@ class RestIdentifyResult:
     rows: tuple[TemperatureRow, ...]
 
     @property
+    def row_rmse_v(self) -> tuple[float, ...]:
+        """Voltage-fit RMSE of the loaded records at each table row, in table order."""
+        return tuple(r.fit_rmse_v for r in self.rows)
+
+    @property
     def rmse_v(self) -> float:
         """The largest per-temperature voltage-fit RMSE of the loaded records."""
-        return max(r.fit_rmse_v for r in self.rows)
+        return max(self.row_rmse_v)
 
 
 def rest_points(record: Record, min_rest_s: float = DEFAULT_MIN_REST_S) -> list[RestPoint]:
@@ -107,16 +112,6 @@ def fit_ocv_row(points: list[RestPoint], knots: np.ndarray) -> tuple[np.ndarray,
     sol = lsq_linear(design, np.r_[volt, np.zeros(len(smooth))], bounds=(lower, upper), method="bvls")
     row = np.cumsum(np.r_[sol.x[0], np.maximum(sol.x[1:], 0.0)])
     return row, float(np.sqrt(np.mean(sol.fun[: len(volt)] ** 2)))
-
-
-def _group_points(points: list[RestPoint], gap_c: float) -> list[list[RestPoint]]:
-    ordered = sorted(points, key=lambda p: p.temperature_c)
-    groups: list[list[RestPoint]] = []
-    for point in ordered:
-        if not groups or point.temperature_c - groups[-1][-1].temperature_c > gap_c:
-            groups.append([])
-        groups[-1].append(point)
-    return groups
 
 
 def _fit_resistances(
@@ -156,7 +151,7 @@ def identify_from_rests(
     temperature too few of them to draw an OCV row (fewer than five).
     """
     points = [p for r in records for p in rest_points(r, min_rest_s)]
-    groups = [g for g in _group_points(points, gap_c) if len(g) >= 5]
+    groups = [g for g in group_by_gap(points, lambda p: p.temperature_c, gap_c) if len(g) >= 5]
     if len(groups) < 2:
         temps = sorted({round(p.temperature_c) for p in points})
         raise ValueError(

@@ -16,7 +16,9 @@ in its OCV and resistance, not in a smaller ``Q_eff``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -24,6 +26,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record
 from dosoc_ros.training.identify import DEFAULT_KNOTS, IdentifyResult, identify_profile
 
+T = TypeVar("T")
 #: Record temperatures (median, degC) closer than this form one group.
 DEFAULT_GAP_C = 4.0
 
@@ -45,23 +48,32 @@ class TemperatureIdentifyResult:
     fits: tuple[TemperatureFit, ...]
 
     @property
+    def row_rmse_v(self) -> tuple[float, ...]:
+        """Voltage-fit RMSE of each table row, in table order."""
+        return tuple(f.result.rmse_v for f in self.fits)
+
+    @property
     def rmse_v(self) -> float:
         """The largest per-temperature voltage-fit RMSE (the weakest table row)."""
-        return max(f.result.rmse_v for f in self.fits)
+        return max(self.row_rmse_v)
+
+
+def group_by_gap(items: list[T], key: Callable[[T], float], gap: float) -> list[list[T]]:
+    """``items`` sorted by ``key`` and split wherever two neighbours lie more than ``gap`` apart."""
+    groups: list[list[T]] = []
+    last = None
+    for item in sorted(items, key=key):
+        value = key(item)
+        if last is None or value - last > gap:
+            groups.append([])
+        groups[-1].append(item)
+        last = value
+    return groups
 
 
 def group_by_temperature(records: list[Record], gap_c: float = DEFAULT_GAP_C) -> list[list[Record]]:
     """Records grouped by median cell temperature, coldest group first."""
-    ordered = sorted(records, key=lambda r: float(np.median(r.temperature_c)))
-    groups: list[list[Record]] = []
-    last = None
-    for record in ordered:
-        median = float(np.median(record.temperature_c))
-        if last is None or median - last > gap_c:
-            groups.append([])
-        groups[-1].append(record)
-        last = median
-    return groups
+    return group_by_gap(records, lambda r: float(np.median(r.temperature_c)), gap_c)
 
 
 def identify_over_temperature(
