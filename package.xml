@@ -15,6 +15,9 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/*.launch.py (ros2 launch dosoc_ros pipeline.launch.py). -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <!-- Python libraries with a rosdep key (rosdistro rosdep/python.yaml). -->
   <exec_depend>python3-numpy</exec_depend>

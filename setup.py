@@ -47,6 +47,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml", "README.md", "LICENSE"]),
         *tree("params"),
         *tree("bags"),
+        *tree("launch"),
     ],
     python_requires=">=3.11",
     install_requires=[

@@ -71,9 +71,9 @@ def _depends(root: ET.Element, *tags: str) -> list[str]:
 
 
 def _imported_top_level_modules() -> dict[str, set[str]]:
-    """Top-level module of every import under dosoc_ros/ -> the files importing it."""
+    """Top-level module of every import under dosoc_ros/ and in launch/ -> the files importing it."""
     found: dict[str, set[str]] = {}
-    for path in sorted((REPO / "dosoc_ros").rglob("*.py")):
+    for path in sorted([*(REPO / "dosoc_ros").rglob("*.py"), *(REPO / "launch").glob("*.py")]):
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):

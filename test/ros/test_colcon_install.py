@@ -54,6 +54,7 @@ def test_package_prefix_holds_every_executable(workspace):
     for exe in EXECUTABLES:
         assert os.access(prefix / "lib" / "dosoc_ros" / exe, os.X_OK), exe
     assert (prefix / "share" / "dosoc_ros" / "params" / "ros" / "nasa.params.yaml").is_file()
+    assert (prefix / "share" / "dosoc_ros" / "launch" / "pipeline.launch.py").is_file()
 
 
 @pytest.mark.parametrize("exe", sorted(EXECUTABLES))

@@ -1,0 +1,123 @@
+"""One SOC pipeline: ``ekf_node`` and ``residual_node``, optionally a source and a recorder.
+
+    ros2 launch dosoc_ros pipeline.launch.py namespace:=pack2
+    ros2 launch dosoc_ros pipeline.launch.py params_file:=/path/to/pack.params.yaml n_cells:=16 sim:=false
+    ros2 launch dosoc_ros pipeline.launch.py sim:=false play:=true bag:=bags/nasa_B0018 record:=true
+
+Every node runs in ``namespace`` (its topics are relative, so the whole pipeline moves with
+it) and reads ``params_file``, whose sections are keyed ``/**/<node>`` so they reach the
+nodes in any namespace. ``n_cells`` (the pack size) overrides the file for the EKF node and
+the simulator; a NASA replay is one cell, so packs need a synthetic source or a real driver
+(``sim:=false``). The source is ``cell_sim_node`` (``sim``, default on) or
+``bag_player_node`` (``play``), whose recorded absolute topics are remapped into the
+namespace. ``record:=true`` adds ``recorder_node`` writing the default topics to
+``bag_output`` (empty: a dated folder in the working directory).
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+PACKAGE = "dosoc_ros"
+#: Topics a bag of ``dosoc bag from-nasa`` or the recorder holds under absolute names.
+PLAYED_TOPICS = ("battery/measurement", "battery/soc_truth")
+
+
+def arguments() -> list[DeclareLaunchArgument]:
+    """The launch arguments, each with its default and what it does."""
+    default_params = PathJoinSubstitution([FindPackageShare(PACKAGE), "params", "ros", "nasa.params.yaml"])
+    return [
+        DeclareLaunchArgument("namespace", default_value="", description="namespace of every node"),
+        DeclareLaunchArgument(
+            "params_file", default_value=default_params, description="ROS params file of the nodes"
+        ),
+        DeclareLaunchArgument("n_cells", default_value="1", description="cells of the pack (EKF, simulator)"),
+        DeclareLaunchArgument("sim", default_value="true", description="start cell_sim_node as the source"),
+        DeclareLaunchArgument("play", default_value="false", description="start bag_player_node"),
+        DeclareLaunchArgument("bag", default_value="bags/nasa_B0005", description="bag the player plays"),
+        DeclareLaunchArgument("play_rate", default_value="1000.0", description="player speed factor"),
+        DeclareLaunchArgument("record", default_value="false", description="start recorder_node"),
+        DeclareLaunchArgument(
+            "bag_output", default_value="", description="bag directory the recorder creates"
+        ),
+    ]
+
+
+def estimators(namespace, params_file, n_cells) -> list[Node]:
+    """The EKF and residual nodes: what every pipeline runs."""
+    return [
+        Node(
+            package=PACKAGE,
+            executable="ekf_node",
+            name="ekf_node",
+            namespace=namespace,
+            parameters=[params_file, {"n_cells": n_cells}],
+            output="screen",
+        ),
+        Node(
+            package=PACKAGE,
+            executable="residual_node",
+            name="residual_node",
+            namespace=namespace,
+            parameters=[params_file],
+            output="screen",
+        ),
+    ]
+
+
+def sources_and_recorder(namespace, params_file, n_cells) -> list[Node]:
+    """The optional simulator, bag player and recorder."""
+    return [
+        Node(
+            package=PACKAGE,
+            executable="cell_sim_node",
+            name="cell_sim_node",
+            namespace=namespace,
+            parameters=[params_file, {"n_cells": n_cells, "wait_for_subscribers": 1}],
+            output="screen",
+            condition=IfCondition(LaunchConfiguration("sim")),
+        ),
+        Node(
+            package=PACKAGE,
+            executable="bag_player_node",
+            name="bag_player",
+            namespace=namespace,
+            parameters=[
+                {
+                    "bag": LaunchConfiguration("bag"),
+                    "rate": ParameterValue(LaunchConfiguration("play_rate"), value_type=float),
+                    "max_gap_s": 5.0,
+                    "wait_for_subscribers": 1,
+                }
+            ],
+            remappings=[(f"/{topic}", topic) for topic in PLAYED_TOPICS],
+            output="screen",
+            condition=IfCondition(LaunchConfiguration("play")),
+        ),
+        Node(
+            package=PACKAGE,
+            executable="recorder_node",
+            name="recorder",
+            namespace=namespace,
+            parameters=[{"output": ParameterValue(LaunchConfiguration("bag_output"), value_type=str)}],
+            output="screen",
+            condition=IfCondition(LaunchConfiguration("record")),
+        ),
+    ]
+
+
+def generate_launch_description() -> LaunchDescription:
+    namespace = LaunchConfiguration("namespace")
+    params_file = LaunchConfiguration("params_file")
+    n_cells = ParameterValue(LaunchConfiguration("n_cells"), value_type=int)
+    return LaunchDescription(
+        [
+            *arguments(),
+            *estimators(namespace, params_file, n_cells),
+            *sources_and_recorder(namespace, params_file, n_cells),
+        ]
+    )
