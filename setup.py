@@ -23,6 +23,8 @@ NODES = {
     "cell_sim_node": "dosoc_ros.ros.cell_sim_node:main",
     "ekf_node": "dosoc_ros.ros.ekf_node:main",
     "residual_node": "dosoc_ros.ros.residual_node:main",
+    "ekf_lifecycle_node": "dosoc_ros.ros.ekf_lifecycle_node:main",
+    "residual_lifecycle_node": "dosoc_ros.ros.residual_lifecycle_node:main",
     "recorder_node": "dosoc_ros.ros.recorder_node:main",
     "bag_player_node": "dosoc_ros.ros.bag_player_node:main",
     "bringup": "dosoc_ros.ros.bringup:main",

@@ -3,6 +3,7 @@
     ros2 launch dosoc_ros pipeline.launch.py namespace:=pack2
     ros2 launch dosoc_ros pipeline.launch.py params_file:=/path/to/pack.params.yaml n_cells:=16 sim:=false
     ros2 launch dosoc_ros pipeline.launch.py sim:=false play:=true bag:=bags/nasa_B0018 record:=true
+    ros2 launch dosoc_ros pipeline.launch.py managed:=true autostart:=false
 
 Every node runs in ``namespace`` (its topics are relative, so the whole pipeline moves with
 it) and reads ``params_file``, whose sections are keyed ``/**/<node>`` so they reach the
@@ -12,15 +13,24 @@ the simulator; a NASA replay is one cell, so packs need a synthetic source or a 
 ``bag_player_node`` (``play``), whose recorded absolute topics are remapped into the
 namespace. ``record:=true`` adds ``recorder_node`` writing the default topics to
 ``bag_output`` (empty: a dated folder in the working directory).
+
+``managed:=true`` runs the estimators as lifecycle nodes (``ekf_lifecycle_node``,
+``residual_lifecycle_node``, same node names); with ``autostart`` (default on) the launch
+configures them and activates each once it is inactive, else they wait unconfigured for a
+lifecycle manager or ``ros2 lifecycle set``.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
-from launch_ros.actions import Node
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.conditions import IfCondition, UnlessCondition
+from launch.events import matches_action
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+from lifecycle_msgs.msg import Transition
 
 PACKAGE = "dosoc_ros"
 #: Topics a bag of ``dosoc bag from-nasa`` or the recorder holds under absolute names.
@@ -36,6 +46,10 @@ def arguments() -> list[DeclareLaunchArgument]:
             "params_file", default_value=default_params, description="ROS params file of the nodes"
         ),
         DeclareLaunchArgument("n_cells", default_value="1", description="cells of the pack (EKF, simulator)"),
+        DeclareLaunchArgument("managed", default_value="false", description="estimators as lifecycle nodes"),
+        DeclareLaunchArgument(
+            "autostart", default_value="true", description="managed: configure and activate at launch"
+        ),
         DeclareLaunchArgument("sim", default_value="true", description="start cell_sim_node as the source"),
         DeclareLaunchArgument("play", default_value="false", description="start bag_player_node"),
         DeclareLaunchArgument("bag", default_value="bags/nasa_B0005", description="bag the player plays"),
@@ -47,8 +61,30 @@ def arguments() -> list[DeclareLaunchArgument]:
     ]
 
 
-def estimators(namespace, params_file, n_cells) -> list[Node]:
-    """The EKF and residual nodes: what every pipeline runs."""
+def estimators(namespace, params_file, n_cells) -> list:
+    """The EKF and residual nodes, plain or (``managed``) lifecycle nodes with their autostart."""
+    plain = UnlessCondition(LaunchConfiguration("managed"))
+    managed = IfCondition(LaunchConfiguration("managed"))
+    lifecycle = [
+        LifecycleNode(
+            package=PACKAGE,
+            executable="ekf_lifecycle_node",
+            name="ekf_node",
+            namespace=namespace,
+            parameters=[params_file, {"n_cells": n_cells}],
+            output="screen",
+            condition=managed,
+        ),
+        LifecycleNode(
+            package=PACKAGE,
+            executable="residual_lifecycle_node",
+            name="residual_node",
+            namespace=namespace,
+            parameters=[params_file],
+            output="screen",
+            condition=managed,
+        ),
+    ]
     return [
         Node(
             package=PACKAGE,
@@ -57,6 +93,7 @@ def estimators(namespace, params_file, n_cells) -> list[Node]:
             namespace=namespace,
             parameters=[params_file, {"n_cells": n_cells}],
             output="screen",
+            condition=plain,
         ),
         Node(
             package=PACKAGE,
@@ -65,7 +102,38 @@ def estimators(namespace, params_file, n_cells) -> list[Node]:
             namespace=namespace,
             parameters=[params_file],
             output="screen",
+            condition=plain,
         ),
+        *lifecycle,
+        *(action for node in lifecycle for action in autostart(node)),
+    ]
+
+
+def autostart(node: LifecycleNode) -> list:
+    """Configure ``node`` at launch, and activate it when that configure succeeded (only with
+    ``managed`` and ``autostart``; a later deactivate is left alone)."""
+    condition = IfCondition(
+        PythonExpression(["'", LaunchConfiguration("managed"), "'.lower() in ('true', '1') and '",
+                          LaunchConfiguration("autostart"), "'.lower() in ('true', '1')"])
+    )  # fmt: skip
+
+    def change(transition_id: int) -> EmitEvent:
+        return EmitEvent(
+            event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id),
+            condition=condition,
+        )
+
+    return [
+        RegisterEventHandler(
+            OnStateTransition(
+                target_lifecycle_node=node,
+                start_state="configuring",
+                goal_state="inactive",
+                entities=[change(Transition.TRANSITION_ACTIVATE)],
+            ),
+            condition=condition,
+        ),
+        change(Transition.TRANSITION_CONFIGURE),
     ]
 
 

@@ -37,12 +37,12 @@ LATE_SAMPLE = "late for its stamp (already filtered without it)"
 PARAMETERS = node_parameters.EKF_NODE
 
 
-class EkfNode(Node):
-    """DO-EKF SOC of every measurement, with causal SOH and record tracking, for one cell or a pack."""
+class EkfWork:
+    """What ekf_node does, in the four steps of :mod:`dosoc_ros.ros.managed`; mixed into a node
+    (plain or lifecycle) that has declared :data:`PARAMETERS` as ``self.params``."""
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__("ekf_node", **kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
+    def configure_work(self, make_publisher) -> None:
+        """Load and validate the files, build the filter, restore the state file, create the publishers."""
         p = self.params
         pipeline = load_filter_files(p["cell_file"], p["qr_file"], p["estimator"])
         pack = load_pack(p["pack_file"], p["cell_file"], p["n_cells"], pipeline)
@@ -67,44 +67,76 @@ class EkfNode(Node):
             fixed_soh=p["soh"] if p["soh"] > 0 else None,
             pack=pack,
         )
+        self.profile_name = profile.name
         self.counters = diagnostics.StreamCounters()
         self.state_note = "fresh start"
         self.last_period_ns = self.get_clock().now().nanoseconds
         if p["state_file"]:
             self._restore_state(Path(p["state_file"]))
-
-        self.state_pub = self.create_publisher(BatteryState, topics.EKF_STATE, qos.stream_qos())
-        self.output_pub = self.create_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
-        self.diag_pub = self.create_publisher(
-            diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
-        )
-        sub_qos = qos.measurement_subscription_qos(p["measurement_qos"])
+        self.state_pub = make_publisher(BatteryState, topics.EKF_STATE, qos.stream_qos())
+        self.output_pub = make_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
+        self.diag_pub = make_publisher(diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos())
         self.sync: StampSync | None = None
         if p["measurement_mode"] == "cell_topics":
             self.sync = StampSync(pack.n_cells, p["cell_sync_queue"])
-            self.subscriptions_by_cell = [
+
+    def activate_work(self) -> None:
+        """Subscribe to the measurements; start the diagnostics and state-save timers."""
+        p = self.params
+        n_cells = self.stream.n_cells
+        sub_qos = qos.measurement_subscription_qos(p["measurement_qos"])
+        if self.sync is not None:
+            self.inputs = [
                 self.create_subscription(
                     BatteryState,
                     topics.cell_measurement(i),
                     lambda msg, cell=i: self.on_cell_measurement(cell, msg),
                     sub_qos,
                 )
-                for i in range(pack.n_cells)
+                for i in range(n_cells)
             ]
-            where = f"{pack.n_cells} cell topics {self.subscriptions_by_cell[0].topic_name} ..."
+            where = f"{n_cells} cell topics {self.inputs[0].topic_name} ..."
         else:
-            self.subscription = self.create_subscription(
-                BatteryState, topics.MEASUREMENT, self.on_measurement, sub_qos
-            )
-            where = self.subscription.topic_name
-        self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)
+            self.inputs = [
+                self.create_subscription(BatteryState, topics.MEASUREMENT, self.on_measurement, sub_qos)
+            ]
+            where = self.inputs[0].topic_name
+        self.timers_up = [self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)]
         if p["state_file"] and p["state_save_period_s"] > 0:
-            self.create_timer(p["state_save_period_s"], self.save_state)
-        cells = f"{pack.n_cells} cell(s), {len(self.stream.groups)} profile group(s)"
+            self.timers_up.append(self.create_timer(p["state_save_period_s"], self.save_state))
+        cells = f"{n_cells} cell(s), {len(self.stream.groups)} profile group(s)"
         files = ", ".join(f"{k} {v}" for k, v in self.files.items())
         self.get_logger().info(
-            f"{p['estimator']} on {where}: {cells}, {profile.name!r}; {files}; {self.state_note}"
+            f"{p['estimator']} on {where}: {cells}, {self.profile_name!r}; {files}; {self.state_note}"
         )
+
+    def deactivate_work(self) -> None:
+        """Stop the subscriptions and timers, then save the state file."""
+        for sub in self.inputs:
+            self.destroy_subscription(sub)
+        for timer in self.timers_up:
+            self.destroy_timer(timer)
+        self.inputs, self.timers_up = [], []
+        self.save_state()
+
+    def cleanup_work(self) -> None:
+        """Destroy the publishers and free the filter."""
+        for name in ("state_pub", "output_pub", "diag_pub"):
+            if (pub := getattr(self, name, None)) is not None:
+                self.destroy_publisher(pub)
+            setattr(self, name, None)
+        self.stream = None
+        self.sync = None
+
+    @property
+    def subscription(self):
+        """The pack measurement subscription (``measurement_mode: pack``)."""
+        return self.inputs[0] if self.sync is None else None
+
+    @property
+    def subscriptions_by_cell(self) -> list:
+        """The per-cell subscriptions (``measurement_mode: cell_topics``)."""
+        return self.inputs if self.sync is not None else []
 
     def on_measurement(self, msg: BatteryState) -> None:
         """Screen and filter one (pack) measurement; publish the estimate if any cell accepted it."""
@@ -198,12 +230,25 @@ class EkfNode(Node):
     def save_state(self) -> None:
         """Write the state file atomically (no-op without ``state_file``)."""
         path = self.params["state_file"]
-        if not path:
+        if not path or getattr(self, "stream", None) is None:
             return
         try:
             dump_yaml(path, self.stream.state_dict(), header="dosoc_ros ekf_node state (restored at start)")
         except OSError as exc:
             self.get_logger().error(f"cannot save state file {path}: {exc}")
+
+
+class EkfNode(EkfWork, Node):
+    """DO-EKF SOC of every measurement, with causal SOH and record tracking, for one cell or a pack.
+
+    Configured and active from construction; a bad file or value raises (the node does not start).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("ekf_node", **kwargs)
+        self.params = declare_parameters(self, PARAMETERS)
+        self.configure_work(self.create_publisher)
+        self.activate_work()
 
     def destroy_node(self) -> None:
         """Save the state, then destroy."""

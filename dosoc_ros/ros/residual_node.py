@@ -29,12 +29,17 @@ from dosoc_ros.ros.parameters import declare_parameters
 PARAMETERS = node_parameters.RESIDUAL_NODE
 
 
-class ResidualNode(Node):
-    """DO-EKFRes SOC from the EKF node's output and a TorchScript residual model."""
+class ResidualWork:
+    """What residual_node does, in the four steps of :mod:`dosoc_ros.ros.managed`; mixed into a
+    node (plain or lifecycle) that has declared :data:`PARAMETERS` as ``self.params``."""
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__("residual_node", **kwargs)
-        self.params = p = declare_parameters(self, PARAMETERS)
+    #: A lifecycle node refuses to configure with a model that does not load; the plain node
+    #: publishes the DO-EKF SOC with an ERROR status instead.
+    refuse_bad_model = False
+
+    def configure_work(self, make_publisher) -> None:
+        """Load and check the model, set up the health limits and counters, create the publishers."""
+        p = self.params
         self.limits = residual_outputs.HealthLimits(p["overheat_c"], p["cold_c"], p["end_of_life_soh"])
         self.identity = residual_outputs.BatteryIdentity(
             p["location"], p["serial_number"], p["power_supply_technology"]
@@ -45,6 +50,8 @@ class ResidualNode(Node):
         self.model_path = str(resolve(p["model_file"])) if p["model_file"] else ""
         if self.model_path:
             self.model, self.model_error = load_checked_residual(self.model_path)
+        if self.model_error and self.refuse_bad_model:
+            raise ValueError(self.model_error)
         if self.model_error:
             self.get_logger().error(f"{self.model_error}; publishing the DO-EKF SOC")
         if note := gate_note(self.model, self.model_path):
@@ -57,17 +64,37 @@ class ResidualNode(Node):
         self.fallbacks_at_period_start = 0
         self.last_window_fill = 0
         self.last_period_ns = self.get_clock().now().nanoseconds
-        self.state_pub = self.create_publisher(BatteryState, topics.STATE, qos.stream_qos())
-        self.cell_soc_pub = self.create_publisher(Float64MultiArray, topics.CELL_SOC, qos.stream_qos())
-        self.diag_pub = self.create_publisher(
-            diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos()
-        )
+        self.state_pub = make_publisher(BatteryState, topics.STATE, qos.stream_qos())
+        self.cell_soc_pub = make_publisher(Float64MultiArray, topics.CELL_SOC, qos.stream_qos())
+        self.diag_pub = make_publisher(diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos())
+
+    def activate_work(self) -> None:
+        """Subscribe to the EKF output and start the diagnostics timer."""
         self.subscription = self.create_subscription(
             Float64MultiArray, topics.EKF_OUTPUT, self.on_ekf_output, qos.stream_qos()
         )
-        self.create_timer(self.params["diagnostics_period_s"], self.publish_diagnostics)
+        self.diagnostics_timer = self.create_timer(
+            self.params["diagnostics_period_s"], self.publish_diagnostics
+        )
         status = f"model {self.model_path} (window {self.model.window})" if self.model else "no model"
         self.get_logger().info(f"residual correction on {self.subscription.topic_name}: {status}")
+
+    def deactivate_work(self) -> None:
+        """Stop the subscription and timer; the windows restart (samples will have been missed)."""
+        self.destroy_subscription(self.subscription)
+        self.destroy_timer(self.diagnostics_timer)
+        self.subscription = self.diagnostics_timer = None
+        self.windows = None
+        self.record_index = None
+
+    def cleanup_work(self) -> None:
+        """Destroy the publishers and free the model."""
+        for name in ("state_pub", "cell_soc_pub", "diag_pub"):
+            if (pub := getattr(self, name, None)) is not None:
+                self.destroy_publisher(pub)
+            setattr(self, name, None)
+        self.model = None
+        self.windows = None
 
     @property
     def window_length(self) -> int:
@@ -172,6 +199,19 @@ class ResidualNode(Node):
         self.counters.next_period()
         self.fallbacks_at_period_start = self.fallbacks
         self.last_period_ns = self.get_clock().now().nanoseconds
+
+
+class ResidualNode(ResidualWork, Node):
+    """DO-EKFRes SOC from the EKF node's output and a TorchScript residual model.
+
+    Configured and active from construction; a missing or invalid model gives the DO-EKF SOC.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("residual_node", **kwargs)
+        self.params = declare_parameters(self, PARAMETERS)
+        self.configure_work(self.create_publisher)
+        self.activate_work()
 
 
 def main(args: list[str] | None = None) -> int:
