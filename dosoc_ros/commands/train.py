@@ -22,6 +22,12 @@ from dosoc_ros.commands.arg_types import (
     positive_int,
     probability,
 )
+from dosoc_ros.commands.train_calibrate import (
+    add_calibrate_parser,
+    calibrated,
+    result_line,
+    warn_if_uncalibrated,
+)
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import DEFAULT_P0, DEFAULT_SOC_BOUNDS, FilterConfig
@@ -86,10 +92,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="measurement variance r + (A (R0 + R1) I)^2: how uncertain the resistance is, as a fraction "
         "(default 0: the paper's constant r); written to the Q/R file",
     )
+    qr.add_argument(
+        "--voltage-error-v",
+        type=non_negative_float,
+        default=0.0,
+        metavar="V",
+        help="standard deviation of the cell model's own, persistent voltage error, considered in the "
+        "filter's gain so a biased model cannot drag the SOC (default 0: the paper's EKF); written to "
+        "the Q/R file",
+    )
     qr.add_argument("-o", "--output", required=True, help="Q/R YAML to write")
     qr.add_argument("--quiet", action="store_true")
     qr.set_defaults(func=run_qr)
     add_residual_parser(which)
+    add_calibrate_parser(which)
 
 
 def with_mid_starts(data: TrainingData, copies: int, seed: int) -> TrainingData:
@@ -131,7 +147,11 @@ def run_qr(args: argparse.Namespace) -> int:
     data = with_mid_starts(training_data(args), args.mid_starts, args.mid_start_seed)
     try:
         config = FilterConfig(
-            NoiseModel.paper_default(), tuple(args.soc_bounds), DEFAULT_P0, load_noise_rel=args.load_noise
+            NoiseModel.paper_default(),
+            tuple(args.soc_bounds),
+            DEFAULT_P0,
+            load_noise_rel=args.load_noise,
+            voltage_error_v=args.voltage_error_v,
         )
     except ValueError as exc:
         raise FileFormatError(f"train qr: {exc}") from exc
@@ -155,7 +175,9 @@ def run_qr(args: argparse.Namespace) -> int:
         init=args.init,
         progress=progress,
     )
-    fitted = dataclasses.replace(config, noise=NoiseModel(result.theta))
+    fitted, calibration = calibrated(
+        profile, dataclasses.replace(config, noise=NoiseModel(result.theta)), data.val
+    )
     mid = {"mid_starts": args.mid_starts, "mid_start_seed": args.mid_start_seed} if args.mid_starts else {}
     fitted.save(
         args.output,
@@ -173,6 +195,7 @@ def run_qr(args: argparse.Namespace) -> int:
             "best_epoch": result.best_epoch,
             "epochs_run": result.epochs,
             "seconds": round(result.seconds, 2),
+            "soc_std_calibration_fit": calibration.to_dict(),
             **provenance(),
         },
         header="DO-EKF noise covariances, written by dosoc train qr.",
@@ -181,8 +204,10 @@ def run_qr(args: argparse.Namespace) -> int:
         f"dosoc train qr: {args.output}  {gain_line(result)}  "
         f"(best epoch {result.best_epoch}/{result.epochs}, {result.seconds:.1f} s)"
     )
+    print(f"dosoc train qr: soc_std: {result_line(calibration)}")
     if result.found_nothing():
         print(f"dosoc train qr: warning: {nothing_found_line(result)}", file=sys.stderr)
+    warn_if_uncalibrated(calibration, "dosoc train qr")
     return 0
 
 

@@ -33,7 +33,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator
-from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfOutput, EkfState
+from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfOutput, EkfState, _sqrt
 from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0,
     DEFAULT_P0_KNOWN_SOC,
@@ -43,6 +43,7 @@ from dosoc_ros.estimation.filter_config import (
     initial_soc_variance,
 )
 from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.estimation.std_calibration import StdCalibration
 from dosoc_ros.scalars import SCALARS
 
 
@@ -63,6 +64,8 @@ class BatchEkf:
         p0_known_soc: float = DEFAULT_P0_KNOWN_SOC,
         p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC,
         load_noise_rel: float = 0.0,
+        std_calibration: StdCalibration | None = None,
+        voltage_error_v: float = 0.0,
     ) -> None:
         lo, hi = soc_bounds
         if not 0.0 <= lo < hi <= 1.0:
@@ -76,6 +79,10 @@ class BatchEkf:
         self.p0_known_soc = float(p0_known_soc)
         self.p0_unrested_soc = float(p0_unrested_soc)
         self.load_noise_rel = float(load_noise_rel)
+        self.std_calibration = std_calibration or StdCalibration()
+        self.voltage_error_v = float(voltage_error_v)
+        self._bias_var = self.voltage_error_v**2
+        self._raw_std = self.std_calibration.is_identity and self._bias_var == 0.0
         self.state: EkfState | None = None
 
     @classmethod
@@ -89,6 +96,8 @@ class BatchEkf:
             config.p0_known_soc,
             config.p0_unrested_soc,
             config.load_noise_rel,
+            config.std_calibration,
+            config.voltage_error_v,
         )
 
     def reset(
@@ -111,6 +120,11 @@ class BatchEkf:
             p00=initial_soc_variance(self, known, rested) * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
+            gb0=np.zeros(shape),
+            gb1=np.zeros(shape),
+            gq0=np.zeros(shape),
+            gq1=np.zeros(shape),
+            innov_ms_v2=np.zeros(shape),
         )
         xp = array_namespace(self.noise.theta)
         if xp is not array_namespace(self.state.soc):
@@ -192,8 +206,7 @@ class BatchEkf:
     def _step_one(self, current_a, voltage_v, temperature_c, dt_s, soh, active) -> EkfOutput:
         """:meth:`step` for one cell: the same kernel on Python floats, arrays of one in and out."""
         temp, health = _item(temperature_c), _item(soh)
-        s = self.state
-        self.state = EkfState(s.soc.item(), s.vrc_v.item(), s.p00.item(), s.p01.item(), s.p11.item())
+        self.state = EkfState(*(getattr(self.state, f).item() for f in STATE_FIELDS))
         params = self.profile.effective(temp, health, SCALARS)
         q_soc, q_vrc, r = self.noise.covariances_one(health)
         if self.load_noise_rel > 0.0:
@@ -209,10 +222,7 @@ class BatchEkf:
             _item(dt_s),
             None if active is None else bool(_item(active)),
         )
-        s = self.state
-        self.state = EkfState(
-            np.array([s.soc]), np.array([s.vrc_v]), np.array([s.p00]), np.array([s.p01]), np.array([s.p11])
-        )
+        self.state = EkfState(*(np.array([getattr(self.state, f)]) for f in STATE_FIELDS))
         return EkfOutput(
             self.state.soc,
             np.array([out.soc_std]),
@@ -249,7 +259,8 @@ class BatchEkf:
         lo, hi = self.soc_bounds
         xp = _namespace(s.soc, q_soc)
         a = ecm.rc_factor(dt_s, params, xp)
-        soc_p = clip(ecm.soc_after(s.soc, current_a, dt_s, params.q_eff_ah), lo, hi, xp)
+        u = ecm.charge_fraction(current_a, dt_s, params.q_eff_ah)
+        soc_p = clip(s.soc - u, lo, hi, xp)
         vrc_p = ecm.vrc_after(s.vrc_v, current_a, a, params.r1_ohm)
         p00 = s.p00 + q_soc
         p01 = a * s.p01
@@ -266,11 +277,7 @@ class BatchEkf:
             self.profile.t_ref_c,
         )
         innov = voltage_v - v_pred
-        ph0 = p00 * h0 - p01
-        ph1 = p01 * h0 - p11
-        s_var = h0 * ph0 - ph1 + r
-        k0 = ph0 / s_var
-        k1 = ph1 / s_var
+        k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
         soc_u = clip(soc_p + k0 * innov, lo, hi, xp)
         vrc_u = vrc_p + k1 * innov
 
@@ -285,24 +292,68 @@ class BatchEkf:
         n01 = b00 * a10 + b01 * a11 + r * k0 * k1
         n11 = b10 * a10 + b11 * a11 + r * k1 * k1
 
+        new = EkfState(soc_u, vrc_u, n00, n01, n11, *self._sensitivities(s, a, u, k0, k1, a00, a10, a11))
+        new.innov_ms_v2 = self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp)
         if active is None:
-            self.state = EkfState(soc_u, vrc_u, n00, n01, n11)
+            self.state = new
         else:
-            self.state = EkfState(
-                xp.where(active, soc_u, s.soc),
-                xp.where(active, vrc_u, s.vrc_v),
-                xp.where(active, n00, s.p00),
-                xp.where(active, n01, s.p01),
-                xp.where(active, n11, s.p11),
-            )
+            self.state = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
         return EkfOutput(
             soc=self.state.soc,
-            soc_std=self.state.soc_std,
+            soc_std=self.published_soc_std(self.state),
             vrc_v=self.state.vrc_v,
             voltage_pred_v=v_pred,
             innovation_v=innov,
             innovation_var_v2=s_var,
         )
+
+    def _gain(self, p00, p01, p11, h0, gb0, gb1, r) -> tuple:
+        """Kalman gain ``(k0, k1)`` and innovation variance with the model's voltage error considered.
+
+        The SOC error is the white part (``P``) plus ``gb b`` for the constant voltage error
+        ``b`` of variance ``voltage_error_v^2`` (a Schmidt filter): voltage that many samples
+        agree on still cannot pin the SOC closer than the model fits, so a biased model does
+        not drag the SOC away. Zero is the paper's EKF, to the bit.
+        """
+        vb = self._bias_var
+        c0, c1 = vb * gb0, vb * gb1
+        g00, g01, g11 = p00 + c0 * gb0, p01 + c0 * gb1, p11 + c1 * gb1
+        ph0 = g00 * h0 - g01 + c0
+        ph1 = g01 * h0 - g11 + c1
+        s_var = h0 * ph0 - ph1 + (h0 * c0 - c1) + vb + r
+        return ph0 / s_var, ph1 / s_var, s_var
+
+    @staticmethod
+    def _sensitivities(s: EkfState, a, u, k0, k1, a00, a10, a11) -> tuple:
+        """``gb0, gb1, gq0, gq1`` after this step, propagated with the filter's own gain.
+
+        The error after an update is ``(I - K H) e - K b`` for a constant voltage error ``b``;
+        a capacity wrong by a fraction ``d`` adds ``u d`` to the SOC error of every step that
+        counts ``u`` of charge.
+        """
+        gb1 = a * s.gb1
+        gq0 = s.gq0 + u
+        gq1 = a * s.gq1
+        return (
+            a00 * s.gb0 + k0 * gb1 - k0,
+            a10 * s.gb0 + a11 * gb1 - k1,
+            a00 * gq0 + k0 * gq1,
+            a10 * gq0 + a11 * gq1,
+        )
+
+    def _innovation_mean_square(self, previous, innov, dt_s, xp):
+        """The running mean square of the innovation over about the calibration's window."""
+        weight = clip(dt_s / self.std_calibration.innovation_window_s, 0.0, 1.0, xp)
+        return previous + weight * (innov * innov - previous)
+
+    def published_soc_std(self, state: EkfState):
+        """The SOC standard deviation the estimator reports (:mod:`.std_calibration`)."""
+        if self._raw_std:
+            return state.soc_std
+        cal = self.std_calibration
+        if cal.is_identity:
+            return _sqrt(state.p00 + self._bias_var * state.gb0 * state.gb0)
+        return _sqrt(cal.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2))
 
 
 def _namespace(*arrays):
@@ -339,6 +390,8 @@ def iterate_ekf(
             ekf.p0_known_soc,
             ekf.p0_unrested_soc,
             ekf.load_noise_rel,
+            ekf.std_calibration,
+            ekf.voltage_error_v,
         )
     return estimator.iterate(ekf, batch, soc0)
 

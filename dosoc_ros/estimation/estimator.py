@@ -28,13 +28,33 @@ from dosoc_ros.data.records import SequenceBatch
 
 @dataclass
 class EkfState:
-    """Estimator state, one entry per cell; ``p00, p01, p11`` are the covariance entries."""
+    """Estimator state, one entry per cell; ``p00, p01, p11`` are the covariance entries.
+
+    ``gb0, gb1`` (SOC and V_rc per volt of a constant model voltage error) and ``gq0, gq1``
+    (per unit relative capacity error) are the sensitivities the published standard deviation
+    is made of, and ``innov_ms_v2`` the running mean squared innovation
+    (:mod:`~dosoc_ros.estimation.std_calibration`); they never feed back into the estimate,
+    are zero for estimators that do not track them, and a state saved without them restores
+    with zeros.
+    """
 
     soc: np.ndarray
     vrc_v: np.ndarray
     p00: np.ndarray
     p01: np.ndarray
     p11: np.ndarray
+    gb0: np.ndarray | float = 0.0
+    gb1: np.ndarray | float = 0.0
+    gq0: np.ndarray | float = 0.0
+    gq1: np.ndarray | float = 0.0
+    innov_ms_v2: np.ndarray | float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.soc, np.ndarray):
+            for name in CALIBRATION_FIELDS:
+                value = getattr(self, name)
+                if np.ndim(value) == 0 and self.soc.ndim > 0:
+                    setattr(self, name, np.full(self.soc.shape, float(value)))
 
     def copy(self) -> EkfState:
         return EkfState(*(np.array(getattr(self, k)) for k in STATE_FIELDS))
@@ -56,6 +76,8 @@ class EkfState:
 
 
 STATE_FIELDS = tuple(EkfState.__dataclass_fields__)
+#: The state fields a saved state may lack (zero for estimators that do not track them).
+CALIBRATION_FIELDS = ("gb0", "gb1", "gq0", "gq1", "innov_ms_v2")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.estimation.std_calibration import StdCalibration
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 
 #: SOC bounds of Appendix B.9.2 / B.9.4 (the synthetic benchmark keeps them, to reproduce the paper).
@@ -36,6 +37,15 @@ class FilterConfig:
     (R0 + R1) I)^2``. A resistance known only to within that fraction makes the predicted
     voltage wrong by as much times the current, so voltage under heavy load should pull the
     SOC less than voltage near rest (0: the paper's constant ``r``).
+
+    ``voltage_error_v`` is the standard deviation of the cell model's own voltage error, which
+    is not white noise but persists through a record (its misfit at that temperature and
+    load); the EKF considers it in its gain (:meth:`BatchEkf._gain
+    <dosoc_ros.estimation.ekf.BatchEkf._gain>`), so many samples of a biased voltage cannot
+    pull the SOC further than the model fits (0: the paper's EKF).
+
+    ``std_calibration`` makes the published ``soc_std`` from the filter's state
+    (:mod:`~dosoc_ros.estimation.std_calibration`); it changes no estimate.
     """
 
     noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
@@ -44,12 +54,16 @@ class FilterConfig:
     p0_known_soc: float = DEFAULT_P0_KNOWN_SOC
     p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC
     load_noise_rel: float = 0.0
+    voltage_error_v: float = 0.0
+    std_calibration: StdCalibration = field(default_factory=StdCalibration)
 
     def __post_init__(self) -> None:
         if not self.p0_unrested_soc > 0.0:
             raise ValueError(f"p0_unrested_soc must be a positive variance, got {self.p0_unrested_soc}")
         if not 0.0 <= self.load_noise_rel <= 100.0:
             raise ValueError(f"load_noise_rel must be in [0, 100], got {self.load_noise_rel}")
+        if not 0.0 <= self.voltage_error_v <= 1.0:
+            raise ValueError(f"voltage_error_v must be in [0, 1] V, got {self.voltage_error_v}")
 
     @classmethod
     def load(cls, path: str | Path) -> FilterConfig:
@@ -64,6 +78,8 @@ class FilterConfig:
             p0_known = float(data.get("p0_known_soc", DEFAULT_P0_KNOWN_SOC))
             p0_unrested = float(data.get("p0_unrested_soc", DEFAULT_P0_UNRESTED_SOC))
             load_noise = float(data.get("load_noise_rel", 0.0))
+            voltage_error = float(data.get("voltage_error_v", 0.0))
+            calibration = StdCalibration.from_dict(data.get("soc_std_calibration"), f"Q/R file {path}")
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
         if len(bounds) != 2 or not 0.0 <= bounds[0] < bounds[1] <= 1.0:
@@ -77,7 +93,7 @@ class FilterConfig:
         if noise.theta.ndim != 1:
             raise FileFormatError(f"Q/R file {path}: theta must be a flat list of 3 or 6 numbers")
         try:
-            return cls(noise, bounds, p0, p0_known, p0_unrested, load_noise)
+            return cls(noise, bounds, p0, p0_known, p0_unrested, load_noise, voltage_error, calibration)
         except ValueError as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
 
@@ -95,6 +111,8 @@ class FilterConfig:
             "p0_known_soc": self.p0_known_soc,
             "p0_unrested_soc": self.p0_unrested_soc,
             "load_noise_rel": self.load_noise_rel,
+            "voltage_error_v": self.voltage_error_v,
+            "soc_std_calibration": self.std_calibration.to_dict(),
         }
 
     def save(self, path: str | Path, provenance: dict | None = None, header: str = "") -> Path:

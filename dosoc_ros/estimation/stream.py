@@ -34,7 +34,14 @@ from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, STATE_FIELDS, EkfOutput, EkfState, is_rested
+from dosoc_ros.estimation.estimator import (
+    CALIBRATION_FIELDS,
+    OUTPUT_FIELDS,
+    STATE_FIELDS,
+    EkfOutput,
+    EkfState,
+    is_rested,
+)
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.units import NS_PER_S
@@ -106,6 +113,8 @@ class EkfStream:
         self.record_discharged_ah = np.zeros(n_cells)
         self.soh = np.where(np.isnan(self.cell_soh), 1.0, self.cell_soh)
         self.gaps_clipped = 0
+        #: The published SOC standard deviation of each cell's last accepted sample.
+        self.soc_std = np.full(n_cells, np.nan)
         self.pending_restart = np.zeros(n_cells, dtype=bool)
         # Screens compare float seconds since this origin, exact to the nanosecond for months.
         self.origin_ns: int | None = None
@@ -163,6 +172,7 @@ class EkfStream:
         gap_clipped = accepted & ~new_record & (gap_s > MAX_DT_S)
         self.gaps_clipped += int(gap_clipped.sum())
         ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
+        self.soc_std = np.where(accepted, ekf.soc_std, self.soc_std)
         increment = discharged_ah(current_a[:, None], dt_s[:, None])
         self.record_discharged_ah = np.where(
             accepted, self.record_discharged_ah + increment, self.record_discharged_ah
@@ -293,7 +303,12 @@ class EkfStream:
                 f"this node uses {self.profile_key!r}"
             )
         try:
-            arrays = {f: self._cell_array(data["filter"][f], float) for f in STATE_FIELDS}
+            saved = data["filter"]
+            zeros = [0.0] * self.n_cells
+            arrays = {
+                f: self._cell_array(saved.get(f, zeros) if f in CALIBRATION_FIELDS else saved[f], float)
+                for f in STATE_FIELDS
+            }
             soh = self._cell_array(data["soh"], float)
             record_index = self._cell_array(data["record_index"], int)
             discharged = self._cell_array(data["record_discharged_ah"], float)

@@ -115,7 +115,7 @@ def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> d
     state = stream.ekf_state
     values = {
         "soc": float(state.soc[0]),
-        "soc_std": float(state.soc_std[0]),
+        "soc_std": float(stream.soc_std[0]),
         "soh": float(stream.soh[0]),
         "record_index": int(stream.record_index[0]),
         "gaps_clipped": stream.gaps_clipped,

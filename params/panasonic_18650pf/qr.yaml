@@ -1,4 +1,4 @@
-# DO-EKF noise covariances, written by dosoc train qr.
+# DO-EKF noise covariances, written by dosoc train qr; soc_std by dosoc train calibrate.
 theta: [-24.06993731673919, -11.93016327403428, -3.9300192632020527]
 adaptive: false
 q_at_soh_1:
@@ -10,6 +10,8 @@ p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
 p0_unrested_soc: 0.04
 load_noise_rel: 1.0
+soc_std_calibration: {white_scale: 0.015625, voltage_error_v: 0.0, innovation_weight: 0.5, capacity_error_rel: 0.0,
+  innovation_window_s: 300.0}
 fitted_on:
   dataset: csv
   train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
@@ -35,3 +37,21 @@ command: dosoc train qr --train out/panasonic_fit/train_Cycle_1.csv.gz out/panas
   out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
   --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 --load-noise
   1.0 -o params/panasonic_18650pf/qr.yaml
+soc_std_calibration_fit:
+  n_records: 10
+  target_coverage_2sigma: 0.95
+  before: {coverage_2sigma: 0.7088629399651757, nees: 9.192865629997604, mean_soc_std: 0.005355142187847195}
+  after: {coverage_2sigma: 0.9409020853768482, nees: 2.7400875718236404, mean_soc_std: 0.017314445733279674}
+  records:
+    dataset: csv
+    train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
+      out/panasonic_fit/train_Cycle_4.csv.gz]
+    val: [out/panasonic_fit/val_NN.csv.gz]
+  mid_starts: 1
+  dosoc_ros_version: 0.1.0
+  git_revision: 3da92ce74b4c0f685db13306072dc30abcd6e288+dirty
+  created_utc: '2026-12-16T08:39:16+00:00'
+  command: dosoc train calibrate --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
+    out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
+    --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml -o
+    params/panasonic_18650pf/qr.yaml
