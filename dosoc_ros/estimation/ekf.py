@@ -82,8 +82,25 @@ class BatchEkf:
         self.std_calibration = std_calibration or StdCalibration()
         self.voltage_error_v = float(voltage_error_v)
         self._bias_var = self.voltage_error_v**2
-        self._raw_std = self.std_calibration.is_identity and self._bias_var == 0.0
-        self.state: EkfState | None = None
+        self._identity_std = self.std_calibration.is_identity
+        self._raw_std = self._identity_std and self._bias_var == 0.0
+        self._state: EkfState | None = None
+        #: One cell's state as Python floats while it runs the float path (see :attr:`state`).
+        self._floats: EkfState | None = None
+
+    @property
+    def state(self) -> EkfState | None:
+        """Every cell's state as arrays (a one-cell filter keeps floats between steps, made arrays here)."""
+        if self._floats is not None:
+            f = self._floats
+            self._state = EkfState(*(np.array([getattr(f, k)]) for k in STATE_FIELDS))
+            self._floats = None
+        return self._state
+
+    @state.setter
+    def state(self, value: EkfState | None) -> None:
+        self._state = value
+        self._floats = None
 
     @classmethod
     def from_config(cls, profile: CellProfile, config: FilterConfig) -> BatchEkf:
@@ -192,10 +209,13 @@ class BatchEkf:
 
     def _one_cell(self, current_a: np.ndarray) -> bool:
         """Whether this step is one cell's, numpy throughout: the Python-float path applies."""
-        s = self.state
+        if not (isinstance(current_a, np.ndarray) and current_a.shape == (1,)):
+            return False
+        if self._floats is not None:
+            return True
+        s = self._state
         return (
-            isinstance(current_a, np.ndarray)
-            and current_a.shape == (1,)
+            s is not None
             and isinstance(s.soc, np.ndarray)
             and s.soc.shape == (1,)
             and isinstance(self.noise.theta, np.ndarray)
@@ -206,12 +226,14 @@ class BatchEkf:
     def _step_one(self, current_a, voltage_v, temperature_c, dt_s, soh, active) -> EkfOutput:
         """:meth:`step` for one cell: the same kernel on Python floats, arrays of one in and out."""
         temp, health = _item(temperature_c), _item(soh)
-        self.state = EkfState(*(getattr(self.state, f).item() for f in STATE_FIELDS))
+        if self._floats is None:
+            self._floats = EkfState(*(getattr(self._state, f).item() for f in STATE_FIELDS))
         params = self.profile.effective(temp, health, SCALARS)
         q_soc, q_vrc, r = self.noise.covariances_one(health)
         if self.load_noise_rel > 0.0:
             r = r + self._load_variance(params, current_a.item())
-        out = self.advance(
+        self._floats, out = self._update(
+            self._floats,
             params,
             q_soc,
             q_vrc,
@@ -222,11 +244,10 @@ class BatchEkf:
             _item(dt_s),
             None if active is None else bool(_item(active)),
         )
-        self.state = EkfState(*(np.array([getattr(self.state, f)]) for f in STATE_FIELDS))
         return EkfOutput(
-            self.state.soc,
+            np.array([out.soc]),
             np.array([out.soc_std]),
-            self.state.vrc_v,
+            np.array([out.vrc_v]),
             np.array([out.voltage_pred_v]),
             np.array([out.innovation_v]),
             np.array([out.innovation_var_v2]),
@@ -253,9 +274,17 @@ class BatchEkf:
 
         Where ``active`` is False the state is left unchanged (padding, rejected samples).
         """
-        s = self.state
-        if s is None:
+        if self.state is None:
             raise RuntimeError("BatchEkf.reset() must be called before the first step")
+        self.state, out = self._update(
+            self.state, params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active
+        )
+        return out
+
+    def _update(
+        self, s: EkfState, params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active
+    ) -> tuple[EkfState, EkfOutput]:
+        """One predict-correct step from state ``s``: the new state and the step's outputs."""
         lo, hi = self.soc_bounds
         xp = _namespace(s.soc, q_soc)
         a = ecm.rc_factor(dt_s, params, xp)
@@ -294,14 +323,12 @@ class BatchEkf:
 
         new = EkfState(soc_u, vrc_u, n00, n01, n11, *self._sensitivities(s, a, u, k0, k1, a00, a10, a11))
         new.innov_ms_v2 = self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp)
-        if active is None:
-            self.state = new
-        else:
-            self.state = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
-        return EkfOutput(
-            soc=self.state.soc,
-            soc_std=self.published_soc_std(self.state),
-            vrc_v=self.state.vrc_v,
+        if active is not None:
+            new = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
+        return new, EkfOutput(
+            soc=new.soc,
+            soc_std=self.published_soc_std(new),
+            vrc_v=new.vrc_v,
             voltage_pred_v=v_pred,
             innovation_v=innov,
             innovation_var_v2=s_var,
@@ -350,10 +377,9 @@ class BatchEkf:
         """The SOC standard deviation the estimator reports (:mod:`.std_calibration`)."""
         if self._raw_std:
             return state.soc_std
-        cal = self.std_calibration
-        if cal.is_identity:
+        if self._identity_std:
             return _sqrt(state.p00 + self._bias_var * state.gb0 * state.gb0)
-        return _sqrt(cal.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2))
+        return _sqrt(self.std_calibration.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2))
 
 
 def _namespace(*arrays):
