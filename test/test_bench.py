@@ -1,7 +1,7 @@
 """`dosoc bench --quick` produces every figure (finite), target row and table, with real nodes over DDS.
 
-Values are not checked: timings on a shared machine vary. This runs the node executables as
-processes on a private, loopback-only ROS domain, like the full bench.
+Values are not checked: timings on a shared machine vary. This runs the node executables and
+the floor's relays as processes on a private, loopback-only ROS domain, like the full bench.
 """
 
 from __future__ import annotations
@@ -50,6 +50,19 @@ def test_quick_bench_produces_every_figure(quick_bench):
             _finite(figures, "ros", f"{pipeline}_latency_10hz_ms", key)
         run = figures["ros"][f"{pipeline}_latency_10hz_ms"]
         assert run["samples"] == run["sent"] > 0 and run["lost"] == 0  # 10 Hz: nothing lost
+    for pipeline in ("cell", "pack"):
+        for when in ("before", "after", "pooled"):
+            for key in ("p50", "p99"):
+                _finite(figures, "ros", "floor_10hz_ms", pipeline, when, key)
+        floor = figures["ros"]["floor_10hz_ms"][pipeline]
+        assert floor["pooled"]["samples"] == floor["before"]["samples"] + floor["after"]["samples"] > 0
+        for key in ("p50", "p99"):
+            ratio = _finite(figures, "ros", "ratio_to_floor", pipeline, key)
+            pipe = figures["ros"][f"{pipeline}_latency_10hz_ms"][key]
+            assert ratio == pytest.approx(pipe / floor["pooled"][key])
+    assert set(figures["ros"]["relay_rss_mb"]) == {
+        f"floor_{p}/{r}" for p in ("cell", "pack") for r in ("relay_in", "relay_out")
+    }
     assert _finite(figures, "ros", "cell_max_rate_hz", "value") > 0
     rss = figures["ros"]["peak_rss_mb"]
     assert set(rss) == {f"{p}/{n}" for p in ("cell", "pack") for n in ("ekf_node", "residual_node")} | {"max"}
@@ -65,4 +78,5 @@ def test_quick_bench_checks_every_target_and_paper_figure(quick_bench):
     assert all(p["speedup"] > 0 for p in result["paper"]) and len(result["paper"]) == len(PAPER)
     for name in [t.name for t in TARGETS] + [p.name for p in PAPER] + [label for label, _, _ in ROWS]:
         assert name in markdown
+    assert "floor, 1 cell: before" in markdown and "| 96-cell pack | " in markdown
     assert "quick run" in markdown

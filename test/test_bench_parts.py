@@ -9,7 +9,13 @@ from dosoc_ros.data.synthetic import reference_profile
 from dosoc_ros.evaluation.bench.rate_search import SearchSettings, search_rate
 from dosoc_ros.evaluation.bench.report import markdown, targets_table
 from dosoc_ros.evaluation.bench.stream_data import load_stream, pack_stream, save_stream
-from dosoc_ros.evaluation.bench.suite import latency_figure
+from dosoc_ros.evaluation.bench.suite import (
+    BenchSettings,
+    floor_figures,
+    latency_figure,
+    ratio_to_floor,
+    ros_plan,
+)
 from dosoc_ros.evaluation.bench.targets import Target, check_all, lookup
 from dosoc_ros.evaluation.timing import scaled, summary
 
@@ -87,3 +93,37 @@ def test_pack_stream_shares_the_current_stays_in_the_ocv_range_and_round_trips(t
     assert np.ptp(stream["voltage_v"][0]) > 0.005  # cells differ
     back = load_stream(save_stream(tmp_path / "s.npz", stream))
     assert all(np.array_equal(back[k], stream[k]) for k in stream)
+
+
+def _run(latency_ms):
+    return {
+        "latency_10hz": {
+            "latency_ms": latency_ms,
+            "sent": len(latency_ms),
+            "lost": 0,
+            "achieved_rate_hz": 10.0,
+        }
+    }
+
+
+def test_the_floor_pools_its_runs_before_and_after_and_the_ratio_divides_by_it():
+    runs = {"floor_cell_before": _run([1.0, 2.0, 3.0]), "floor_cell_after": _run([4.0, 5.0, 6.0])}
+    floor = floor_figures(runs, "cell", blocks=2)
+    assert floor["before"]["p50"] == 2.0 and floor["after"]["p50"] == 5.0
+    assert floor["pooled"]["samples"] == 6 and floor["pooled"]["p50"] == pytest.approx(3.5)
+    pipeline = latency_figure(_run([7.0, 7.0, 7.0])["latency_10hz"], blocks=1)
+    ratio = ratio_to_floor(pipeline, floor)
+    assert ratio["p50"] == pytest.approx(7.0 / 3.5)
+    assert ratio["p99"] == pytest.approx(7.0 / floor["pooled"]["p99"])
+
+
+def test_each_pipeline_is_timed_between_two_floor_runs_of_its_size():
+    pipelines, runs = ros_plan(BenchSettings.quick_run(), window=100)
+    sizes = {p.name: (p.kind, p.n_cells) for p in pipelines}
+    assert sizes["floor_cell"] == ("relay", 1) and sizes["floor_pack"] == ("relay", 96)
+    assert sizes["cell"] == ("nodes", 1) and sizes["pack"] == ("nodes", 96)
+    order = [r.name for r in runs]
+    for name in ("cell", "pack"):
+        i = order.index(name)
+        assert order[i - 1] == f"floor_{name}_before" and order[i + 1] == f"floor_{name}_after"
+    assert order[-1] == "cell_rate"

@@ -1,12 +1,14 @@
 """``latency_probe``: times measurement -> ``battery/state`` through running nodes (``dosoc bench``).
 
-For each pipeline of a plan (a namespace with an ``ekf_node`` and a ``residual_node``), the
-probe publishes ``battery/measurement`` samples of a stream file at a set rate and records,
-per sample, the time from its ``publish`` call to the arrival of the ``battery/state`` with
-the same stamp. Phases: a warm-up that fills the residual window, fixed-rate latency runs,
-and a search for the highest rate with no sample lost
-(:func:`dosoc_ros.evaluation.bench.rate_search.search_rate`). Results go to a JSON file, written
-atomically. Run by :mod:`dosoc_ros.evaluation.bench.ros_pipeline` as its own process::
+For each pipeline of a plan (a namespace with an ``ekf_node`` and a ``residual_node``, or the
+two relays of the floor), the probe publishes ``battery/measurement`` samples of a stream
+file at a set rate and records, per sample, the time from its ``publish`` call to the arrival
+of the ``battery/state`` with the same stamp. The plan's runs go in order, each a list of
+phases on one pipeline: fixed-rate latency runs and a search for the highest rate with no
+sample lost (:func:`dosoc_ros.evaluation.bench.rate_search.search_rate`); a pipeline's first
+run begins with a warm-up that fills the residual window. Results go to a JSON file, written
+atomically, keyed by run. Run by :mod:`dosoc_ros.evaluation.bench.ros_pipeline` as its own
+process::
 
     python -m dosoc_ros.evaluation.bench.latency_probe PLAN.json
 
@@ -58,9 +60,12 @@ class Arrivals:
 class LatencyProbe(Node):
     """Publishes one pipeline's measurements and times the estimates that come back."""
 
-    def __init__(self, namespace: str, stream: dict[str, np.ndarray], **kwargs) -> None:
+    def __init__(
+        self, namespace: str, stream: dict[str, np.ndarray], middle_topic: str = topics.EKF_OUTPUT, **kwargs
+    ) -> None:
         super().__init__("latency_probe", namespace=namespace, **kwargs)
         self.stream = stream
+        self.middle_topic = middle_topic
         self.n_cells = stream["voltage_v"].shape[1]
         self.next_index = 0
         self.base_ns = self.get_clock().now().nanoseconds
@@ -71,12 +76,13 @@ class LatencyProbe(Node):
         )
 
     def ready(self) -> bool:
-        """Both nodes are up: the measurement is subscribed, the EKF output flows, the state is offered."""
+        """Both processes are up: the measurement is subscribed, the middle topic (the EKF output)
+        flows, the state is offered."""
         return (
             self.publisher.get_subscription_count() >= 1
             and self.subscription.get_publisher_count() >= 1
-            and self.count_publishers(topics.EKF_OUTPUT) >= 1
-            and self.count_subscribers(topics.EKF_OUTPUT) >= 1
+            and self.count_publishers(self.middle_topic) >= 1
+            and self.count_subscribers(self.middle_topic) >= 1
         )
 
     def on_state(self, msg: BatteryState) -> None:
@@ -179,19 +185,36 @@ def search_phase(probe: LatencyProbe, phase: dict) -> dict:
 PHASES = {"latency": latency_phase, "search": search_phase}
 
 
-def run_pipeline(probe: LatencyProbe, spec: dict, timeout_s: float) -> dict:
-    """Wait for the nodes, warm up (fill the residual window), then run the spec's phases."""
+def start_pipeline(probe: LatencyProbe, spec: dict, timeout_s: float) -> dict:
+    """Wait for the pipeline's processes, then warm up (fill the residual window)."""
     deadline = time.monotonic() + timeout_s
     while not probe.ready():
         if time.monotonic() > deadline:
             raise TimeoutError(f"nodes in namespace {probe.get_namespace()!r} not up after {timeout_s} s")
         time.sleep(0.05)
-    time.sleep(1.0)  # the EKF node's output and the residual node's subscription match
-    out = {"warmup": probe.run_rate(spec["warmup_rate_hz"], spec["warmup_samples"])}
-    out["warmup"].pop("latency_ms")
-    for phase in spec["phases"]:
-        out[phase["name"]] = PHASES[phase["kind"]](probe, phase)
-    return out
+    time.sleep(1.0)  # the middle topic's writer and reader match
+    warmup = probe.run_rate(spec["warmup_rate_hz"], spec["warmup_samples"])
+    warmup.pop("latency_ms")
+    return warmup
+
+
+def run_phases(probe: LatencyProbe, phases: list[dict]) -> dict:
+    """One run: its phases in order, by phase name."""
+    return {phase["name"]: PHASES[phase["kind"]](probe, phase) for phase in phases}
+
+
+def run_plan(probes: dict[str, LatencyProbe], plan: dict) -> dict:
+    """Every run of the plan in order; a pipeline's first run also records its warm-up."""
+    results: dict = {}
+    started: set[str] = set()
+    for run in plan["runs"]:
+        name = run["pipeline"]
+        out: dict = {"pipeline": name}
+        if name not in started:
+            out["warmup"] = start_pipeline(probes[name], plan["pipelines"][name], plan["ready_timeout_s"])
+            started.add(name)
+        results[run["name"]] = {**out, **run_phases(probes[name], run["phases"])}
+    return results
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     plan = json.loads(Path(args[0]).read_text())
     rclpy.init(args=argv)
     probes = {
-        name: LatencyProbe(spec["namespace"], load_stream(Path(spec["stream_file"])))
+        name: LatencyProbe(spec["namespace"], load_stream(Path(spec["stream_file"])), spec["middle_topic"])
         for name, spec in plan["pipelines"].items()
     }
     executor = SingleThreadedExecutor()
@@ -218,8 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = {}
     code = 0
     try:
-        for name, spec in plan["pipelines"].items():
-            results[name] = run_pipeline(probes[name], spec, plan["ready_timeout_s"])
+        results = run_plan(probes, plan)
     except (TimeoutError, KeyboardInterrupt) as exc:
         results["error"] = f"{type(exc).__name__}: {exc}"
         code = 1

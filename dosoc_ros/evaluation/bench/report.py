@@ -56,27 +56,60 @@ def figures_table(figures: dict) -> list[str]:
     return lines
 
 
-def ros_table(ros: dict) -> list[str]:
-    """Latency percentiles, the sustained rate and peak RSS; the error when ROS did not run."""
-    if "error" in ros:
-        return ["ROS end to end: **not measured**:", "", "```", ros["error"], "```"]
+def _latency_row(label: str, f: dict) -> str:
+    blocks = f"{_num(f.get('p99_block_min'))} - {_num(f.get('p99_block_max'))} ({f.get('blocks', 0)} blocks)"
+    return (
+        f"| {label} (ms) | {_num(f.get('p50'))} | {_num(f.get('p99'))} | {blocks} | "
+        f"{_num(f.get('max'))} | {f.get('samples', 0)} ({f['lost']}) |"
+    )
+
+
+def latency_rows(ros: dict) -> list[str]:
+    """Each pipeline's 10 Hz latency between its floor runs (two relays that only copy the messages)."""
     lines = [
         "| ROS end to end | p50 | p99 | p99 per block (min - max) | max | samples (lost) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    for label, key in (
-        ("1 cell, 10 Hz", "cell_latency_10hz_ms"),
-        (f"{ros['pack_cells']}-cell pack, 10 Hz", "pack_latency_10hz_ms"),
-    ):
-        f = ros[key]
-        blocks = (
-            f"{_num(f.get('p99_block_min'))} - {_num(f.get('p99_block_max'))} ({f.get('blocks', 0)} blocks)"
-        )
+    floors = ros.get("floor_10hz_ms", {})
+    for name, label in (("cell", "1 cell"), ("pack", f"{ros['pack_cells']}-cell pack")):
+        floor = floors.get(name)
+        if floor:
+            lines.append(_latency_row(f"floor, {label}: before", floor["before"]))
+        lines.append(_latency_row(f"{label}, 10 Hz", ros[f"{name}_latency_10hz_ms"]))
+        if floor:
+            lines.append(_latency_row(f"floor, {label}: after", floor["after"]))
+    return lines
+
+
+def floor_rows(ros: dict) -> list[str]:
+    """The pipelines' p50 and p99 over the floor's (before and after pooled)."""
+    if "ratio_to_floor" not in ros:
+        return []
+    lines = [
+        "| pipeline / floor | p50 ratio | p99 ratio | floor p50 (ms) | floor p99 (ms) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for name, label in (("cell", "1 cell"), ("pack", f"{ros['pack_cells']}-cell pack")):
+        ratio, pooled = ros["ratio_to_floor"][name], ros["floor_10hz_ms"][name]["pooled"]
         lines.append(
-            f"| {label} (ms) | {_num(f.get('p50'))} | {_num(f.get('p99'))} | {blocks} | "
-            f"{_num(f.get('max'))} | {f.get('samples', 0)} ({f['lost']}) |"
+            f"| {label} | {_num(ratio['p50'])} | {_num(ratio['p99'])} | {_num(pooled.get('p50'))} | "
+            f"{_num(pooled.get('p99'))} |"
         )
+    return [
+        "",
+        "The floor: the same probe, QoS and messages through two relay processes that only copy "
+        "them (before and after pooled).",
+        "",
+        *lines,
+    ]
+
+
+def ros_table(ros: dict) -> list[str]:
+    """Latency percentiles with the floor, the sustained rate and peak RSS; the error when ROS did not run."""
+    if "error" in ros:
+        return ["ROS end to end: **not measured**:", "", "```", ros["error"], "```"]
     rate = ros["cell_max_rate_hz"]
+    lines = [*latency_rows(ros), *floor_rows(ros)]
     lines += [
         "",
         f"Highest single-cell rate with no sample lost over {rate['duration_s']:g} s: "
@@ -86,6 +119,7 @@ def ros_table(ros: dict) -> list[str]:
         "| --- | --- |",
     ]
     lines += [f"| {k} | {_num(v)} |" for k, v in ros["peak_rss_mb"].items() if k != "max"]
+    lines += [f"| {k} (floor) | {_num(v)} |" for k, v in ros.get("relay_rss_mb", {}).items()]
     return lines
 
 

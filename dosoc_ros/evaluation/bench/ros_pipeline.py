@@ -2,10 +2,12 @@
 
 Each pipeline (one cell, a pack) is an ``ekf_node`` and a ``residual_node`` in a namespace
 of their own, started as ``python -m dosoc_ros.ros.<node> --ros-args --params-file ...`` on
-a private domain with loopback-only discovery. One
+a private domain with loopback-only discovery. A floor pipeline of the same size is two
+:mod:`~dosoc_ros.evaluation.bench.relay` processes that only copy the messages. One
 :mod:`~dosoc_ros.evaluation.bench.latency_probe` process publishes the measurements and times every
-``battery/state``. Peak resident memory (``VmHWM``) of each node process is read from
-``/proc`` before the nodes are stopped. This module itself does not import rclpy.
+``battery/state``, running the plan's runs in order (a floor right before and right after
+the pipeline it is the floor of). Peak resident memory (``VmHWM``) of each node process is
+read from ``/proc`` before the nodes are stopped. This module itself does not import rclpy.
 """
 
 from __future__ import annotations
@@ -21,9 +23,17 @@ from pathlib import Path
 from dosoc_ros.evaluation.bench.stream_data import NOMINAL_SOH, pack_stream, save_stream
 from dosoc_ros.files import dump_yaml
 from dosoc_ros.paths import params_dir
+from dosoc_ros.ros import topics
 from dosoc_ros.ros_domain import private_domain
 
 NODES = ("ekf_node", "residual_node")
+#: What a pipeline runs: the project's two nodes, or the two relays of the floor.
+NODE_PIPELINE = "nodes"
+RELAY_PIPELINE = "relay"
+#: The topic between the two relays of a floor chain.
+MIDDLE_TOPIC = "battery/relay"
+#: ``(node name, input topic, output topic)`` of the floor chain's two relays.
+RELAY_CHAIN = (("relay_in", topics.MEASUREMENT, MIDDLE_TOPIC), ("relay_out", MIDDLE_TOPIC, topics.STATE))
 #: Seconds a node may take to start (torch import on a loaded 2-core machine is slow).
 READY_TIMEOUT_S = 120.0
 STOP_TIMEOUT_S = 20.0
@@ -35,22 +45,36 @@ class RosBenchError(RuntimeError):
 
 @dataclass(frozen=True)
 class PipelineSpec:
-    """One pipeline to time: its cell count, stream length, warm-up and phases (probe plan)."""
+    """One pipeline's processes and stream: the nodes or the relays, cell count, stream length, warm-up."""
 
     name: str
     n_cells: int
     n_samples: int
     warmup_samples: int
     warmup_rate_hz: float
-    phases: tuple[dict, ...]
+    kind: str = NODE_PIPELINE
 
     @property
     def namespace(self) -> str:
         return f"/bench_{self.name}"
 
+    @property
+    def middle_topic(self) -> str:
+        """The topic between the pipeline's two processes (the probe waits until it is matched)."""
+        return MIDDLE_TOPIC if self.kind == RELAY_PIPELINE else topics.EKF_OUTPUT
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the probe's plan: phases (latency, rate search) on one pipeline, its result key ``name``."""
+
+    name: str
+    pipeline: str
+    phases: tuple[dict, ...]
+
     def seconds(self) -> float:
-        """A generous bound on how long the probe spends on this pipeline."""
-        total = self.warmup_samples / self.warmup_rate_hz
+        """A generous bound on how long the probe spends on this run."""
+        total = 0.0
         for phase in self.phases:
             trials = 12 if phase["kind"] == "search" else 1
             total += trials * (phase["duration_s"] + 25.0)
@@ -116,54 +140,89 @@ def _tail(log: Path, lines: int = 15) -> str:
         return ""
 
 
-def run(specs: list[PipelineSpec], workdir: Path, model_file: Path) -> dict:
-    """Start every pipeline's nodes, run the probe over them, and return its figures and RSS."""
-    workdir.mkdir(parents=True, exist_ok=True)
-    plan = {"pipelines": {}, "ready_timeout_s": READY_TIMEOUT_S, "output_file": str(workdir / "probe.json")}
-    for spec in specs:
+def probe_plan(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path) -> dict:
+    """The probe's plan: each pipeline's namespace, stream and warm-up, and the runs in order."""
+    plan = {
+        "pipelines": {},
+        "runs": [{"name": r.name, "pipeline": r.pipeline, "phases": list(r.phases)} for r in runs],
+        "ready_timeout_s": READY_TIMEOUT_S,
+        "output_file": str(workdir / "probe.json"),
+    }
+    for spec in pipelines:
         stream = save_stream(workdir / f"{spec.name}_stream.npz", pack_stream(spec.n_cells, spec.n_samples))
         plan["pipelines"][spec.name] = {
             "namespace": spec.namespace,
+            "middle_topic": spec.middle_topic,
             "stream_file": str(stream),
             "warmup_samples": spec.warmup_samples,
             "warmup_rate_hz": spec.warmup_rate_hz,
-            "phases": list(spec.phases),
         }
+    return plan
+
+
+def process_argvs(spec: PipelineSpec, workdir: Path, model_file: Path) -> dict[str, list[str]]:
+    """The command lines of a pipeline's two processes, by ``<pipeline>/<node>``."""
+    remap = ["-r", f"__ns:={spec.namespace}"]
+    if spec.kind == RELAY_PIPELINE:
+        relay = [sys.executable, "-m", "dosoc_ros.evaluation.bench.relay"]
+        return {
+            f"{spec.name}/{name}": [*relay, src, dst, "--ros-args", *remap, "-r", f"__node:={name}"]
+            for name, src, dst in RELAY_CHAIN
+        }
+    params = node_params(workdir / f"{spec.name}.params.yaml", spec.namespace, spec.n_cells, model_file)
+    ros_args = ["--ros-args", "--params-file", str(params), *remap]
+    return {
+        f"{spec.name}/{node}": [sys.executable, "-m", f"dosoc_ros.ros.{node}", *ros_args] for node in NODES
+    }
+
+
+def run(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model_file: Path) -> dict:
+    """Start every pipeline's processes, run the probe's plan over them, return its figures and RSS.
+
+    ``peak_rss_mb`` holds the node processes, ``relay_rss_mb`` the relays (the memory floor).
+    """
+    workdir.mkdir(parents=True, exist_ok=True)
+    plan = probe_plan(pipelines, runs, workdir)
     plan_file = workdir / "probe_plan.json"
     plan_file.write_text(json.dumps(plan, indent=1))
+    relays = {spec.name for spec in pipelines if spec.kind == RELAY_PIPELINE}
     with private_domain() as domain:
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         env.setdefault("ROS_LOG_DIR", str(workdir / "ros_logs"))
-        nodes: dict[str, subprocess.Popen] = {}
+        procs: dict[str, subprocess.Popen] = {}
         logs: dict[str, Path] = {}
         try:
-            for spec in specs:
-                params = node_params(
-                    workdir / f"{spec.name}.params.yaml", spec.namespace, spec.n_cells, model_file
-                )
-                for node in NODES:
-                    key = f"{spec.name}/{node}"
-                    logs[key] = workdir / f"{spec.name}_{node}.log"
-                    argv = [sys.executable, "-m", f"dosoc_ros.ros.{node}", "--ros-args", "--params-file"]
-                    argv += [str(params), "-r", f"__ns:={spec.namespace}"]
-                    nodes[key] = _start(argv, env, logs[key])
+            for spec in pipelines:
+                for key, argv in process_argvs(spec, workdir, model_file).items():
+                    logs[key] = workdir / f"{key.replace('/', '_')}.log"
+                    procs[key] = _start(argv, env, logs[key])
             logs["probe"] = workdir / "probe.log"
             probe = _start(
                 [sys.executable, "-m", "dosoc_ros.evaluation.bench.latency_probe", str(plan_file)],
                 env,
                 logs["probe"],
             )
-            timeout = READY_TIMEOUT_S + sum(spec.seconds() for spec in specs)
+            timeout = READY_TIMEOUT_S + sum(r.seconds() for r in runs) + _warmup_seconds(pipelines)
             try:
                 probe_code = probe.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 probe_code = _stop(probe)
-            rss = {key: peak_rss_mb(proc.pid) for key, proc in nodes.items()}
-            alive = {key: proc.poll() is None for key, proc in nodes.items()}
+            rss = {key: peak_rss_mb(proc.pid) for key, proc in procs.items()}
+            alive = {key: proc.poll() is None for key, proc in procs.items()}
         finally:
-            codes = {key: _stop(proc) for key, proc in nodes.items()}
+            codes = {key: _stop(proc) for key, proc in procs.items()}
     results = _probe_results(Path(plan["output_file"]), probe_code, logs, alive)
-    return {"pipelines": results, "peak_rss_mb": rss, "exit_codes": codes, "domain_id": domain}
+    return {
+        "runs": results,
+        "peak_rss_mb": {k: v for k, v in rss.items() if k.split("/")[0] not in relays},
+        "relay_rss_mb": {k: v for k, v in rss.items() if k.split("/")[0] in relays},
+        "exit_codes": codes,
+        "domain_id": domain,
+    }
+
+
+def _warmup_seconds(pipelines: list[PipelineSpec]) -> float:
+    return sum(spec.warmup_samples / spec.warmup_rate_hz + 25.0 for spec in pipelines)
 
 
 def _probe_results(path: Path, code: int, logs: dict[str, Path], alive: dict[str, bool]) -> dict:

@@ -48,6 +48,8 @@ class BenchSettings:
     search_start_hz: float
     search_max_hz: float
     search_refine: int
+    #: Length of each floor run (one right before and one right after each pipeline's latency run).
+    floor_s: float = 30.0
 
     @classmethod
     def full(cls, repeats: int = 5) -> BenchSettings:
@@ -69,7 +71,7 @@ class BenchSettings:
 
     @classmethod
     def quick_run(cls, repeats: int = 3) -> BenchSettings:
-        return cls(True, repeats, 1, 20, 2, 1, 1, 2, 2.0, 1.0, 200.0, 800.0, 1)
+        return cls(True, repeats, 1, 20, 2, 1, 1, 2, 2.0, 1.0, 200.0, 800.0, 1, floor_s=1.0)
 
 
 def machine(torch_threads: int) -> dict:
@@ -130,7 +132,8 @@ def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
 
         say("ROS end to end (node processes over DDS)")
         try:
-            ros = ros_pipeline.run(_ros_specs(settings, model.window), workdir / "ros", Path(model.path))
+            pipelines, runs = ros_plan(settings, model.window)
+            ros = ros_pipeline.run(pipelines, runs, workdir / "ros", Path(model.path))
             figures["ros"] = ros_figures(ros, settings.repeats)
             details["ros"] = _ros_details(ros)
         except ros_pipeline.RosBenchError as exc:
@@ -153,8 +156,22 @@ def _with_threads(model, threads: int):
     return ResidualModel(model.module, model.metadata, model.path, threads)
 
 
-def _ros_specs(settings: BenchSettings, window: int) -> list[ros_pipeline.PipelineSpec]:
+#: Pipelines of the ROS bench and their floors: name, kind, cells.
+ROS_PIPELINES = (
+    ("cell", ros_pipeline.NODE_PIPELINE, 1),
+    ("pack", ros_pipeline.NODE_PIPELINE, PACK_CELLS),
+    ("floor_cell", ros_pipeline.RELAY_PIPELINE, 1),
+    ("floor_pack", ros_pipeline.RELAY_PIPELINE, PACK_CELLS),
+)
+
+
+def ros_plan(
+    settings: BenchSettings, window: int
+) -> tuple[list[ros_pipeline.PipelineSpec], list[ros_pipeline.RunSpec]]:
+    """The ROS pipelines and the probe's runs: each pipeline's 10 Hz latency between two floor
+    runs of its size, then the single-cell rate search."""
     latency = {"name": "latency_10hz", "kind": "latency", "rate_hz": 10.0, "duration_s": settings.latency_s}
+    floor = {**latency, "duration_s": settings.floor_s}
     search = {
         "name": "max_rate",
         "kind": "search",
@@ -164,10 +181,20 @@ def _ros_specs(settings: BenchSettings, window: int) -> list[ros_pipeline.Pipeli
         "duration_s": settings.search_s,
     }
     cell_samples = 2000 if settings.quick else 9000
-    return [
-        ros_pipeline.PipelineSpec("cell", 1, cell_samples, window + 10, 100.0, (latency, search)),
-        ros_pipeline.PipelineSpec("pack", PACK_CELLS, 1000, window + 10, 50.0, (latency,)),
+    samples = {"cell": cell_samples, "pack": 1000, "floor_cell": 1000, "floor_pack": 1000}
+    pipelines = [
+        ros_pipeline.PipelineSpec(name, n_cells, samples[name], window + 10, 100.0, kind)
+        for name, kind, n_cells in ROS_PIPELINES
     ]
+    runs = []
+    for name in ("cell", "pack"):
+        runs += [
+            ros_pipeline.RunSpec(f"floor_{name}_before", f"floor_{name}", (floor,)),
+            ros_pipeline.RunSpec(name, name, (latency,)),
+            ros_pipeline.RunSpec(f"floor_{name}_after", f"floor_{name}", (floor,)),
+        ]
+    runs.append(ros_pipeline.RunSpec("cell_rate", "cell", (search,)))
+    return pipelines, runs
 
 
 def latency_figure(run: dict, blocks: int) -> dict:
@@ -194,25 +221,55 @@ def latency_figure(run: dict, blocks: int) -> dict:
     }
 
 
-def ros_figures(ros: dict, blocks: int) -> dict:
-    """The ROS figures of the probe's results: latencies, sustained rate, peak RSS."""
-    pipes = ros["pipelines"]
-    search = pipes["cell"]["max_rate"]
-    rss = {key: value for key, value in ros["peak_rss_mb"].items() if value is not None}
+def floor_figures(runs: dict, name: str, blocks: int) -> dict:
+    """The floor of pipeline ``name``: its run before, its run after and both pooled."""
+    before, after = runs[f"floor_{name}_before"]["latency_10hz"], runs[f"floor_{name}_after"]["latency_10hz"]
+    pooled = {
+        "latency_ms": before["latency_ms"] + after["latency_ms"],
+        "sent": before["sent"] + after["sent"],
+        "lost": before["lost"] + after["lost"],
+        "achieved_rate_hz": min(before["achieved_rate_hz"], after["achieved_rate_hz"]),
+    }
     return {
-        "cell_latency_10hz_ms": latency_figure(pipes["cell"]["latency_10hz"], blocks),
-        "pack_latency_10hz_ms": latency_figure(pipes["pack"]["latency_10hz"], blocks),
-        "pack_cells": PACK_CELLS,
-        "cell_max_rate_hz": {"value": search["max_rate_hz"], "duration_s": search["duration_s"]},
-        "peak_rss_mb": {**rss, "max": max(rss.values()) if rss else None},
+        "before": latency_figure(before, blocks),
+        "after": latency_figure(after, blocks),
+        "pooled": latency_figure(pooled, blocks),
     }
 
 
+def ratio_to_floor(pipeline: dict, floor: dict) -> dict:
+    """Pipeline p50 and p99 over the pooled floor's (how much the nodes' work adds to bare rclpy)."""
+    pooled = floor["pooled"]
+    return {q: pipeline[q] / pooled[q] if pipeline.get(q) and pooled.get(q) else None for q in ("p50", "p99")}
+
+
+def ros_figures(ros: dict, blocks: int) -> dict:
+    """The ROS figures of the probe's results: latencies, floors and ratios, sustained rate, peak RSS."""
+    runs = ros["runs"]
+    search = runs["cell_rate"]["max_rate"]
+    rss = {key: value for key, value in ros["peak_rss_mb"].items() if value is not None}
+    out = {
+        "cell_latency_10hz_ms": latency_figure(runs["cell"]["latency_10hz"], blocks),
+        "pack_latency_10hz_ms": latency_figure(runs["pack"]["latency_10hz"], blocks),
+        "floor_10hz_ms": {name: floor_figures(runs, name, blocks) for name in ("cell", "pack")},
+        "pack_cells": PACK_CELLS,
+        "cell_max_rate_hz": {"value": search["max_rate_hz"], "duration_s": search["duration_s"]},
+        "peak_rss_mb": {**rss, "max": max(rss.values()) if rss else None},
+        "relay_rss_mb": {k: v for k, v in ros.get("relay_rss_mb", {}).items() if v is not None},
+    }
+    out["ratio_to_floor"] = {
+        name: ratio_to_floor(out[f"{name}_latency_10hz_ms"], out["floor_10hz_ms"][name])
+        for name in ("cell", "pack")
+    }
+    return out
+
+
 def _ros_details(ros: dict) -> dict:
-    pipes = ros["pipelines"]
+    runs = ros["runs"]
     return {
-        "rate_trials": pipes["cell"]["max_rate"]["trials"],
-        "warmup": {name: pipe["warmup"] for name, pipe in pipes.items()},
+        "rate_trials": runs["cell_rate"]["max_rate"]["trials"],
+        "warmup": {run["pipeline"]: run["warmup"] for run in runs.values() if "warmup" in run},
+        "run_order": list(runs),
         "node_exit_codes": ros["exit_codes"],
         "domain_id": ros["domain_id"],
     }

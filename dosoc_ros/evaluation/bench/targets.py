@@ -3,6 +3,10 @@
 Each target names a figure by its path in the result's ``figures`` and a limit; the status
 is ``pass``, ``miss`` or ``missing`` (the figure was not produced), with the ratio to the
 limit so a miss says by how much.
+
+The ROS latency targets are ratios to the floor measured in the same run (two relay
+processes that only copy the messages, :mod:`~dosoc_ros.evaluation.bench.relay`): a fixed
+limit in milliseconds would say more about the machine and its load than about the nodes.
 """
 
 from __future__ import annotations
@@ -61,8 +65,10 @@ TARGETS = (
     Target("residual, 1024 cells", ("residual_ms_per_step", "1024", "median"), 20.0, "ms/step"),
     Target("offline DO-EKFRes", ("offline_pipeline_us_per_sample", "median"), 30.0, "us/sample"),
     Target("train qr", ("train_qr_s", "median"), 30.0, "s"),
-    Target("ROS p99, 1 cell at 10 Hz", ("ros", "cell_latency_10hz_ms", "p99"), 5.0, "ms"),
-    Target("ROS p99, 96-cell pack at 10 Hz", ("ros", "pack_latency_10hz_ms", "p99"), 20.0, "ms"),
+    Target("ROS p99 / floor p99, 1 cell at 10 Hz", ("ros", "ratio_to_floor", "cell", "p99"), 1.3, "x floor"),
+    Target(
+        "ROS p99 / floor p99, 96-cell pack at 10 Hz", ("ros", "ratio_to_floor", "pack", "p99"), 2.0, "x floor"
+    ),
     Target("ROS sustained rate, 1 cell, no loss", ("ros", "cell_max_rate_hz", "value"), 500.0, "Hz", True),
     Target("peak RSS, largest node process", ("ros", "peak_rss_mb", "max"), 400.0, "MiB"),
 )
