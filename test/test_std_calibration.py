@@ -105,7 +105,7 @@ def test_train_calibrate_cli_rewrites_only_the_calibration(tmp_path, capsys):
     out = tmp_path / "qr.yaml"
     args = ["train", "calibrate", "--train", str(src), "--val", str(src), "--cell", cell, "--qr", str(qr_in)]
     assert main([*args, "-o", str(out)]) == 0
-    assert "2-sigma coverage on 3 validation records" in capsys.readouterr().out
+    assert "2-sigma coverage on 3 calibration records" in capsys.readouterr().out
     before, after = FilterConfig.load(qr_in), FilterConfig.load(out)
     np.testing.assert_array_equal(before.noise.theta, after.noise.theta)
     data = yaml.safe_load(out.read_text())

@@ -41,6 +41,12 @@ def add_calibrate_parser(which: argparse._SubParsersAction) -> None:
         help="add N mid-run copies (no SOC hint) of every validation record (default 0)",
     )
     cal.add_argument("--mid-start-seed", type=int, default=1, help="seed of the cuts (default 1)")
+    cal.add_argument(
+        "--include-train",
+        action="store_true",
+        help="calibrate on the training records too: more loads and temperatures than a small "
+        "validation set shows (the calibration has four numbers, so fitting them in-sample costs little)",
+    )
     cal.add_argument("-o", "--output", required=True, help="Q/R YAML to write (may be --qr itself)")
     cal.set_defaults(func=run_calibrate)
 
@@ -57,7 +63,7 @@ def result_line(result: CalibrationResult) -> str:
     """Coverage and NEES before and after, and the chosen calibration."""
     cal = result.calibration
     return (
-        f"2-sigma coverage on {result.n_records} validation records {100 * result.before.coverage:.1f} % "
+        f"2-sigma coverage on {result.n_records} calibration records {100 * result.before.coverage:.1f} % "
         f"-> {100 * result.after.coverage:.1f} % (NEES {result.before.nees:.3g} -> {result.after.nees:.3g}); "
         f"white_scale {cal.white_scale:g}, voltage_error_v {cal.voltage_error_v:g}, "
         f"innovation_weight {cal.innovation_weight:g}, capacity_error_rel {cal.capacity_error_rel:g}"
@@ -80,7 +86,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     profile = CellProfile.load(args.cell)
     config = FilterConfig.load(args.qr)
     data = training_data(args)
-    records = data.val + mid_start_records(data.val, args.mid_starts, args.mid_start_seed)
+    chosen = data.train + data.val if args.include_train else data.val
+    records = chosen + mid_start_records(chosen, args.mid_starts, args.mid_start_seed)
     fitted, result = calibrated(profile, config, records)
     kept = {k: v for k, v in load_yaml_mapping(args.qr, "Q/R file").items() if k not in config.to_dict()}
     fitted.save(
@@ -91,6 +98,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
                 **result.to_dict(),
                 "records": data.description,
                 "mid_starts": args.mid_starts,
+                "include_train": args.include_train,
                 **provenance(),
             },
         },

@@ -10,7 +10,8 @@ p0: [0.001, 0.0001]
 p0_known_soc: 1.0e-06
 p0_unrested_soc: 0.04
 load_noise_rel: 1.0
-soc_std_calibration: {white_scale: 0.015625, voltage_error_v: 0.0, innovation_weight: 0.5, capacity_error_rel: 0.0,
+voltage_error_v: 0.0
+soc_std_calibration: {white_scale: 0.0625, voltage_error_v: 0.005, innovation_weight: 0.5, capacity_error_rel: 0.01,
   innovation_window_s: 300.0}
 fitted_on:
   dataset: csv
@@ -38,20 +39,21 @@ command: dosoc train qr --train out/panasonic_fit/train_Cycle_1.csv.gz out/panas
   --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 --load-noise
   1.0 -o params/panasonic_18650pf/qr.yaml
 soc_std_calibration_fit:
-  n_records: 10
+  n_records: 50
   target_coverage_2sigma: 0.95
-  before: {coverage_2sigma: 0.7088629399651757, nees: 9.192865629997604, mean_soc_std: 0.005355142187847195}
-  after: {coverage_2sigma: 0.9409020853768482, nees: 2.7400875718236404, mean_soc_std: 0.017314445733279674}
+  before: {coverage_2sigma: 0.7402004284362121, nees: 22.353924242445633, mean_soc_std: 0.007766933611285809}
+  after: {coverage_2sigma: 0.9303123458179549, nees: 4.752332057093212, mean_soc_std: 0.015156291779182348}
   records:
     dataset: csv
     train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
       out/panasonic_fit/train_Cycle_4.csv.gz]
     val: [out/panasonic_fit/val_NN.csv.gz]
   mid_starts: 1
+  include_train: true
   dosoc_ros_version: 0.1.0
-  git_revision: 3da92ce74b4c0f685db13306072dc30abcd6e288+dirty
-  created_utc: '2026-12-16T08:39:16+00:00'
+  git_revision: 94e27a7a787652865baf26e4b605f6becde5946d+dirty
+  created_utc: '2026-12-16T08:54:25+00:00'
   command: dosoc train calibrate --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
     out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
-    --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml -o
-    params/panasonic_18650pf/qr.yaml
+    --include-train --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml
+    -o params/panasonic_18650pf/qr.yaml
