@@ -3,7 +3,8 @@
 Each node publishes one :class:`DiagnosticStatus` per period on ``/diagnostics``, named
 ``<fully qualified node name>: <topic of concern>`` so several pipelines stay apart. Values
 are key/value strings: counts, rates in Hz, rejected samples by reason, the mean normalised
-innovation squared (NIS, about 1 for a consistent filter), model status.
+innovation squared (NIS, about 1 for a consistent filter), model status, and the lost and
+late samples the stamps of a node's input show (:mod:`dosoc_ros.data.stamp_gaps`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from dataclasses import dataclass, field
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from dosoc_ros.data.stamp_gaps import StampGapMonitor
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -98,3 +101,49 @@ class StreamCounters:
         self.rejected_in_period = 0
         self.nis_sum_in_period = 0.0
         self.nis_count_in_period = 0
+
+
+def loss_values(monitors: list[StampGapMonitor]) -> dict[str, object]:
+    """Lost and late samples of a node's input streams (summed over them), in total and this period."""
+    if len(monitors) == 1:
+        return monitors[0].values()
+    periods = {m.period_ns for m in monitors}
+    period = periods.pop() if len(periods) == 1 else None
+    return {
+        "lost_samples": sum(m.lost for m in monitors),
+        "late_samples": sum(m.late for m in monitors),
+        "lost_this_period": sum(m.lost_in_period for m in monitors),
+        "late_this_period": sum(m.late_in_period for m in monitors),
+        "expected_period_s": period * 1e-9 if period else "learning or mixed",
+    }
+
+
+def loss_warning(
+    monitors: list[StampGapMonitor], warn_fraction: float, lost_means: str = "lost"
+) -> str | None:
+    """Why this period's losses deserve a WARN (their share above ``warn_fraction``), or ``None``.
+
+    ``lost_means`` names what a hole in the stamps means for this input.
+    """
+    lost = sum(m.lost_in_period for m in monitors)
+    late = sum(m.late_in_period for m in monitors)
+    due = sum(m.received_in_period + m.lost_in_period for m in monitors)
+    if not due or (lost + late) / due <= warn_fraction:
+        return None
+    return (
+        f"{lost} sample(s) {lost_means} and {late} late this period ({(lost + late) / due:.1%} of {due} due)"
+    )
+
+
+def with_warning(level: bytes, message: str, warning: str | None) -> tuple[bytes, str]:
+    """``level`` and ``message`` raised to at least WARN, the warning appended, when there is one."""
+    if warning is None:
+        return level, message
+    if level == OK:
+        return WARN, warning
+    return level, f"{message}; {warning}"
+
+
+def next_loss_period(monitors: list[StampGapMonitor]) -> None:
+    for monitor in monitors:
+        monitor.next_period()

@@ -24,6 +24,7 @@ from std_msgs.msg import Float64MultiArray
 
 from dosoc_ros.data.cell_sync import StampSync
 from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.data.stamp_gaps import StampGapMonitor
 from dosoc_ros.estimation.filter_files import load_filter_files, load_pack
 from dosoc_ros.estimation.stream import EkfStream, StateMismatchError
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
@@ -79,6 +80,13 @@ class EkfWork:
         self.sync: StampSync | None = None
         if p["measurement_mode"] == "cell_topics":
             self.sync = StampSync(pack.n_cells, p["cell_sync_queue"])
+        n_inputs = pack.n_cells if self.sync is not None else 1
+        self.gaps = [
+            StampGapMonitor(
+                messages.seconds_to_ns(p["expected_period_s"]), messages.seconds_to_ns(p["reinit_gap_s"])
+            )
+            for _ in range(n_inputs)
+        ]
 
     def activate_work(self) -> None:
         """Subscribe to the measurements; start the diagnostics and state-save timers."""
@@ -140,6 +148,7 @@ class EkfWork:
 
     def on_measurement(self, msg: BatteryState) -> None:
         """Screen and filter one (pack) measurement; publish the estimate if any cell accepted it."""
+        self.gaps[0].add(messages.stamp_to_ns(msg.header.stamp))
         try:
             meas = messages.measurement_from_msg(msg)
         except ValueError as exc:
@@ -152,6 +161,7 @@ class EkfWork:
 
     def on_cell_measurement(self, cell: int, msg: BatteryState) -> None:
         """One cell's measurement (cell_topics mode): filtered once every cell of its stamp is in."""
+        self.gaps[cell].add(messages.stamp_to_ns(msg.header.stamp))
         try:
             meas = messages.measurement_from_msg(msg)
         except ValueError as exc:
@@ -203,10 +213,14 @@ class EkfWork:
         state = self.stream.ekf_state
         nis_warn = self.get_parameter("nis_warn").value
         level, message = ekf_outputs.filter_verdict(self.counters, nis_warn, bool(state.is_valid().all()))
+        values.update(diagnostics.loss_values(self.gaps))
+        warning = diagnostics.loss_warning(self.gaps, self.get_parameter("loss_warn_fraction").value)
+        level, message = diagnostics.with_warning(level, message, warning)
         name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
         status = diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
         self.diag_pub.publish(diagnostics.make_array(now.to_msg(), [status]))
         self.counters.next_period()
+        diagnostics.next_loss_period(self.gaps)
         self.last_period_ns = self.get_clock().now().nanoseconds
 
     def _restore_state(self, path: Path) -> None:

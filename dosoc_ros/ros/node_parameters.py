@@ -40,6 +40,23 @@ HARDWARE_ID = ParamSpec(
     "battery",
     "hardware_id of every /diagnostics status (the pack or BMS this pipeline is for)",
 )
+#: Loss detection from the input stamps (:mod:`dosoc_ros.data.stamp_gaps`).
+EXPECTED_PERIOD = ParamSpec(
+    "expected_period_s",
+    0.0,
+    "sample period of the input stamps for loss detection, s; 0: learned per record "
+    "(median of its first 8 intervals)",
+    low=0.0,
+    high=3600.0,
+)
+LOSS_WARN_FRACTION = ParamSpec(
+    "loss_warn_fraction",
+    0.0,
+    "WARN when a period's lost and late input samples exceed this share of the samples due (0: any)",
+    read_only=False,
+    low=0.0,
+    high=1.0,
+)
 #: ``power_supply_technology`` of battery/state, by BatteryState's constant names.
 TECHNOLOGIES = ("UNKNOWN", "NIMH", "LION", "LIPO", "LIFE", "NICD", "LIMN", "TERNARY", "VRLA")
 
@@ -218,6 +235,8 @@ EKF_NODE = [
     ),
     ParamSpec("frame_id", "", "header.frame_id of the published messages (the measurement's when empty)"),
     HARDWARE_ID,
+    EXPECTED_PERIOD,
+    LOSS_WARN_FRACTION,
 ]
 
 
@@ -255,6 +274,8 @@ RESIDUAL_NODE = [
         choices=TECHNOLOGIES,
     ),
     HARDWARE_ID,
+    EXPECTED_PERIOD,
+    LOSS_WARN_FRACTION,
 ]
 
 
@@ -281,6 +302,15 @@ RECORDER_NODE = [
         high=10.0,
     ),
     ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.05, high=60.0),
+    EXPECTED_PERIOD,
+    ParamSpec(
+        "reinit_gap_s",
+        600.0,
+        "loss detection: a stamp gap longer than this is a break between records, not loss",
+        low=1e-3,
+        high=1e7,
+    ),
+    LOSS_WARN_FRACTION,
 ]
 
 

@@ -7,10 +7,15 @@ go to the bag unchanged, stamped with the DDS receive time (log time) and source
 them (:mod:`dosoc_ros.ros.bag_qos`). Chunks are flushed at least every ``flush_interval_s``,
 so a SIGKILL loses at most about that much (``dosoc bag recover`` restores the rest); SIGINT
 or SIGTERM close the bag cleanly.
+
+Topics whose messages open with a ``std_msgs/Header`` are watched for holes in their stamps
+(:mod:`dosoc_ros.data.stamp_gaps`): the lost and late samples the recorder saw go to its
+``/diagnostics`` status and into the bag's ``metadata.yaml`` (``custom_data``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import sys
 import time
@@ -20,7 +25,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 from dosoc_ros import bag
-from dosoc_ros.ros import diagnostics, node_parameters, topics
+from dosoc_ros.data.stamp_gaps import StampGapMonitor
+from dosoc_ros.files import FileFormatError
+from dosoc_ros.ros import diagnostics, messages, node_parameters, topics
 from dosoc_ros.ros.bag_qos import adapted_qos, message_class, offered_qos
 from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
@@ -50,6 +57,13 @@ class RecorderNode(Node):
             chunk_size_bytes=p["chunk_size_bytes"],
         )
         self.subscriptions_by_topic: dict[str, object] = {}
+        #: Stamp-gap monitor of every recorded topic whose messages carry a header stamp.
+        self.gaps: dict[str, StampGapMonitor] = {}
+        self.gap_settings = (
+            messages.seconds_to_ns(p["expected_period_s"]),
+            messages.seconds_to_ns(p["reinit_gap_s"]),
+        )
+        self.loss_warn_fraction = p["loss_warn_fraction"]
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
         self.create_timer(p["discovery_period_s"], self.discover)
         self.create_timer(self.writer.flush_interval_s / 2, self.writer.flush_if_due)
@@ -80,6 +94,8 @@ class RecorderNode(Node):
             self.get_logger().error(f"{topic}: cannot record {msgtype} ({exc})")
             self.subscriptions_by_topic[topic] = None
             return
+        if bag.starts_with_header(msgtype):
+            self.gaps[topic] = StampGapMonitor(*self.gap_settings)
         self.subscriptions_by_topic[topic] = self.create_subscription(
             cls,
             topic,
@@ -92,6 +108,9 @@ class RecorderNode(Node):
     def _store(self, topic: str, data: bytes, info: dict) -> None:
         received = info.get("received_timestamp") or time.time_ns()
         self.writer.write(topic, received, data, info.get("source_timestamp") or received)
+        if (monitor := self.gaps.get(topic)) is not None:
+            with contextlib.suppress(FileFormatError):  # too short for a stamp: recorded, not counted
+                monitor.add(bag.header_stamp_ns(data))
 
     def publish_diagnostics(self) -> None:
         """Messages recorded per topic; WARN while a wanted topic has no publisher yet."""
@@ -103,19 +122,37 @@ class RecorderNode(Node):
             level, message = diagnostics.WARN, f"waiting for {', '.join(waiting)}"
         else:
             level, message = diagnostics.OK, "recording"
+        monitors = [self.gaps[t] for t in sorted(self.gaps)]
+        level, message = diagnostics.with_warning(
+            level, message, diagnostics.loss_warning(monitors, self.loss_warn_fraction)
+        )
         values = {"bag": self.writer.path, "messages": self.writer.stats.message_count}
         values.update({f"messages: {t}": n for t, n in sorted(self.writer.stats.counts.items())})
+        values.update(self.loss_counts())
         status = diagnostics.make_status(
             f"{self.get_fully_qualified_name()}: recording", level, message, values
         )
         self.diagnostics_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
+        diagnostics.next_loss_period(monitors)
+
+    def loss_counts(self) -> dict[str, str]:
+        """Lost and late samples per watched topic, and the period they were measured in."""
+        counts: dict[str, str] = {}
+        for topic, monitor in sorted(self.gaps.items()):
+            period = monitor.period_ns
+            counts[f"lost_samples: {topic}"] = str(monitor.lost)
+            counts[f"late_samples: {topic}"] = str(monitor.late)
+            counts[f"expected_period_s: {topic}"] = f"{period * 1e-9:.9g}" if period else "unknown"
+        return counts
 
     @property
     def counts(self) -> dict[str, int]:
         return dict(self.writer.stats.counts)
 
     def close(self) -> Path:
-        """Finish the bag (idempotent); it is then complete and readable."""
+        """Finish the bag (idempotent), the loss counts in its metadata; it is then complete and readable."""
+        if not self.writer.closed:
+            self.writer.custom_data.update(self.loss_counts())
         path = self.writer.close()
         self.get_logger().info(f"bag {path}: {self.writer.stats.message_count} messages, complete")
         return path

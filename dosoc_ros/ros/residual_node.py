@@ -18,6 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
+from dosoc_ros.data.stamp_gaps import StampGapMonitor
 from dosoc_ros.estimation.ekf import EkfOutput
 from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector
 from dosoc_ros.estimation.residual_loading import gate_note, load_checked_residual
@@ -25,8 +26,11 @@ from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, node_parameters, qos, residual_outputs, topics
 from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
+from dosoc_ros.units import NS_PER_S
 
 PARAMETERS = node_parameters.RESIDUAL_NODE
+#: What a hole in the battery/ekf/output stamps means: the EKF node publishes accepted samples only.
+MISSING_MEANS = "missing from battery/ekf/output (lost on the way, or rejected by the EKF node)"
 
 
 class ResidualWork:
@@ -64,6 +68,7 @@ class ResidualWork:
         self.fallbacks_at_period_start = 0
         self.last_window_fill = 0
         self.last_period_ns = self.get_clock().now().nanoseconds
+        self.gaps = [StampGapMonitor(messages.seconds_to_ns(p["expected_period_s"]))]
         self.state_pub = make_publisher(BatteryState, topics.STATE, qos.stream_qos())
         self.cell_soc_pub = make_publisher(Float64MultiArray, topics.CELL_SOC, qos.stream_qos())
         self.diag_pub = make_publisher(diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos())
@@ -112,6 +117,8 @@ class ResidualWork:
             self.windows = FeatureWindow(self.model, n)
             self.record_index = np.full(n, -1.0)
         new_record = cols["record_index"] != self.record_index
+        stamp_ns = int(cols["stamp_sec"][0]) * NS_PER_S + int(cols["stamp_nanosec"][0])
+        self.gaps[0].add(stamp_ns, new_record=bool(new_record.any()))
         if new_record.any():
             self.windows.reset(new_record)
             self.record_index = cols["record_index"].copy()
@@ -190,6 +197,11 @@ class ResidualWork:
             level, message = diagnostics.WARN, fallback_note
         else:
             level, message = diagnostics.OK, "correcting the DO-EKF SOC"
+        values.update(diagnostics.loss_values(self.gaps))
+        warning = diagnostics.loss_warning(
+            self.gaps, self.get_parameter("loss_warn_fraction").value, MISSING_MEANS
+        )
+        level, message = diagnostics.with_warning(level, message, warning)
         name = f"{self.get_fully_qualified_name()}: residual"
         return diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
 
@@ -197,6 +209,7 @@ class ResidualWork:
         status = self.diagnostic_status()
         self.diag_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
         self.counters.next_period()
+        diagnostics.next_loss_period(self.gaps)
         self.fallbacks_at_period_start = self.fallbacks
         self.last_period_ns = self.get_clock().now().nanoseconds
 
