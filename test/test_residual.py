@@ -263,3 +263,17 @@ def test_the_validation_gate_silences_a_network_without_a_validation_gain(featur
     decision = apply_validation_gate(silenced, {**report, "do_ekfres_rmse": 0.00995}, 0.01, 0.05)
     assert not decision["kept"]
     np.testing.assert_array_equal(ResidualModel(silenced, model_metadata(silenced)).correct(windows), 0.0)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_whole_run_gives_the_corrections_of_its_windows_one_by_one(features, threads):
+    net = make_net(features, window=50)
+    mask = np.ones(features.shape[:2], dtype=bool)
+    mask[1, 700:] = False  # a shorter record
+    model = ResidualModel(net, model_metadata(net), run_threads=threads)
+    run = model.correct_run(features, mask)
+    seq, end = np.nonzero(mask[:, 49:])
+    end = end + 49
+    windows = np.stack([features[s, e - 49 : e + 1] for s, e in zip(seq, end, strict=True)])
+    np.testing.assert_array_equal(run[seq, end], model.correct(windows))
+    assert np.count_nonzero(run) == len(seq) and not run[:, :49].any() and not run[1, 700:].any()

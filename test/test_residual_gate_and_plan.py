@@ -130,6 +130,7 @@ def test_the_stride_grows_with_the_data_only_where_the_user_chose_neither_stride
     def settings(**given):
         args = {"stride": None, "val_stride": None, "batch_size": None, "epochs": 60, "lr": 1e-4, "seed": 0}
         args |= {"threads": 1, "voltage_offset": 0.0, "features": [], "min_val_gain": 0.01, "max_val_p": 0.05}
+        args |= {"arch": "bilstm", "hidden": None}
         data = SimpleNamespace(train=[range(25_099)] * 10, val=[range(20_099)] * 2)
         return residual_settings(argparse.Namespace(**(args | given | {"val_block": 1000})), data)
 
@@ -137,6 +138,9 @@ def test_the_stride_grows_with_the_data_only_where_the_user_chose_neither_stride
     assert (chosen.stride, chosen.val_stride, chosen.batch_size) == (25, 10, 64)
     assert notes == ["stride 25 (automatic: 250,000 training windows; --stride chooses)"]
     assert settings(batch_size=64)[0].stride == 10 and settings(stride=7)[0].stride == 7
+    streaming = settings(arch="gru", epochs=None, lr=None)[0]
+    assert (streaming.arch, streaming.hidden, streaming.batch_size, streaming.stride) == ("gru", 64, 4, 10)
+    assert streaming.learning_rate == 1e-3 and settings(arch="lstm", hidden=24)[0].hidden == 24
 
 
 @pytest.fixture(scope="module")

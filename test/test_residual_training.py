@@ -151,6 +151,34 @@ def test_cli_trains_and_writes_a_loadable_model(tmp_path, tiny_records, capsys):
     assert training["settings"]["stride"] == 20 and "git_revision" in training
 
 
+def test_cli_trains_a_streaming_network_on_whole_records(tmp_path, tiny_records, capsys):
+    train, val = tiny_records
+    (tmp_path / "train").mkdir()
+    for r in train[:2]:
+        write_csv(tmp_path / "train" / f"{r.name}.csv", r)
+    val_csv = write_csv(tmp_path / "val.csv", val[0])
+    out = tmp_path / "gru.pt"
+    args = ["train", "residual", "--arch", "gru", "--hidden", "8", "--train", str(tmp_path / "train")]
+    args += ["--val", str(val_csv), "--cell", CELL, "--qr", str(qr_file(tmp_path)), "-o", str(out)]
+    assert main([*args, "--epochs", "2", "--max-val-p", "1", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "gru, 2 records (402 target samples) per epoch" in captured.err
+    assert "val SOC RMSE DO-EKF" in captured.out
+    model = load_residual(out)
+    assert model.arch == "gru" and model.window == 100 and model.state_size == 2 * 8
+    training = model.metadata["training"]
+    assert training["settings"]["arch"] == "gru" and training["epochs_run"] == 2
+    assert training["val_windows"] == 201  # every sample from the 100th of the 300-sample record
+
+
+def test_streaming_training_is_deterministic_and_keeps_its_best_epoch(tiny_records):
+    a = train_tiny(tiny_records, arch="gru", learning_rate=1e-3, max_epochs=3, batch_size=2)
+    b = train_tiny(tiny_records, arch="gru", learning_rate=1e-3, max_epochs=3, batch_size=2)
+    assert [h["val_rmse"] for h in a.history] == [h["val_rmse"] for h in b.history]
+    assert a.val_rmse == min(h["val_rmse"] for h in a.history)
+    assert a.n_val_windows == 300 - 40 + 1
+
+
 def test_cli_names_a_training_file_without_soc_true(tmp_path, tiny_records, capsys):
     train, val = tiny_records
     bad = write_csv(tmp_path / "no_truth.csv", train[0], with_truth=False)

@@ -45,8 +45,11 @@ from dosoc_ros.training.optimise_qr import (
     optimise_qr,
 )
 from dosoc_ros.training.residual_settings import (
+    ARCHITECTURES,
+    BILSTM,
     MAX_VAL_WINDOWS,
     MAX_WINDOWS_PER_EPOCH,
+    STREAMING_DEFAULTS,
     ResidualSettings,
     automatic_stride,
     windows_at_stride_1,
@@ -217,8 +220,24 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
     add_data_arguments(res)
     res.add_argument("--qr", required=True, help="Q/R YAML of the DO-EKF whose residual is learnt")
     res.add_argument("-o", "--output", required=True, help="TorchScript model file to write")
+    streaming = STREAMING_DEFAULTS
     res.add_argument(
-        "--epochs", type=positive_int, default=d.max_epochs, help=f"at most (default {d.max_epochs})"
+        "--arch",
+        choices=ARCHITECTURES,
+        default=BILSTM,
+        help=f"network: the paper's windowed {BILSTM} (default), or a streaming gru or lstm that carries its "
+        "state from sample to sample (O(1) per sample; trained on whole records)",
+    )
+    res.add_argument(
+        "--hidden",
+        type=positive_int,
+        help=f"units per recurrent layer, per direction for {BILSTM} (default {d.hidden}; "
+        f"streaming {streaming['hidden']})",
+    )
+    res.add_argument(
+        "--epochs",
+        type=positive_int,
+        help=f"at most (default {d.max_epochs}; streaming {streaming['max_epochs']})",
     )
     res.add_argument(
         "--stride",
@@ -231,12 +250,16 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         type=positive_int,
         help=f"validation windows (default {d.val_stride}, more beyond {MAX_VAL_WINDOWS:,} windows)",
     )
-    res.add_argument("--batch-size", type=positive_int, help=f"(default {d.batch_size})")
+    res.add_argument(
+        "--batch-size",
+        type=positive_int,
+        help=f"windows per step (default {d.batch_size}); streaming: records per step "
+        f"(default {streaming['batch_size']})",
+    )
     res.add_argument(
         "--lr",
         type=positive_float,
-        default=d.learning_rate,
-        help=f"Adam learning rate (default {d.learning_rate})",
+        help=f"Adam learning rate (default {d.learning_rate}; streaming {streaming['learning_rate']})",
     )
     res.add_argument("--seed", type=int, default=d.seed, help=f"(default {d.seed})")
     res.add_argument(
@@ -290,27 +313,31 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
 def residual_settings(args: argparse.Namespace, data: TrainingData) -> tuple[ResidualSettings, list[str]]:
     """The settings of a run, with the strides chosen for the data size where the user gave none,
     and a line for each choice made."""
-    d = ResidualSettings()
+    d = ResidualSettings.for_arch(args.arch)
     notes = []
     stride, val_stride, batch = args.stride, args.val_stride, args.batch_size
     if stride is None:
         stride = d.stride
-        if batch is None:
+        if batch is None and not d.streaming:
             n = windows_at_stride_1([len(r) for r in data.train], d.window)
             stride = automatic_stride(n, d.stride, MAX_WINDOWS_PER_EPOCH)
             if stride != d.stride:
                 notes.append(f"stride {stride} (automatic: {n:,} training windows; --stride chooses)")
+    if val_stride is None and d.streaming:
+        val_stride = d.val_stride
     if val_stride is None:
         n = windows_at_stride_1([len(r) for r in data.val], d.window)
         val_stride = automatic_stride(n, d.val_stride, MAX_VAL_WINDOWS)
         if val_stride != d.val_stride:
             notes.append(f"validation stride {val_stride} (automatic: {n:,} windows; --val-stride chooses)")
-    settings = ResidualSettings(
-        max_epochs=args.epochs,
+    settings = ResidualSettings.for_arch(
+        args.arch,
+        hidden=d.hidden if args.hidden is None else args.hidden,
+        max_epochs=d.max_epochs if args.epochs is None else args.epochs,
         stride=stride,
         val_stride=val_stride,
         batch_size=d.batch_size if batch is None else batch,
-        learning_rate=args.lr,
+        learning_rate=d.learning_rate if args.lr is None else args.lr,
         seed=args.seed,
         threads=args.threads,
         voltage_offset_v=args.voltage_offset,
@@ -334,6 +361,14 @@ def check_validation_gate(data: TrainingData, settings: ResidualSettings) -> str
 
 def plan_line(plan: dict, settings: ResidualSettings) -> str:
     """The expected run time, printed before the first epoch."""
+    if settings.streaming:
+        return (
+            f"dosoc train residual: {settings.arch}, {plan['records_per_epoch']:,} records "
+            f"({plan['samples_per_epoch']:,} target samples) per epoch in {plan['batches_per_epoch']:,} "
+            f"batches of {settings.batch_size} records, {plan['val_samples']:,} validation samples; one "
+            f"batch takes {1000 * plan['batch_s']:.0f} ms, so about {_duration(plan['epoch_s'])} per epoch "
+            f"and at most {_duration(plan['max_s'])} for {plan['max_epochs']} epochs"
+        )
     return (
         f"dosoc train residual: {plan['windows_per_epoch']:,} windows per epoch (stride {settings.stride}, "
         f"{plan['batches_per_epoch']:,} batches of {settings.batch_size}) and {plan['val_windows']:,} "

@@ -1,11 +1,13 @@
-"""DO-EKFRes as one pipeline: estimator -> causal features -> windowed residual correction.
+"""DO-EKFRes as one pipeline: estimator -> causal features -> residual correction.
 
 The estimator is any registered one (:mod:`dosoc_ros.estimation.registry`; the DO-EKF by
 default). :meth:`Pipeline.run` processes whole batches offline (tools, benchmarks, ``dosoc
 estimate``); :class:`OnlineEstimator` processes one sample at a time for N cells (the
 nodes). Both call the same estimator step, :meth:`FeatureState.step` and residual
 model, and the correction is applied only once a full window of samples of the
-current record exists, so both give the same numbers for the same samples.
+current record exists, so both give the same numbers for the same samples. The residual
+network is the paper's windowed BiLSTM or a streaming one that carries its state per cell
+(:mod:`~dosoc_ros.estimation.residual_streaming`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator as est
+from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.estimator import EkfOutput, Estimator
 from dosoc_ros.estimation.features import N_FEATURES, FeatureState, compute_features
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -53,8 +56,11 @@ class Pipeline:
         config: FilterConfig,
         residual: ResidualCorrector | None = None,
         estimator: str = DEFAULT_ESTIMATOR,
+        capacity: CapacitySettings | None = None,
     ):
         self.profile = profile
+        #: Online capacity (:mod:`.capacity`) of each record in :meth:`run`; None: the records' SOH.
+        self.capacity = capacity
         self.config = config
         self.residual = residual
         self.estimator = estimator
@@ -69,7 +75,10 @@ class Pipeline:
     ) -> PipelineOutput:
         """Estimate every sample of every sequence of ``batch`` (with the profile's SOH forecast)."""
         batch = batch.forecast(self.profile)
-        ekf_out = est.run(self.make_estimator(), batch, soc0=soc0)
+        tracker = (
+            None if self.capacity is None else RestCapacityEstimator(self.profile, batch.soh, self.capacity)
+        )
+        ekf_out = est.run(self.make_estimator(), batch, soc0=soc0, capacity=tracker)
         features = compute_features(batch, ekf_out)
         correction = np.zeros_like(ekf_out.soc)
         if self.residual is not None:
@@ -78,6 +87,11 @@ class Pipeline:
         return PipelineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), features)
 
     def _corrections(self, features: np.ndarray, mask: np.ndarray, batch_size: int) -> np.ndarray:
+        """The residual's corrections of every sample; the model's own whole-run path when it has one
+        (chunked windows on every core, or whole records for a streaming network)."""
+        correct_run = getattr(self.residual, "correct_run", None)
+        if correct_run is not None:
+            return correct_run(features, mask)
         w = self.residual.window
         correction = np.zeros(mask.shape)
         if features.shape[1] < w:
@@ -110,6 +124,12 @@ class FeatureWindow:
     The half of :class:`OnlineEstimator` after the EKF. The residual node uses it on its own,
     fed with the EKF outputs the EKF node publishes, so both nodes together compute what
     :meth:`Pipeline.run` computes offline. The correction is zero until a window is full.
+
+    With a streaming residual network (``residual.streaming``) each cell also carries the
+    network's state from the start of its record, advanced with every accepted sample, and
+    the window is only the warm-up: corrections start once ``window`` samples are in. A state
+    that turns non-finite (a bad input) restarts from zeros, so one bad sample cannot disable
+    a cell's correction for the rest of the record.
     """
 
     def __init__(self, residual: ResidualCorrector | None, n_cells: int):
@@ -117,6 +137,8 @@ class FeatureWindow:
         self.n_cells = n_cells
         self.features = FeatureState.zeros(n_cells)
         self.length = residual.window if residual is not None else 1
+        self.streaming = bool(getattr(residual, "streaming", False))
+        self.state = residual.initial_state(n_cells) if self.streaming else None
         # A ring without np.roll (which copies every window each sample): each sample is
         # written at ``head`` and ``head + length``, so a cell's last ``length`` samples are
         # always the contiguous slice ``[head, head + length)`` of its row, oldest first.
@@ -141,6 +163,8 @@ class FeatureWindow:
         which = np.asarray(which, dtype=bool)
         self.features.reset(which)
         self.filled[which] = 0
+        if self.state is not None:
+            self.state[which] = 0.0
 
     def step(
         self,
@@ -154,7 +178,8 @@ class FeatureWindow:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(correction, window_full)`` per cell after one sample of the ``active`` cells.
 
-        The residual model runs once per call, on the windows of every full, active cell.
+        The residual model runs once per call: on the windows of every full, active cell, or
+        (streaming) one step of every active cell.
         """
         feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
         cells = np.flatnonzero(active)
@@ -165,10 +190,22 @@ class FeatureWindow:
         self.filled[cells] = np.minimum(self.filled[cells] + 1, self.length)
         full = self.filled >= self.length
         correction = np.zeros(len(full))
-        if self.residual is not None and np.any(full & active):
+        if self.streaming:
+            self._stream(feats, cells, full, correction)
+        elif self.residual is not None and np.any(full & active):
             idx = np.flatnonzero(full & active)
             correction[idx] = self.residual.correct(self.windows_of(idx))
         return correction, full
+
+    def _stream(self, feats: np.ndarray, cells: np.ndarray, full: np.ndarray, correction: np.ndarray) -> None:
+        """Advance the streaming state of ``cells``; write the corrections of those past the warm-up."""
+        if cells.size == 0:
+            return
+        raw, state = self.residual.raw_step(feats[cells], self.state[cells])
+        state[~np.isfinite(state).all(axis=1)] = 0.0
+        self.state[cells] = state
+        due = full[cells]
+        correction[cells[due]] = self.residual.checked(raw[due])
 
 
 class OnlineEstimator:

@@ -10,39 +10,55 @@ same pipeline, but it may use only some of them (``used_features``, default all)
 selection is part of the scripted module, so a model that leaves the absolute voltage out,
 for example, cannot be fed it by mistake.
 
+Besides the paper's BiLSTM (``arch`` "bilstm"), a file may hold a streaming network
+(``arch`` "gru" or "lstm", :mod:`~dosoc_ros.estimation.residual_streaming`): unidirectional,
+its state carried from sample to sample, O(1) work per sample instead of a 100-sample window.
+
 A model file is ONE TorchScript archive (``torch.jit.save``) holding the scripted network,
-its scaling, window length, clip bound, feature list and format version, both as module
-attributes and as a JSON metadata entry. :func:`load_residual` reads it with
+its scaling, window length, clip bound, feature list, architecture and format version, both as
+module attributes and as a JSON metadata entry. :func:`load_residual` reads it with
 ``torch.jit.load`` only (no unpickling of Python objects) and refuses a file whose format
-version, features, window, clip bound or input/output shapes differ from what the pipeline
-expects, naming the file and the problem.
+version, architecture, features, window, clip bound or input/output shapes differ from what the
+pipeline expects, naming the file and the problem.
 """
 
 import contextlib
 import io
-import itertools
 import json
 import warnings
 import zipfile
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
+from dosoc_ros.estimation import residual_streaming as streaming
 from dosoc_ros.estimation.features import FEATURE_NAMES, N_FEATURES
+from dosoc_ros.estimation.residual_parts import (
+    CLIP_TOLERANCE,
+    FORMAT_VERSION,
+    CheckedCorrector,
+    dense_head,
+    map_threads,
+    register_scaling,
+    silence_head,
+)
+from dosoc_ros.estimation.residual_parts import feature_subset as feature_subset
+from dosoc_ros.estimation.residual_parts import fit_scaling as fit_scaling
 from dosoc_ros.files import FileFormatError, atomic_write_bytes
 
-#: Version of the model file layout; bump it when the module's interface or metadata change.
-FORMAT_VERSION = 1
 #: Name of the JSON metadata entry inside the TorchScript archive.
 METADATA_ENTRY = "dosoc_residual.json"
-#: Smallest feature standard deviation used for scaling (a constant feature is centred only).
-MIN_FEATURE_STD = 1e-6
-#: How far beyond its clip bound a correction may lie (float32 rounding) before it is refused.
-CLIP_TOLERANCE = 1e-6
+#: The paper's network: a bidirectional LSTM over a window, recomputed at every sample.
+BILSTM = "bilstm"
+#: Every architecture a model file may hold; any other name is refused on load.
+ARCHITECTURES = (BILSTM, *streaming.CELLS)
+#: Windows per forward pass of an offline run: a chunk's working set stays in the core's L2
+#: cache (measured on the 2-core build machine: 64 and 128 fastest, 1024 1.7x slower per window).
+RUN_CHUNK_WINDOWS = 128
 
 
 class ResidualNet(nn.Module):
@@ -53,6 +69,7 @@ class ResidualNet(nn.Module):
     used_features: list[str]
     window: int
     clip: float
+    arch: str
 
     def __init__(
         self,
@@ -70,21 +87,13 @@ class ResidualNet(nn.Module):
             raise ValueError(f"window must be >= 1 and clip > 0, got window={window}, clip={clip}")
         self.format_version = FORMAT_VERSION
         self.feature_names = list(FEATURE_NAMES)
-        self.used_features = feature_subset(used_features)
-        index = [FEATURE_NAMES.index(name) for name in self.used_features]
-        self.register_buffer("feature_index", torch.tensor(index, dtype=torch.long))
+        self.arch = BILSTM
+        n_in = register_scaling(self, feature_mean, feature_std, used_features)
         self.window = int(window)
         self.clip = float(clip)
-        self.register_buffer("feature_mean", _as_feature_vector(feature_mean, "feature_mean"))
-        std = _as_feature_vector(feature_std, "feature_std")
-        self.register_buffer("feature_scale", 1.0 / torch.clamp(std, min=MIN_FEATURE_STD))
-        self.lstm = nn.LSTM(len(index), hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.lstm = nn.LSTM(n_in, hidden, num_layers=layers, batch_first=True, bidirectional=True)
         self.attention = nn.Linear(2 * hidden, 1)
-        sizes = (2 * hidden, *head)
-        blocks: list[nn.Module] = []
-        for n_in, n_out in itertools.pairwise(sizes):
-            blocks += [nn.Linear(n_in, n_out), nn.ReLU()]
-        self.head = nn.Sequential(*blocks, nn.Linear(sizes[-1], 1))
+        self.head = dense_head(2 * hidden, head)
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         x = (windows - self.feature_mean) * self.feature_scale
@@ -95,10 +104,7 @@ class ResidualNet(nn.Module):
 
     def silence(self) -> None:
         """Zero the output layer: the network then corrects nothing (``clip * tanh(0)``)."""
-        with torch.no_grad():
-            last = self.head[-1]
-            last.weight.zero_()
-            last.bias.zero_()
+        silence_head(self.head)
 
     def n_trainable(self) -> int:
         """Trainable parameters (the scaling buffers are not trained)."""
@@ -125,79 +131,19 @@ def _torchscript() -> Iterator[None]:
         yield
 
 
-def feature_subset(names: tuple[str, ...] | list[str]) -> list[str]:
-    """The features a network uses, in pipeline order; empty means all. Unknown names are refused."""
-    unknown = [n for n in names if n not in FEATURE_NAMES]
-    if unknown:
-        raise ValueError(f"unknown feature(s) {unknown}; the features are {list(FEATURE_NAMES)}")
-    return [n for n in FEATURE_NAMES if n in names] if names else list(FEATURE_NAMES)
-
-
-def _as_feature_vector(values: np.ndarray, name: str) -> torch.Tensor:
-    arr = np.asarray(values, dtype=np.float32)
-    if arr.shape != (N_FEATURES,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {N_FEATURES} finite numbers, got shape {arr.shape}")
-    return torch.from_numpy(arr.copy())
-
-
-def fit_scaling(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-feature mean and standard deviation over samples ``(..., 14)``."""
-    flat = np.asarray(features, dtype=np.float64).reshape(-1, N_FEATURES)
-    return flat.mean(axis=0), flat.std(axis=0)
-
-
 @dataclass
-class ResidualModel:
-    """A scripted residual network, ready for the pipeline (the ``ResidualCorrector`` protocol).
+class ResidualModel(CheckedCorrector):
+    """A scripted windowed network, ready for the pipeline (the ``ResidualCorrector`` protocol).
 
-    ``threads`` is the torch intra-op thread count used while correcting; one thread is the
-    fastest for the per-sample calls of the nodes and keeps a busy machine responsive.
+    Online, :meth:`correct` runs one forward pass over the windows of one time step.
+    Offline, :meth:`correct_run` runs every window of a run in chunks of
+    :data:`RUN_CHUNK_WINDOWS` on every core; the chunks do not change any window's result.
     """
 
-    module: torch.jit.ScriptModule | nn.Module
-    metadata: dict
-    path: Path | None = None
-    threads: int = 1
-    #: Corrections (one per window) that were non-finite or beyond ``clip`` and fell back to 0.
-    fallbacks: int = 0
-    #: Which windows of the last :meth:`correct` call fell back.
-    last_fallback: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-
-    @property
-    def window(self) -> int:
-        return int(self.metadata["window"])
-
-    @property
-    def clip(self) -> float:
-        return float(self.metadata["clip"])
-
-    @property
-    def n_parameters(self) -> int:
-        """Trainable parameters of the network (the stored scaling is not counted)."""
-        return int(sum(p.numel() for p in self.module.parameters()))
-
-    @property
-    def training_seconds(self) -> float | None:
-        """Wall time of the training run that produced the model, if recorded."""
-        seconds = self.metadata.get("training", {}).get("seconds")
-        return None if seconds is None else float(seconds)
-
     def correct(self, windows: np.ndarray) -> np.ndarray:
-        """Corrections ``(n,)`` (float64, within ``+-clip``) for windows ``(n, window, 14)``.
-
-        A model can pass the load-time dry run and still give NaN, infinity or a value beyond
-        its clip bound on real windows. Such a correction is replaced by 0, so that sample
-        carries the estimator's own SOC, and counted in :attr:`fallbacks` (and marked in
-        :attr:`last_fallback`). The nodes and ``dosoc estimate`` both correct through here,
-        so they fall back alike.
-        """
-        raw = self.raw_correct(windows)
-        bad = ~np.isfinite(raw) | (np.abs(raw) > self.clip + CLIP_TOLERANCE)
-        self.last_fallback = bad
-        if bad.any():
-            self.fallbacks += int(bad.sum())
-            raw = np.where(bad, 0.0, raw)
-        return raw
+        """Corrections ``(n,)`` (float64, within ``+-clip``) for windows ``(n, window, 14)``;
+        non-finite or out-of-bound ones fall back to 0 (:meth:`CheckedCorrector.checked`)."""
+        return self.checked(self.raw_correct(windows))
 
     def raw_correct(self, windows: np.ndarray) -> np.ndarray:
         """The network's output ``(n,)`` for windows ``(n, window, 14)``, unchecked (float64)."""
@@ -206,18 +152,61 @@ class ResidualModel:
             raise ValueError(
                 f"residual model expects windows (n, {self.window}, {N_FEATURES}), got {windows.shape}"
             )
-        if torch.get_num_threads() != self.threads:
-            torch.set_num_threads(self.threads)
+        self.set_threads()
+        return self._forward(np.ascontiguousarray(windows, dtype=np.float32))
+
+    def _forward(self, windows32: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
-            out = self.module(torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32)))
-        return out.numpy().astype(np.float64)
+            return self.module(torch.from_numpy(windows32)).numpy().astype(np.float64)
+
+    def correct_run(self, features: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """Corrections ``(n_seq, n_steps)`` of a whole run: every valid sample with a full window
+        of its record behind it, zero elsewhere (what :meth:`correct` gives window by window).
+
+        The features are converted to float32 once and each chunk gathers its windows from
+        them, so no float64 copy of all windows is made.
+        """
+        w = self.window
+        correction = np.zeros(mask.shape)
+        if features.shape[1] < w:
+            return correction
+        features32 = np.ascontiguousarray(features, dtype=np.float32)
+        seq, end = np.nonzero(mask[:, w - 1 :])
+        end = end + (w - 1)
+        offsets = np.arange(1 - w, 1)
+
+        def chunk(start: int) -> np.ndarray:
+            s, e = seq[start : start + RUN_CHUNK_WINDOWS], end[start : start + RUN_CHUNK_WINDOWS]
+            return self._forward(features32[s[:, None], e[:, None] + offsets])
+
+        starts = list(range(0, len(seq), RUN_CHUNK_WINDOWS))
+        if starts:
+            self.set_threads()
+            raw = np.concatenate(map_threads(chunk, starts, self.workers()))
+            correction[seq, end] = self.checked(raw)
+        return correction
 
 
-def model_metadata(net: ResidualNet, training: dict | None = None) -> dict:
+def corrector_for(
+    module: torch.jit.ScriptModule | nn.Module, metadata: dict, path: Path | None = None, threads: int = 1
+) -> CheckedCorrector:
+    """The corrector of a network of ``metadata['arch']``: windowed or streaming."""
+    arch = metadata.get("arch", BILSTM)
+    if arch == BILSTM:
+        return ResidualModel(module, metadata, path, threads)
+    return streaming.StreamingResidualModel(module, metadata, path, threads)
+
+
+#: Any network a model file may hold.
+Network = ResidualNet | streaming.StreamingNet
+
+
+def model_metadata(net: Network, training: dict | None = None) -> dict:
     """The JSON metadata stored with a network: what loading checks, plus provenance."""
     return {
         "format": "dosoc_ros residual model",
         "format_version": FORMAT_VERSION,
+        "arch": net.arch,
         "feature_names": list(net.feature_names),
         "used_features": list(net.used_features),
         "window": net.window,
@@ -227,7 +216,7 @@ def model_metadata(net: ResidualNet, training: dict | None = None) -> dict:
     }
 
 
-def to_bytes(net: ResidualNet, training: dict | None = None, metadata: dict | None = None) -> bytes:
+def to_bytes(net: Network, training: dict | None = None, metadata: dict | None = None) -> bytes:
     """The TorchScript archive of ``net``; ``metadata`` overrides the generated entry (tests)."""
     was_training = net.training
     net.eval()
@@ -243,13 +232,18 @@ def to_bytes(net: ResidualNet, training: dict | None = None, metadata: dict | No
     return buffer.getvalue()
 
 
-def save_residual(path: str | Path, net: ResidualNet, training: dict | None = None) -> Path:
+def save_residual(path: str | Path, net: Network, training: dict | None = None) -> Path:
     """Write ``net`` as one TorchScript file, atomically; ``training`` is provenance."""
     return atomic_write_bytes(path, to_bytes(net, training))
 
 
-def load_residual(path: str | Path, threads: int = 1) -> ResidualModel:
-    """Read and check a residual model file; any mismatch raises :class:`FileFormatError`."""
+def load_residual(path: str | Path, threads: int = 1) -> CheckedCorrector:
+    """Read and check a residual model file; any mismatch raises :class:`FileFormatError`.
+
+    The corrector returned is windowed (:class:`ResidualModel`) or streaming
+    (:class:`~dosoc_ros.estimation.residual_streaming.StreamingResidualModel`), as the
+    file's ``arch`` says (files without one hold the paper's BiLSTM).
+    """
     path = Path(path)
     what = f"residual model {path}"
     if not path.is_file():
@@ -265,7 +259,7 @@ def load_residual(path: str | Path, threads: int = 1) -> ResidualModel:
         raise FileFormatError(f"{what}: not a readable TorchScript file ({first_line})") from exc
     metadata = _parse_metadata(extra[METADATA_ENTRY], what)
     _check_metadata(metadata, module, what)
-    model = ResidualModel(module.eval(), metadata, path, threads)
+    model = corrector_for(module.eval(), metadata, path, threads)
     _dry_run(model, what)
     return model
 
@@ -289,6 +283,11 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
             f"{what}: format version {version!r}, this dosoc_ros reads version {FORMAT_VERSION}; "
             "retrain it with dosoc train residual"
         )
+    arch = metadata.get("arch", BILSTM)
+    if arch not in ARCHITECTURES:
+        raise FileFormatError(
+            f"{what}: architecture {arch!r} is not one this dosoc_ros runs ({', '.join(ARCHITECTURES)})"
+        )
     names = metadata.get("feature_names")
     if names != list(FEATURE_NAMES):
         raise FileFormatError(
@@ -304,35 +303,42 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
         raise FileFormatError(f"{what}: clip bound must be in (0, 1), got {clip!r}")
     if not isinstance(metadata.get("training", {}), dict):
         raise FileFormatError(f"{what}: the training record must be a JSON object")
-    stored = {}
-    for attr in ("format_version", "feature_names", "window", "clip"):
-        try:
-            stored[attr] = getattr(module, attr)
-        except AttributeError as exc:
-            raise FileFormatError(f"{what}: the scripted module has no attribute {attr!r}") from exc
     expected = {"format_version": version, "feature_names": names, "window": window, "clip": clip}
     if "used_features" in metadata:  # files written before feature selection use all features
         expected["used_features"] = used
-        try:
-            stored["used_features"] = module.used_features
-        except AttributeError as exc:
-            raise FileFormatError(f"{what}: the scripted module has no attribute 'used_features'") from exc
+    if "arch" in metadata:  # files written before the streaming networks hold the BiLSTM
+        expected["arch"] = arch
+    _check_module(module, expected, what)
+
+
+def _check_module(module: torch.jit.ScriptModule, expected: dict, what: str) -> None:
+    """The scripted module's attributes say what the metadata says."""
     for attr, value in expected.items():
-        if stored[attr] != value and not (attr == "clip" and abs(stored[attr] - value) < 1e-12):
+        try:
+            stored = getattr(module, attr)
+        except AttributeError as exc:
+            raise FileFormatError(f"{what}: the scripted module has no attribute {attr!r}") from exc
+        if stored != value and not (attr == "clip" and abs(stored - value) < 1e-12):
             raise FileFormatError(
-                f"{what}: metadata says {attr}={value!r} but the scripted module has {stored[attr]!r}"
+                f"{what}: metadata says {attr}={value!r} but the scripted module has {stored!r}"
             )
 
 
-def _dry_run(model: ResidualModel, what: str) -> None:
+def _dry_run(model: CheckedCorrector, what: str) -> None:
+    """Correct two windows of zeros (and, streaming, step two cells once): finite, within the clip."""
     probe = np.zeros((2, model.window, N_FEATURES))
     try:
-        out = model.raw_correct(probe)
+        outputs = [model.raw_correct(probe)]
+        if isinstance(model, streaming.StreamingResidualModel):
+            outputs.append(model.raw_step(probe[:, 0], model.initial_state(2))[0])
     except (RuntimeError, ValueError) as exc:
         raise FileFormatError(
             f"{what}: dry run on a (2, {model.window}, {N_FEATURES}) input failed: {exc}"
         ) from exc
-    if out.shape != (2,):
-        raise FileFormatError(f"{what}: dry run returned shape {out.shape}, expected (2,)")
-    if not np.all(np.isfinite(out)) or np.any(np.abs(out) > model.clip + CLIP_TOLERANCE):
-        raise FileFormatError(f"{what}: dry run returned {out}, expected finite values within +-{model.clip}")
+    for out in outputs:
+        if out.shape != (2,):
+            raise FileFormatError(f"{what}: dry run returned shape {out.shape}, expected (2,)")
+        if not np.all(np.isfinite(out)) or np.any(np.abs(out) > model.clip + CLIP_TOLERANCE):
+            raise FileFormatError(
+                f"{what}: dry run returned {out}, expected finite values within +-{model.clip}"
+            )

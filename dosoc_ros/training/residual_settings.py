@@ -13,6 +13,14 @@ the network cannot read a cell's voltage level as an SOC error.
 ``features`` (empty: all 14) names the features the network uses; it still takes all of
 them, so the pipeline is the same for every model.
 
+``arch`` is the network: the paper's windowed ``bilstm`` (default) or a streaming ``gru`` or
+``lstm`` that carries its state per cell (:mod:`dosoc_ros.estimation.residual_streaming`). A
+streaming network trains on whole records (``batch_size`` records per step; ``stride`` and
+``val_stride`` do not apply) with the sizes of :data:`STREAMING_DEFAULTS` unless told
+otherwise: ``hidden`` units per layer (one direction, so 64 there matches the BiLSTM's 2 x 32
+per layer), and a larger learning rate and more epochs, since an epoch of whole records makes
+far fewer optimiser steps than one of windows.
+
 ``min_val_gain`` and ``max_val_p`` (not in the paper) are the validation gate: unless the
 trained network lowers the validation SOC RMSE (mean per record, through the pipeline) below
 the DO-EKF's by at least ``min_val_gain`` (relative) and does so consistently over the
@@ -26,7 +34,7 @@ consistency test is a paired bootstrap over blocks of ``val_block`` samples inst
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 #: Training windows per epoch beyond which an automatic stride grows (the command line chooses
 #: the stride only when neither ``--stride`` nor ``--batch-size`` is given). The shipped
@@ -36,6 +44,14 @@ MAX_WINDOWS_PER_EPOCH = 10_000
 #: Validation windows per epoch beyond which an automatic validation stride grows (synthetic
 #: 1,923, NASA deployment 2,354 at stride 10).
 MAX_VAL_WINDOWS = 4_000
+
+
+#: The paper's windowed network, and the streaming ones (names as ``residual_streaming.CELLS``).
+BILSTM = "bilstm"
+ARCHITECTURES = (BILSTM, "gru", "lstm")
+#: Settings of a streaming network where they differ from the paper's windowed one, measured
+#: on the synthetic benchmark's internal validation (docs/training.md, "Streaming residual").
+STREAMING_DEFAULTS = {"hidden": 64, "batch_size": 4, "learning_rate": 1e-3, "max_epochs": 150}
 
 
 @dataclass(frozen=True)
@@ -63,8 +79,23 @@ class ResidualSettings:
     min_val_gain: float = 0.01
     max_val_p: float = 0.05
     val_block: int = 1000
+    arch: str = BILSTM
+
+    @classmethod
+    def for_arch(cls, arch: str, **changes) -> ResidualSettings:
+        """The defaults of ``arch`` (:data:`STREAMING_DEFAULTS` for a streaming one), then ``changes``."""
+        base = cls(arch=arch)
+        if arch != BILSTM:
+            base = replace(base, **STREAMING_DEFAULTS)
+        return replace(base, **changes)
+
+    @property
+    def streaming(self) -> bool:
+        return self.arch != BILSTM
 
     def __post_init__(self) -> None:
+        if self.arch not in ARCHITECTURES:
+            raise ValueError(f"arch must be one of {', '.join(ARCHITECTURES)}, got {self.arch!r}")
         for name in (
             "window",
             "max_epochs",
@@ -74,6 +105,8 @@ class ResidualSettings:
             "threads",
             "patience",
             "val_block",
+            "hidden",
+            "layers",
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")

@@ -10,6 +10,10 @@ epoch, so successive epochs see different windows and ``stride`` epochs cover al
 once on average. Stride 1 is the plain every-window epoch. Validation always uses the same
 fixed windows (every ``val_stride``-th of each validation record), so epochs compare.
 
+A streaming network (``settings.arch`` "gru" or "lstm") trains on whole records instead
+(:mod:`~dosoc_ros.training.train_streaming`); the schedule, early stopping, best-epoch
+selection, validation gate and model file are the same.
+
 Runs are deterministic for a given seed and thread count: one numpy Generator orders the
 windows, ``torch.manual_seed`` initialises the weights, and deterministic algorithms are on.
 """
@@ -31,7 +35,9 @@ from dosoc_ros.estimation import metrics
 from dosoc_ros.estimation.features import FEATURE_NAMES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
-from dosoc_ros.estimation.residual import ResidualModel, ResidualNet, fit_scaling, model_metadata
+from dosoc_ros.estimation.residual import Network, ResidualNet, corrector_for, fit_scaling, model_metadata
+from dosoc_ros.estimation.residual_streaming import streaming_net
+from dosoc_ros.training import train_streaming
 from dosoc_ros.training.residual_settings import ResidualSettings
 from dosoc_ros.training.validation_gate import (
     WILCOXON,
@@ -52,7 +58,7 @@ MEASURED_VOLTAGE_CHANNELS = [FEATURE_NAMES.index("voltage_v"), FEATURE_NAMES.ind
 class ResidualResult:
     """The best network (by validation residual RMSE) and the training history."""
 
-    net: ResidualNet
+    net: Network
     val_rmse: float
     val_rmse_uncorrected: float
     best_epoch: int
@@ -91,20 +97,22 @@ def torch_settings(threads: int, seed: int) -> Iterator[None]:
         torch.use_deterministic_algorithms(old_deterministic)
 
 
-def new_network(samples: np.ndarray, settings: ResidualSettings) -> ResidualNet:
+def new_network(samples: np.ndarray, settings: ResidualSettings) -> Network:
     """An untrained network of ``settings``, its feature scaling fitted on ``samples`` ``(..., 14)``.
 
     Call it inside :func:`torch_settings` for seeded weights.
     """
-    return ResidualNet(
-        *fit_scaling(samples),
-        window=settings.window,
-        clip=settings.clip,
-        hidden=settings.hidden,
-        layers=settings.layers,
-        head=settings.head,
-        used_features=settings.features,
-    )
+    sizes = {
+        "window": settings.window,
+        "clip": settings.clip,
+        "hidden": settings.hidden,
+        "layers": settings.layers,
+        "head": settings.head,
+        "used_features": settings.features,
+    }
+    if settings.streaming:
+        return streaming_net(settings.arch, *fit_scaling(samples), **sizes)
+    return ResidualNet(*fit_scaling(samples), **sizes)
 
 
 def train_residual(
@@ -129,7 +137,11 @@ def train_residual(
     with torch_settings(settings.threads, settings.seed):
         net = new_network(train_set.samples(), settings)
         if on_start is not None:
-            on_start(training_plan(net, train_set, len(val_seq), settings))
+            on_start(
+                train_streaming.plan(net, train_set, val_set, settings)
+                if settings.streaming
+                else training_plan(net, train_set, len(val_seq), settings)
+            )
         optimiser = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimiser,
@@ -143,8 +155,14 @@ def train_residual(
         history: list[dict] = []
         epoch = 0
         for epoch in range(1, settings.max_epochs + 1):
-            loss = _train_epoch(net, optimiser, train_set, rng, settings)
-            val_rmse = evaluate(net, val_set, val_seq, val_end)
+            if settings.streaming:
+                loss = train_streaming.train_epoch(
+                    net, optimiser, train_set, rng, settings, MEASURED_VOLTAGE_CHANNELS
+                )
+                val_rmse = train_streaming.evaluate(net, val_set)
+            else:
+                loss = _train_epoch(net, optimiser, train_set, rng, settings)
+                val_rmse = evaluate(net, val_set, val_seq, val_end)
             scheduler.step(val_rmse)
             if val_rmse < best[0]:
                 best = (val_rmse, epoch, copy.deepcopy(net.state_dict()))
@@ -167,14 +185,20 @@ def train_residual(
     return ResidualResult(
         net=net,
         val_rmse=float(best[0]),
-        val_rmse_uncorrected=float(np.sqrt(np.mean(val_set.target[val_seq, val_end] ** 2))),
+        val_rmse_uncorrected=_uncorrected_rmse(val_set, val_seq, val_end, settings),
         best_epoch=best[1],
         epochs=epoch,
         seconds=time.perf_counter() - start,
         n_train_windows=train_set.n_windows,
-        n_val_windows=len(val_seq),
+        n_val_windows=train_streaming.n_due(val_set) if settings.streaming else len(val_seq),
         history=history,
     )
+
+
+def _uncorrected_rmse(data: WindowSet, seq: np.ndarray, end: np.ndarray, settings: ResidualSettings) -> float:
+    """Validation residual RMSE of no correction, over the samples the validation figure uses."""
+    target = data.target[data.due()] if settings.streaming else data.target[seq, end]
+    return float(np.sqrt(np.mean(target**2)))
 
 
 #: Timed training steps of :func:`training_plan` (after one untimed warm-up step).
@@ -266,7 +290,7 @@ def evaluate(net: ResidualNet, data: WindowSet, seq: np.ndarray, end: np.ndarray
     return float(np.sqrt(sq / len(seq)))
 
 
-def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float, max_p: float) -> dict:
+def apply_validation_gate(net: Network, report: dict, min_gain: float, max_p: float) -> dict:
     """Zero ``net``'s output unless it beat the DO-EKF on validation, by ``min_gain`` (relative)
     in mean per-record RMSE and consistently (p < ``max_p`` from the report's consistency test:
     a one-sided Wilcoxon over records, or with few records a bootstrap over blocks of samples,
@@ -303,7 +327,7 @@ def apply_validation_gate(net: ResidualNet, report: dict, min_gain: float, max_p
 def soc_report(
     profile: CellProfile,
     config: FilterConfig,
-    net: ResidualNet,
+    net: Network,
     records: list[Record],
     threads: int = 1,
     block_samples: int = ResidualSettings.val_block,
@@ -314,9 +338,8 @@ def soc_report(
     gate's consistency test for this many records (with few, a bootstrap over blocks of
     ``block_samples`` samples, seeded by ``seed``)."""
     batch = SequenceBatch.from_records(records)
-    out = Pipeline(profile, config, ResidualModel(net.eval(), model_metadata(net), threads=threads)).run(
-        batch
-    )
+    corrector = corrector_for(net.eval(), model_metadata(net), threads=threads)
+    out = Pipeline(profile, config, corrector).run(batch)
     do_ekf = metrics.per_sequence(batch, out.ekf.soc)
     corrected = metrics.per_sequence(batch, out.soc)
     report = {

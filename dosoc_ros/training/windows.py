@@ -5,6 +5,9 @@ record, and its target is ``clip(SOC_true[k] - SOC_DO[k], -c, c)``: exactly what
 :meth:`Pipeline.run` feeds the network at sample ``k``. The features are computed once
 per record set by the shared pipeline; windows are views gathered per mini-batch, so a
 full stride-1 epoch never materialises all windows at once.
+
+A streaming network trains on whole records instead (:meth:`WindowSet.records`): every
+sample from the ``window``-th on is a target, the same samples the windows end at.
 """
 
 from __future__ import annotations
@@ -73,3 +76,14 @@ class WindowSet:
         used = np.where(self.length >= self.window, self.length, 0)
         mask = np.arange(self.features.shape[1])[None, :] < used[:, None]
         return self.features[mask]
+
+    def due(self) -> np.ndarray:
+        """``(n_seq, n_steps)``: samples with ``window`` samples of their record behind them."""
+        steps = np.arange(self.features.shape[1])[None, :]
+        return (steps >= self.window - 1) & (steps < self.length[:, None])
+
+    def records(self, seq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Features ``(n, T, 14)``, targets ``(n, T)`` and the due mask of records ``seq``, cut to the
+        longest of them (``T``)."""
+        n_steps = int(self.length[seq].max())
+        return self.features[seq, :n_steps], self.target[seq, :n_steps], self.due()[seq, :n_steps]

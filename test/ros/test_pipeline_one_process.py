@@ -14,6 +14,7 @@ from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation.filter_files import load_filter_files
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import ResidualNet, load_residual, save_residual
+from dosoc_ros.estimation.residual_streaming import streaming_net
 from dosoc_ros.ros import messages, topics
 from dosoc_ros.ros.cell_sim_node import CellSimNode
 from dosoc_ros.ros.ekf_node import EkfNode
@@ -22,13 +23,18 @@ from dosoc_ros.ros.residual_node import ResidualNode
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-@pytest.fixture(scope="module")
-def small_model(tmp_path_factory):
-    """A small, untrained (random, seeded) residual network with the paper's 100-sample window."""
+@pytest.fixture(scope="module", params=["bilstm", "gru"])
+def small_model(tmp_path_factory, request):
+    """A small, untrained (random, seeded) residual network with the paper's 100-sample window:
+    the paper's windowed BiLSTM, or a streaming GRU whose state the residual node carries per cell."""
     import torch
 
     torch.manual_seed(0)
-    net = ResidualNet(np.zeros(14), np.ones(14), window=100, clip=0.03, hidden=4, layers=1, head=(8,))
+    sizes = {"window": 100, "clip": 0.03, "hidden": 4, "layers": 1, "head": (8,)}
+    if request.param == "bilstm":
+        net = ResidualNet(np.zeros(14), np.ones(14), **sizes)
+    else:
+        net = streaming_net(request.param, np.zeros(14), np.ones(14), **sizes)
     path = tmp_path_factory.mktemp("model") / "residual.pt"
     save_residual(path, net, {"purpose": "node test"})
     return path
