@@ -155,6 +155,27 @@ class Estimator(Protocol):
         ...
 
 
+class SohTracker(Protocol):
+    """An online SOH per cell, fed every sample (:class:`~.capacity.RestCapacityEstimator`)."""
+
+    @property
+    def soh(self) -> np.ndarray: ...
+
+    @property
+    def estimated(self) -> np.ndarray:
+        """Cells whose SOH comes from the data (elsewhere it is only the prior)."""
+        ...
+
+    def step(
+        self,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        dt_s: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> np.ndarray: ...
+
+
 def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
     """Each record's known ``soc0`` where it has one, else the OCV of its first sample."""
     from_ocv = estimator.initial_soc(
@@ -179,13 +200,19 @@ def is_rested(current_a: np.ndarray, capacity_ah: np.ndarray | float) -> np.ndar
 
 
 def iterate(
-    estimator: Estimator, batch: SequenceBatch, soc0: np.ndarray | None = None
+    estimator: Estimator,
+    batch: SequenceBatch,
+    soc0: np.ndarray | None = None,
+    capacity: SohTracker | None = None,
 ) -> Iterator[EkfOutput]:
     """Run ``estimator`` over every record of ``batch``, yielding each time step's outputs.
 
     ``soc0`` defaults to each record's known ``soc0``, else the OCV of its first sample, with
     the wide initial variance of a start under load where that sample is not at rest.
+    ``capacity`` (one entry per record, e.g. :class:`~.capacity.RestCapacityEstimator`) follows
+    each record's capacity online: where it holds an estimate, the record's SOH is its.
     """
+    tracker = capacity
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
         known = np.isfinite(batch.known_soc0)
@@ -195,20 +222,25 @@ def iterate(
     dt = batch.dt_s
     mask = batch.mask
     full = bool(mask.all())
+    soh = batch.soh
     for k in range(batch.n_steps):
-        yield estimator.step(
-            batch.current_a[:, k],
-            batch.voltage_v[:, k],
-            batch.temperature_c[:, k],
-            dt[:, k],
-            batch.soh,
-            None if full else mask[:, k],
-        )
+        active = None if full else mask[:, k]
+        sample = (batch.current_a[:, k], batch.voltage_v[:, k], batch.temperature_c[:, k], dt[:, k])
+        if tracker is not None:
+            soh = np.where(tracker.estimated, tracker.soh, batch.soh)
+        yield estimator.step(*sample, soh, active)
+        if tracker is not None:
+            tracker.step(*sample, active)
 
 
-def run(estimator: Estimator, batch: SequenceBatch, soc0: np.ndarray | None = None) -> EkfOutput:
+def run(
+    estimator: Estimator,
+    batch: SequenceBatch,
+    soc0: np.ndarray | None = None,
+    capacity: SohTracker | None = None,
+) -> EkfOutput:
     """Run ``estimator`` over ``batch``; every output is an ``(n_sequences, n_steps)`` array."""
-    return stack(list(iterate(estimator, batch, soc0)))
+    return stack(list(iterate(estimator, batch, soc0, capacity)))
 
 
 def stack(outputs: list[EkfOutput]) -> EkfOutput:
