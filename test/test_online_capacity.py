@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.cli import main
 from dosoc_ros.data import partial_cycles
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator, metrics
@@ -71,3 +72,18 @@ def test_the_state_round_trips_and_a_bad_one_is_refused(records):
 def test_a_profile_whose_capacity_ignores_soh_is_refused():
     with pytest.raises(ValueError, match="k_q_age"):
         RestCapacityEstimator(PROFILE.replace(k_q_age=0.0), np.ones(1))
+
+
+def test_dosoc_estimate_follows_the_capacity_when_asked(tmp_path, records):
+    rec = records[0]
+    src = tmp_path / "partial.csv"
+    columns = np.column_stack([rec.time_s, rec.current_a, rec.voltage_v, rec.temperature_c])
+    np.savetxt(src, columns, delimiter=",", header="time_s,current_a,voltage_v,temperature_c", comments="")
+    cell, qr = params_dir() / "synthetic" / "cell.yaml", params_dir() / "synthetic" / "qr.yaml"
+    errors = []
+    for extra in ([], ["--online-capacity"]):
+        out = tmp_path / f"out{len(extra)}.csv"
+        assert main(["estimate", str(src), "-o", str(out), "--cell", str(cell), "--qr", str(qr), *extra]) == 0
+        soc = np.genfromtxt(out, delimiter=",", names=True)["soc"]
+        errors.append(np.sqrt(np.mean((soc - rec.soc_true) ** 2)))
+    assert errors[1] < 0.8 * errors[0]

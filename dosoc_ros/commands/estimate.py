@@ -17,6 +17,7 @@ import numpy as np
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.csv_table import OUTPUT_COLUMNS, RecordSet, read_table, split_records, write_estimates
 from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
+from dosoc_ros.estimation.capacity import CapacitySettings
 from dosoc_ros.estimation.pipeline import Pipeline, PipelineOutput, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
 from dosoc_ros.files import FileFormatError
@@ -31,6 +32,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "input", help="CSV with time_s, current_a (positive on discharge), voltage_v, temperature_c"
+    )
+    p.add_argument(
+        "--online-capacity",
+        action="store_true",
+        help="follow each record's capacity from partial swings between rests (10 min at C/20 or less); "
+        "the SOH then comes from it",
     )
     p.add_argument("-o", "--output", required=True, help="output CSV (written atomically)")
     p.add_argument("--cell", required=True, help="cell profile YAML")
@@ -98,6 +105,7 @@ def temperature_coverage_note(profile: CellProfile, recs: RecordSet) -> str | No
 
 def run(args: argparse.Namespace) -> int:
     pipeline = load_pipeline(args.cell, args.qr, args.residual, args.estimator)
+    pipeline.capacity = CapacitySettings() if args.online_capacity else None
     columns, recs = estimate_table(pipeline, args.input)
     if recs.screen.n_rejected:
         print(

@@ -42,7 +42,7 @@ class CapacitySettings:
     #: Smallest SOC change between two anchors that gives a capacity reading.
     min_swing: float = 0.2
     #: Error of an OCV read at the end of such a rest (relaxation left, hysteresis, model).
-    ocv_error_v: float = 0.005
+    ocv_error_v: float = 0.01
     #: Prior standard deviation of the capacity, as a fraction of the prior.
     prior_rel: float = 0.05
     #: Random-walk standard deviation of the capacity per square-root hour, as a fraction (fade).

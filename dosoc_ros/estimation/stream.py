@@ -34,6 +34,7 @@ from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
+from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.estimator import (
     CALIBRATION_FIELDS,
     OUTPUT_FIELDS,
@@ -84,6 +85,7 @@ class EkfStream:
         reinit_gap_s: float,
         fixed_soh: float | None = None,
         pack: PackSpec | None = None,
+        capacity: CapacitySettings | None = None,
     ):
         if pipeline.residual is not None:
             raise ValueError("the EKF stream runs the filter only; the residual belongs to the residual node")
@@ -112,6 +114,12 @@ class EkfStream:
         self.record_index = np.full(n_cells, -1, dtype=np.int64)
         self.record_discharged_ah = np.zeros(n_cells)
         self.soh = np.where(np.isnan(self.cell_soh), 1.0, self.cell_soh)
+        #: Online capacity per profile group (:mod:`.capacity`), None when off.
+        self.capacity = (
+            None
+            if capacity is None
+            else [RestCapacityEstimator(profile, self.soh[idx], capacity) for idx, profile, _ in self.groups]
+        )
         self.gaps_clipped = 0
         #: The published SOC standard deviation of each cell's last accepted sample.
         self.soc_std = np.full(n_cells, np.nan)
@@ -172,6 +180,10 @@ class EkfStream:
         gap_clipped = accepted & ~new_record & (gap_s > MAX_DT_S)
         self.gaps_clipped += int(gap_clipped.sum())
         ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
+        if self.capacity is not None:
+            for (idx, _, _), tracker in zip(self.groups, self.capacity, strict=True):
+                tracker.step(current_a[idx], voltage_v[idx], temperature_c[idx], dt_s[idx], accepted[idx])
+            self._apply_online_soh()
         self.soc_std = np.where(accepted, ekf.soc_std, self.soc_std)
         increment = discharged_ah(current_a[:, None], dt_s[:, None])
         self.record_discharged_ah = np.where(
@@ -235,6 +247,7 @@ class EkfStream:
                 soh[idx] = profile.forecast_soh(soh[idx], rest[idx], measured[idx])
             self.soh = np.where(which & causal, soh, self.soh)
         self.soh = np.where(which & ~causal, self.cell_soh, self.soh)
+        self._apply_online_soh()
         first = self.record_index < 0
         self.record_index = np.where(which, self.record_index + 1, self.record_index)
         self.record_discharged_ah = np.where(which, 0.0, self.record_discharged_ah)
@@ -250,6 +263,24 @@ class EkfStream:
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
             estimator.start(soc0, known[idx], self.soh[idx], which[idx], rested[idx])
+
+    def _apply_online_soh(self) -> None:
+        """Where the online capacity holds an estimate, the SOH is its (over the record's rule)."""
+        if self.capacity is None:
+            return
+        for (idx, _, _), tracker in zip(self.groups, self.capacity, strict=True):
+            self.soh[idx] = np.where(tracker.estimated, tracker.soh, self.soh[idx])
+
+    @property
+    def online_soh(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Per cell: the online SOH and its standard deviation (NaN before a reading), or None when off."""
+        if self.capacity is None:
+            return None
+        soh, std = np.full(self.n_cells, np.nan), np.full(self.n_cells, np.nan)
+        for (idx, _, _), tracker in zip(self.groups, self.capacity, strict=True):
+            soh[idx] = np.where(tracker.estimated, tracker.soh, np.nan)
+            std[idx] = np.where(tracker.estimated, tracker.soh_std, np.nan)
+        return soh, std
 
     @property
     def ekf_state(self) -> EkfState:
@@ -285,6 +316,7 @@ class EkfStream:
             "record_discharged_ah": [float(x) for x in self.record_discharged_ah],
             "last_stamp_ns": [int(x) for x in self.last_stamp_ns],
             "origin_ns": self.origin_ns,
+            **({} if self.capacity is None else {"capacity": [t.state_dict() for t in self.capacity]}),
         }
 
     def load_state_dict(self, data: dict) -> None:
@@ -318,6 +350,7 @@ class EkfStream:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
         restored = EkfState(**arrays)
         _check_restored(restored, soh)
+        self._restore_capacity(data.get("capacity"))
         self._set_ekf_state(restored)
         self.soh, self.record_index, self.record_discharged_ah, self.last_stamp_ns = (
             soh,
@@ -328,6 +361,24 @@ class EkfStream:
         self.origin_ns = origin
         for screen, stamp in zip(self.screens, last, strict=True):
             screen.last_time_s = (stamp - origin) / NS_PER_S if stamp >= 0 and origin is not None else None
+
+    def _restore_capacity(self, saved: list | None) -> None:
+        """The online capacity of a saved state, if it has one (a state without it keeps the prior)."""
+        if self.capacity is None or saved is None:
+            return
+        if not isinstance(saved, list) or len(saved) != len(self.capacity):
+            raise StateMismatchError(
+                f"state holds online capacity for {saved!r}, not {len(self.capacity)} group(s)"
+            )
+        restored = []
+        try:
+            for tracker, part in zip(self.capacity, saved, strict=True):
+                fresh = RestCapacityEstimator(tracker.profile, tracker.soh, tracker.settings)
+                fresh.load_state_dict(part)
+                restored.append(fresh)
+        except (TypeError, ValueError, KeyError) as exc:
+            raise StateMismatchError(f"state holds a malformed online capacity ({exc})") from exc
+        self.capacity = restored
 
     def _cell_array(self, values: list, kind: type) -> np.ndarray:
         if not isinstance(values, list) or len(values) != self.n_cells:

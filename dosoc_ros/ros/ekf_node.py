@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 from dosoc_ros.data.cell_sync import StampSync
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.data.stamp_gaps import StampGapMonitor
+from dosoc_ros.estimation.capacity import CapacitySettings
 from dosoc_ros.estimation.filter_files import load_filter_files, load_pack
 from dosoc_ros.estimation.stream import EkfStream, StateMismatchError
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
@@ -67,6 +68,7 @@ class EkfWork:
             p["reinit_gap_s"],
             fixed_soh=p["soh"] if p["soh"] > 0 else None,
             pack=pack,
+            capacity=CapacitySettings() if p["online_capacity"] else None,
         )
         self.profile_name = profile.name
         self.counters = diagnostics.StreamCounters()
@@ -216,6 +218,8 @@ class EkfWork:
         values.update(diagnostics.loss_values(self.gaps))
         warning = diagnostics.loss_warning(self.gaps, self.get_parameter("loss_warn_fraction").value)
         level, message = diagnostics.with_warning(level, message, warning)
+        misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)
+        level, message = diagnostics.with_warning(level, message, misfit)
         name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
         status = diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
         self.diag_pub.publish(diagnostics.make_array(now.to_msg(), [status]))

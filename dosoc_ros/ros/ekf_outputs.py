@@ -110,12 +110,34 @@ def filter_verdict(
     return diagnostics.OK, "filtering" if counters.accepted else "waiting for measurements"
 
 
+def misfit_warning(stream, misfit_warn_v: float) -> str | None:
+    """Why the model does not fit, when a cell's innovation RMS exceeds ``misfit_warn_v`` (0: never).
+
+    The filter's voltage residual should stay near the sensor's noise; one that stays tens of
+    millivolts wide for minutes says the cell profile is not this cell's (or not at this
+    temperature), and the SOC leans on counting alone.
+    """
+    if misfit_warn_v <= 0.0:
+        return None
+    rms = np.sqrt(np.maximum(np.asarray(stream.ekf_state.innov_ms_v2, dtype=np.float64), 0.0))
+    worst = int(np.argmax(rms))
+    if not rms[worst] > misfit_warn_v:
+        return None
+    n_over = int(np.sum(rms > misfit_warn_v))
+    cells = f"cell {stream.pack.cells[worst].cell_id}" + (f" and {n_over - 1} more" if n_over > 1 else "")
+    return (
+        f"model misfit: innovation RMS {1000 * rms[worst]:.0f} mV on {cells} (above misfit_warn_v "
+        f"{1000 * misfit_warn_v:.0f} mV): the cell profile does not fit this cell; refit it (dosoc identify)"
+    )
+
+
 def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> dict:
     """The key values of the EKF node's status: the first cell, the pack's weakest cell, the files."""
     state = stream.ekf_state
     values = {
         "soc": float(state.soc[0]),
         "soc_std": float(stream.soc_std[0]),
+        "innovation_rms_v": float(np.sqrt(max(float(state.innov_ms_v2[0]), 0.0))),
         "soh": float(stream.soh[0]),
         "record_index": int(stream.record_index[0]),
         "gaps_clipped": stream.gaps_clipped,
@@ -137,4 +159,7 @@ def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> d
         )
     if sync is not None:
         values["stamps_incomplete"] = sync.incomplete
+    if (online := stream.online_soh) is not None:
+        values["online_soh"] = float(online[0][0])
+        values["online_soh_std"] = float(online[1][0])
     return values

@@ -233,6 +233,20 @@ EKF_NODE = [
         low=0.0,
         high=1e12,
     ),
+    ParamSpec(
+        "misfit_warn_v",
+        0.04,
+        "WARN when a cell's innovation RMS over the last innovation window exceeds this, V: the cell "
+        "profile does not fit the cell (0: off)",
+        read_only=False,
+        low=0.0,
+        high=10.0,
+    ),
+    ParamSpec(
+        "online_capacity",
+        False,
+        "follow each cell's capacity from partial swings between rests; the SOH then comes from it",
+    ),
     ParamSpec("frame_id", "", "header.frame_id of the published messages (the measurement's when empty)"),
     HARDWARE_ID,
     EXPECTED_PERIOD,
