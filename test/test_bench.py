@@ -74,7 +74,9 @@ def test_quick_bench_produces_every_figure(quick_bench):
 def test_quick_bench_checks_every_target_and_paper_figure(quick_bench):
     _, result, markdown = quick_bench
     assert [t["target"] for t in result["targets"]] == [t.name for t in TARGETS]
-    assert all(t["status"] in ("pass", "miss") and t["ratio"] > 0 for t in result["targets"])
+    assert all(t["status"] in ("pass", "miss") and math.isfinite(t["ratio"]) for t in result["targets"])
+    # every ratio is positive but the RMSE difference's, which is negative where the streaming network wins
+    assert all(t["ratio"] > 0 for t in result["targets"] if "minus" not in t["target"])
     assert all(p["speedup"] > 0 for p in result["paper"]) and len(result["paper"]) == len(PAPER)
     for name in [t.name for t in TARGETS] + [p.name for p in PAPER] + [label for label, _, _ in ROWS]:
         assert name in markdown

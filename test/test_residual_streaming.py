@@ -132,3 +132,17 @@ def test_the_windowed_model_is_not_streaming(features):
     win = FeatureWindow(ResidualModel(net, model_metadata(net)), n_cells=1)
     assert not win.streaming and win.state is None
     assert win.window.shape == (1, 20, N_FEATURES)
+
+
+@pytest.mark.parametrize("cell", CELLS)
+def test_a_whole_run_depends_on_the_thread_count_only_by_rounding(features, cell):
+    net = make_net(features, cell)
+    mask = np.ones(features.shape[:2], dtype=bool)
+    mask[2, 500:] = False
+    runs = [
+        StreamingResidualModel(net, model_metadata(net), run_threads=t).correct_run(features, mask)
+        for t in (1, 2, 3)
+    ]
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0.0, atol=1e-8)
+    np.testing.assert_allclose(runs[0], runs[2], rtol=0.0, atol=1e-8)
+    assert not runs[0][:, :29].any() and not runs[0][2, 500:].any() and np.all(runs[0][0, 29:] != 0.0)

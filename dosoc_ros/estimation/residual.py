@@ -187,6 +187,53 @@ class ResidualModel(CheckedCorrector):
         return correction
 
 
+def eager_bilstm(model: ResidualModel) -> ResidualNet:
+    """A Python :class:`ResidualNet` holding the weights and scaling of a loaded BiLSTM model file
+    (the same numbers as the file's scripted module, to the bit; tested)."""
+    arch = model.metadata["architecture"]
+    used = tuple(model.metadata.get("used_features", model.metadata["feature_names"]))
+    net = ResidualNet(
+        np.zeros(N_FEATURES),
+        np.ones(N_FEATURES),
+        model.window,
+        model.clip,
+        arch["lstm_hidden_per_direction"],
+        arch["lstm_layers"],
+        tuple(arch["head"][:-1]),
+        used,
+    )
+    missing = net.load_state_dict(model.module.state_dict(), strict=False).missing_keys
+    if set(missing) - {"feature_index"}:  # files from before feature selection hold no index (all used)
+        raise ValueError(f"{model.path}: weights missing from the file: {missing}")
+    return net.eval()
+
+
+class _Bfloat16Lstm(nn.Module):
+    """An LSTM run in bfloat16 (oneDNN's AMX kernels where the CPU has them), float32 in and out."""
+
+    def __init__(self, lstm: nn.LSTM):
+        super().__init__()
+        self.lstm = lstm.to(torch.bfloat16)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        h, state = self.lstm(x.to(torch.bfloat16))
+        return h.float(), state
+
+
+def bfloat16_lstm(model: ResidualModel) -> ResidualModel:
+    """``model`` with its LSTM layers in bfloat16 (the scaling, attention and head stay float32).
+
+    A backend choice for offline runs on CPUs with bfloat16 matrix units (AMX): on the 2-core
+    build machine the BiLSTM then runs about 1.6x faster, and its corrections move by at most
+    about 4e-5 (0.004 SOC percentage points; ``dosoc bench`` measures the RMSE change). The
+    nodes and ``Pipeline.run`` keep float32 unless given this model.
+    """
+    net = eager_bilstm(model)
+    net.lstm = _Bfloat16Lstm(net.lstm)
+    metadata = {**model.metadata, "lstm_precision": "bfloat16"}
+    return ResidualModel(net, metadata, model.path, model.threads, model.run_threads)
+
+
 def corrector_for(
     module: torch.jit.ScriptModule | nn.Module, metadata: dict, path: Path | None = None, threads: int = 1
 ) -> CheckedCorrector:

@@ -101,8 +101,9 @@ def map_threads(call: Callable[[T], R], items: Sequence[T], threads: int) -> lis
     """``call`` on every item, in order, on ``threads`` worker threads of one torch thread each.
 
     torch releases the GIL inside its kernels, so independent chunks of work fill the cores
-    without a second process. One torch thread per worker avoids oversubscription; each
-    chunk's result does not depend on the thread count (tests pin it).
+    without a second process. One torch thread per worker avoids oversubscription. A chunk's
+    result is the same on any worker; whether the chunks depend on the thread count is the
+    caller's choice.
     """
     if threads <= 1 or len(items) <= 1:
         return [call(item) for item in items]

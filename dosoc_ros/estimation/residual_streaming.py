@@ -37,8 +37,6 @@ GRU = "gru"
 LSTM = "lstm"
 #: The recurrent cells a streaming network may use.
 CELLS = (GRU, LSTM)
-#: Sequences per forward pass of an offline run (chunks share the cores; results do not change).
-RUN_CHUNK_SEQUENCES = 8
 
 
 class StreamingNet(nn.Module):
@@ -244,11 +242,14 @@ class StreamingResidualModel(CheckedCorrector):
         """Corrections ``(n_seq, n_steps)`` of whole records from their start; zero before the
         ``window``-th sample of each record and outside ``mask``."""
         features32 = np.ascontiguousarray(features, dtype=np.float32)
-        starts = list(range(0, len(features32), RUN_CHUNK_SEQUENCES))
+        # One chunk of records per worker: each time step costs a fixed overhead per call, so
+        # fewer, larger calls are faster (measured: 5.5 us/sample for 30 records in one call,
+        # 8.5 in chunks of 8). The chunks, so the worker count, change a record's result only by
+        # float32 rounding (at most 1e-9 measured; tested to 1e-8).
+        chunk = max(1, -(-len(features32) // self.workers()))
+        starts = list(range(0, len(features32), chunk))
         self.set_threads()
-        parts = map_threads(
-            lambda s: self._forward(features32[s : s + RUN_CHUNK_SEQUENCES]), starts, self.workers()
-        )
+        parts = map_threads(lambda s: self._forward(features32[s : s + chunk]), starts, self.workers())
         raw = np.concatenate(parts) if parts else np.zeros(mask.shape)
         due = mask & (np.arange(mask.shape[1]) >= self.window - 1)[None, :]
         correction = np.zeros(mask.shape)

@@ -89,7 +89,9 @@ def plan(net: StreamingNet, train: WindowSet, val: WindowSet, settings: Residual
     n_batch = min(settings.batch_size, len(seqs))
     probe = copy.deepcopy(net).train()
     optimiser = torch.optim.Adam(probe.parameters(), lr=settings.learning_rate)
-    x, y, due = train.records(seqs[:n_batch])
+    # A random batch, like the epochs' (each is cut to its longest record, so the first records
+    # of a set of short and long ones would underestimate).
+    x, y, due = train.records(np.random.default_rng(settings.seed).permutation(seqs)[:n_batch])
     times = []
     for _ in range(2):
         start = time.perf_counter()

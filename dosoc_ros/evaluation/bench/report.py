@@ -16,11 +16,22 @@ ROWS = (
     ("EKF step, 1 cell", ("ekf_step_us_per_cell_sample", "1"), "us/cell-sample"),
     ("EKF step, 64 cells", ("ekf_step_us_per_cell_sample", "64"), "us/cell-sample"),
     ("EKF step, 1024 cells", ("ekf_step_us_per_cell_sample", "1024"), "us/cell-sample"),
-    ("residual, 1 cell", ("residual_ms_per_step", "1"), "ms/step"),
-    ("residual, 64 cells", ("residual_ms_per_step", "64"), "ms/step"),
-    ("residual, 1024 cells", ("residual_ms_per_step", "1024"), "ms/step"),
-    ("residual, 1024 cells, all cores", ("residual_ms_per_step_all_cores", "1024"), "ms/step"),
-    ("offline DO-EKFRes (Pipeline.run)", ("offline_pipeline_us_per_sample",), "us/sample"),
+    ("residual (BiLSTM), 1 cell", ("residual_ms_per_step", "1"), "ms/step"),
+    ("residual (BiLSTM), 64 cells", ("residual_ms_per_step", "64"), "ms/step"),
+    ("residual (BiLSTM), 1024 cells", ("residual_ms_per_step", "1024"), "ms/step"),
+    ("residual (BiLSTM), 1024 cells, all cores", ("residual_ms_per_step_all_cores", "1024"), "ms/step"),
+    ("streaming residual, 1 cell", ("streaming_residual_ms_per_step", "1"), "ms/step"),
+    ("streaming residual, 64 cells", ("streaming_residual_ms_per_step", "64"), "ms/step"),
+    ("streaming residual, 1024 cells", ("streaming_residual_ms_per_step", "1024"), "ms/step"),
+    (
+        "offline DO-EKFRes, BiLSTM (Pipeline.run, every core)",
+        ("offline_pipeline_us_per_sample",),
+        "us/sample",
+    ),
+    ("offline DO-EKFRes, BiLSTM, one thread", ("offline_pipeline_one_thread_us_per_sample",), "us/sample"),
+    ("offline DO-EKFRes, BiLSTM, LSTM in bfloat16", ("offline_pipeline_bf16_us_per_sample",), "us/sample"),
+    ("offline DO-EKFRes, BiLSTM int8", ("offline_pipeline_int8_us_per_sample",), "us/sample"),
+    ("offline DO-EKFRes, streaming residual", ("offline_pipeline_streaming_us_per_sample",), "us/sample"),
     ("train qr", ("train_qr_s",), "s"),
 )
 
@@ -165,12 +176,41 @@ def machine_line(m: dict) -> str:
     )
 
 
+#: Residual networks of the accuracy table: key in ``synthetic_rmse_pct``, label.
+ACCURACY_ROWS = (
+    ("bilstm", "BiLSTM (paper), float32"),
+    ("bilstm_bf16", "BiLSTM (paper), LSTM in bfloat16"),
+    ("bilstm_int8", "BiLSTM (paper), int8 dynamic quantization"),
+    ("streaming", "streaming residual"),
+)
+
+
+def accuracy_table(figures: dict, details: dict) -> list[str]:
+    """The offline runs' SOC RMSE per residual network, and its difference to the BiLSTM's."""
+    rmse = figures.get("synthetic_rmse_pct")
+    if not rmse:
+        return []
+    n = details.get("offline_pipeline", {}).get("scenarios", "?")
+    lines = [
+        f"Accuracy of the offline runs above: mean per-scenario SOC RMSE on {n} synthetic final-validation "
+        "scenarios (all 30: the synthetic benchmark's DO-EKFRes figure).",
+        "",
+        "| residual network | RMSE (%) | minus BiLSTM (pp) |",
+        "| --- | --- | --- |",
+    ]
+    for key, label in ACCURACY_ROWS:
+        if key in rmse:
+            lines.append(f"| {label} | {rmse[key]:.4f} | {rmse[key] - rmse['bilstm']:+.4f} |")
+    return [*lines, ""]
+
+
 def markdown(result: dict) -> str:
-    """The whole report: figures, ROS, targets, the paper."""
+    """The whole report: figures, accuracy, ROS, targets, the paper."""
     title = "# dosoc bench" + (
         " (quick run: sizes cut for CI, figures not meaningful)" if result["quick"] else ""
     )
     lines = [title, "", machine_line(result["machine"]), "", *figures_table(result["figures"]), ""]
+    lines += accuracy_table(result["figures"], result.get("details", {}))
     lines += ros_table(result["figures"].get("ros", {"error": "absent"}))
     lines += ["", "## Targets", "", *targets_table(result["targets"])]
     lines += ["", "## The paper", "", *paper_table(result["paper"])]

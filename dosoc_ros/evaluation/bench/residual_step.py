@@ -1,9 +1,10 @@
-"""Residual inference cost: milliseconds per time step, one batched forward pass for all cells.
+"""Residual inference cost: milliseconds per time step, one batched call for all cells.
 
-The model is the shipped TorchScript file when there is one, else a freshly initialised
-network of the paper's architecture (2x32 BiLSTM, attention, Dense 128/64/1), saved and
-loaded back as TorchScript so the timed code is the file path the nodes take. Inputs are
-real DO-EKF feature windows of the synthetic scenarios.
+The paper's BiLSTM: one forward pass over every cell's 100-sample window. A streaming
+network (``train residual --arch gru``): one step of every cell, its state carried. Each
+model is the shipped TorchScript file when there is one, else a freshly initialised network of
+the same architecture, saved and loaded back as TorchScript so the timed code is the file path
+the nodes take. Inputs are real DO-EKF features of the synthetic scenarios.
 """
 
 from __future__ import annotations
@@ -22,21 +23,23 @@ from dosoc_ros.paths import display_path
 CELL_COUNTS = (1, 64, 1024)
 
 
-def residual_model(shipped: Path, workdir: Path, features: np.ndarray) -> tuple[ResidualCorrector, str]:
-    """The shipped model at ``shipped`` if it exists, else a fresh one written under ``workdir``."""
+def residual_model(
+    shipped: Path, workdir: Path, features: np.ndarray, arch: str = "bilstm"
+) -> tuple[ResidualCorrector, str]:
+    """The shipped model at ``shipped`` if it exists, else a fresh one of ``arch`` under ``workdir``."""
     from dosoc_ros.estimation.residual import load_residual, save_residual
     from dosoc_ros.training.residual_settings import ResidualSettings
     from dosoc_ros.training.train_residual import new_network, torch_settings
 
     if shipped.is_file():
         return load_residual(shipped), display_path(shipped)
-    settings = ResidualSettings()
+    settings = ResidualSettings.for_arch(arch)
     with torch_settings(settings.threads, settings.seed):
         net = new_network(features, settings)
-    path = save_residual(workdir / "residual_untrained.pt", net, {"note": "untrained, for dosoc bench"})
-    return load_residual(
-        path
-    ), f"untrained network of the paper's architecture ({display_path(shipped)} absent)"
+    path = save_residual(
+        workdir / f"residual_untrained_{arch}.pt", net, {"note": "untrained, for dosoc bench"}
+    )
+    return load_residual(path), f"untrained {arch} network ({display_path(shipped)} absent)"
 
 
 def feature_windows(pipeline: Pipeline, records: list[Record], window: int, n_windows: int) -> np.ndarray:
@@ -62,6 +65,23 @@ def measure(
         batch = np.ascontiguousarray(windows[:n_cells])
         ms_per_step(model, batch)
         out[str(n_cells)] = [ms_per_step(model, batch) for _ in range(repeats)]
+    return out
+
+
+def measure_streaming(
+    model, rows: np.ndarray, repeats: int, cell_counts=CELL_COUNTS
+) -> dict[str, list[float]]:
+    """Per cell count, ``repeats`` ms-per-step figures of a streaming model on feature rows ``(n, 14)``:
+    successive steps of that many cells, each from the state the previous one left (one warm-up)."""
+    out = {}
+    for n_cells in cell_counts:
+        features = np.ascontiguousarray(rows[:n_cells])
+        _, state = model.step(features, model.initial_state(n_cells))
+        times = []
+        for _ in range(repeats):
+            (_, state), seconds = timed(lambda: model.step(features, state))  # noqa: B023 (called at once)
+            times.append(1e3 * seconds)
+        out[str(n_cells)] = times
     return out
 
 

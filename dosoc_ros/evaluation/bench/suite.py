@@ -7,6 +7,7 @@ checks that every figure is produced, not its value.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import sys
@@ -22,6 +23,7 @@ from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.features import N_FEATURES
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
+from dosoc_ros.estimation.residual import RUN_CHUNK_WINDOWS, bfloat16_lstm
 from dosoc_ros.evaluation.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
 from dosoc_ros.evaluation.timing import summary
 from dosoc_ros.paths import params_dir
@@ -107,21 +109,32 @@ def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
 
         say("residual inference")
         model, source = _residual(pipeline, split, workdir / "model", folder)
-        windows = residual_step.feature_windows(pipeline, split.final_val, model.window, 1024)
-        raw = residual_step.measure(model, windows, settings.repeats, cell_counts=(1, 64))
-        raw |= residual_step.measure(model, windows, settings.big_repeats, cell_counts=(1024,))
-        figures["residual_ms_per_step"] = {n: summary(v) for n, v in raw.items()}
-        all_cores = _with_threads(model, residual_step.all_cores_threads())
-        raw = residual_step.measure(all_cores, windows, settings.big_repeats, cell_counts=(1024,))
-        figures["residual_ms_per_step_all_cores"] = {n: summary(v) for n, v in raw.items()}
-        details["residual"] = {"model": source, "torch_threads": model.threads}
+        figures |= _residual_figures(pipeline, split, model, settings)
+        streaming, streaming_source = _residual(pipeline, split, workdir / "model", folder, "gru")
+        rows = residual_step.feature_windows(pipeline, split.final_val, 1, 1024)[:, 0]
+        raw = residual_step.measure_streaming(streaming, rows, settings.repeats)
+        figures["streaming_residual_ms_per_step"] = {n: summary(v) for n, v in raw.items()}
+        details["residual"] = {
+            "model": source,
+            "torch_threads": model.threads,
+            "streaming_model": streaming_source,
+            "streaming_arch": streaming.arch,
+            "mkldnn_lstm": _mkldnn(),
+        }
 
         say("offline DO-EKFRes pipeline")
-        full = Pipeline(pipeline.profile, pipeline.config, model)
         records = split.final_val[: settings.offline_scenarios]
-        values, what = offline_pipeline.measure(full, records, settings.offline_repeats)
-        figures["offline_pipeline_us_per_sample"] = summary(values)
-        details["offline_pipeline"] = {**what, "model": source, "torch_threads": model.threads}
+        offline, what = _offline_figures(
+            pipeline, records, model, streaming, folder, settings.offline_repeats
+        )
+        figures |= offline
+        details["offline_pipeline"] = {
+            **what,
+            "model": source,
+            "streaming_model": streaming_source,
+            "run_threads": model.workers(),
+            "chunk_windows": RUN_CHUNK_WINDOWS,
+        }
 
         say("train qr" + (f" ({settings.qr_epochs} epochs)" if settings.qr_epochs else " (paper's settings)"))
         values, what = train_qr.measure(
@@ -141,12 +154,76 @@ def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
         return {"machine": machine(model.threads), "figures": figures, "details": details}
 
 
-def _residual(pipeline: Pipeline, split: synthetic.SyntheticSplit, workdir: Path, folder: Path):
-    """The shipped residual model, or a fresh one scaled on DO-EKF features of training scenarios."""
+#: Shipped model files of the synthetic folder, by architecture.
+MODEL_FILES = {"bilstm": "residual.pt", "gru": "residual_gru.pt"}
+
+
+def _residual(
+    pipeline: Pipeline, split: synthetic.SyntheticSplit, workdir: Path, folder: Path, arch: str = "bilstm"
+):
+    """The shipped model of ``arch``, or a fresh one scaled on DO-EKF features of training scenarios."""
     workdir.mkdir(parents=True, exist_ok=True)
     batch = SequenceBatch.from_records(split.train[:8])
     features = Pipeline(pipeline.profile, pipeline.config).run(batch).features
-    return residual_step.residual_model(folder / "residual.pt", workdir, features.reshape(-1, N_FEATURES))
+    shipped = folder / MODEL_FILES[arch]
+    return residual_step.residual_model(shipped, workdir, features.reshape(-1, N_FEATURES), arch)
+
+
+def _residual_figures(
+    pipeline: Pipeline, split: synthetic.SyntheticSplit, model, settings: BenchSettings
+) -> dict:
+    """The BiLSTM's forward pass per time step for 1, 64 and 1024 cells, and 1024 on every core."""
+    windows = residual_step.feature_windows(pipeline, split.final_val, model.window, 1024)
+    raw = residual_step.measure(model, windows, settings.repeats, cell_counts=(1, 64))
+    raw |= residual_step.measure(model, windows, settings.big_repeats, cell_counts=(1024,))
+    all_cores = _with_threads(model, residual_step.all_cores_threads())
+    raw_all = residual_step.measure(all_cores, windows, settings.big_repeats, cell_counts=(1024,))
+    return {
+        "residual_ms_per_step": {n: summary(v) for n, v in raw.items()},
+        "residual_ms_per_step_all_cores": {n: summary(v) for n, v in raw_all.items()},
+    }
+
+
+def _offline_figures(
+    pipeline: Pipeline, records: list, model, streaming, folder: Path, repeats: int
+) -> tuple[dict, dict]:
+    """Offline DO-EKFRes per sample with the BiLSTM (every core; one worker thread; its LSTM in
+    bfloat16; int8) and the streaming network, and the synthetic RMSE of each."""
+    from dosoc_ros.evaluation.residual_int8 import int8_model
+
+    variants = {
+        "bilstm": model,
+        "bilstm_one_thread": dataclasses.replace(model, run_threads=1),
+        "bilstm_bf16": bfloat16_lstm(model),
+        "bilstm_int8": int8_model(Path(model.path)),
+        "streaming": streaming,
+    }
+    keys = {
+        "bilstm": "offline_pipeline_us_per_sample",
+        "bilstm_one_thread": "offline_pipeline_one_thread_us_per_sample",
+        "bilstm_bf16": "offline_pipeline_bf16_us_per_sample",
+        "bilstm_int8": "offline_pipeline_int8_us_per_sample",
+        "streaming": "offline_pipeline_streaming_us_per_sample",
+    }
+    figures, rmse, what = {}, {}, {}
+    for name, residual in variants.items():
+        values, what = offline_pipeline.measure(
+            Pipeline(pipeline.profile, pipeline.config, residual), records, repeats
+        )
+        figures[keys[name]] = summary(values)
+        rmse[name] = what.pop("rmse_pct")
+    rmse["streaming_minus_bilstm_pp"] = rmse["streaming"] - rmse["bilstm"]
+    rmse["bf16_minus_bilstm_pp"] = rmse["bilstm_bf16"] - rmse["bilstm"]
+    rmse["int8_minus_bilstm_pp"] = rmse["bilstm_int8"] - rmse["bilstm"]
+    figures["synthetic_rmse_pct"] = rmse
+    return figures, what
+
+
+def _mkldnn() -> bool:
+    """Whether torch's LSTM runs on oneDNN here (the fastest CPU backend measured for the BiLSTM)."""
+    import torch
+
+    return bool(torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled)
 
 
 def _with_threads(model, threads: int):

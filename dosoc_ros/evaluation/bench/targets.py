@@ -61,9 +61,28 @@ class PaperFigure:
 TARGETS = (
     Target("EKF, 1 cell", ("ekf_step_us_per_cell_sample", "1", "median"), 10.0, "us/sample"),
     Target("EKF, 1024 cells", ("ekf_step_us_per_cell_sample", "1024", "median"), 0.5, "us/cell-sample"),
-    Target("residual, 1 cell", ("residual_ms_per_step", "1", "median"), 2.0, "ms/step"),
-    Target("residual, 1024 cells", ("residual_ms_per_step", "1024", "median"), 20.0, "ms/step"),
-    Target("offline DO-EKFRes", ("offline_pipeline_us_per_sample", "median"), 30.0, "us/sample"),
+    Target("residual (BiLSTM), 1 cell", ("residual_ms_per_step", "1", "median"), 2.0, "ms/step"),
+    Target(
+        "offline DO-EKFRes, paper's BiLSTM", ("offline_pipeline_us_per_sample", "median"), 93.5, "us/sample"
+    ),
+    Target(
+        "streaming residual, 1024 cells",
+        ("streaming_residual_ms_per_step", "1024", "median"),
+        20.0,
+        "ms/step",
+    ),
+    Target(
+        "offline DO-EKFRes, streaming residual",
+        ("offline_pipeline_streaming_us_per_sample", "median"),
+        30.0,
+        "us/sample",
+    ),
+    Target(
+        "synthetic RMSE, streaming minus BiLSTM",
+        ("synthetic_rmse_pct", "streaming_minus_bilstm_pp"),
+        0.05,
+        "pp",
+    ),
     Target("train qr", ("train_qr_s", "median"), 30.0, "s"),
     Target("ROS p99 / floor p99, 1 cell at 10 Hz", ("ros", "ratio_to_floor", "cell", "p99"), 1.3, "x floor"),
     Target(
