@@ -74,7 +74,7 @@ panasonic() {
     --by-temperature drive --name panasonic-18650pf -o params/panasonic_18650pf/cell.yaml
   "${DOSOC[@]}" train qr --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" \
     --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 \
-    --load-noise 1.0 -o params/panasonic_18650pf/qr.yaml
+    --load-noise 1.0 --innovation-noise-gain auto -o params/panasonic_18650pf/qr.yaml
   # soc_std calibrated on every fit-set record: NN alone is gentler than the held-out cycles.
   "${DOSOC[@]}" train calibrate --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --include-train \
     --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml \

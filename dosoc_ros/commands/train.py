@@ -35,6 +35,7 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.datasets import TrainingData
+from dosoc_ros.training.innovation_noise import GAINS, select_innovation_noise_gain
 from dosoc_ros.training.mid_starts import mid_start_records
 from dosoc_ros.training.optimise_qr import (
     GRAD_METHODS,
@@ -104,6 +105,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "filter's gain so a biased model cannot drag the SOC (default 0: the paper's EKF); written to "
         "the Q/R file",
     )
+    qr.add_argument(
+        "--innovation-noise-gain",
+        type=gain_or_auto,
+        default=0.0,
+        metavar="A|auto",
+        help="measurement variance at least A times the innovation's running mean square, so a model that "
+        "misses the voltage is trusted less (default 0: the paper's constant r); auto: the best of "
+        f"{', '.join(f'{g:g}' for g in GAINS)} on the validation records",
+    )
     qr.add_argument("-o", "--output", required=True, help="Q/R YAML to write")
     qr.add_argument("--quiet", action="store_true")
     qr.set_defaults(func=run_qr)
@@ -123,6 +133,19 @@ def with_mid_starts(data: TrainingData, copies: int, seed: int) -> TrainingData:
         file=sys.stderr,
     )
     return dataclasses.replace(data, train=data.train + train, val=data.val + val)
+
+
+AUTO = "auto"
+
+
+def gain_or_auto(text: str) -> float | str:
+    """A non-negative innovation noise gain, or ``auto``."""
+    return AUTO if text == AUTO else non_negative_float(text)
+
+
+def innovation_line(scores: dict[float, float]) -> str:
+    """Validation RMSE per innovation noise gain."""
+    return "validation RMSE " + ", ".join(f"{g:g}: {100 * v:.4f} %" for g, v in scores.items())
 
 
 def gain_line(result: QrResult) -> str:
@@ -178,9 +201,16 @@ def run_qr(args: argparse.Namespace) -> int:
         init=args.init,
         progress=progress,
     )
-    fitted, calibration = calibrated(
-        profile, dataclasses.replace(config, noise=NoiseModel(result.theta)), data.val
-    )
+    fitted = dataclasses.replace(config, noise=NoiseModel(result.theta))
+    gain_note = {}
+    if args.innovation_noise_gain == AUTO:
+        gain, scores = select_innovation_noise_gain(profile, fitted, data.val)
+        fitted = dataclasses.replace(fitted, innovation_noise_gain=gain)
+        gain_note = {"innovation_noise_gain_validation_rmse": {f"{g:g}": v for g, v in scores.items()}}
+        print(f"dosoc train qr: innovation noise gain {gain:g} ({innovation_line(scores)})")
+    else:
+        fitted = dataclasses.replace(fitted, innovation_noise_gain=args.innovation_noise_gain)
+    fitted, calibration = calibrated(profile, fitted, data.val)
     mid = {"mid_starts": args.mid_starts, "mid_start_seed": args.mid_start_seed} if args.mid_starts else {}
     fitted.save(
         args.output,
@@ -198,6 +228,7 @@ def run_qr(args: argparse.Namespace) -> int:
             "best_epoch": result.best_epoch,
             "epochs_run": result.epochs,
             "seconds": round(result.seconds, 2),
+            **gain_note,
             "soc_std_calibration_fit": calibration.to_dict(),
             **provenance(),
         },

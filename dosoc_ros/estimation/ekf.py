@@ -66,6 +66,7 @@ class BatchEkf:
         load_noise_rel: float = 0.0,
         std_calibration: StdCalibration | None = None,
         voltage_error_v: float = 0.0,
+        innovation_noise_gain: float = 0.0,
     ) -> None:
         lo, hi = soc_bounds
         if not 0.0 <= lo < hi <= 1.0:
@@ -81,6 +82,7 @@ class BatchEkf:
         self.load_noise_rel = float(load_noise_rel)
         self.std_calibration = std_calibration or StdCalibration()
         self.voltage_error_v = float(voltage_error_v)
+        self.innovation_noise_gain = float(innovation_noise_gain)
         self._bias_var = self.voltage_error_v**2
         self._identity_std = self.std_calibration.is_identity
         self._raw_std = self._identity_std and self._bias_var == 0.0
@@ -115,6 +117,7 @@ class BatchEkf:
             config.load_noise_rel,
             config.std_calibration,
             config.voltage_error_v,
+            config.innovation_noise_gain,
         )
 
     def reset(
@@ -306,6 +309,8 @@ class BatchEkf:
             self.profile.t_ref_c,
         )
         innov = voltage_v - v_pred
+        if self.innovation_noise_gain > 0.0:
+            r = xp.maximum(r, self.innovation_noise_gain * s.innov_ms_v2)
         k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
         soc_u = clip(soc_p + k0 * innov, lo, hi, xp)
         vrc_u = vrc_p + k1 * innov
@@ -418,6 +423,7 @@ def iterate_ekf(
             ekf.load_noise_rel,
             ekf.std_calibration,
             ekf.voltage_error_v,
+            ekf.innovation_noise_gain,
         )
     return estimator.iterate(ekf, batch, soc0)
 

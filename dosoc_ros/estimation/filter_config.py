@@ -44,6 +44,12 @@ class FilterConfig:
     <dosoc_ros.estimation.ekf.BatchEkf._gain>`), so many samples of a biased voltage cannot
     pull the SOC further than the model fits (0: the paper's EKF).
 
+    ``innovation_noise_gain`` (``a``) lets the innovation statistics raise the measurement
+    variance, never lower it: ``r_k = max(r, a <innov^2>)`` with ``<innov^2>`` the innovation's
+    running mean square. Where the model misses the measured voltage by more than ``r`` allows
+    (a cold cell, a load it was not fitted on), the filter trusts the voltage less and counts
+    more (0: the paper's constant ``r``).
+
     ``std_calibration`` makes the published ``soc_std`` from the filter's state
     (:mod:`~dosoc_ros.estimation.std_calibration`); it changes no estimate.
     """
@@ -55,6 +61,7 @@ class FilterConfig:
     p0_unrested_soc: float = DEFAULT_P0_UNRESTED_SOC
     load_noise_rel: float = 0.0
     voltage_error_v: float = 0.0
+    innovation_noise_gain: float = 0.0
     std_calibration: StdCalibration = field(default_factory=StdCalibration)
 
     def __post_init__(self) -> None:
@@ -64,6 +71,8 @@ class FilterConfig:
             raise ValueError(f"load_noise_rel must be in [0, 100], got {self.load_noise_rel}")
         if not 0.0 <= self.voltage_error_v <= 1.0:
             raise ValueError(f"voltage_error_v must be in [0, 1] V, got {self.voltage_error_v}")
+        if not 0.0 <= self.innovation_noise_gain <= 1e6:
+            raise ValueError(f"innovation_noise_gain must be in [0, 1e6], got {self.innovation_noise_gain}")
 
     @classmethod
     def load(cls, path: str | Path) -> FilterConfig:
@@ -79,6 +88,7 @@ class FilterConfig:
             p0_unrested = float(data.get("p0_unrested_soc", DEFAULT_P0_UNRESTED_SOC))
             load_noise = float(data.get("load_noise_rel", 0.0))
             voltage_error = float(data.get("voltage_error_v", 0.0))
+            innovation_gain = float(data.get("innovation_noise_gain", 0.0))
             calibration = StdCalibration.from_dict(data.get("soc_std_calibration"), f"Q/R file {path}")
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
@@ -93,7 +103,17 @@ class FilterConfig:
         if noise.theta.ndim != 1:
             raise FileFormatError(f"Q/R file {path}: theta must be a flat list of 3 or 6 numbers")
         try:
-            return cls(noise, bounds, p0, p0_known, p0_unrested, load_noise, voltage_error, calibration)
+            return cls(
+                noise,
+                bounds,
+                p0,
+                p0_known,
+                p0_unrested,
+                load_noise,
+                voltage_error,
+                innovation_gain,
+                calibration,
+            )
         except ValueError as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
 
@@ -112,6 +132,7 @@ class FilterConfig:
             "p0_unrested_soc": self.p0_unrested_soc,
             "load_noise_rel": self.load_noise_rel,
             "voltage_error_v": self.voltage_error_v,
+            "innovation_noise_gain": self.innovation_noise_gain,
             "soc_std_calibration": self.std_calibration.to_dict(),
         }
 

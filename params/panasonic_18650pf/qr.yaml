@@ -11,7 +11,8 @@ p0_known_soc: 1.0e-06
 p0_unrested_soc: 0.04
 load_noise_rel: 1.0
 voltage_error_v: 0.0
-soc_std_calibration: {white_scale: 0.0625, voltage_error_v: 0.005, innovation_weight: 0.5, capacity_error_rel: 0.01,
+innovation_noise_gain: 64.0
+soc_std_calibration: {white_scale: 0.015625, voltage_error_v: 0.005, innovation_weight: 0.5, capacity_error_rel: 0.005,
   innovation_window_s: 300.0}
 fitted_on:
   dataset: csv
@@ -30,19 +31,14 @@ training_rmse: 0.028050140721511223
 theta0_validation_rmse: 0.03641161393977696
 best_epoch: 3
 epochs_run: 28
-seconds: 219.38
-dosoc_ros_version: 0.1.0
-git_revision: a5361722ef4c83be63a025807f7772970578d2f5+dirty
-created_utc: '2026-12-16T07:13:34+00:00'
-command: dosoc train qr --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
-  out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
-  --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 --load-noise
-  1.0 -o params/panasonic_18650pf/qr.yaml
+seconds: 325.29
+innovation_noise_gain_validation_rmse: {'0': 0.01302514890571895, '4': 0.012414657562043348, '16': 0.010683600145060968,
+  '64': 0.010238137762046134, '256': 0.01198086310302465}
 soc_std_calibration_fit:
   n_records: 50
   target_coverage_2sigma: 0.95
-  before: {coverage_2sigma: 0.7402004284362121, nees: 22.353924242445633, mean_soc_std: 0.007766933611285809}
-  after: {coverage_2sigma: 0.9303123458179549, nees: 4.752332057093212, mean_soc_std: 0.015156291779182348}
+  before: {coverage_2sigma: 0.7975211129088212, nees: 8.85135440743143, mean_soc_std: 0.008352557316962706}
+  after: {coverage_2sigma: 0.9307784135193131, nees: 10.521054666917303, mean_soc_std: 0.014423929805026577}
   records:
     dataset: csv
     train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
@@ -51,9 +47,16 @@ soc_std_calibration_fit:
   mid_starts: 1
   include_train: true
   dosoc_ros_version: 0.1.0
-  git_revision: 94e27a7a787652865baf26e4b605f6becde5946d+dirty
-  created_utc: '2026-12-16T08:54:25+00:00'
+  git_revision: 3e646585509d1fafc6ce83082617f7e0368416b0+dirty
+  created_utc: '2026-12-16T09:21:23+00:00'
   command: dosoc train calibrate --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
     out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
     --include-train --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml
     -o params/panasonic_18650pf/qr.yaml
+dosoc_ros_version: 0.1.0
+git_revision: 3e646585509d1fafc6ce83082617f7e0368416b0+dirty
+created_utc: '2026-12-16T09:21:12+00:00'
+command: dosoc train qr --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
+  out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
+  --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 --load-noise
+  1.0 --innovation-noise-gain auto -o params/panasonic_18650pf/qr.yaml
