@@ -89,6 +89,8 @@ class BatchEkf:
         self._state: EkfState | None = None
         #: One cell's state as Python floats while it runs the float path (see :attr:`state`).
         self._floats: EkfState | None = None
+        self._noise_key: tuple[float, int] | None = None
+        self._noise_one: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def state(self) -> EkfState | None:
@@ -232,7 +234,7 @@ class BatchEkf:
         if self._floats is None:
             self._floats = EkfState(*(getattr(self._state, f).item() for f in STATE_FIELDS))
         params = self.profile.effective(temp, health, SCALARS)
-        q_soc, q_vrc, r = self.noise.covariances_one(health)
+        q_soc, q_vrc, r = self._covariances_one(health)
         if self.load_noise_rel > 0.0:
             r = r + self._load_variance(params, current_a.item())
         self._floats, out = self._update(
@@ -255,6 +257,13 @@ class BatchEkf:
             np.array([out.innovation_v]),
             np.array([out.innovation_var_v2]),
         )
+
+    def _covariances_one(self, soh: float) -> tuple[float, float, float]:
+        """``Q`` and ``r`` at one cell's SOH, computed again only when the SOH changes (per record)."""
+        key = (soh, id(self.noise))
+        if key != self._noise_key:
+            self._noise_key, self._noise_one = key, self.noise.covariances_one(soh)
+        return self._noise_one
 
     def _load_variance(self, params: EffectiveParams, current_a):
         """The measurement variance a resistance error of ``load_noise_rel`` adds at ``current_a``."""
