@@ -25,6 +25,8 @@ NODES = {
     "residual_node": "dosoc_ros.ros.residual_node:main",
     "ekf_lifecycle_node": "dosoc_ros.ros.ekf_lifecycle_node:main",
     "residual_lifecycle_node": "dosoc_ros.ros.residual_lifecycle_node:main",
+    "estimator_node": "dosoc_ros.ros.estimator_node:main",
+    "estimator_lifecycle_node": "dosoc_ros.ros.estimator_lifecycle_node:main",
     "recorder_node": "dosoc_ros.ros.recorder_node:main",
     "bag_player_node": "dosoc_ros.ros.bag_player_node:main",
     "bringup": "dosoc_ros.ros.bringup:main",

@@ -4,6 +4,7 @@
     ros2 launch dosoc_ros pipeline.launch.py params_file:=/path/to/pack.params.yaml n_cells:=16 sim:=false
     ros2 launch dosoc_ros pipeline.launch.py sim:=false play:=true bag:=bags/nasa_B0018 record:=true
     ros2 launch dosoc_ros pipeline.launch.py managed:=true autostart:=false
+    ros2 launch dosoc_ros pipeline.launch.py one_process:=true
 
 Every node runs in ``namespace`` (its topics are relative, so the whole pipeline moves with
 it) and reads ``params_file``, whose sections are keyed ``/**/<node>`` so they reach the
@@ -18,11 +19,19 @@ namespace. ``record:=true`` adds ``recorder_node`` writing the default topics to
 ``residual_lifecycle_node``, same node names); with ``autostart`` (default on) the launch
 configures them and activates each once it is inactive, else they wait unconfigured for a
 lifecycle manager or ``ros2 lifecycle set``.
+
+``one_process:=true`` runs both estimators in one process instead (``estimator_node``, or
+``estimator_lifecycle_node`` with ``managed``): same node names, parameters and topics, the
+EKF output handed to the residual stage in memory. Its action has no ``name`` (that would
+rename both nodes of the process). launch_ros's ``LifecycleNode`` action drives one node per
+process, so with ``one_process`` and ``managed`` the two lifecycle nodes wait unconfigured
+whatever ``autostart`` says: configure and activate them with ``ros2 lifecycle set`` or a
+lifecycle manager.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
-from launch.conditions import IfCondition, UnlessCondition
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
+from launch.conditions import IfCondition
 from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import LifecycleNode, Node
@@ -48,6 +57,11 @@ def arguments() -> list[DeclareLaunchArgument]:
         DeclareLaunchArgument("n_cells", default_value="1", description="cells of the pack (EKF, simulator)"),
         DeclareLaunchArgument("managed", default_value="false", description="estimators as lifecycle nodes"),
         DeclareLaunchArgument(
+            "one_process",
+            default_value="false",
+            description="EKF and residual node in one process (estimator_node; lowest latency)",
+        ),
+        DeclareLaunchArgument(
             "autostart", default_value="true", description="managed: configure and activate at launch"
         ),
         DeclareLaunchArgument("sim", default_value="true", description="start cell_sim_node as the source"),
@@ -61,10 +75,25 @@ def arguments() -> list[DeclareLaunchArgument]:
     ]
 
 
+def flags(*want: tuple[LaunchConfiguration, bool]) -> IfCondition:
+    """True when each boolean launch argument has the value paired with it."""
+    parts: list = []
+    for argument, value in want:
+        parts += [" and " if parts else "", "('", argument, f"'.lower() in ('true', '1')) == {value}"]
+    return IfCondition(PythonExpression(parts))
+
+
+def estimator_flags() -> tuple[LaunchConfiguration, LaunchConfiguration]:
+    """The ``managed`` and ``one_process`` arguments, which choose the estimators' executables."""
+    return LaunchConfiguration("managed"), LaunchConfiguration("one_process")
+
+
 def estimators(namespace, params_file, n_cells) -> list:
-    """The EKF and residual nodes, plain or (``managed``) lifecycle nodes with their autostart."""
-    plain = UnlessCondition(LaunchConfiguration("managed"))
-    managed = IfCondition(LaunchConfiguration("managed"))
+    """The EKF and residual nodes: two processes (plain, or ``managed`` lifecycle nodes with their
+    autostart) or, with ``one_process``, one."""
+    managed_arg, one_process_arg = estimator_flags()
+    plain = flags((managed_arg, False), (one_process_arg, False))
+    managed = flags((managed_arg, True), (one_process_arg, False))
     lifecycle = [
         LifecycleNode(
             package=PACKAGE,
@@ -106,16 +135,48 @@ def estimators(namespace, params_file, n_cells) -> list:
         ),
         *lifecycle,
         *(action for node in lifecycle for action in autostart(node)),
+        *one_process_estimator(namespace, params_file, n_cells),
+    ]
+
+
+def one_process_estimator(namespace, params_file, n_cells) -> list:
+    """``estimator_node`` (or, ``managed``, ``estimator_lifecycle_node``: left unconfigured).
+
+    No ``name``: it would rename both nodes of the process. The ``n_cells`` override then goes to
+    every node of the process (``/**``); only the EKF node declares it.
+    """
+    managed_arg, one_process_arg = estimator_flags()
+    managed = flags((managed_arg, True), (one_process_arg, True))
+    return [
+        Node(
+            package=PACKAGE,
+            executable="estimator_node",
+            namespace=namespace,
+            parameters=[params_file, {"n_cells": n_cells}],
+            output="screen",
+            condition=flags((managed_arg, False), (one_process_arg, True)),
+        ),
+        Node(
+            package=PACKAGE,
+            executable="estimator_lifecycle_node",
+            namespace=namespace,
+            parameters=[params_file, {"n_cells": n_cells}],
+            output="screen",
+            condition=managed,
+        ),
+        LogInfo(
+            msg="one_process with managed: /ekf_node and /residual_node wait unconfigured "
+            "(autostart drives one lifecycle node per process); use ros2 lifecycle set",
+            condition=managed,
+        ),
     ]
 
 
 def autostart(node: LifecycleNode) -> list:
     """Configure ``node`` at launch, and activate it when that configure succeeded (only with
-    ``managed`` and ``autostart``; a later deactivate is left alone)."""
-    condition = IfCondition(
-        PythonExpression(["'", LaunchConfiguration("managed"), "'.lower() in ('true', '1') and '",
-                          LaunchConfiguration("autostart"), "'.lower() in ('true', '1')"])
-    )  # fmt: skip
+    ``managed`` and ``autostart``, not ``one_process``; a later deactivate is left alone)."""
+    managed_arg, one_process_arg = estimator_flags()
+    condition = flags((managed_arg, True), (one_process_arg, False), (LaunchConfiguration("autostart"), True))
 
     def change(transition_id: int) -> EmitEvent:
         return EmitEvent(

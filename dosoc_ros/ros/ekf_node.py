@@ -15,6 +15,7 @@ and restored at start.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,14 @@ PARAMETERS = node_parameters.EKF_NODE
 class EkfWork:
     """What ekf_node does, in the four steps of :mod:`dosoc_ros.ros.managed`; mixed into a node
     (plain or lifecycle) that has declared :data:`PARAMETERS` as ``self.params``."""
+
+    #: Callbacks of the same process given every ``battery/ekf/output`` message in memory, before
+    #: it is published (:mod:`dosoc_ros.ros.estimator_node`: the residual stage).
+    output_sinks: tuple[Callable[[Float64MultiArray], None], ...] = ()
+
+    def add_output_sink(self, sink: Callable[[Float64MultiArray], None]) -> None:
+        """Hand every EKF output to ``sink`` too, by a direct call (no DDS hop); it is still published."""
+        self.output_sinks = (*self.output_sinks, sink)
 
     def configure_work(self, make_publisher) -> None:
         """Load and validate the files, build the filter, restore the state file, create the publishers."""
@@ -200,7 +209,10 @@ class EkfWork:
             self.stream.restart(~valid)
         capacity, design = self.stream.capacities()
         frame_id = self.params["frame_id"] or frame_id
-        self.output_pub.publish(ekf_outputs.output_msg(meas, step, capacity, design, self.stream.soc_bounds))
+        output = ekf_outputs.output_msg(meas, step, capacity, design, self.stream.soc_bounds)
+        for sink in self.output_sinks:  # first: the in-process residual stage waits on nothing else
+            sink(output)
+        self.output_pub.publish(output)
         self.state_pub.publish(ekf_outputs.pack_state_msg(meas, step, capacity, design, frame_id))
 
     def _reject_all(self, reason: str) -> None:

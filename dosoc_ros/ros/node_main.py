@@ -1,5 +1,9 @@
 """The ``main()`` of every node executable: start, spin, shut down, one exit-code convention.
 
+One executable may run several nodes (the one-process estimator): ``make_node`` then returns
+them all, and they share the one ``SingleThreadedExecutor``; they are destroyed in reverse
+order of the list.
+
 Exit 0 when the node ends by itself or on SIGINT or SIGTERM; exit 1 with one line on stderr
 naming the problem when the ROS arguments, a parameter or a file keep the node from
 starting. A SIGTERM shuts the context down from a signal handler, so the executor may meet
@@ -11,7 +15,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import NameValidationException, ParameterException
@@ -26,13 +30,14 @@ STARTUP_ERRORS = (ValueError, OSError, ParameterException, NameValidationExcepti
 
 def run_node(
     name: str,
-    make_node: Callable[[], Node],
+    make_node: Callable[[], Node | Sequence[Node]],
     args: list[str] | None = None,
     *,
     until: Callable[[Node], Future | None] | None = None,
     linger_s: float = 0.0,
 ) -> int:
-    """Run the node ``make_node()`` builds until a signal, or until ``until(node)`` completes.
+    """Run the node (or nodes) ``make_node()`` builds until a signal, or until ``until(node)``
+    completes (``node``: the first of them).
 
     ``linger_s``: after ``until`` completed, wait this long before the node goes, so that
     reliable writers hand their last samples over. Returns the exit code.
@@ -43,12 +48,14 @@ def run_node(
         return _refused(name, exc)
     context = rclpy.get_default_context()
     executor = SingleThreadedExecutor(context=context)
-    node = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = make_node()
-        executor.add_node(node)
-        done = until(node) if until is not None else None
+        made = make_node()
+        nodes = [made] if isinstance(made, Node) else list(made)
+        for node in nodes:
+            executor.add_node(node)
+        done = until(nodes[0]) if until is not None else None
         if done is None:
             executor.spin()
         else:
@@ -59,12 +66,12 @@ def run_node(
     except Exception as exc:
         if not context.ok():
             pass  # a signal shut the context down while the node started or spun
-        elif node is None and isinstance(exc, STARTUP_ERRORS):
+        elif not nodes and isinstance(exc, STARTUP_ERRORS):
             code = _refused(name, exc)
         else:
             raise
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()

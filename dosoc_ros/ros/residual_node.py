@@ -6,7 +6,9 @@ runs offline); all cells are corrected by one batched forward pass per sample. P
 ``battery/state`` (the pack's lowest corrected SOC) and ``battery/cell_soc`` (every cell),
 built in :mod:`dosoc_ros.ros.residual_outputs`. Until a window is full, or with a missing or
 invalid model, the DO-EKF SOC goes out unchanged and ``/diagnostics`` says why: the node
-never dies on a bad model or message.
+never dies on a bad model or message. In the one-process estimator
+(:mod:`dosoc_ros.ros.estimator_node`) the EKF node in the same process hands each output to
+:meth:`ResidualWork.take_ekf_output` instead of the subscription.
 """
 
 from __future__ import annotations
@@ -40,6 +42,11 @@ class ResidualWork:
     #: A lifecycle node refuses to configure with a model that does not load; the plain node
     #: publishes the DO-EKF SOC with an ERROR status instead.
     refuse_bad_model = False
+    #: ``False`` in the one-process estimator: no ``battery/ekf/output`` subscription, the EKF
+    #: node of the same process calls :meth:`take_ekf_output` with each output instead.
+    subscribe_ekf_output = True
+    #: Whether EKF outputs are taken now (between activate and deactivate).
+    accepting = False
 
     def configure_work(self, make_publisher) -> None:
         """Load and check the model, set up the health limits and counters, create the publishers."""
@@ -74,19 +81,26 @@ class ResidualWork:
         self.diag_pub = make_publisher(diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos())
 
     def activate_work(self) -> None:
-        """Subscribe to the EKF output and start the diagnostics timer."""
-        self.subscription = self.create_subscription(
-            Float64MultiArray, topics.EKF_OUTPUT, self.on_ekf_output, qos.stream_qos()
-        )
+        """Subscribe to the EKF output (unless it comes in process) and start the diagnostics timer."""
+        self.subscription = None
+        source = f"{self.resolve_topic_name(topics.EKF_OUTPUT)} (in process, from the EKF node)"
+        if self.subscribe_ekf_output:
+            self.subscription = self.create_subscription(
+                Float64MultiArray, topics.EKF_OUTPUT, self.on_ekf_output, qos.stream_qos()
+            )
+            source = self.subscription.topic_name
         self.diagnostics_timer = self.create_timer(
             self.params["diagnostics_period_s"], self.publish_diagnostics
         )
+        self.accepting = True
         status = f"model {self.model_path} (window {self.model.window})" if self.model else "no model"
-        self.get_logger().info(f"residual correction on {self.subscription.topic_name}: {status}")
+        self.get_logger().info(f"residual correction on {source}: {status}")
 
     def deactivate_work(self) -> None:
         """Stop the subscription and timer; the windows restart (samples will have been missed)."""
-        self.destroy_subscription(self.subscription)
+        self.accepting = False
+        if self.subscription is not None:
+            self.destroy_subscription(self.subscription)
         self.destroy_timer(self.diagnostics_timer)
         self.subscription = self.diagnostics_timer = None
         self.windows = None
@@ -104,6 +118,12 @@ class ResidualWork:
     @property
     def window_length(self) -> int:
         return int(self.model.window) if self.model is not None else 1
+
+    def take_ekf_output(self, msg: Float64MultiArray) -> None:
+        """An EKF output handed over in memory by the EKF node of the same process; dropped while
+        this node is not active (a lifecycle node between deactivate and activate)."""
+        if self.accepting:
+            self.on_ekf_output(msg)
 
     def on_ekf_output(self, msg: Float64MultiArray) -> None:
         """Correct one EKF output (all cells) and publish the estimate."""

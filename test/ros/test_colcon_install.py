@@ -19,6 +19,7 @@ EXECUTABLES = {
     "cell_sim_node": "simulating a cell",
     "ekf_node": "do_ekf on",
     "residual_node": "residual correction on",
+    "estimator_node": "do_ekf on",
 }
 
 
@@ -51,7 +52,8 @@ def test_package_prefix_holds_every_executable(workspace):
     )  # fmt: skip
     prefix = Path(out.stdout.strip().splitlines()[-1])
     assert prefix == workspace / "install" / "dosoc_ros"
-    for exe in [*EXECUTABLES, "ekf_lifecycle_node", "residual_lifecycle_node"]:
+    lifecycle = ["ekf_lifecycle_node", "residual_lifecycle_node", "estimator_lifecycle_node"]
+    for exe in [*EXECUTABLES, *lifecycle]:
         assert os.access(prefix / "lib" / "dosoc_ros" / exe, os.X_OK), exe
     assert (prefix / "share" / "dosoc_ros" / "params" / "ros" / "nasa.params.yaml").is_file()
     assert (prefix / "share" / "dosoc_ros" / "launch" / "pipeline.launch.py").is_file()

@@ -20,6 +20,7 @@ import pytest
 import setuptools  # noqa: F401
 from node_helpers import REPO, overrides
 
+from dosoc_ros.ros.estimator_node import NODE_NAMES as ESTIMATOR_NODES
 from dosoc_ros.ros.node_parameters import BY_NODE
 
 pytestmark = pytest.mark.ros
@@ -42,6 +43,8 @@ LAUNCH_API = {
     "launch_ros.substitutions": {"FindPackageShare"},
     "lifecycle_msgs.msg": {"Transition"},
 }  # fmt: skip
+#: Executables that run several nodes in one process, by the node names they run.
+COMPOSED = {"estimator_node": ESTIMATOR_NODES}
 #: Keyword arguments of launch_ros's Node (and the ExecuteProcess ones used here).
 NODE_KEYWORDS = {
     "package", "executable", "name", "namespace", "parameters", "remappings", "arguments",
@@ -128,7 +131,10 @@ def test_nodes_are_installed_executables_with_declared_parameters(path, distribu
         assert {k.arg for k in call.keywords} <= NODE_KEYWORDS, ast.unparse(call)
         assert _literal(_keyword(call, "package"), tree) == "dosoc_ros"
         assert exe in scripts, f"{path.name}: {exe} is not a console script of setup.py"
-        declared = {spec.name for spec in BY_NODE[exe.replace("_lifecycle", "")]}
+        base = exe.replace("_lifecycle", "")
+        if base in COMPOSED:  # a name would rename every node of the process to it
+            assert _keyword(call, "name") is None, f"{path.name}: {exe} must not be given a name"
+        declared = {spec.name for node in COMPOSED.get(base, (base,)) for spec in BY_NODE[node]}
         params = _keyword(call, "parameters")
         for entry in params.elts if params is not None else []:
             if isinstance(entry, ast.Dict):
