@@ -17,6 +17,7 @@ Run as ``python scripts/compare_residual_arch.py -o results/residual_arch``; it 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -222,6 +223,16 @@ def models_table(models: dict) -> list[str]:
     return lines
 
 
+def _load_note(result: dict) -> str:
+    load = result.get("load_average_1min_at_start")
+    if load is None:
+        return ""
+    return (
+        f" Timings are from the same runs on the shared 2-core build machine (load average {load:.1f} "
+        "at the start), so they compare the networks with each other, not with `dosoc bench`."
+    )
+
+
 def markdown(result: dict) -> str:
     """The comparison report."""
     lines = [
@@ -230,7 +241,8 @@ def markdown(result: dict) -> str:
         f"Command: `{result['command']}`. Each variant's parameter tree differs from `params/` only in its "
         "`residual.pt` files; the benchmarks ran on each with their own code and "
         + ("**quick settings: figures not meaningful**" if result["quick"] else "full settings")
-        + ". Errors are SOC percentage points.",
+        + ". Errors are SOC percentage points."
+        + _load_note(result),
         "",
     ]
     benchmarks = result["benchmarks"]
@@ -276,6 +288,8 @@ def compare(
     log: Callable[[str], None],
 ) -> list[Path]:
     """Run the comparison and write its report."""
-    result = {"command": command, "quick": quick, **run_benchmarks(params, benchmarks, quick, log)}
+    load = os.getloadavg()[0]
+    result = {"command": command, "quick": quick, "load_average_1min_at_start": load}
+    result |= run_benchmarks(params, benchmarks, quick, log)
     result["provenance"] = provenance()
     return write(result, out_dir)
