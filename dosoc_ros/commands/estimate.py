@@ -1,26 +1,46 @@
 """``dosoc estimate``: run the DO-EKF(Res) pipeline, or another registered estimator, over a CSV.
 
 Every input row gets an output row. Rows the screen rejects (non-finite values, time not
-increasing within a record) leave the filter untouched: their output repeats the last
-estimate of the record and has an empty ``innovation_v``; rows before the first accepted
-sample of a record are empty. Initial SOC: the record's ``soc0`` column if present,
-otherwise the OCV of its first accepted sample.
+increasing within a record, voltage, current or temperature outside the plausible window)
+leave the filter untouched: their output repeats the last estimate of the record and has an
+empty ``innovation_v``; rows before the first accepted sample of a record are empty. Initial
+SOC: the record's ``soc0`` column if present, otherwise the OCV of its first accepted sample.
+Files of any size run in bounded memory (spooled to disk beside the output, records filtered
+in chunks of time steps); the output is written to a temporary file and renamed into place.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
-from dosoc_ros.data.csv_table import OUTPUT_COLUMNS, RecordSet, read_table, split_records, write_estimates
-from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
-from dosoc_ros.estimation.capacity import CapacitySettings
-from dosoc_ros.estimation.pipeline import Pipeline, PipelineOutput, load_pipeline
+from dosoc_ros.commands.estimate_model import last_line, load_model
+from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
+from dosoc_ros.data.csv_stream import CutRecords, EstimateSpool, cut_records, spool_table, write_output_csv
+from dosoc_ros.data.current_sign import SignEvidence
+from dosoc_ros.data.records import MAX_DT_S
+from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
+from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
 from dosoc_ros.files import FileFormatError
+
+#: Margin around the OCV table's voltage range, V: wider than ekf_node's ``voltage_margin_v``
+#: default (1.6 V) so that a recorded file's deepest dips under load stay in (NASA B0007 reaches
+#: 1.74 V, 1.67 V below its OCV table); a unit error (mV) or a pack voltage is still far outside.
+VOLTAGE_MARGIN_V = 2.0
+#: Default current limit, in C of the profile's capacity (20 A for a 2 Ah cell).
+CURRENT_MAX_C = 10.0
+#: Default plausible cell temperatures, degC: beyond them a reading is a sensor fault or a unit
+#: error (kelvin), not a temperature the cell runs at.
+TEMPERATURE_RANGE_C = (-50.0, 100.0)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -50,83 +70,194 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="; ".join(f"{name}: {text}" for name, text in DESCRIPTIONS.items())
         + f" (default {DEFAULT_ESTIMATOR})",
     )
+    p.add_argument(
+        "--voltage-margin-v",
+        type=float,
+        default=VOLTAGE_MARGIN_V,
+        help="rows whose voltage lies outside the profile's OCV range by more than this are skipped "
+        f"(default {VOLTAGE_MARGIN_V} V; ekf_node's voltage_margin_v, 1.6 V by default, is the same test)",
+    )
+    p.add_argument(
+        "--current-max-abs-a",
+        type=float,
+        help=f"rows with |current| above this are skipped (default {CURRENT_MAX_C:g} C of the profile)",
+    )
+    p.add_argument(
+        "--temperature-range-c",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        default=TEMPERATURE_RANGE_C,
+        help="rows with a temperature outside [LOW, HIGH] degC are skipped (default %(default)s)",
+    )
     p.set_defaults(func=run)
 
 
-def estimate_table(pipeline: Pipeline, input_path: str) -> tuple[dict[str, np.ndarray], RecordSet]:
-    """Output columns for every row of a measurement CSV, and the records it was cut into."""
-    table = read_table(input_path)
-    recs = split_records(table, pipeline.profile.capacity_ah)
-    if not recs.records:
-        raise FileFormatError(f"input {input_path}: no usable rows ({recs.screen.summary()} rejected)")
-    batch = SequenceBatch.from_records(recs.records)
-    out = pipeline.run(batch)
-    return _per_row(table.columns["time_s"], recs, out, table.columns.get("cycle")), recs
+def screen_limits(profile: CellProfile, args: argparse.Namespace) -> ScreenLimits:
+    """The node's plausibility window (the OCV range widened by the margin, the current limit)
+    and the temperature window, from the profile and the options."""
+    current_max = (
+        args.current_max_abs_a if args.current_max_abs_a is not None else CURRENT_MAX_C * profile.capacity_ah
+    )
+    limits = ScreenLimits.around_ocv(
+        profile.ocv_surface.v_min, profile.ocv_surface.v_max, args.voltage_margin_v, current_max
+    )
+    low, high = args.temperature_range_c
+    return dataclasses.replace(limits, temperature_min_c=low, temperature_max_c=high)
 
 
-def _per_row(
-    time_s: np.ndarray, recs: RecordSet, out: PipelineOutput, cycle: np.ndarray | None
-) -> dict[str, np.ndarray]:
-    """Spread per-sample results over all table rows (held through rejected rows)."""
-    n = len(time_s)
-    values = {name: np.full(n, np.nan) for name in OUTPUT_COLUMNS[1:]}
-    source = {"soc_ekf": out.ekf.soc, "soc": out.soc, "soc_std": out.ekf.soc_std}
-    cycle = np.zeros(n) if cycle is None else cycle
-    for seq, rows in enumerate(recs.rows):
-        in_record = np.flatnonzero(cycle == cycle[rows[0]])
-        # For each row of the record, the last accepted sample at or before it.
-        pos = np.searchsorted(rows, in_record, side="right") - 1
-        covered = pos >= 0
-        for name, arr in source.items():
-            values[name][in_record[covered]] = arr[seq, pos[covered]]
-        values["innovation_v"][rows] = out.ekf.innovation_v[seq, : len(rows)]
-    return {"time_s": time_s, **values}
+def describe_limits(limits: ScreenLimits) -> str:
+    return (
+        f"voltage {limits.voltage_min_v:.3g} to {limits.voltage_max_v:.3g} V, |current| up to "
+        f"{limits.current_max_abs_a:g} A, temperature {limits.temperature_min_c:g} to "
+        f"{limits.temperature_max_c:g} degC"
+    )
+
+
+def load_estimate_pipeline(args: argparse.Namespace) -> Pipeline:
+    """The pipeline of the options; a model or profile unfit for the run is refused in one line."""
+    pipeline = load_pipeline(args.cell, args.qr, None, args.estimator)
+    if args.residual:
+        pipeline.residual = load_model(args.residual)
+    if args.online_capacity:
+        pipeline.capacity = CapacitySettings()
+        try:
+            RestCapacityEstimator(pipeline.profile, np.ones(1), pipeline.capacity)
+        except ValueError as exc:
+            raise FileFormatError(f"cell profile {args.cell}: {exc}") from None
+    return pipeline
+
+
+# --- what the run saw, for the warnings ------------------------------------------------------
 
 
 #: How far (degC) a measured temperature may lie beyond a profile's table before it is said.
 TABLE_MARGIN_C = 2.0
 
 
-def temperature_coverage_note(profile: CellProfile, recs: RecordSet) -> str | None:
-    """What was assumed where the data lie beyond the profile's temperature tables, or None."""
-    if not profile.has_temperature_tables or not recs.records:
-        return None
-    temps = np.concatenate([r.temperature_c for r in recs.records])
-    low, high = profile.table_temperature_c[0], profile.table_temperature_c[-1]
-    outside = (temps < low - TABLE_MARGIN_C) | (temps > high + TABLE_MARGIN_C)
-    if not outside.any():
-        return None
-    return (
-        f"{100 * outside.mean():.1f} % of the samples ({temps.min():.1f} to {temps.max():.1f} degC) "
-        f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters "
-        "of the nearest table temperature were used"
-    )
+class RunTally:
+    """Tallies over every accepted sample: temperatures beyond the profile's tables, and each
+    record's evidence of a negated current."""
+
+    def __init__(self, profile: CellProfile, soc_bounds: tuple[float, float]):
+        self.profile = profile
+        self.soc_bounds = soc_bounds
+        self.n = self.outside = 0
+        self.t_min, self.t_max = np.inf, -np.inf
+        self.sign: dict[str, SignEvidence] = {}
+
+    def add(self, chunk: RecordChunk) -> None:
+        time_s, current_a, voltage_v, temperature_c = (chunk.samples[:, j] for j in range(4))
+        self._add_temperatures(temperature_c)
+        name = chunk.plan.name
+        if name not in self.sign:
+            self.sign[name] = SignEvidence(self.profile.capacity_ah, self.soc_bounds)
+        self.sign[name].add(time_s, current_a, voltage_v, chunk.soc_ekf)
+
+    def _add_temperatures(self, temperature_c: np.ndarray) -> None:
+        self.n += len(temperature_c)
+        self.t_min, self.t_max = min(self.t_min, temperature_c.min()), max(self.t_max, temperature_c.max())
+        if self.profile.has_temperature_tables:
+            low, high = self.profile.table_temperature_c[0], self.profile.table_temperature_c[-1]
+            beyond = (temperature_c < low - TABLE_MARGIN_C) | (temperature_c > high + TABLE_MARGIN_C)
+            self.outside += int(beyond.sum())
+
+    def temperature_note(self) -> str | None:
+        """What was assumed where the data lie beyond the profile's temperature tables, or None."""
+        if not self.profile.has_temperature_tables or not self.outside:
+            return None
+        low, high = self.profile.table_temperature_c[0], self.profile.table_temperature_c[-1]
+        return (
+            f"{100 * self.outside / self.n:.1f} % of the samples ({self.t_min:.1f} to {self.t_max:.1f} degC) "
+            f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters "
+            "of the nearest table temperature were used"
+        )
+
+    def sign_note(self) -> str | None:
+        """The records whose current looks negated, and the first one's evidence, or None."""
+        findings = {name: f for name, ev in self.sign.items() if (f := ev.finding()) is not None}
+        if not findings:
+            return None
+        names = list(findings)
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        return (
+            f"the current sign looks inverted in {len(names)} of {len(self.sign)} record(s) ({shown}): in "
+            f"{names[0]}, {findings[names[0]].describe()}; current_a must be positive on discharge "
+            "(negate the column if the logger counts discharge negative, as BatteryState does)"
+        )
+
+
+# --- the run ---------------------------------------------------------------------------------
+
+
+def estimate_file(
+    pipeline: Pipeline, input_path: str, output_path: str, limits: ScreenLimits, residual_path: str | None
+) -> tuple[CutRecords, RunTally, int]:
+    """Estimate every row of ``input_path`` into ``output_path``; what was cut, the tallies and
+    the number of rows. Spools live beside the output until the output is in place."""
+    directory = Path(output_path).parent
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        spool_dir = tempfile.TemporaryDirectory(dir=directory, prefix=f".{Path(output_path).name}.spool.")
+    except OSError as exc:
+        raise FileFormatError(f"output {output_path}: cannot write there ({exc.strerror or exc})") from exc
+    with spool_dir as tmp:
+        table = spool_table(input_path, Path(tmp))
+        cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
+        if not cut.records:
+            raise FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
+        estimates = EstimateSpool(Path(tmp), table.n_rows)
+        tally = RunTally(pipeline.profile, pipeline.config.soc_bounds)
+        try:
+            run_records(pipeline, cut, _sink(estimates, tally))
+        except ResidualError as exc:
+            raise FileFormatError(
+                f"residual model {residual_path}: failed on the feature windows of {exc.record}: "
+                f"{last_line(exc.cause)}"
+            ) from None
+        try:
+            write_output_csv(output_path, table, estimates)
+        except OSError as exc:
+            raise FileFormatError(f"output {output_path}: cannot write ({exc.strerror or exc})") from exc
+        for spool in (table.rows, cut.kept, estimates.rows):
+            spool.close()
+    return cut, tally, table.n_rows
+
+
+def _sink(estimates: EstimateSpool, tally: RunTally) -> Callable[[RecordChunk], None]:
+    """Each chunk's estimates to the rows of its record, and into the tallies."""
+
+    def take(chunk: RecordChunk) -> None:
+        values = np.column_stack([chunk.soc_ekf, chunk.soc, chunk.soc_std, chunk.innovation_v])
+        estimates.write_samples(chunk.plan, chunk.samples[:, 4].astype(np.int64), chunk.next_row, values)
+        tally.add(chunk)
+
+    return take
+
+
+def warn(text: str) -> None:
+    print(f"dosoc estimate: warning: {text}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
-    pipeline = load_pipeline(args.cell, args.qr, args.residual, args.estimator)
-    pipeline.capacity = CapacitySettings() if args.online_capacity else None
-    columns, recs = estimate_table(pipeline, args.input)
-    if recs.screen.n_rejected:
-        print(
-            f"dosoc estimate: warning: skipped {recs.screen.n_rejected} row(s): {recs.screen.summary()}",
-            file=sys.stderr,
+    pipeline = load_estimate_pipeline(args)
+    limits = screen_limits(pipeline.profile, args)
+    cut, tally, n_rows = estimate_file(pipeline, args.input, args.output, limits, args.residual)
+    if cut.screen.n_rejected:
+        warn(
+            f"skipped {cut.screen.n_rejected} row(s): {cut.screen.summary()} "
+            f"(plausible: {describe_limits(limits)})"
         )
-    if recs.gaps_clipped:
-        print(
-            f"dosoc estimate: warning: {recs.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s "
-            f"were clipped to {MAX_DT_S:.0f} s",
-            file=sys.stderr,
-        )
-    if note := temperature_coverage_note(pipeline.profile, recs):
-        print(f"dosoc estimate: warning: {note}", file=sys.stderr)
+    if cut.gaps_clipped:
+        warn(f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s")
+    if note := tally.temperature_note():
+        warn(note)
+    if note := tally.sign_note():
+        warn(note)
     if fallbacks := getattr(pipeline.residual, "fallbacks", 0):
-        print(
-            f"dosoc estimate: warning: the residual model gave {fallbacks} non-finite or out-of-bound "
-            "correction(s); those samples carry the estimator's SOC",
-            file=sys.stderr,
+        warn(
+            f"the residual model gave {fallbacks} non-finite or out-of-bound correction(s); those samples "
+            "carry the estimator's SOC"
         )
-    write_estimates(args.output, columns)
-    n_records = len(recs.records)
-    print(f"dosoc estimate: {len(columns['time_s'])} rows, {n_records} record(s) -> {args.output}")
+    print(f"dosoc estimate: {n_rows} rows, {len(cut.records)} record(s) -> {args.output}")
     return 0

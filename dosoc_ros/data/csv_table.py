@@ -140,7 +140,7 @@ def split_records(
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
         soh, measured = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
-        rest_s = _rest_before_s(time_s[0], previous_end_s)
+        rest_s = rest_before_s(time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
         previous_end_s = float(time_s[-1])
@@ -155,7 +155,7 @@ def split_records(
                 soh=soh,
                 soc_true=soc_true,
                 meta={"cycle": int(cycle), "source": table.path},
-                soc0=_first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
+                soc0=first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
                 rest_before_s=rest_s,
                 soh_measured=measured,
             )
@@ -167,30 +167,42 @@ def split_records(
 def _record_soh(
     table: MeasurementTable, keep: np.ndarray, discharged_prev_ah: float | None, capacity_ah: float
 ) -> tuple[float, bool]:
-    """A record's SOH and whether it was measured: its ``soh`` value, else the causal rule.
+    """A record's SOH and whether it was measured, from its rows ``keep`` (:func:`record_soh`)."""
+    value = first_finite(table.columns["soh"][keep]) if table.has("soh") else None
+    return record_soh(value, discharged_prev_ah, capacity_ah, table.path)
+
+
+def record_soh(
+    soh_value: float | None, discharged_prev_ah: float | None, capacity_ah: float, path: str
+) -> tuple[float, bool]:
+    """A record's SOH and whether it was measured: its first finite ``soh`` value, else the causal rule.
 
     A record whose ``soh`` fields are all empty (a cell's first cycle, whose capacity nobody
     measured yet) takes the causal rule, which marks a first record as a placeholder.
     """
-    if table.has("soh"):
-        value = _first_finite(table.columns["soh"][keep])
-        if value is not None:
-            if value <= 0.0:
-                raise FileFormatError(f"input {table.path}: column soh must be positive, got {value}")
-            return value, True
+    if soh_value is not None:
+        if soh_value <= 0.0:
+            raise FileFormatError(f"input {path}: column soh must be positive, got {soh_value}")
+        return soh_value, True
     return causal_soh(discharged_prev_ah, capacity_ah), soh_was_measured(discharged_prev_ah)
 
 
-def _rest_before_s(start_s: float, previous_end_s: float | None) -> float | None:
+def rest_before_s(start_s: float, previous_end_s: float | None) -> float | None:
     """The rest since the previous cycle of the file, where time runs on from one to the next."""
     if previous_end_s is None or start_s < previous_end_s:
         return None
     return float(start_s - previous_end_s)
 
 
-def _first_finite(values: np.ndarray) -> float | None:
+def first_finite(values: np.ndarray) -> float | None:
     finite = values[np.isfinite(values)]
     return float(finite[0]) if len(finite) else None
+
+
+def format_row(values: np.ndarray) -> str:
+    """One output line: each value to 9 significant digits, NaN as an empty field (as Python
+    floats, which format as numpy's do, twice as fast)."""
+    return ",".join(f"{x:.9g}" if math.isfinite(x) else "" for x in values.tolist()) + "\n"
 
 
 def write_estimates(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
@@ -200,5 +212,5 @@ def write_estimates(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
     for row in data:
-        buf.write(",".join("" if not np.isfinite(x) else f"{x:.9g}" for x in row) + "\n")
+        buf.write(format_row(row))
     return atomic_write_text(path, buf.getvalue())

@@ -11,10 +11,13 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
+import numpy as np
+
 NON_FINITE = "non-finite value"
 TIME_NOT_INCREASING = "time not increasing"
 VOLTAGE_OUT_OF_RANGE = "voltage out of range"
 CURRENT_OUT_OF_RANGE = "current out of range"
+TEMPERATURE_OUT_OF_RANGE = "temperature out of range"
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,8 @@ class ScreenLimits:
     voltage_min_v: float | None = None
     voltage_max_v: float | None = None
     current_max_abs_a: float | None = None
+    temperature_min_c: float | None = None
+    temperature_max_c: float | None = None
 
     @classmethod
     def around_ocv(
@@ -56,6 +61,55 @@ class SampleScreen:
             self.rejected[reason] += 1
         return reason
 
+    def check_block(
+        self, time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`check` of each sample in order, True where accepted: vectorised where the finite
+        samples' times increase (then none fails the time test), sample by sample otherwise."""
+        columns = (time_s, current_a, voltage_v, temperature_c)
+        finite = np.logical_and.reduce([np.isfinite(c) for c in columns])
+        times = time_s[finite]
+        last = -math.inf if self.last_time_s is None else self.last_time_s
+        if len(times) and not (times[0] > last and np.all(np.diff(times) > 0.0)):
+            return np.array(
+                [self.check(*sample) is None for sample in zip(*columns, strict=True)], dtype=bool
+            )
+        with np.errstate(invalid="ignore"):
+            bad = [
+                self._outside(v, lo, hi) & finite
+                for v, lo, hi in self._windows(current_a, voltage_v, temperature_c)
+            ]
+        accepted = finite.copy()
+        counts = {NON_FINITE: int(np.sum(~finite))}
+        for reason, out in zip(
+            (VOLTAGE_OUT_OF_RANGE, CURRENT_OUT_OF_RANGE, TEMPERATURE_OUT_OF_RANGE), bad, strict=True
+        ):
+            counts[reason] = int(np.sum(out & accepted))
+            accepted &= ~out
+        self.rejected.update({reason: n for reason, n in counts.items() if n})
+        if accepted.any():
+            self.last_time_s = time_s[accepted][-1]
+            self.accepted += int(accepted.sum())
+        return accepted
+
+    def _windows(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> list:
+        """Each check's values and bounds, in the order :meth:`_reason` applies them."""
+        lim = self.limits
+        return [
+            (voltage_v, lim.voltage_min_v, lim.voltage_max_v),
+            (np.abs(current_a), None, lim.current_max_abs_a),
+            (temperature_c, lim.temperature_min_c, lim.temperature_max_c),
+        ]
+
+    @staticmethod
+    def _outside(values: np.ndarray, low: float | None, high: float | None) -> np.ndarray:
+        out = np.zeros(values.shape, dtype=bool)
+        if low is not None:
+            out |= values < low
+        if high is not None:
+            out |= values > high
+        return out
+
     def _reason(self, time_s: float, current_a: float, voltage_v: float, temperature_c: float) -> str | None:
         if not all(math.isfinite(x) for x in (time_s, current_a, voltage_v, temperature_c)):
             return NON_FINITE
@@ -68,6 +122,10 @@ class SampleScreen:
             return VOLTAGE_OUT_OF_RANGE
         if lim.current_max_abs_a is not None and abs(current_a) > lim.current_max_abs_a:
             return CURRENT_OUT_OF_RANGE
+        if (lim.temperature_min_c is not None and temperature_c < lim.temperature_min_c) or (
+            lim.temperature_max_c is not None and temperature_c > lim.temperature_max_c
+        ):
+            return TEMPERATURE_OUT_OF_RANGE
         return None
 
     @property
