@@ -52,6 +52,7 @@ setup(
         *tree("params"),
         *tree("bags"),
         *tree("launch"),
+        (f"share/{PACKAGE}/foxglove", ["docs/foxglove/dosoc_ros.layout.json"]),
     ],
     python_requires=">=3.11",
     install_requires=[
