@@ -109,7 +109,14 @@ def start_nodes(args: argparse.Namespace, context: Context, record: Path) -> Pip
         context=context,
         parameter_overrides=params(
             output=str(record),
-            topics=[TRUTH, f"/{topics.MEASUREMENT}", *ESTIMATORS.values(), topics.DIAGNOSTICS],
+            topics=[
+                TRUTH,
+                f"/{topics.MEASUREMENT}",
+                *ESTIMATORS.values(),
+                f"/{topics.EKF_OUTPUT}",
+                f"/{topics.CELL_SOC}",
+                topics.DIAGNOSTICS,
+            ],
         ),
     )
     player = BagPlayerNode(

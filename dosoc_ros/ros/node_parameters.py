@@ -26,6 +26,7 @@ DEFAULT_RECORDED_TOPICS = (
     topics.EKF_STATE,
     topics.EKF_OUTPUT,
     topics.STATE,
+    topics.CELL_SOC,
     topics.DIAGNOSTICS,
 )
 
