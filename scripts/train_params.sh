@@ -8,8 +8,9 @@
 #   nasa-folds       params/nasa/folds/<TESTCELL>/{cell,qr}.yaml and residual.pt, one LOBO fold per
 #                    NASA cell, each fitted on the other three cells only (what `dosoc benchmark nasa` reads)
 #   nasa             params/nasa/{cell,qr}.yaml and residual.pt, fitted on all four cells (deployment)
-#   panasonic        params/panasonic_18650pf/{cell,qr}.yaml: temperature tables from Cycle 1-4 at five
-#                    temperatures, Q/R validated on NN (full and mid-run starts); US06/HWFET held out
+#   panasonic        params/panasonic_18650pf/{cell,qr}.yaml and residual.pt: temperature tables from
+#                    Cycle 1-4 at five temperatures, Q/R and a streaming GRU validated on NN (full and
+#                    mid-run starts); US06/HWFET held out
 #   benchmarks       results/synthetic, results/nasa and results/panasonic from the files above
 #
 # Set DOSOC_SKIP_RESIDUAL=1 to skip the residual networks (the slow part: minutes each on 2 cores),
@@ -79,6 +80,19 @@ panasonic() {
   "${DOSOC[@]}" train calibrate --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --include-train \
     --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml \
     -o params/panasonic_18650pf/qr.yaml
+  # The streaming residual network, on full and mid-run starts (the DO-EKF's error is in the latter).
+  mkdir -p "$fit/train_mid" "$fit/val_mid"
+  for profile in Cycle_1 Cycle_2 Cycle_3 Cycle_4; do
+    "${DOSOC[@]}" data panasonic --profile "$profile" --start mid -o "$fit/train_mid/$profile.csv.gz"
+  done
+  "${DOSOC[@]}" data panasonic --profile NN --start mid -o "$fit/val_mid/NN.csv.gz"
+  if [[ "$SKIP_RESIDUAL" == 1 ]]; then
+    echo "skipping (DOSOC_SKIP_RESIDUAL=1): the Panasonic residual network" >&2
+  else
+    "${DOSOC[@]}" train residual --arch gru --train "$fit"/train_*.csv.gz "$fit/train_mid" \
+      --val "$fit/val_NN.csv.gz" "$fit/val_mid" --cell params/panasonic_18650pf/cell.yaml \
+      --qr params/panasonic_18650pf/qr.yaml -o params/panasonic_18650pf/residual.pt
+  fi
 }
 
 benchmarks() {
