@@ -21,8 +21,6 @@ import csv
 import gzip
 import io
 import math
-import os
-import tempfile
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -42,7 +40,7 @@ from dosoc_ros.data.csv_table import (
 )
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.files import DEFAULT_FILE_MODE, GZIP_MAGIC, FileFormatError, _not_text
+from dosoc_ros.files import GZIP_MAGIC, FileFormatError, _not_text, atomic_output
 from dosoc_ros.units import S_PER_H
 
 #: Rows parsed, screened or written per block (about 4 MB of float64 at 8 columns).
@@ -435,22 +433,11 @@ class EstimateSpool:
 def write_output_csv(path: str | Path, table: SpooledTable, estimates: EstimateSpool) -> Path:
     """Format ``time_s`` and the estimates of every row as :func:`.csv_table.write_estimates` does,
     a block at a time, into a temporary file that replaces ``path`` once complete."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     time_col = table.index("time_s")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(",".join(OUTPUT_COLUMNS) + "\n")
-            for lo in range(0, table.n_rows, BLOCK_ROWS):
-                hi = min(lo + BLOCK_ROWS, table.n_rows)
-                data = np.column_stack([table.rows.read(lo, hi)[:, time_col], estimates.rows.read(lo, hi)])
-                handle.write("".join(format_row(row) for row in data))
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else DEFAULT_FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    with atomic_output(path, "w") as handle:
+        handle.write(",".join(OUTPUT_COLUMNS) + "\n")
+        for lo in range(0, table.n_rows, BLOCK_ROWS):
+            hi = min(lo + BLOCK_ROWS, table.n_rows)
+            data = np.column_stack([table.rows.read(lo, hi)[:, time_col], estimates.rows.read(lo, hi)])
+            handle.write("".join(format_row(row) for row in data))
+    return Path(path)
