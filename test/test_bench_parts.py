@@ -127,3 +127,25 @@ def test_each_pipeline_is_timed_between_two_floor_runs_of_its_size():
         i = order.index(name)
         assert order[i - 1] == f"floor_{name}_before" and order[i + 1] == f"floor_{name}_after"
     assert order[-1] == "cell_rate"
+
+
+def test_offline_pipelines_are_timed_in_turn_so_load_changes_touch_them_alike():
+    from types import SimpleNamespace
+
+    from dosoc_ros.data.synthetic import make_scenarios
+    from dosoc_ros.evaluation.bench.offline_pipeline import measure
+
+    calls = []
+
+    class Fake:
+        def __init__(self, name):
+            self.name = name
+
+        def run(self, batch):
+            calls.append((self.name, batch.n_sequences))
+            return SimpleNamespace(soc=batch.soc_true)
+
+    measured, what = measure({"a": Fake("a"), "b": Fake("b")}, make_scenarios([0, 1]), repeats=2)
+    assert calls == [("a", 1), ("b", 1), ("a", 2), ("b", 2), ("a", 2), ("b", 2)]
+    assert [len(v) for v in measured["us_per_sample"].values()] == [2, 2]
+    assert measured["rmse_pct"] == {"a": 0.0, "b": 0.0} and what["samples"] == 1800

@@ -24,15 +24,26 @@ def us_per_sample(pipeline: Pipeline, batch: SequenceBatch) -> tuple[float, np.n
     return 1e6 * seconds / int(batch.length.sum()), out.soc
 
 
-def measure(pipeline: Pipeline, records: list[Record], repeats: int) -> tuple[list[float], dict]:
-    """``repeats`` us-per-sample figures (after one warm-up run on one record) and what was run,
-    with the mean per-scenario RMSE (%) of the estimate."""
+def measure(pipelines: dict[str, Pipeline], records: list[Record], repeats: int) -> tuple[dict, dict]:
+    """Per pipeline, ``repeats`` us-per-sample figures and the mean per-scenario RMSE (%), with what
+    was run.
+
+    Each pipeline first runs once on one record (warm-up); then every repeat runs all pipelines in
+    turn, so a change of the machine's load between repeats touches every pipeline alike and
+    their medians stay comparable on a shared machine.
+    """
     batch = SequenceBatch.from_records(records)
-    us_per_sample(pipeline, SequenceBatch.from_records(records[:1]))
-    runs = [us_per_sample(pipeline, batch) for _ in range(repeats)]
-    rmse_pct = 100.0 * float(metrics.per_sequence(batch, runs[-1][1]).mean())
-    return [us for us, _ in runs], {
+    for pipeline in pipelines.values():
+        us_per_sample(pipeline, SequenceBatch.from_records(records[:1]))
+    times: dict[str, list[float]] = {name: [] for name in pipelines}
+    last: dict[str, np.ndarray] = {}
+    for _ in range(repeats):
+        for name, pipeline in pipelines.items():
+            us, last[name] = us_per_sample(pipeline, batch)
+            times[name].append(us)
+    rmse_pct = {name: 100.0 * float(metrics.per_sequence(batch, soc).mean()) for name, soc in last.items()}
+    return {"us_per_sample": times, "rmse_pct": rmse_pct}, {
         "scenarios": len(records),
         "samples": int(batch.length.sum()),
-        "rmse_pct": rmse_pct,
+        "order": "interleaved: each repeat runs every pipeline in turn",
     }

@@ -124,9 +124,7 @@ def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
 
         say("offline DO-EKFRes pipeline")
         records = split.final_val[: settings.offline_scenarios]
-        offline, what = _offline_figures(
-            pipeline, records, model, streaming, folder, settings.offline_repeats
-        )
+        offline, what = _offline_figures(pipeline, records, model, streaming, settings.offline_repeats)
         figures |= offline
         details["offline_pipeline"] = {
             **what,
@@ -184,9 +182,7 @@ def _residual_figures(
     }
 
 
-def _offline_figures(
-    pipeline: Pipeline, records: list, model, streaming, folder: Path, repeats: int
-) -> tuple[dict, dict]:
+def _offline_figures(pipeline: Pipeline, records: list, model, streaming, repeats: int) -> tuple[dict, dict]:
     """Offline DO-EKFRes per sample with the BiLSTM (every core; one worker thread; its LSTM in
     bfloat16; int8) and the streaming network, and the synthetic RMSE of each."""
     from dosoc_ros.evaluation.residual_int8 import int8_model
@@ -205,13 +201,12 @@ def _offline_figures(
         "bilstm_int8": "offline_pipeline_int8_us_per_sample",
         "streaming": "offline_pipeline_streaming_us_per_sample",
     }
-    figures, rmse, what = {}, {}, {}
-    for name, residual in variants.items():
-        values, what = offline_pipeline.measure(
-            Pipeline(pipeline.profile, pipeline.config, residual), records, repeats
-        )
-        figures[keys[name]] = summary(values)
-        rmse[name] = what.pop("rmse_pct")
+    pipelines = {name: Pipeline(pipeline.profile, pipeline.config, r) for name, r in variants.items()}
+    load_before = os.getloadavg()[0]
+    measured, what = offline_pipeline.measure(pipelines, records, repeats)
+    what["load_average_1min"] = {"before": load_before, "after": os.getloadavg()[0]}
+    figures = {keys[name]: summary(values) for name, values in measured["us_per_sample"].items()}
+    rmse = measured["rmse_pct"]
     rmse["streaming_minus_bilstm_pp"] = rmse["streaming"] - rmse["bilstm"]
     rmse["bf16_minus_bilstm_pp"] = rmse["bilstm_bf16"] - rmse["bilstm"]
     rmse["int8_minus_bilstm_pp"] = rmse["bilstm_int8"] - rmse["bilstm"]

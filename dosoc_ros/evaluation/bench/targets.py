@@ -66,6 +66,12 @@ TARGETS = (
         "offline DO-EKFRes, paper's BiLSTM", ("offline_pipeline_us_per_sample", "median"), 93.5, "us/sample"
     ),
     Target(
+        "offline DO-EKFRes, paper's BiLSTM, LSTM in bfloat16",
+        ("offline_pipeline_bf16_us_per_sample", "median"),
+        93.5,
+        "us/sample",
+    ),
+    Target(
         "streaming residual, 1024 cells",
         ("streaming_residual_ms_per_step", "1024", "median"),
         20.0,
