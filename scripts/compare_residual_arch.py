@@ -1,9 +1,11 @@
 """Compare the residual networks on every benchmark: the paper's BiLSTM, it in int8, and the streaming GRU.
 
     python scripts/compare_residual_arch.py -o results/residual_arch          # full benchmarks
-    python scripts/compare_residual_arch.py --quick -o /tmp/arch              # seconds, for tests
+    python scripts/compare_residual_arch.py --quick -o /tmp/arch              # a minute, for a check
 
-See :mod:`dosoc_ros.evaluation.residual_arch`. The GRU files it reads are made by::
+See :mod:`dosoc_ros.evaluation.residual_arch`. The Panasonic folder ships a GRU as residual.pt and
+the BiLSTM beside it (params/panasonic_18650pf/residual_bilstm.pt: the GRU's command of
+README's "Shipped parameters" without --arch gru). The synthetic and NASA GRU files are made by::
 
     dosoc train residual --arch gru --dataset synthetic --cell params/synthetic/cell.yaml \\
         --qr params/synthetic/qr.yaml -o params/synthetic/residual_gru.pt
@@ -32,7 +34,8 @@ def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("-o", "--out-dir", default="results/residual_arch")
     p.add_argument("--params", default=None, help="parameter tree (default: the package's params/)")
-    p.add_argument("--benchmarks", nargs="+", choices=("synthetic", "nasa"), default=["synthetic", "nasa"])
+    which = ("synthetic", "nasa", "panasonic")
+    p.add_argument("--benchmarks", nargs="+", choices=which, default=list(which))
     p.add_argument(
         "--quick", action="store_true", help="the benchmarks' quick settings (figures not meaningful)"
     )

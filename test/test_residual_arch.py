@@ -42,6 +42,9 @@ def params(tmp_path_factory, features):
         save_residual(root / folder / "residual.pt", bilstm)
         (root / folder / "cell.yaml").write_text("name: x\n")
     save_residual(root / "synthetic" / arch.STREAMING_FILE, gru)
+    (root / "panasonic_18650pf").mkdir()  # shipped a GRU, the BiLSTM beside it
+    save_residual(root / "panasonic_18650pf" / "residual.pt", gru)
+    save_residual(root / "panasonic_18650pf" / arch.BILSTM_FILE, bilstm)
     return root
 
 

@@ -1,14 +1,16 @@
 """The streaming residual network against the paper's BiLSTM on every benchmark, and the BiLSTM in int8.
 
 Each variant is a copy of the parameter tree whose ``residual.pt`` files are that variant's
-networks: the shipped BiLSTM, the same BiLSTM with int8 dynamic quantization
-(:mod:`~dosoc_ros.evaluation.residual_int8`), and the streaming GRU shipped beside it as
-``residual_gru.pt`` (``train residual --arch gru``; where a folder has none, the variant's
-DO-EKFRes is reported missing). The benchmarks then run on each tree with their own code
+networks: the paper's BiLSTM, the same BiLSTM with int8 dynamic quantization
+(:mod:`~dosoc_ros.evaluation.residual_int8`), and the streaming GRU (``train residual --arch
+gru``); where a folder has none of a variant's, its DO-EKFRes is reported missing. The
+benchmarks then run on each tree with their own code
 (:func:`~dosoc_ros.evaluation.benchmark_synthetic.run_synthetic`,
-:func:`~dosoc_ros.evaluation.benchmark_nasa.run_nasa`), so the cell profiles, Q/R files, data
-and statistics are the same for every variant and only the residual network differs. The
-Panasonic benchmark ships no residual network of either kind, so it has nothing to compare.
+:func:`~dosoc_ros.evaluation.benchmark_nasa.run_nasa`,
+:func:`~dosoc_ros.evaluation.benchmark_panasonic.run_panasonic`), so the cell profiles, Q/R
+files, data and statistics are the same for every variant and only the residual network
+differs. A folder's ``residual.pt`` is its shipped network of either architecture; the other
+one lies beside it (``residual_gru.pt``, ``residual_bilstm.pt``).
 
 Run as ``python scripts/compare_residual_arch.py -o results/residual_arch``; it writes
 ``comparison.json`` and ``comparison.md``.
@@ -37,23 +39,49 @@ VARIANTS = {
     INT8: "BiLSTM (paper), int8 dynamic quantization",
     GRU: "streaming GRU (train residual --arch gru)",
 }
-#: The streaming network's file beside each shipped ``residual.pt``.
+#: Where a folder keeps the network of the other architecture than its ``residual.pt``'s.
 STREAMING_FILE = "residual_gru.pt"
+BILSTM_FILE = "residual_bilstm.pt"
+#: The benchmarks' parameter folders.
+FOLDERS = {
+    "synthetic": ["synthetic"],
+    "nasa": [f"nasa/folds/{cell}" for cell in ("B0005", "B0006", "B0007", "B0018")],
+    "panasonic": ["panasonic_18650pf"],
+}
+
+
+def _arch_of(path: Path) -> str | None:
+    from dosoc_ros.estimation.residual import load_residual
+
+    return load_residual(path).arch if path.is_file() else None
+
+
+def variant_file(folder: Path, variant: str) -> Path | None:
+    """The file of ``folder`` holding the variant's network (the BiLSTM for int8), or ``None``.
+
+    ``residual.pt`` is the folder's shipped network, whichever its architecture; the other
+    architecture's lies beside it as ``residual_gru.pt`` or ``residual_bilstm.pt``.
+    """
+    shipped = folder / "residual.pt"
+    wanted, other = ("gru", STREAMING_FILE) if variant == GRU else ("bilstm", BILSTM_FILE)
+    if (folder / other).is_file():
+        return folder / other
+    return shipped if _arch_of(shipped) == wanted else None
 
 
 def variant_tree(params: Path, root: Path, variant: str) -> Path:
-    """A copy of ``params`` under ``root / variant`` whose every ``residual.pt`` is the variant's."""
+    """A copy of ``params`` under ``root / variant`` whose every ``residual.pt`` is the variant's
+    network (removed where the folder has none, so the benchmark reports DO-EKFRes missing)."""
     tree = root / variant
     shutil.copytree(params, tree)
     for model in sorted(tree.rglob("residual.pt")):
-        if variant == INT8:
-            write_int8(params / model.relative_to(tree), model)
-        elif variant == GRU:
-            streaming = model.with_name(STREAMING_FILE)
-            if streaming.is_file():
-                shutil.copyfile(streaming, model)
-            else:
-                model.unlink()
+        source = variant_file(params / model.parent.relative_to(tree), variant)
+        if source is None:
+            model.unlink()
+        elif variant == INT8:
+            write_int8(source, model)
+        else:
+            shutil.copyfile(source, model)
     return tree
 
 
@@ -61,14 +89,14 @@ def _model_info(params: Path, folder: str, variant: str) -> dict:
     """Where the variant's network of ``folder`` comes from, and what its validation gate decided."""
     from dosoc_ros.estimation.residual import load_residual
 
-    name = STREAMING_FILE if variant == GRU else "residual.pt"
-    path = params / folder / name
-    if not path.is_file():
-        return {"file": f"params/{folder}/{name}", "available": False}
+    path = variant_file(params / folder, variant)
+    if path is None:
+        return {"file": f"params/{folder}: none", "available": False}
     model = load_residual(path)
     gate = model.metadata.get("training", {}).get("validation_gate") or {}
+    name = f"params/{folder}/{path.name}"
     return {
-        "file": f"params/{folder}/{name}" + (" (quantized at load)" if variant == INT8 else ""),
+        "file": name + (" (quantized at load)" if variant == INT8 else ""),
         "available": True,
         "arch": model.arch,
         "gate_kept": gate.get("kept"),
@@ -116,33 +144,46 @@ def nasa_rows(report: dict) -> dict:
     }
 
 
+def panasonic_rows(report: dict) -> dict:
+    """DO-EKFRes and DO-EKF RMSE per start (FULL, MID) and temperature of one Panasonic report."""
+    out: dict = {"source": report["methods"][bm.DO_EKFRES].get("source")}
+    for start, by_temperature in report["tables"].items():
+        out[start] = {
+            temperature: {
+                method: rows[method]["rmse_pct"] if method in rows else None
+                for method in (bm.DO_EKF, bm.DO_EKFRES)
+            }
+            for temperature, rows in by_temperature.items()
+        }
+    return out
+
+
 def run_benchmarks(
     params: Path, benchmarks: tuple[str, ...], quick: bool, log: Callable[[str], None]
 ) -> dict:
     """Every variant on every benchmark; the extracted rows and each variant's model files."""
     from dosoc_ros.evaluation.benchmark_nasa import NasaSettings, run_nasa
+    from dosoc_ros.evaluation.benchmark_panasonic import PanasonicSettings, run_panasonic
     from dosoc_ros.evaluation.benchmark_synthetic import SyntheticSettings, run_synthetic
 
     synthetic = SyntheticSettings.quick_run() if quick else SyntheticSettings.full()
     nasa = NasaSettings.quick_run() if quick else NasaSettings.full()
+    panasonic = PanasonicSettings.quick_run() if quick else PanasonicSettings.full()
     runners = {
-        "synthetic": (lambda tree: run_synthetic(tree, synthetic, True), synthetic_rows, ["synthetic"]),
-        "nasa": (
-            lambda tree: run_nasa(tree, nasa, True),
-            nasa_rows,
-            [f"nasa/folds/{cell}" for cell in nasa.cells],
-        ),
+        "synthetic": (lambda tree: run_synthetic(tree, synthetic, True), synthetic_rows),
+        "nasa": (lambda tree: run_nasa(tree, nasa, True), nasa_rows),
+        "panasonic": (lambda tree: run_panasonic(tree, panasonic, True), panasonic_rows),
     }
     out: dict = {"benchmarks": {}, "models": {}}
     with tempfile.TemporaryDirectory(prefix="dosoc_residual_arch_") as tmp:
         for variant in VARIANTS:
             tree = variant_tree(params, Path(tmp), variant)
             for name in benchmarks:
-                run, rows, folders = runners[name]
+                run, rows = runners[name]
                 log(f"residual_arch: {variant} on {name}")
                 out["benchmarks"].setdefault(name, {})[variant] = rows(run(tree).report)
                 models = out["models"].setdefault(variant, {})
-                models.update({f: _model_info(params, f, variant) for f in folders})
+                models.update({f: _model_info(params, f, variant) for f in FOLDERS[name]})
     return out
 
 
@@ -205,6 +246,26 @@ def nasa_table(rows: dict) -> list[str]:
     return lines
 
 
+def panasonic_table(rows: dict) -> list[str]:
+    """DO-EKFRes per variant, start and temperature on Panasonic, with the DO-EKF beside."""
+    base = rows[next(iter(rows))]
+    columns = [(start, t) for start in ("full", "mid") for t in base.get(start, {})]
+    head = " | ".join(f"{start.upper()} {t if t == 'all' else t + ' degC'}" for start, t in columns)
+    lines = [f"| residual network | {head} |", "| --- |" + " --- |" * len(columns)]
+    lines.append(
+        "| DO-EKF (no residual) | "
+        + " | ".join(_pct(base[start][t][bm.DO_EKF]) for start, t in columns)
+        + " |"
+    )
+    for variant, label in VARIANTS.items():
+        r = rows.get(variant)
+        if r is not None:
+            lines.append(
+                f"| {label} | " + " | ".join(_pct(r[start][t][bm.DO_EKFRES]) for start, t in columns) + " |"
+            )
+    return lines
+
+
 def models_table(models: dict) -> list[str]:
     """Each variant's network per folder: file, architecture, gate decision, training time."""
     lines = [
@@ -258,11 +319,17 @@ def markdown(result: dict) -> str:
     if "nasa" in benchmarks:
         lines += ["## NASA PCoE, leave-one-battery-out (DO-EKFRes RMSE, %)", ""]
         lines += [*nasa_table(benchmarks["nasa"]), ""]
+    if "panasonic" in benchmarks:
+        lines += [
+            "## Panasonic 18650PF, held-out drive cycles (DO-EKFRes RMSE, %)",
+            "",
+            *panasonic_table(benchmarks["panasonic"]),
+            "",
+            "FULL: from a full charge; MID: from 20 % of each file's rows with no SOC hint (the benchmark's "
+            "two starts).",
+            "",
+        ]
     lines += [
-        "## Panasonic 18650PF",
-        "",
-        "No residual network of either kind is shipped for Panasonic, so there is nothing to compare.",
-        "",
         "## The networks",
         "",
         *models_table(result["models"]),
