@@ -88,6 +88,7 @@ def test_installed_executable_starts_like_ros2_run(workspace, ros_domain, exe):
             assert str(workspace / "install" / "dosoc_ros" / "share" / "dosoc_ros" / "params") in "".join(
                 lines
             )
+        time.sleep(1.0)  # past start-up: an interrupt during DDS discovery crashed it once (SIGSEGV)
     finally:
         proc.send_signal(signal.SIGINT)
         try:
