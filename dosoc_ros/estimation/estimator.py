@@ -212,7 +212,6 @@ def iterate(
     ``capacity`` (one entry per record, e.g. :class:`~.capacity.RestCapacityEstimator`) follows
     each record's capacity online: where it holds an estimate, the record's SOH is its.
     """
-    tracker = capacity
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
         known = np.isfinite(batch.known_soc0)
@@ -226,11 +225,11 @@ def iterate(
     for k in range(batch.n_steps):
         active = None if full else mask[:, k]
         sample = (batch.current_a[:, k], batch.voltage_v[:, k], batch.temperature_c[:, k], dt[:, k])
-        if tracker is not None:
-            soh = np.where(tracker.estimated, tracker.soh, batch.soh)
+        if capacity is not None:
+            soh = np.where(capacity.estimated, capacity.soh, batch.soh)
         yield estimator.step(*sample, soh, active)
-        if tracker is not None:
-            tracker.step(*sample, active)
+        if capacity is not None:
+            capacity.step(*sample, active)
 
 
 def run(
