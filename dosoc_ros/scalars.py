@@ -18,6 +18,11 @@ class _Scalars:
 
     exp = staticmethod(math.exp)
     sqrt = staticmethod(math.sqrt)
+    abs = staticmethod(abs)
+
+    @staticmethod
+    def sign(x: float) -> float:
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0 * x)
 
     @staticmethod
     def where(condition: bool, x: float, y: float) -> float:

@@ -15,7 +15,7 @@ from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.ekf import BatchEkf, run_ekf
-from dosoc_ros.estimation.estimator import CALIBRATION_FIELDS
+from dosoc_ros.estimation.estimator import OPTIONAL_FIELDS
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.std_calibration import StdCalibration
@@ -130,7 +130,7 @@ def test_the_live_stream_publishes_the_calibrated_std_and_restores_old_states():
     assert stream.soc_std[0] == step.ekf.soc_std[0]
     assert stream.soc_std[0] != pytest.approx(float(np.sqrt(stream.ekf_state.p00[0])))
     saved = stream.state_dict()
-    for name in CALIBRATION_FIELDS:
+    for name in OPTIONAL_FIELDS:
         del saved["filter"][name]  # a state file written before the calibration existed
     stream.load_state_dict(saved)
     assert stream.ekf_state.gb0[0] == 0.0

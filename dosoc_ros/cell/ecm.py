@@ -5,7 +5,17 @@ State ``x = [SOC, V_rc]``, current positive on discharge. Over a step ``dt`` wit
 
     SOC'  = SOC - dt I / (3600 Q_eff)
     V_rc' = a V_rc + (1 - a) R1 I,       a = exp(-dt / (R1 C1))
-    V     = OCV(SOC) - V_rc - R0 I + k_T (T - T_ref)
+    V     = OCV(SOC) - V_rc - R0 I + k_T (T - T_ref) + M h
+
+with the optional one-state hysteresis of Plett's enhanced self-correcting model, for cells
+whose OCV after charge sits above the OCV after discharge (LFP most of all)::
+
+    h'    = b h - (1 - b) sgn(I),            b = exp(-gamma |I| dt / (3600 Q_eff))
+
+``h`` runs from -1 (after discharge) to +1 (after charge) as charge moves, ``M`` is half the
+gap between the two branches (``hysteresis_v``) and ``gamma`` how fast the voltage crosses
+between them, per unit of SOC moved (``hysteresis_rate``). ``h`` depends on the current alone,
+not on the SOC, so a filter carries it beside its state without changing its Jacobian.
 
 R0, R1, C1 and Q_eff at a temperature and SOH come from :func:`effective`. Every function
 is elementwise arithmetic, so it runs unchanged on numpy arrays (batches, packs), on torch
@@ -145,8 +155,21 @@ def vrc_after(vrc_v, current_a, a, r1_ohm):
     return a * vrc_v + (1.0 - a) * r1_ohm * current_a
 
 
+def hysteresis_factor(charge_moved, rate, xp=np):
+    """``b = exp(-gamma |u|)``: how much of the hysteresis state is left after ``u`` of SOC moved."""
+    return xp.exp(-rate * xp.abs(charge_moved))
+
+
+def hysteresis_after(h, current_a, b, xp=np):
+    """The hysteresis state after a step whose factor is ``b`` (:func:`hysteresis_factor`).
+
+    Discharge drives it towards -1, charge towards +1; at rest it holds.
+    """
+    return b * h - (1.0 - b) * xp.sign(current_a)
+
+
 def terminal_voltage(ocv_v, vrc_v, current_a, r0_ohm, temperature_c, temp_coeff_v_per_c, t_ref_c):
-    """Measurement model: ``OCV - V_rc - R0 I + k_T (T - T_ref)``."""
+    """Measurement model: ``OCV - V_rc - R0 I + k_T (T - T_ref)`` (``ocv_v`` includes ``M h``)."""
     return ocv_v - vrc_v - r0_ohm * current_a + temp_coeff_v_per_c * (temperature_c - t_ref_c)
 
 

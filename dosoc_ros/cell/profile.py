@@ -18,6 +18,11 @@ With the rest before the record known (``rest_s``), the filter uses::
 file without absolute time) the SOH is used as it is. A record whose SOH was never measured
 (a cell's first record: Appendix B.2 puts 1.0 there) uses ``soh_prior`` instead, what cells
 of this type hold when new (default 1.0; the NASA cells delivered 1.86 of their 2.0 Ah).
+
+Hysteresis (absent: none). ``hysteresis_v`` is half the gap between the OCV after charge and
+after discharge, ``hysteresis_rate`` how fast the voltage crosses between them per unit of SOC
+moved (:mod:`dosoc_ros.cell.ecm`); the OCV table is then the middle of the two branches.
+Flat-OCV chemistries (LFP) need it: 10 mV of hysteresis on a 1 mV per % plateau is 10 % SOC.
 """
 
 from __future__ import annotations
@@ -54,6 +59,9 @@ _COEFFICIENTS = {
     "k_q_low_t": 0.0,
 }
 _FORECAST = ("soh_fade_per_record", "soh_recovery_per_log_rest", "soh_rest_ref_s", "soh_prior")
+_HYSTERESIS = ("hysteresis_v", "hysteresis_rate")
+#: Largest hysteresis half-gap a profile may hold, volts.
+MAX_HYSTERESIS_V = 0.2
 #: Parameters that may be given as tables over ``table_temperature_c``.
 _TEMPERATURE_TABLES = ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t")
 #: The temperature coefficients a table replaces (both at once would be ambiguous).
@@ -93,6 +101,8 @@ class CellProfile:
     soh_recovery_per_log_rest: float = 0.0
     soh_rest_ref_s: float = 14400.0
     soh_prior: float = 1.0
+    hysteresis_v: float = 0.0
+    hysteresis_rate: float = 0.0
     table_temperature_c: tuple[float, ...] = ()
     r0_ohm_at_t: tuple[float, ...] = ()
     r1_ohm_at_t: tuple[float, ...] = ()
@@ -117,6 +127,7 @@ class CellProfile:
                 f"percent at most (recovery >= 0), got {self.soh_fade_per_record}, "
                 f"{self.soh_recovery_per_log_rest}"
             )
+        self._check_hysteresis()
         for key in _COEFFICIENTS:
             if key.endswith("_t") and getattr(self, key) < 0.0:
                 raise ProfileError(f"cell profile field {key} must be >= 0, got {getattr(self, key)}")
@@ -138,6 +149,27 @@ class CellProfile:
         except ValueError as exc:
             raise ProfileError(f"cell profile field ocv_v_at_t: {exc}") from exc
         object.__setattr__(self, "_surface", surface)
+
+    def _check_hysteresis(self) -> None:
+        """A half-gap within physical reach needs a positive rate to move between branches."""
+        for key in _HYSTERESIS:
+            _require_finite(key, getattr(self, key))
+            if getattr(self, key) < 0.0:
+                raise ProfileError(f"cell profile field {key} must be >= 0, got {getattr(self, key)}")
+        if self.hysteresis_v > MAX_HYSTERESIS_V:
+            raise ProfileError(
+                f"cell profile field hysteresis_v is half the charge/discharge OCV gap, at most "
+                f"{MAX_HYSTERESIS_V} V; got {self.hysteresis_v}"
+            )
+        if self.hysteresis_v > 0.0 and self.hysteresis_rate <= 0.0:
+            raise ProfileError(
+                "cell profile field hysteresis_rate must be > 0 when hysteresis_v is set "
+                f"(got {self.hysteresis_rate}); typical values are 10 to 300 per unit SOC"
+            )
+
+    @property
+    def has_hysteresis(self) -> bool:
+        return self.hysteresis_v > 0.0
 
     def _check_temperature_tables(self) -> None:
         """Tables over ``table_temperature_c`` replace the temperature coefficients of their parameter."""
@@ -221,10 +253,12 @@ class CellProfile:
         current_a: np.ndarray,
         temperature_c: np.ndarray,
         r0_ohm: np.ndarray,
+        hysteresis: np.ndarray | float = 0.0,
     ) -> np.ndarray:
-        """Measurement model at ``soc`` (:func:`dosoc_ros.cell.ecm.terminal_voltage`)."""
+        """Measurement model at ``soc`` and hysteresis state ``hysteresis``
+        (:func:`dosoc_ros.cell.ecm.terminal_voltage`)."""
         return ecm.terminal_voltage(
-            self.ocv_surface.value(soc, temperature_c),
+            self.ocv_surface.value(soc, temperature_c) + self.hysteresis_v * hysteresis,
             vrc_v,
             current_a,
             r0_ohm,
@@ -259,6 +293,9 @@ class CellProfile:
         data["ocv_v_at_t"] = [list(row) for row in self.ocv_v_at_t]
         for key in ("table_temperature_c", *_TEMPERATURE_TABLES, "ocv_v_at_t"):
             if not data[key]:
+                del data[key]
+        if not self.has_hysteresis and not self.hysteresis_rate:
+            for key in _HYSTERESIS:
                 del data[key]
         return data
 

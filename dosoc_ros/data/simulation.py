@@ -261,6 +261,7 @@ class SyntheticSource:
         """Rested cells at their ``soc0`` and ambient temperature (start of a record)."""
         self.soc = self.cell_soc0.copy()
         self.vrc_v = np.zeros(self.n_cells)
+        self.hyst = np.zeros(self.n_cells)
         self.temperature_c = np.full(self.n_cells, float(self.ambient_c))
 
     def set_command(self, current_a: float) -> None:
@@ -281,14 +282,22 @@ class SyntheticSource:
         ambient = np.full(self.n_cells, float(self.ambient_c))
         amps = np.full(self.n_cells, current)
         if all(p is self.profile for p in self.cell_profiles):
-            self.soc, self.vrc_v, self.temperature_c, voltage = synthetic.step_cell(
-                self.profile, self.soc, self.vrc_v, self.temperature_c, amps, dt, soh, ambient
+            self.soc, self.vrc_v, self.temperature_c, voltage, self.hyst = synthetic.step_cell(
+                self.profile, self.soc, self.vrc_v, self.temperature_c, amps, dt, soh, ambient, self.hyst
             )
             return voltage
         voltage = np.empty(self.n_cells)
         for i, cell in enumerate(self.cell_profiles):
-            self.soc[i], self.vrc_v[i], self.temperature_c[i], voltage[i] = synthetic.step_cell(
-                cell, self.soc[i], self.vrc_v[i], self.temperature_c[i], amps[i], dt, soh[i], ambient[i]
+            self.soc[i], self.vrc_v[i], self.temperature_c[i], voltage[i], self.hyst[i] = synthetic.step_cell(
+                cell,
+                self.soc[i],
+                self.vrc_v[i],
+                self.temperature_c[i],
+                amps[i],
+                dt,
+                soh[i],
+                ambient[i],
+                self.hyst[i],
             )
         return voltage
 

@@ -146,23 +146,30 @@ def simulate(
     soc0: np.ndarray,
     soh: np.ndarray,
     ambient_c: np.ndarray,
+    hyst0: np.ndarray | float = 0.0,
+    dt_s: float = DT_S,
 ) -> dict[str, np.ndarray]:
     """Step the true cell for many scenarios at once; every input has a leading scenario axis.
 
-    ``current_a`` is ``(n, n_samples)``; the outputs (SOC, RC voltage, terminal voltage,
-    temperature) have that shape too. Same conventions as the estimator: sample ``k``
-    integrates ``I_k`` over ``[t_{k-1}, t_k]`` and the voltage is read at ``t_k``.
+    ``current_a`` is ``(n, n_samples)``; the outputs (SOC, RC voltage, hysteresis state,
+    terminal voltage, temperature) have that shape too. Same conventions as the estimator:
+    sample ``k`` integrates ``I_k`` over ``[t_{k-1}, t_k]`` and the voltage is read at ``t_k``.
+    ``hyst0`` is where a profile with hysteresis starts between its branches (-1 to 1).
     """
     current_a = np.atleast_2d(current_a)
-    out = {key: np.empty_like(current_a) for key in ("soc", "vrc_v", "voltage_v", "temperature_c")}
+    keys = ("soc", "vrc_v", "hyst", "voltage_v", "temperature_c")
+    out = {key: np.empty_like(current_a) for key in keys}
     soc = np.asarray(soc0, dtype=np.float64).copy()
     vrc = np.zeros_like(soc)
+    hyst = np.broadcast_to(np.asarray(hyst0, dtype=np.float64), soc.shape).copy()
     temp = np.asarray(ambient_c, dtype=np.float64).copy()
     for k in range(current_a.shape[1]):
-        dt = 0.0 if k == 0 else DT_S
-        soc, vrc, temp, voltage = step_cell(profile, soc, vrc, temp, current_a[:, k], dt, soh, ambient_c)
-        out["soc"][:, k], out["vrc_v"][:, k], out["temperature_c"][:, k] = soc, vrc, temp
-        out["voltage_v"][:, k] = voltage
+        dt = 0.0 if k == 0 else dt_s
+        soc, vrc, temp, voltage, hyst = step_cell(
+            profile, soc, vrc, temp, current_a[:, k], dt, soh, ambient_c, hyst
+        )
+        for key, value in zip(keys, (soc, vrc, hyst, voltage, temp), strict=True):
+            out[key][:, k] = value
     return out
 
 
@@ -175,21 +182,25 @@ def step_cell(
     dt_s: np.ndarray | float,
     soh: np.ndarray,
     ambient_c: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One sample of the true cell: ``(soc, vrc_v, temperature_c, voltage_v)`` after ``dt_s``.
+    hyst: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One sample of the true cell: ``(soc, vrc_v, temperature_c, voltage_v, hyst)`` after ``dt_s``.
 
     The step :func:`simulate` repeats, public so the cell simulator node steps the same
     model live, one sample at a time.
     """
     p = profile.effective(temperature_c, soh)
     a = ecm.rc_factor(dt_s, p)
-    soc = ecm.soc_after(soc, current_a, dt_s, p.q_eff_ah)
+    moved = ecm.charge_fraction(current_a, dt_s, p.q_eff_ah)
+    soc = soc - moved
     vrc = ecm.vrc_after(vrc_v, current_a, a, p.r1_ohm)
+    if profile.has_hysteresis:
+        hyst = ecm.hysteresis_after(hyst, current_a, ecm.hysteresis_factor(moved, profile.hysteresis_rate))
     heat_w = current_a * current_a * (p.r0_ohm + p.r1_ohm)
     temp = temperature_c + dt_s * (
         heat_w / _THERMAL_MASS_J_PER_K - (temperature_c - ambient_c) / _THERMAL_TAU_S
     )
-    return soc, vrc, temp, profile.terminal_voltage(soc, vrc, current_a, temp, p.r0_ohm)
+    return soc, vrc, temp, profile.terminal_voltage(soc, vrc, current_a, temp, p.r0_ohm, hyst), hyst
 
 
 def drive_cycle_current(rng: np.random.Generator, capacity_ah: float) -> np.ndarray:

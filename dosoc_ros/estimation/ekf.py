@@ -10,6 +10,11 @@ with the voltage ``V_k``::
     H     = [dOCV/dSOC, -1],  S = H P- H' + r,  K = P- H' / S
     x     = x- + K (V - V^),  SOC clipped,     P = (I - K H) P- (I - K H)' + r K K'  (Joseph)
 
+A profile with hysteresis (:mod:`dosoc_ros.cell.ecm`) adds ``M h`` to the OCV, with ``h``
+carried beside the state: it follows the current alone, so ``H`` is unchanged. A start does not
+know ``h``; it starts at 0 with variance 1/3 (anywhere between the branches), which enters
+``r`` as ``M^2 var(h)`` and decays as charge moves and ``h`` becomes known.
+
 The kernel is written against the array API (``array_api_compat``), so the same code runs on
 numpy arrays (tools, nodes), on torch tensors (exact gradients for the Q/R optimiser) and,
 for a single cell, on Python floats (:data:`~dosoc_ros.scalars.SCALARS`: one numpy call costs
@@ -45,6 +50,11 @@ from dosoc_ros.estimation.filter_config import (
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.std_calibration import StdCalibration
 from dosoc_ros.scalars import SCALARS
+
+#: Variance of a hysteresis state nobody knows at a start: uniform between the branches.
+HYSTERESIS_PRIOR_VAR = 1.0 / 3.0
+#: Largest SOC variance an OCV guess can mean (uniform over empty to full).
+MAX_GUESS_SOC_VAR = 1.0 / 12.0
 
 
 def _item(x) -> float:
@@ -86,6 +96,7 @@ class BatchEkf:
         self._bias_var = self.voltage_error_v**2
         self._identity_std = self.std_calibration.is_identity
         self._raw_std = self._identity_std and self._bias_var == 0.0
+        self._hyst = bool(np.any(np.asarray(getattr(profile, "hysteresis_v", 0.0)) > 0.0))
         self._state: EkfState | None = None
         #: One cell's state as Python floats while it runs the float path (see :attr:`state`).
         self._floats: EkfState | None = None
@@ -136,10 +147,14 @@ class BatchEkf:
         """
         soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
         shape = soc0.shape
+        p00 = initial_soc_variance(self, known, rested) * np.ones(shape)
+        hyst_var = np.full(shape, HYSTERESIS_PRIOR_VAR if self._hyst else 0.0)
+        if self._hyst:
+            p00 = np.where(known, p00, np.maximum(p00, self._hysteresis_guess_variance(soc0)))
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
-            p00=initial_soc_variance(self, known, rested) * np.ones(shape),
+            p00=p00,
             p01=np.zeros(shape),
             p11=np.full(shape, self.p0[1]),
             gb0=np.zeros(shape),
@@ -147,11 +162,23 @@ class BatchEkf:
             gq0=np.zeros(shape),
             gq1=np.zeros(shape),
             innov_ms_v2=np.zeros(shape),
+            hyst=np.zeros(shape),
+            hyst_var=hyst_var,
         )
         xp = array_namespace(self.noise.theta)
         if xp is not array_namespace(self.state.soc):
             self.state = EkfState(*(xp.asarray(getattr(self.state, f)) for f in STATE_FIELDS))
         return self.state
+
+    def _hysteresis_guess_variance(self, soc0: np.ndarray) -> np.ndarray:
+        """The SOC variance an OCV guess has when the hysteresis state is unknown.
+
+        A voltage anywhere within ``M`` of the middle branch reads as an SOC ``M / slope`` away,
+        which on a flat plateau is most of the range.
+        """
+        slope = np.maximum(np.abs(self.profile.ocv.slope(soc0)), 1e-6)
+        spread = np.asarray(self.profile.hysteresis_v) ** 2 * HYSTERESIS_PRIOR_VAR / slope**2
+        return np.minimum(spread, MAX_GUESS_SOC_VAR)
 
     def start(
         self,
@@ -308,6 +335,12 @@ class BatchEkf:
         p11 = a * a * s.p11 + q_vrc
 
         ocv, h0 = self.profile.ocv_surface.value_and_slope(soc_p, temperature_c, xp)
+        hyst, hyst_var = s.hyst, s.hyst_var
+        if self._hyst:
+            b = ecm.hysteresis_factor(u, self.profile.hysteresis_rate, xp)
+            hyst = ecm.hysteresis_after(hyst, current_a, b, xp)
+            hyst_var = b * b * hyst_var
+            ocv = ocv + self.profile.hysteresis_v * hyst
         v_pred = ecm.terminal_voltage(
             ocv,
             vrc_p,
@@ -320,6 +353,8 @@ class BatchEkf:
         innov = voltage_v - v_pred
         if self.innovation_noise_gain > 0.0:
             r = xp.maximum(r, self.innovation_noise_gain * s.innov_ms_v2)
+        if self._hyst:
+            r = r + self.profile.hysteresis_v**2 * hyst_var
         k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
         soc_u = clip(soc_p + k0 * innov, lo, hi, xp)
         vrc_u = vrc_p + k1 * innov
@@ -337,6 +372,7 @@ class BatchEkf:
 
         new = EkfState(soc_u, vrc_u, n00, n01, n11, *self._sensitivities(s, a, u, k0, k1, a00, a10, a11))
         new.innov_ms_v2 = self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp)
+        new.hyst, new.hyst_var = hyst, hyst_var
         if active is not None:
             new = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
         return new, EkfOutput(

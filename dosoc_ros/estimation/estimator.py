@@ -33,9 +33,10 @@ class EkfState:
     ``gb0, gb1`` (SOC and V_rc per volt of a constant model voltage error) and ``gq0, gq1``
     (per unit relative capacity error) are the sensitivities the published standard deviation
     is made of, and ``innov_ms_v2`` the running mean squared innovation
-    (:mod:`~dosoc_ros.estimation.std_calibration`); they never feed back into the estimate,
-    are zero for estimators that do not track them, and a state saved without them restores
-    with zeros.
+    (:mod:`~dosoc_ros.estimation.std_calibration`); they never feed back into the estimate.
+    ``hyst`` is the hysteresis state (-1 after discharge, +1 after charge) of a profile with
+    hysteresis and ``hyst_var`` its variance, which decays as charge moves. All six are zero
+    for estimators that do not track them, and a state saved without them restores with zeros.
     """
 
     soc: np.ndarray
@@ -48,10 +49,12 @@ class EkfState:
     gq0: np.ndarray | float = 0.0
     gq1: np.ndarray | float = 0.0
     innov_ms_v2: np.ndarray | float = 0.0
+    hyst: np.ndarray | float = 0.0
+    hyst_var: np.ndarray | float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.soc, np.ndarray):
-            for name in CALIBRATION_FIELDS:
+            for name in OPTIONAL_FIELDS:
                 value = getattr(self, name)
                 if np.ndim(value) == 0 and self.soc.ndim > 0:
                     setattr(self, name, np.full(self.soc.shape, float(value)))
@@ -77,7 +80,7 @@ class EkfState:
 
 STATE_FIELDS = tuple(EkfState.__dataclass_fields__)
 #: The state fields a saved state may lack (zero for estimators that do not track them).
-CALIBRATION_FIELDS = ("gb0", "gb1", "gq0", "gq1", "innov_ms_v2")
+OPTIONAL_FIELDS = ("gb0", "gb1", "gq0", "gq1", "innov_ms_v2", "hyst", "hyst_var")
 
 
 @dataclass(frozen=True)

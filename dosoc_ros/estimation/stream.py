@@ -36,7 +36,7 @@ from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.estimator import (
-    CALIBRATION_FIELDS,
+    OPTIONAL_FIELDS,
     OUTPUT_FIELDS,
     STATE_FIELDS,
     EkfOutput,
@@ -338,7 +338,7 @@ class EkfStream:
             saved = data["filter"]
             zeros = [0.0] * self.n_cells
             arrays = {
-                f: self._cell_array(saved.get(f, zeros) if f in CALIBRATION_FIELDS else saved[f], float)
+                f: self._cell_array(saved.get(f, zeros) if f in OPTIONAL_FIELDS else saved[f], float)
                 for f in STATE_FIELDS
             }
             soh = self._cell_array(data["soh"], float)

@@ -23,6 +23,13 @@ below ``KNEE_SOC`` are left out of the fit, and the OCV at empty is bounded belo
 median last rest voltage of the records that rest at empty (a relaxing voltage rises
 towards the OCV, so it is a lower bound on it). On NASA LOBO this took the EKF's test
 SOC RMSE from 0.70 / 0.97 % to 0.50 / 0.61 % on the B0005 / B0006 folds (macro 0.49 %).
+
+With ``hysteresis_rates`` (``dosoc identify --hysteresis``) the model gains ``+ M h``, where
+``h`` is the hysteresis state that the current drives for a rate ``gamma``
+(:mod:`dosoc_ros.cell.ecm`); for a given ``(tau, gamma)`` it is one more linear unknown, so the
+same least squares fits it, and a coordinate search picks ``tau`` and then ``gamma``. The OCV
+table is then the middle branch. Only records that move charge both ways (a charge and a
+discharge, at any rate) tell the branches apart; a C/20 discharge and charge pair does it best.
 """
 
 from __future__ import annotations
@@ -32,12 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.cell import ecm
+from dosoc_ros.cell.profile import MAX_HYSTERESIS_V, CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, soh_forecast_fit, soh_prior_fit
 
 DEFAULT_KNOTS = np.r_[0.0, 0.02, 0.05, np.arange(0.1, 0.95, 0.05), 0.95, 0.98, 1.0]
 DEFAULT_TAUS_S = np.geomspace(5.0, 2000.0, 25)
+#: Hysteresis rates searched by ``--hysteresis`` (per unit SOC: 10 crosses in 10 % SOC, 300 in 0.3 %).
+DEFAULT_HYSTERESIS_RATES = np.geomspace(10.0, 300.0, 9)
 #: Samples whose reference SOC is at or below this carry no SOC information (Coulomb
 #: counting clipped at empty: the rest after cutoff) and are left out of the fit.
 EMPTY_SOC = 1e-6
@@ -73,6 +83,7 @@ class IdentifyResult:
     forecast_reason: str = ""
     prior_reason: str = ""
     at_bounds: tuple[str, ...] = ()
+    hysteresis_rmse_v: float | None = None
 
     def forecast_note(self) -> str:
         """One line on the SOH forecast, for the profile's header."""
@@ -122,6 +133,21 @@ def _low_pass(batch: SequenceBatch, tau_s: float | np.ndarray) -> np.ndarray:
     return out
 
 
+def hysteresis_states(batch: SequenceBatch, rate: float | np.ndarray, q_eff_ah: np.ndarray) -> np.ndarray:
+    """The hysteresis state at every sample for ``rate``, each record starting between the branches.
+
+    ``q_eff_ah`` is each sample's capacity (broadcast against the batch).
+    """
+    moved = ecm.charge_fraction(batch.current_a, batch.dt_s, np.broadcast_to(q_eff_ah, batch.current_a.shape))
+    b = ecm.hysteresis_factor(moved, rate)
+    out = np.empty_like(batch.current_a)
+    state = np.zeros(batch.n_sequences)
+    for k in range(batch.n_steps):
+        state = ecm.hysteresis_after(state, batch.current_a[:, k], b[:, k])
+        out[:, k] = state
+    return out
+
+
 def _empty_rest_floor(batch: SequenceBatch) -> float:
     """Median over records of the last rest voltage at empty reference SOC (0 if none).
 
@@ -147,15 +173,19 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     what :func:`identify_profile` minimised, so held-out records can be scored the same way.
 
     A profile with temperature tables is scored with each sample's own R0, R1, C1 and OCV."""
+    hysteresis = 0.0
+    if profile.has_hysteresis:
+        q_eff = profile.effective(batch.temperature_c, batch.soh[:, None]).q_eff_ah
+        hysteresis = profile.hysteresis_v * hysteresis_states(batch, profile.hysteresis_rate, q_eff)
     if profile.has_temperature_tables:
-        return _tabulated_model_voltage(profile, batch)
+        return _tabulated_model_voltage(profile, batch) + hysteresis
     d = 1.0 - batch.soh[:, None]
     tau_s = profile.r1_ohm * profile.c1_farad
     ocv = np.interp(batch.soc_true, profile.ocv_soc, profile.ocv_v)
     r0 = profile.r0_ohm * (1.0 + profile.k_r0_age * d)
     r1 = profile.r1_ohm * (1.0 + profile.k_r1_age * d)
     temperature_term = profile.temp_coeff_v_per_c * (batch.temperature_c - profile.t_ref_c)
-    return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term
+    return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term + hysteresis
 
 
 def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
@@ -184,11 +214,13 @@ def identify_profile(
     smoothness: float = DEFAULT_SMOOTHNESS,
     name: str = "identified",
     temp_coeff: bool = True,
+    hysteresis_rates: np.ndarray | None = None,
 ) -> IdentifyResult:
     """Fit OCV table, R0, R1, C1 (with SOH dependence), k_T where identifiable, and the SOH
     forecast where the records carry their rests (:mod:`dosoc_ros.training.soh_forecast`).
 
-    ``temp_coeff=False`` never fits k_T (a fit at one temperature, whose tables carry it).
+    ``temp_coeff=False`` never fits k_T (a fit at one temperature, whose tables carry it);
+    ``hysteresis_rates`` fits a hysteresis half-gap and picks its rate from them.
     """
     if not records:
         raise ValueError("identify needs at least one record")
@@ -212,42 +244,60 @@ def identify_profile(
     fit_kt = temp_coeff and r2 < TEMPERATURE_COLLINEARITY
 
     n_knots = len(knots)
-    n_extra = 4 + int(fit_kt)
-    smooth_rows = np.hstack(
-        [smoothness * np.sqrt(len(volt)) * _curvature(knots) @ cumulative, np.zeros((n_knots - 2, n_extra))]
-    )
-    best = None
-    for tau in taus_s:
+    n_fixed = 4 + int(fit_kt)
+    q_eff = nominal_capacity_ah * batch.soh[:, None]
+
+    def solve(tau: float, hysteresis: np.ndarray | None) -> tuple:
+        """Bounded least squares at one time constant (and hysteresis column): (rmse, tau, x, bounds)."""
+        n_extra = n_fixed + int(hysteresis is not None)
+        smooth_rows = np.hstack(
+            [
+                smoothness * np.sqrt(len(volt)) * _curvature(knots) @ cumulative,
+                np.zeros((n_knots - 2, n_extra)),
+            ]
+        )
         i_tau = _low_pass(batch, float(tau))[mask]
         columns = [basis, -current[:, None], -(current * d)[:, None], -i_tau[:, None], -(i_tau * d)[:, None]]
         if fit_kt:
             columns.append(temp[:, None])
+        if hysteresis is not None:
+            columns.append(hysteresis[:, None])
         design = np.vstack([np.hstack(columns), smooth_rows])
         # v_0 >= the rest floor at empty; resistances and their (non-negative) aging terms
         # have a floor so that k_r*_age = aging term / resistance stays a finite ratio.
         r_min = MIN_RESISTANCE_OHM
-        lower = np.r_[ocv_floor, np.zeros(n_knots - 1), r_min, 0.0, r_min, 0.0, *([-0.01] if fit_kt else [])]
+        extra_lower = [*([-0.01] if fit_kt else []), *([0.0] if hysteresis is not None else [])]
+        extra_upper = [*([0.01] if fit_kt else []), *([MAX_HYSTERESIS_V] if hysteresis is not None else [])]
+        lower = np.r_[ocv_floor, np.zeros(n_knots - 1), r_min, 0.0, r_min, 0.0, *extra_lower]
         upper = np.r_[
-            max(10.0, ocv_floor + 1.0),
-            np.full(n_knots - 1, 10.0),
-            1.0,
-            np.inf,
-            1.0,
-            np.inf,
-            *([0.01] if fit_kt else []),
+            max(10.0, ocv_floor + 1.0), np.full(n_knots - 1, 10.0), 1.0, np.inf, 1.0, np.inf, *extra_upper
         ]
         sol = lsq_linear(
             design, np.r_[volt, np.zeros(len(smooth_rows))], bounds=(lower, upper), method="bvls"
         )
         rmse = float(np.sqrt(np.mean(sol.fun[: len(volt)] ** 2)))
-        if best is None or rmse < best[0]:
-            best = (rmse, float(tau), sol.x, lower[n_knots:], upper[n_knots:])
+        return rmse, float(tau), sol.x, lower[n_knots:], upper[n_knots:]
+
+    def best_tau(hysteresis: np.ndarray | None) -> tuple:
+        return min((solve(tau, hysteresis) for tau in taus_s), key=lambda fit: fit[0])
+
+    best = best_tau(None)
+    rate, plain_rmse = 0.0, None
+    if hysteresis_rates is not None and len(hysteresis_rates):
+        columns = {float(g): hysteresis_states(batch, float(g), q_eff)[mask] for g in hysteresis_rates}
+        rates = sorted(columns)
+        first = best_tau(columns[rates[len(rates) // 2]])
+        rate = min(rates, key=lambda g: solve(first[1], columns[g])[0])
+        plain_rmse, best = best[0], best_tau(columns[rate])
     rmse, tau, x, lower_rest, upper_rest = best
     names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
-    at_bounds = _bounds_hit(x[n_knots:], lower_rest, upper_rest, names)
+    at_bounds = _bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
     at_bounds = [n for n in at_bounds if not n.startswith("k_r")]  # no aging is a valid answer
     if len(taus_s) > 1 and tau in (float(taus_s[0]), float(taus_s[-1])):
         at_bounds.append("rc_time_constant_s")
+    hysteresis_v = float(x[n_knots + n_fixed]) if plain_rmse is not None else 0.0
+    if hysteresis_v > 0.0 and rate in (float(min(hysteresis_rates)), float(max(hysteresis_rates))):
+        at_bounds.append("hysteresis_rate")
     # bvls may return increments a rounding error below 0; clip so the table is monotonic.
     ocv_v = np.cumsum(np.r_[x[0], np.maximum(x[1:n_knots], 0.0)])
     r0, r0_age, r1, r1_age = x[n_knots : n_knots + 4]
@@ -259,12 +309,14 @@ def identify_profile(
         r0_ohm=float(r0),
         r1_ohm=float(r1),
         c1_farad=float(tau / r1),
-        temp_coeff_v_per_c=float(x[-1]) if fit_kt else 0.0,
+        temp_coeff_v_per_c=float(x[n_knots + 4]) if fit_kt else 0.0,
         t_ref_c=float(t_ref_c),
         ocv_soc=tuple(float(s) for s in knots),
         ocv_v=tuple(float(v) for v in ocv_v),
         k_r0_age=float(r0_age / r0),
         k_r1_age=float(r1_age / r1),
+        hysteresis_v=hysteresis_v,
+        hysteresis_rate=rate if hysteresis_v > 0.0 else 0.0,
     )
     forecast, forecast_reason = soh_forecast_fit(records, nominal_capacity_ah)
     if forecast is not None:
@@ -273,5 +325,14 @@ def identify_profile(
     if prior is not None:
         profile = profile.replace(soh_prior=prior)
     return IdentifyResult(
-        profile, rmse, tau, fit_kt, forecast, prior, forecast_reason, prior_reason, tuple(at_bounds)
+        profile,
+        rmse,
+        tau,
+        fit_kt,
+        forecast,
+        prior,
+        forecast_reason,
+        prior_reason,
+        tuple(at_bounds),
+        plain_rmse,
     )
