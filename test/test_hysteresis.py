@@ -115,7 +115,7 @@ def test_one_cell_float_path_and_torch_path_equal_the_array_path(drives):
             np.array([record.soh]),
         )
         assert out.soc[0] == pytest.approx(both.soc[0, k], abs=1e-12)
-    assert ekf.state.hyst[0] != 0.0 and 0.0 < ekf.state.hyst_var[0] < 1.0 / 3.0
+    assert ekf.state.hyst[0] != 0.0 and 0.0 < ekf.state.p22[0] < 1.0 / 3.0
     theta = torch.tensor(np.repeat(FilterConfig().noise.theta[None], 2, axis=0), requires_grad=True)
     steps = list(iterate_ekf(_ekf(CELL), batch, soc0, theta=theta))
     assert float(steps[300].soc[0].detach()) == pytest.approx(both.soc[0, 300], abs=1e-9)
@@ -136,7 +136,7 @@ def test_an_unknown_hysteresis_state_widens_the_ocv_guess_on_the_plateau():
     plain.reset(np.array([0.6]))
     assert ekf.state.p00[0] > 5 * plain.state.p00[0]
     assert ekf.state.p00[1] == plain.p0_known_soc
-    assert ekf.state.hyst_var[0] == pytest.approx(1.0 / 3.0)
+    assert ekf.state.p22[0] == pytest.approx(1.0 / 3.0) and ekf.state.p02[0] < 0.0 == ekf.state.p02[1]
 
 
 def _stream() -> EkfStream:

@@ -14,6 +14,8 @@ written exactly (shortest round-trip form), so absolute times keep their millise
   ``soh = 1`` (the reference SOC counts against the nominal 2.9 Ah); without the column the
   reader would take the previous file's charge as this one's capacity.
 - Synthetic: ``soh`` is each scenario's.
+- Flat-OCV (:mod:`dosoc_ros.data.flat_ocv`): the fit set (a C/20 OCV test and drive records)
+  or the held-out drive records, whole or from 20 % of their rows with no SOC hint.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import math
 
 import numpy as np
 
-from dosoc_ros.data import nasa, panasonic, synthetic
+from dosoc_ros.data import flat_ocv, nasa, panasonic, synthetic
 from dosoc_ros.data.records import Record
 from dosoc_ros.files import FileFormatError, atomic_write_bytes
 
@@ -42,6 +44,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--scenarios", default="0-9", help="range such as 0-9")
     s.add_argument("-o", "--output", required=True)
     s.set_defaults(func=export_synthetic)
+    f = which.add_parser("flat-ocv", help="the synthetic LFP-like family with hysteresis: fit or test set")
+    f.add_argument("--set", choices=("fit", "test"), required=True)
+    f.add_argument("--start", choices=("full", "mid"), default="mid", help="test set only (default mid)")
+    f.add_argument("-o", "--output", required=True)
+    f.set_defaults(func=export_flat_ocv)
 
 
 def _add_panasonic(which: argparse._SubParsersAction) -> None:
@@ -179,4 +186,12 @@ def export_synthetic(args: argparse.Namespace) -> int:
     records = synthetic.make_scenarios(wanted)
     write_records(args.output, records, list(wanted))
     print(f"dosoc data: {len(records)} synthetic scenario(s) -> {args.output}")
+    return 0
+
+
+def export_flat_ocv(args: argparse.Namespace) -> int:
+    records = flat_ocv.fit_set() if args.set == "fit" else flat_ocv.test_set(args.start)
+    write_records(args.output, records, list(range(1, len(records) + 1)))
+    start = "" if args.set == "fit" else f", {args.start} start"
+    print(f"dosoc data: {len(records)} flat-OCV record(s), {args.set} set{start} -> {args.output}")
     return 0

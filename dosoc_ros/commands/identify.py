@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 from dosoc_ros.commands.arg_types import AUTO, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.files import FileFormatError
@@ -18,7 +20,12 @@ from dosoc_ros.provenance import provenance
 from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
 from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import VoltageFitTable, error_warnings, fit_warnings, voltage_fit_table
-from dosoc_ros.training.identify import IdentifyResult, identify_profile
+from dosoc_ros.training.identify import (
+    DEFAULT_HYSTERESIS_RATES,
+    REST_CURRENT_A,
+    IdentifyResult,
+    identify_profile,
+)
 from dosoc_ros.training.identify_rests import RestIdentifyResult, identify_from_rests
 from dosoc_ros.training.identify_temperature import TemperatureIdentifyResult, identify_over_temperature
 
@@ -52,6 +59,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="fit temperature tables: drive (one ECM fit per temperature of the records) or rests "
         "(OCV from the ends of long rests, e.g. HPPC or C/20 tests, then resistances with that OCV held)",
     )
+    p.add_argument(
+        "--hysteresis",
+        action="store_true",
+        help="also fit one-state hysteresis (half the charge/discharge OCV gap and its rate), for "
+        "flat-OCV cells such as LFP; needs records that charge as well as discharge",
+    )
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
     p.set_defaults(func=run)
@@ -80,10 +93,18 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
 def run(args: argparse.Namespace) -> int:
     data, capacity_ah = load_data(args)
     if args.by_temperature:
+        if args.hysteresis:
+            raise FileFormatError(
+                "identify --hysteresis fits one profile without temperature tables; drop --by-temperature "
+                "(or fit hysteresis separately and add hysteresis_v / hysteresis_rate to the tabled profile)"
+            )
         return run_tabulated(args, data, capacity_ah)
-    result = identify_profile(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
+    rates = DEFAULT_HYSTERESIS_RATES if args.hysteresis else None
+    result = identify_profile(
+        data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name, hysteresis_rates=rates
+    )
     table = voltage_fit_table(result.profile, data.train, data.val)
-    warnings = fit_warnings(result, table)
+    warnings = fit_warnings(result, table) + _hysteresis_warnings(args, data)
     measure = measure_capacity(data.train)
     capacity = capacity_line(
         measure,
@@ -170,14 +191,30 @@ def _row_warnings(result, table: VoltageFitTable) -> list[str]:
     return out
 
 
+def _hysteresis_warnings(args: argparse.Namespace, data: TrainingData) -> list[str]:
+    """Hysteresis asked for on records that never charge: the branches cannot be told apart."""
+    if not args.hysteresis or any(np.any(r.current_a <= -REST_CURRENT_A) for r in data.train):
+        return []
+    return [
+        "--hysteresis: no training record charges (negative current), so the charge branch is not "
+        "seen and the half-gap is not identifiable; add a C/20 charge or a drive cycle with charging"
+    ]
+
+
 def _parameters(result: IdentifyResult) -> str:
     """The fitted values a reader checks first, in the units a datasheet gives."""
     p = result.profile
     kt = f"{1000 * p.temp_coeff_v_per_c:+.2f} mV/degC" if result.fitted_temp_coeff else "not identifiable (0)"
+    hysteresis = ""
+    if result.hysteresis_rmse_v is not None:
+        hysteresis = (
+            f", hysteresis half-gap {1000 * p.hysteresis_v:.1f} mV at rate {p.hysteresis_rate:.0f} "
+            f"per unit SOC (fit RMSE {1000 * result.hysteresis_rmse_v:.1f} mV without it)"
+        )
     return (
         f"R0 {1000 * p.r0_ohm:.1f} mOhm, R1 {1000 * p.r1_ohm:.1f} mOhm, "
         f"RC time constant {result.tau_s:.1f} s, temperature coefficient {kt}, "
-        f"OCV {p.ocv_v[0]:.3f}-{p.ocv_v[-1]:.3f} V, capacity_ah {p.capacity_ah:.3f}"
+        f"OCV {p.ocv_v[0]:.3f}-{p.ocv_v[-1]:.3f} V, capacity_ah {p.capacity_ah:.3f}{hysteresis}"
     )
 
 

@@ -21,6 +21,8 @@ Everything is deterministic from ``(seed, index)``; the fit and held-out sets of
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
@@ -30,6 +32,12 @@ from dosoc_ros.data.records import Record
 from dosoc_ros.units import S_PER_H
 
 DEFAULT_SEED = 1707
+#: The held-out records' seed: no fit (profile, Q/R) ever sees them.
+TEST_SEED = 9001
+N_FIT = 12
+N_TEST = 12
+#: A mid-run start begins at this fraction of a record's rows, with no SOC hint.
+MID_FRACTION = 0.2
 CAPACITY_AH = 2.5
 OCV_TEST_DT_S = 10.0
 OCV_TEST_C_RATE = 0.05
@@ -160,3 +168,25 @@ def drive_records(indices: list[int] | range, seed: int = DEFAULT_SEED) -> list[
             )
         )
     return records
+
+
+def fit_set() -> list[Record]:
+    """What the fits see: the OCV test and :data:`N_FIT` drive records of :data:`DEFAULT_SEED`."""
+    return [ocv_test(), *drive_records(range(N_FIT))]
+
+
+def test_set(start: str = "mid") -> list[Record]:
+    """The held-out drive records; ``start="mid"`` cuts each at :data:`MID_FRACTION` with no SOC hint."""
+    records = drive_records(range(N_TEST), seed=TEST_SEED)
+    if start == "full":
+        return records
+    return [mid_start(r) for r in records]
+
+
+def mid_start(record: Record) -> Record:
+    """``record`` from :data:`MID_FRACTION` of its rows on, its SOC unknown to the estimator."""
+    cut = int(MID_FRACTION * record.time_s.size)
+    part = {
+        k: getattr(record, k)[cut:] for k in ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
+    }
+    return dataclasses.replace(record, name=f"{record.name}_mid", soc0=None, **part)

@@ -10,10 +10,11 @@ with the voltage ``V_k``::
     H     = [dOCV/dSOC, -1],  S = H P- H' + r,  K = P- H' / S
     x     = x- + K (V - V^),  SOC clipped,     P = (I - K H) P- (I - K H)' + r K K'  (Joseph)
 
-A profile with hysteresis (:mod:`dosoc_ros.cell.ecm`) adds ``M h`` to the OCV, with ``h``
-carried beside the state: it follows the current alone, so ``H`` is unchanged. A start does not
-know ``h``; it starts at 0 with variance 1/3 (anywhere between the branches), which enters
-``r`` as ``M^2 var(h)`` and decays as charge moves and ``h`` becomes known.
+A profile with hysteresis (:mod:`dosoc_ros.cell.ecm`) adds ``M h`` to the OCV and the filter
+a third state ``h`` (``F = diag(1, a, b)``, ``H = [dOCV/dSOC, -1, M]``, covariance entries
+``p02, p12, p22``): a start does not know ``h``, so it starts at 0 with variance 1/3 (anywhere
+between the branches) and an OCV guess's SOC error tied to it. Without hysteresis the filter is
+the two-state one above, to the bit.
 
 The kernel is written against the array API (``array_api_compat``), so the same code runs on
 numpy arrays (tools, nodes), on torch tensors (exact gradients for the Q/R optimiser) and,
@@ -55,6 +56,8 @@ from dosoc_ros.scalars import SCALARS
 HYSTERESIS_PRIOR_VAR = 1.0 / 3.0
 #: Largest SOC variance an OCV guess can mean (uniform over empty to full).
 MAX_GUESS_SOC_VAR = 1.0 / 12.0
+#: Variance the hysteresis state gains per unit of ``1 - b`` (the fraction of a crossing it moves).
+HYSTERESIS_DRIFT = 0.01
 
 
 def _item(x) -> float:
@@ -97,6 +100,10 @@ class BatchEkf:
         self._identity_std = self.std_calibration.is_identity
         self._raw_std = self._identity_std and self._bias_var == 0.0
         self._hyst = bool(np.any(np.asarray(getattr(profile, "hysteresis_v", 0.0)) > 0.0))
+        if self._hyst and self._bias_var > 0.0:
+            raise ValueError(
+                "voltage_error_v (the considered model voltage error) is not supported with hysteresis"
+            )
         self._state: EkfState | None = None
         #: One cell's state as Python floats while it runs the float path (see :attr:`state`).
         self._floats: EkfState | None = None
@@ -148,9 +155,10 @@ class BatchEkf:
         soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
         shape = soc0.shape
         p00 = initial_soc_variance(self, known, rested) * np.ones(shape)
-        hyst_var = np.full(shape, HYSTERESIS_PRIOR_VAR if self._hyst else 0.0)
+        p22 = np.full(shape, HYSTERESIS_PRIOR_VAR if self._hyst else 0.0)
+        p02 = np.zeros(shape)
         if self._hyst:
-            p00 = np.where(known, p00, np.maximum(p00, self._hysteresis_guess_variance(soc0)))
+            p00, p02 = self._hysteresis_guess(soc0, p00, np.broadcast_to(known, shape))
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
@@ -163,22 +171,28 @@ class BatchEkf:
             gq1=np.zeros(shape),
             innov_ms_v2=np.zeros(shape),
             hyst=np.zeros(shape),
-            hyst_var=hyst_var,
+            p02=p02,
+            p12=np.zeros(shape),
+            p22=p22,
         )
         xp = array_namespace(self.noise.theta)
         if xp is not array_namespace(self.state.soc):
             self.state = EkfState(*(xp.asarray(getattr(self.state, f)) for f in STATE_FIELDS))
         return self.state
 
-    def _hysteresis_guess_variance(self, soc0: np.ndarray) -> np.ndarray:
-        """The SOC variance an OCV guess has when the hysteresis state is unknown.
+    def _hysteresis_guess(self, soc0: np.ndarray, p00: np.ndarray, known: np.ndarray) -> tuple:
+        """SOC variance and SOC-hysteresis covariance of a start whose hysteresis state is unknown.
 
-        A voltage anywhere within ``M`` of the middle branch reads as an SOC ``M / slope`` away,
-        which on a flat plateau is most of the range.
+        A guess read from the middle OCV branch is off by ``-M dh / slope`` when the cell sits
+        ``dh`` off the middle, so its error gains that spread, tied to the hysteresis error, on
+        top of the guess's own; on a flat plateau that is most of the range. A known SOC is not a
+        guess: it keeps ``p00``.
         """
         slope = np.maximum(np.abs(self.profile.ocv.slope(soc0)), 1e-6)
-        spread = np.asarray(self.profile.hysteresis_v) ** 2 * HYSTERESIS_PRIOR_VAR / slope**2
-        return np.minimum(spread, MAX_GUESS_SOC_VAR)
+        m = np.asarray(self.profile.hysteresis_v)
+        spread = np.minimum(m**2 * HYSTERESIS_PRIOR_VAR / slope**2, MAX_GUESS_SOC_VAR)
+        tied = np.sqrt(spread / HYSTERESIS_PRIOR_VAR) * HYSTERESIS_PRIOR_VAR
+        return np.where(known, p00, p00 + spread), np.where(known, 0.0, -tied)
 
     def start(
         self,
@@ -335,12 +349,9 @@ class BatchEkf:
         p11 = a * a * s.p11 + q_vrc
 
         ocv, h0 = self.profile.ocv_surface.value_and_slope(soc_p, temperature_c, xp)
-        hyst, hyst_var = s.hyst, s.hyst_var
         if self._hyst:
-            b = ecm.hysteresis_factor(u, self.profile.hysteresis_rate, xp)
-            hyst = ecm.hysteresis_after(hyst, current_a, b, xp)
-            hyst_var = b * b * hyst_var
-            ocv = ocv + self.profile.hysteresis_v * hyst
+            hp = self._predict_hysteresis(s, a, u, current_a, xp)
+            ocv = ocv + self.profile.hysteresis_v * hp[0]
         v_pred = ecm.terminal_voltage(
             ocv,
             vrc_p,
@@ -354,25 +365,16 @@ class BatchEkf:
         if self.innovation_noise_gain > 0.0:
             r = xp.maximum(r, self.innovation_noise_gain * s.innov_ms_v2)
         if self._hyst:
-            r = r + self.profile.hysteresis_v**2 * hyst_var
-        k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
-        soc_u = clip(soc_p + k0 * innov, lo, hi, xp)
-        vrc_u = vrc_p + k1 * innov
-
-        a00 = 1.0 - k0 * h0
-        a10 = -k1 * h0
-        a11 = 1.0 + k1
-        b00 = a00 * p00 + k0 * p01
-        b01 = a00 * p01 + k0 * p11
-        b10 = a10 * p00 + a11 * p01
-        b11 = a10 * p01 + a11 * p11
-        n00 = b00 * a00 + b01 * k0 + r * k0 * k0
-        n01 = b00 * a10 + b01 * a11 + r * k0 * k1
-        n11 = b10 * a10 + b11 * a11 + r * k1 * k1
-
-        new = EkfState(soc_u, vrc_u, n00, n01, n11, *self._sensitivities(s, a, u, k0, k1, a00, a10, a11))
+            new, k0, k1, s_var = self._correct_with_hysteresis(
+                (soc_p, vrc_p, p00, p01, p11), hp, h0, r, innov, xp
+            )
+        else:
+            k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
+            new = self._correct(soc_p, vrc_p, p00, p01, p11, h0, k0, k1, r, innov, xp)
+            new.hyst, new.p02, new.p12, new.p22 = s.hyst, s.p02, s.p12, s.p22
+        a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
+        new.gb0, new.gb1, new.gq0, new.gq1 = self._sensitivities(s, a, u, k0, k1, a00, a10, a11)
         new.innov_ms_v2 = self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp)
-        new.hyst, new.hyst_var = hyst, hyst_var
         if active is not None:
             new = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
         return new, EkfOutput(
@@ -383,6 +385,64 @@ class BatchEkf:
             innovation_v=innov,
             innovation_var_v2=s_var,
         )
+
+    def _correct(self, soc_p, vrc_p, p00, p01, p11, h0, k0, k1, r, innov, xp) -> EkfState:
+        """The two-state update with gain ``(k0, k1)``; the covariance in Joseph form."""
+        lo, hi = self.soc_bounds
+        a00 = 1.0 - k0 * h0
+        a10 = -k1 * h0
+        a11 = 1.0 + k1
+        b00 = a00 * p00 + k0 * p01
+        b01 = a00 * p01 + k0 * p11
+        b10 = a10 * p00 + a11 * p01
+        b11 = a10 * p01 + a11 * p11
+        n00 = b00 * a00 + b01 * k0 + r * k0 * k0
+        n01 = b00 * a10 + b01 * a11 + r * k0 * k1
+        n11 = b10 * a10 + b11 * a11 + r * k1 * k1
+        return EkfState(clip(soc_p + k0 * innov, lo, hi, xp), vrc_p + k1 * innov, n00, n01, n11)
+
+    def _predict_hysteresis(self, s: EkfState, a, u, current_a, xp) -> tuple:
+        """The hysteresis state and its covariance entries ``(h, p02, p12, p22)`` after the step.
+
+        ``h`` follows the current (``F = diag(1, a, b)``); it drifts by ``HYSTERESIS_DRIFT`` per
+        unit of ``1 - b``, so it stays learnable while charge moves and holds still at rest.
+        """
+        b = ecm.hysteresis_factor(u, self.profile.hysteresis_rate, xp)
+        return (
+            ecm.hysteresis_after(s.hyst, current_a, b, xp),
+            b * s.p02,
+            a * b * s.p12,
+            b * b * s.p22 + HYSTERESIS_DRIFT * (1.0 - b),
+        )
+
+    def _correct_with_hysteresis(self, predicted, hp, h0, r, innov, xp) -> tuple:
+        """The three-state update (``x = [SOC, V_rc, h]``, ``H = [dOCV/dSOC, -1, M]``).
+
+        Returns the new state, the SOC and V_rc gains and the innovation variance. Where the
+        OCV is flat the voltage cannot tell SOC from hysteresis; the covariance keeps that
+        ambiguity (their correlation) instead of averaging it away as white noise.
+        """
+        soc_p, vrc_p, p00, p01, p11 = predicted
+        hyst_p, p02, p12, p22 = hp
+        m = self.profile.hysteresis_v
+        lo, hi = self.soc_bounds
+        ph0 = p00 * h0 - p01 + m * p02
+        ph1 = p01 * h0 - p11 + m * p12
+        ph2 = p02 * h0 - p12 + m * p22
+        s_var = h0 * ph0 - ph1 + m * ph2 + r
+        k0, k1, k2 = ph0 / s_var, ph1 / s_var, ph2 / s_var
+        new = EkfState(
+            clip(soc_p + k0 * innov, lo, hi, xp),
+            vrc_p + k1 * innov,
+            p00 - k0 * ph0,
+            p01 - k0 * ph1,
+            p11 - k1 * ph1,
+            hyst=clip(hyst_p + k2 * innov, -1.0, 1.0, xp),
+            p02=p02 - k0 * ph2,
+            p12=p12 - k1 * ph2,
+            p22=p22 - k2 * ph2,
+        )
+        return new, k0, k1, s_var
 
     def _gain(self, p00, p01, p11, h0, gb0, gb1, r) -> tuple:
         """Kalman gain ``(k0, k1)`` and innovation variance with the model's voltage error considered.
@@ -406,7 +466,8 @@ class BatchEkf:
 
         The error after an update is ``(I - K H) e - K b`` for a constant voltage error ``b``;
         a capacity wrong by a fraction ``d`` adds ``u d`` to the SOC error of every step that
-        counts ``u`` of charge.
+        counts ``u`` of charge. With hysteresis the SOC and V_rc rows of the gain are used
+        (the hysteresis state's own error is left out: a first-order account).
         """
         gb1 = a * s.gb1
         gq0 = s.gq0 + u

@@ -35,8 +35,9 @@ class EkfState:
     is made of, and ``innov_ms_v2`` the running mean squared innovation
     (:mod:`~dosoc_ros.estimation.std_calibration`); they never feed back into the estimate.
     ``hyst`` is the hysteresis state (-1 after discharge, +1 after charge) of a profile with
-    hysteresis and ``hyst_var`` its variance, which decays as charge moves. All six are zero
-    for estimators that do not track them, and a state saved without them restores with zeros.
+    hysteresis and ``p02, p12, p22`` its covariance with SOC and V_rc and its variance. All of
+    these are zero for estimators that do not track them, and a state saved without them
+    restores with zeros.
     """
 
     soc: np.ndarray
@@ -50,7 +51,9 @@ class EkfState:
     gq1: np.ndarray | float = 0.0
     innov_ms_v2: np.ndarray | float = 0.0
     hyst: np.ndarray | float = 0.0
-    hyst_var: np.ndarray | float = 0.0
+    p02: np.ndarray | float = 0.0
+    p12: np.ndarray | float = 0.0
+    p22: np.ndarray | float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.soc, np.ndarray):
@@ -80,7 +83,7 @@ class EkfState:
 
 STATE_FIELDS = tuple(EkfState.__dataclass_fields__)
 #: The state fields a saved state may lack (zero for estimators that do not track them).
-OPTIONAL_FIELDS = ("gb0", "gb1", "gq0", "gq1", "innov_ms_v2", "hyst", "hyst_var")
+OPTIONAL_FIELDS = ("gb0", "gb1", "gq0", "gq1", "innov_ms_v2", "hyst", "p02", "p12", "p22")
 
 
 @dataclass(frozen=True)
