@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 BEGIN = "<!-- results:begin -->"
 END = "### Speed and scale"
-#: Per benchmark: heading, the folder under results/, and the sections pasted.
+#: Per benchmark: heading, the folder under results/, the sections pasted and (where it is not
+#: ``dosoc benchmark <folder>``) the command that writes the report.
 BENCHMARKS = (
     (
         "Synthetic benchmark (30 final-validation scenarios)",
@@ -28,6 +29,12 @@ BENCHMARKS = (
         "Panasonic 18650PF: held-out drive cycles at five temperatures",
         "panasonic",
         ("Targets", "Summary", "Published results"),
+    ),
+    (
+        "Flat-OCV family with hysteresis (synthetic LFP-like cell, held-out seed)",
+        "flat_ocv",
+        ("FULL start", "MID start"),
+        "python scripts/flat_ocv.py -o results/flat_ocv",
     ),
 )
 
@@ -41,13 +48,13 @@ def sections(markdown: str) -> dict[str, str]:
 def block() -> str:
     """README's results block, made from the committed reports."""
     out = [BEGIN]
-    for title, folder, wanted in BENCHMARKS:
+    for title, folder, wanted, *command in BENCHMARKS:
         report = sections((ROOT / "results" / folder / "benchmark.md").read_text(encoding="utf-8"))
+        command = command[0] if command else f"dosoc benchmark {folder} -o results/{folder}"
         out += [
             f"### {title}",
             "",
-            f"Command: `dosoc benchmark {folder} -o results/{folder}` "
-            f"(from `results/{folder}/benchmark.md`).",
+            f"Command: `{command}` (from `results/{folder}/benchmark.md`).",
             "",
         ]
         for prefix in wanted:

@@ -11,7 +11,10 @@
 #   panasonic        params/panasonic_18650pf/{cell,qr}.yaml and residual.pt: temperature tables from
 #                    Cycle 1-4 at five temperatures, Q/R and a streaming GRU validated on NN (full and
 #                    mid-run starts); US06/HWFET held out
-#   benchmarks       results/synthetic, results/nasa and results/panasonic from the files above
+#   flat-ocv         params/flat_ocv/{cell,qr}.yaml (hysteresis model) and {cell,qr}_no_hysteresis.yaml
+#                    (the same recipe without it), from the synthetic LFP-like family's C/20 OCV test
+#                    and fit-seed drive records; its held-out seed is scripts/flat_ocv.py's test
+#   benchmarks       results/synthetic, results/nasa, results/panasonic and results/flat_ocv
 #
 # Set DOSOC_SKIP_RESIDUAL=1 to skip the residual networks (the slow part: minutes each on 2 cores),
 # DOSOC_CELLS="B0005 B0006" to make only those folds (two shells can then share the work).
@@ -95,21 +98,38 @@ panasonic() {
   fi
 }
 
+flat_ocv() {
+  local fit=out/flat_ocv_fit dir=params/flat_ocv
+  mkdir -p "$fit" "$dir"
+  for set in ocv-test fit val; do
+    "${DOSOC[@]}" data flat-ocv --set "$set" -o "$fit/$set.csv.gz"
+  done
+  local data=(--train "$fit/ocv-test.csv.gz" "$fit/fit.csv.gz" --val "$fit/val.csv.gz" --capacity-ah 2.5)
+  "${DOSOC[@]}" identify "${data[@]}" --hysteresis --name flat-ocv-lfp -o "$dir/cell.yaml"
+  "${DOSOC[@]}" identify "${data[@]}" --name flat-ocv-lfp-no-hysteresis -o "$dir/cell_no_hysteresis.yaml"
+  for model in "" _no_hysteresis; do
+    "${DOSOC[@]}" train qr --train "$fit/fit.csv.gz" --val "$fit/val.csv.gz" --cell "$dir/cell$model.yaml" \
+      --init grid --mid-starts 1 --innovation-noise-gain auto -o "$dir/qr$model.yaml"
+  done
+}
+
 benchmarks() {
   "${DOSOC[@]}" benchmark synthetic -o results/synthetic
   "${DOSOC[@]}" benchmark nasa -o results/nasa
   "${DOSOC[@]}" benchmark panasonic -o results/panasonic
+  .venv/bin/python scripts/flat_ocv.py -o results/flat_ocv
 }
 
 stages=("$@")
-[[ ${#stages[@]} -gt 0 ]] || stages=(synthetic nasa-folds nasa panasonic benchmarks)
+[[ ${#stages[@]} -gt 0 ]] || stages=(synthetic nasa-folds nasa panasonic flat-ocv benchmarks)
 for stage in "${stages[@]}"; do
   case "$stage" in
     synthetic) synthetic ;;
     nasa-folds) nasa_folds ;;
     nasa) nasa ;;
     panasonic) panasonic ;;
+    flat-ocv) flat_ocv ;;
     benchmarks) benchmarks ;;
-    *) echo "unknown stage '$stage' (synthetic, nasa-folds, nasa, panasonic, benchmarks)" >&2; exit 2 ;;
+    *) echo "unknown stage '$stage' (synthetic, nasa-folds, nasa, panasonic, flat-ocv, benchmarks)" >&2; exit 2 ;;
   esac
 done

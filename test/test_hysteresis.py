@@ -20,7 +20,7 @@ from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.stream import EkfStream
 from dosoc_ros.scalars import SCALARS
-from dosoc_ros.training.identify import identify_profile, model_voltage
+from dosoc_ros.training.identify import fit_hysteresis, identify_profile, model_voltage
 from dosoc_ros.training.mid_starts import cut_record
 
 CELL = flat_ocv.reference_profile()
@@ -174,3 +174,11 @@ def test_identify_finds_the_half_gap_from_an_ocv_test_and_drive_cycles(drives):
     batch = SequenceBatch.from_records(records)
     residual = (batch.voltage_v - model_voltage(fitted.profile, batch))[batch.mask]
     assert np.sqrt(np.mean(residual**2)) < plain.rmse_v
+
+
+def test_hysteresis_fitted_on_a_held_profile_recovers_the_half_gap(drives):
+    held = CELL.replace(hysteresis_v=0.0, hysteresis_rate=0.0)
+    fit = fit_hysteresis(held, list(drives), rates=np.array([20.0, 50.0, 120.0]))
+    assert fit.profile.hysteresis_v == pytest.approx(CELL.hysteresis_v, rel=0.2)
+    assert fit.profile.hysteresis_rate == 50.0 and fit.rmse_after_v < 0.5 * fit.rmse_before_v
+    assert fit.profile.ocv_v == pytest.approx(CELL.ocv_v, abs=2e-3)

@@ -14,8 +14,9 @@ written exactly (shortest round-trip form), so absolute times keep their millise
   ``soh = 1`` (the reference SOC counts against the nominal 2.9 Ah); without the column the
   reader would take the previous file's charge as this one's capacity.
 - Synthetic: ``soh`` is each scenario's.
-- Flat-OCV (:mod:`dosoc_ros.data.flat_ocv`): the fit set (a C/20 OCV test and drive records)
-  or the held-out drive records, whole or from 20 % of their rows with no SOC hint.
+- Flat-OCV (:mod:`dosoc_ros.data.flat_ocv`): its C/20 OCV test, the drive records the fits
+  train and select on, or the held-out drive records, whole or from 20 % of their rows with no
+  SOC hint.
 """
 
 from __future__ import annotations
@@ -44,8 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--scenarios", default="0-9", help="range such as 0-9")
     s.add_argument("-o", "--output", required=True)
     s.set_defaults(func=export_synthetic)
-    f = which.add_parser("flat-ocv", help="the synthetic LFP-like family with hysteresis: fit or test set")
-    f.add_argument("--set", choices=("fit", "test"), required=True)
+    f = which.add_parser("flat-ocv", help="the synthetic LFP-like family with hysteresis, by set")
+    f.add_argument("--set", choices=tuple(FLAT_OCV_SETS), required=True)
     f.add_argument("--start", choices=("full", "mid"), default="mid", help="test set only (default mid)")
     f.add_argument("-o", "--output", required=True)
     f.set_defaults(func=export_flat_ocv)
@@ -189,9 +190,17 @@ def export_synthetic(args: argparse.Namespace) -> int:
     return 0
 
 
+FLAT_OCV_SETS = {
+    "ocv-test": lambda start: [flat_ocv.ocv_test()],
+    "fit": lambda start: flat_ocv.fit_set(),
+    "val": lambda start: flat_ocv.val_set(),
+    "test": flat_ocv.test_set,
+}
+
+
 def export_flat_ocv(args: argparse.Namespace) -> int:
-    records = flat_ocv.fit_set() if args.set == "fit" else flat_ocv.test_set(args.start)
+    records = FLAT_OCV_SETS[args.set](args.start)
     write_records(args.output, records, list(range(1, len(records) + 1)))
-    start = "" if args.set == "fit" else f", {args.start} start"
+    start = f", {args.start} start" if args.set == "test" else ""
     print(f"dosoc data: {len(records)} flat-OCV record(s), {args.set} set{start} -> {args.output}")
     return 0

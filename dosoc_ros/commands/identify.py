@@ -24,6 +24,7 @@ from dosoc_ros.training.identify import (
     DEFAULT_HYSTERESIS_RATES,
     REST_CURRENT_A,
     IdentifyResult,
+    fit_hysteresis,
     identify_profile,
 )
 from dosoc_ros.training.identify_rests import RestIdentifyResult, identify_from_rests
@@ -63,7 +64,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--hysteresis",
         action="store_true",
         help="also fit one-state hysteresis (half the charge/discharge OCV gap and its rate), for "
-        "flat-OCV cells such as LFP; needs records that charge as well as discharge",
+        "flat-OCV cells such as LFP; needs records that charge as well as discharge (with "
+        "--by-temperature: fitted after the tables, which it then holds)",
     )
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
@@ -93,11 +95,6 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
 def run(args: argparse.Namespace) -> int:
     data, capacity_ah = load_data(args)
     if args.by_temperature:
-        if args.hysteresis:
-            raise FileFormatError(
-                "identify --hysteresis fits one profile without temperature tables; drop --by-temperature "
-                "(or fit hysteresis separately and add hysteresis_v / hysteresis_rate to the tabled profile)"
-            )
         return run_tabulated(args, data, capacity_ah)
     rates = DEFAULT_HYSTERESIS_RATES if args.hysteresis else None
     result = identify_profile(
@@ -138,15 +135,33 @@ def run(args: argparse.Namespace) -> int:
 
 def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> int:
     """``--by-temperature``: a profile with temperature tables, scored per file and temperature."""
-    fit = identify_over_temperature if args.by_temperature == "drive" else identify_from_rests
+    drive = args.by_temperature == "drive"
+    rates = DEFAULT_HYSTERESIS_RATES if args.hysteresis and drive else None
     try:
-        result = fit(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
+        if drive:
+            result = identify_over_temperature(
+                data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name, hysteresis_rates=rates
+            )
+        else:
+            result = identify_from_rests(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
     except ValueError as exc:
         raise FileFormatError(f"identify --by-temperature {args.by_temperature}: {exc}") from exc
-    table = voltage_fit_table(result.profile, data.train, data.val)
+    profile, hysteresis = result.profile, []
+    if args.hysteresis and drive:
+        hysteresis = [_tabled_hysteresis(profile, result)]
+    elif args.hysteresis:
+        fit = fit_hysteresis(profile, data.train)
+        profile = fit.profile
+        hysteresis = [
+            f"Hysteresis (fitted with the tables held): half-gap {1000 * profile.hysteresis_v:.1f} mV "
+            f"at rate {profile.hysteresis_rate:.0f} per unit SOC; fit RMSE "
+            f"{1000 * fit.rmse_before_v:.1f} -> {1000 * fit.rmse_after_v:.1f} mV"
+        ]
+    table = voltage_fit_table(profile, data.train, data.val)
     warnings = list(dict.fromkeys(error_warnings(table) + _row_warnings(result, table)))
+    warnings += _hysteresis_warnings(args, data)
     prov = provenance()
-    rows = _table_rows(result)
+    rows = _table_rows(result) + hysteresis
     header = "\n".join(
         [
             f"Written by: {prov['command']}",
@@ -157,13 +172,24 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
             *[f"Warning: {w}" for w in warnings],
         ]
     )
-    result.profile.save(args.output, header=header)
-    temps = ", ".join(f"{t:g}" for t in result.profile.table_temperature_c)
+    profile.save(args.output, header=header)
+    temps = ", ".join(f"{t:g}" for t in profile.table_temperature_c)
     print(f"dosoc identify: {args.output} (tables at {temps} degC; worst row {1000 * result.rmse_v:.1f} mV)")
     print("\n".join([*table.lines(), *rows]))
     for line in warnings:
         print(f"dosoc identify: warning: {line}", file=sys.stderr)
     return 0
+
+
+def _tabled_hysteresis(profile, result: TemperatureIdentifyResult) -> str:
+    """One line on the hysteresis each temperature's fit found and what the profile took."""
+    each = ", ".join(
+        f"{fit.temperature_c:g} degC {1000 * fit.result.profile.hysteresis_v:.1f} mV" for fit in result.fits
+    )
+    return (
+        f"Hysteresis: half-gap {1000 * profile.hysteresis_v:.1f} mV at rate {profile.hysteresis_rate:.0f} "
+        f"per unit SOC (median of the temperatures' fits: {each})"
+    )
 
 
 def _table_rows(result: TemperatureIdentifyResult | RestIdentifyResult) -> list[str]:

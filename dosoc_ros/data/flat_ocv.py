@@ -34,7 +34,8 @@ from dosoc_ros.units import S_PER_H
 DEFAULT_SEED = 1707
 #: The held-out records' seed: no fit (profile, Q/R) ever sees them.
 TEST_SEED = 9001
-N_FIT = 12
+N_FIT = 9
+N_VAL = 3
 N_TEST = 12
 #: A mid-run start begins at this fraction of a record's rows, with no SOC hint.
 MID_FRACTION = 0.2
@@ -171,8 +172,13 @@ def drive_records(indices: list[int] | range, seed: int = DEFAULT_SEED) -> list[
 
 
 def fit_set() -> list[Record]:
-    """What the fits see: the OCV test and :data:`N_FIT` drive records of :data:`DEFAULT_SEED`."""
-    return [ocv_test(), *drive_records(range(N_FIT))]
+    """The drive records the fits train on (:data:`N_FIT` of :data:`DEFAULT_SEED`; with :func:`ocv_test`)."""
+    return drive_records(range(N_FIT))
+
+
+def val_set() -> list[Record]:
+    """The drive records the fits select on (the next :data:`N_VAL` of :data:`DEFAULT_SEED`)."""
+    return drive_records(range(N_FIT, N_FIT + N_VAL))
 
 
 def test_set(start: str = "mid") -> list[Record]:

@@ -27,7 +27,8 @@ SOC RMSE from 0.70 / 0.97 % to 0.50 / 0.61 % on the B0005 / B0006 folds (macro 0
 With ``hysteresis_rates`` (``dosoc identify --hysteresis``) the model gains ``+ M h``, where
 ``h`` is the hysteresis state that the current drives for a rate ``gamma``
 (:mod:`dosoc_ros.cell.ecm`); for a given ``(tau, gamma)`` it is one more linear unknown, so the
-same least squares fits it, and a coordinate search picks ``tau`` and then ``gamma``. The OCV
+same least squares fits it: ``gamma`` is searched at the best ``tau`` without hysteresis, then
+``tau`` again near it. The OCV
 table is then the middle branch. Only records that move charge both ways (a charge and a
 discharge, at any rate) tell the branches apart; a C/20 discharge and charge pair does it best.
 """
@@ -278,17 +279,17 @@ def identify_profile(
         rmse = float(np.sqrt(np.mean(sol.fun[: len(volt)] ** 2)))
         return rmse, float(tau), sol.x, lower[n_knots:], upper[n_knots:]
 
-    def best_tau(hysteresis: np.ndarray | None) -> tuple:
-        return min((solve(tau, hysteresis) for tau in taus_s), key=lambda fit: fit[0])
+    def best_tau(hysteresis: np.ndarray | None, taus: np.ndarray) -> tuple:
+        return min((solve(tau, hysteresis) for tau in taus), key=lambda fit: fit[0])
 
-    best = best_tau(None)
+    best = best_tau(None, taus_s)
     rate, plain_rmse = 0.0, None
     if hysteresis_rates is not None and len(hysteresis_rates):
+        # The rate at the time constant without hysteresis, then the time constant near it again.
         columns = {float(g): hysteresis_states(batch, float(g), q_eff)[mask] for g in hysteresis_rates}
-        rates = sorted(columns)
-        first = best_tau(columns[rates[len(rates) // 2]])
-        rate = min(rates, key=lambda g: solve(first[1], columns[g])[0])
-        plain_rmse, best = best[0], best_tau(columns[rate])
+        rate = min(columns, key=lambda g: solve(best[1], columns[g])[0])
+        i = int(np.argmin(np.abs(np.asarray(taus_s) - best[1])))
+        plain_rmse, best = best[0], best_tau(columns[rate], taus_s[max(i - 3, 0) : i + 4])
     rmse, tau, x, lower_rest, upper_rest = best
     names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
     at_bounds = _bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
@@ -336,3 +337,49 @@ def identify_profile(
         tuple(at_bounds),
         plain_rmse,
     )
+
+
+@dataclass(frozen=True)
+class HysteresisFit:
+    """A profile with hysteresis fitted on what it left unexplained, and the fit's voltage RMSE."""
+
+    profile: CellProfile
+    rmse_before_v: float
+    rmse_after_v: float
+
+
+def fit_hysteresis(
+    profile: CellProfile, records: list[Record], rates: np.ndarray = DEFAULT_HYSTERESIS_RATES
+) -> HysteresisFit:
+    """Hysteresis fitted on the voltage a fitted profile leaves, every other parameter held.
+
+    For a profile fitted without hysteresis (e.g. with temperature tables), the OCV sits near
+    the branch the records spent most time on; the residual is then ``M (h - mean h)``, so
+    ``M`` and an offset are fitted together for each rate and the offset moves the whole OCV
+    (every table row) to the middle branch. Records that never charge leave ``M`` at 0.
+    """
+    plain = profile.replace(hysteresis_v=0.0, hysteresis_rate=0.0)
+    batch = SequenceBatch.from_records(records)
+    mask = fit_mask(batch)
+    residual = (batch.voltage_v - model_voltage(plain, batch))[mask]
+    q_eff = plain.effective(batch.temperature_c, batch.soh[:, None]).q_eff_ah
+    before = float(np.sqrt(np.mean(residual**2)))
+    best = (before, 0.0, 0.0, 0.0)
+    for rate in rates:
+        h = hysteresis_states(batch, float(rate), q_eff)[mask]
+        (m, offset), *_ = np.linalg.lstsq(np.c_[h, np.ones_like(h)], residual, rcond=None)
+        m = float(np.clip(m, 0.0, MAX_HYSTERESIS_V))
+        offset = float(np.mean(residual - m * h))
+        rmse = float(np.sqrt(np.mean((residual - m * h - offset) ** 2)))
+        if rmse < best[0]:
+            best = (rmse, m, float(rate), offset)
+    rmse, m, rate, offset = best
+    if m <= 0.0:
+        return HysteresisFit(plain, before, before)
+    fitted = plain.replace(
+        hysteresis_v=m,
+        hysteresis_rate=rate,
+        ocv_v=tuple(v + offset for v in plain.ocv_v),
+        ocv_v_at_t=tuple(tuple(v + offset for v in row) for row in plain.ocv_v_at_t),
+    )
+    return HysteresisFit(fitted, before, rmse)

@@ -83,9 +83,12 @@ def identify_over_temperature(
     gap_c: float = DEFAULT_GAP_C,
     knots: np.ndarray = DEFAULT_KNOTS,
     name: str = "identified",
+    hysteresis_rates: np.ndarray | None = None,
 ) -> TemperatureIdentifyResult:
     """Fit one ECM per temperature group and tabulate the fits (see the module docstring).
 
+    With ``hysteresis_rates`` each group fits its own hysteresis too, and the profile takes the
+    median half-gap and rate of the groups that found one (hysteresis is not tabulated).
     Raises ``ValueError`` when the records span one temperature only: tables need two.
     """
     groups = group_by_temperature(records, gap_c)
@@ -95,16 +98,33 @@ def identify_over_temperature(
             f"temperature tables need records at two or more temperatures (more than {gap_c:g} degC "
             f"apart); these records lie at {temps} degC: fit one profile without tables instead"
         )
-    fits = tuple(_fit_group(group, nominal_capacity_ah, knots, name) for group in groups)
-    return TemperatureIdentifyResult(_tabulate(fits, nominal_capacity_ah, t_ref_c, knots, name), fits)
+    fits = tuple(_fit_group(group, nominal_capacity_ah, knots, name, hysteresis_rates) for group in groups)
+    profile = _tabulate(fits, nominal_capacity_ah, t_ref_c, knots, name)
+    found = [f.result.profile for f in fits if f.result.profile.has_hysteresis]
+    if found:
+        profile = profile.replace(
+            hysteresis_v=float(np.median([p.hysteresis_v for p in found])),
+            hysteresis_rate=float(np.median([p.hysteresis_rate for p in found])),
+        )
+    return TemperatureIdentifyResult(profile, fits)
 
 
 def _fit_group(
-    group: list[Record], nominal_capacity_ah: float, knots: np.ndarray, name: str
+    group: list[Record],
+    nominal_capacity_ah: float,
+    knots: np.ndarray,
+    name: str,
+    hysteresis_rates: np.ndarray | None = None,
 ) -> TemperatureFit:
     temperature = float(np.median(np.concatenate([r.temperature_c for r in group])))
     result = identify_profile(
-        group, nominal_capacity_ah, t_ref_c=temperature, knots=knots, name=name, temp_coeff=False
+        group,
+        nominal_capacity_ah,
+        t_ref_c=temperature,
+        knots=knots,
+        name=name,
+        temp_coeff=False,
+        hysteresis_rates=hysteresis_rates,
     )
     return TemperatureFit(round(temperature, 2), tuple(r.name for r in group), result)
 
