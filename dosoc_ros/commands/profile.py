@@ -39,5 +39,10 @@ def check(args: argparse.Namespace) -> int:
     print(
         f"{args.path}: {profile.name}, {profile.capacity_ah} Ah, R0 {profile.r0_ohm} ohm, "
         f"R1 {profile.r1_ohm} ohm, C1 {profile.c1_farad} F, OCV {profile.ocv.v_min}-{profile.ocv.v_max} V"
+        + (
+            f", hysteresis {1000 * profile.hysteresis_v:g} mV at rate {profile.hysteresis_rate:g}"
+            if profile.has_hysteresis
+            else ""
+        )
     )
     return 0

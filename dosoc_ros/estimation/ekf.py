@@ -365,16 +365,21 @@ class BatchEkf:
         if self.innovation_noise_gain > 0.0:
             r = xp.maximum(r, self.innovation_noise_gain * s.innov_ms_v2)
         if self._hyst:
-            new, k0, k1, s_var = self._correct_with_hysteresis(
+            core, extra, k0, k1, s_var = self._correct_with_hysteresis(
                 (soc_p, vrc_p, p00, p01, p11), hp, h0, r, innov, xp
             )
+            a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
         else:
             k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
-            new = self._correct(soc_p, vrc_p, p00, p01, p11, h0, k0, k1, r, innov, xp)
-            new.hyst, new.p02, new.p12, new.p22 = s.hyst, s.p02, s.p12, s.p22
-        a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
-        new.gb0, new.gb1, new.gq0, new.gq1 = self._sensitivities(s, a, u, k0, k1, a00, a10, a11)
-        new.innov_ms_v2 = self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp)
+            a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
+            core = self._correct(soc_p, vrc_p, p00, p01, p11, k0, k1, a00, a10, a11, r, innov, xp)
+            extra = (s.hyst, s.p02, s.p12, s.p22)
+        new = EkfState(
+            *core,
+            *self._sensitivities(s, a, u, k0, k1, a00, a10, a11),
+            self._innovation_mean_square(s.innov_ms_v2, innov, dt_s, xp),
+            *extra,
+        )
         if active is not None:
             new = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
         return new, EkfOutput(
@@ -386,12 +391,10 @@ class BatchEkf:
             innovation_var_v2=s_var,
         )
 
-    def _correct(self, soc_p, vrc_p, p00, p01, p11, h0, k0, k1, r, innov, xp) -> EkfState:
-        """The two-state update with gain ``(k0, k1)``; the covariance in Joseph form."""
+    def _correct(self, soc_p, vrc_p, p00, p01, p11, k0, k1, a00, a10, a11, r, innov, xp) -> tuple:
+        """The two-state update with gain ``(k0, k1)`` and ``I - K H = [[a00, k0], [a10, a11]]``:
+        SOC, V_rc and the covariance in Joseph form."""
         lo, hi = self.soc_bounds
-        a00 = 1.0 - k0 * h0
-        a10 = -k1 * h0
-        a11 = 1.0 + k1
         b00 = a00 * p00 + k0 * p01
         b01 = a00 * p01 + k0 * p11
         b10 = a10 * p00 + a11 * p01
@@ -399,7 +402,7 @@ class BatchEkf:
         n00 = b00 * a00 + b01 * k0 + r * k0 * k0
         n01 = b00 * a10 + b01 * a11 + r * k0 * k1
         n11 = b10 * a10 + b11 * a11 + r * k1 * k1
-        return EkfState(clip(soc_p + k0 * innov, lo, hi, xp), vrc_p + k1 * innov, n00, n01, n11)
+        return clip(soc_p + k0 * innov, lo, hi, xp), vrc_p + k1 * innov, n00, n01, n11
 
     def _predict_hysteresis(self, s: EkfState, a, u, current_a, xp) -> tuple:
         """The hysteresis state and its covariance entries ``(h, p02, p12, p22)`` after the step.
@@ -418,7 +421,8 @@ class BatchEkf:
     def _correct_with_hysteresis(self, predicted, hp, h0, r, innov, xp) -> tuple:
         """The three-state update (``x = [SOC, V_rc, h]``, ``H = [dOCV/dSOC, -1, M]``).
 
-        Returns the new state, the SOC and V_rc gains and the innovation variance. Where the
+        Returns the SOC, V_rc and their covariance entries, then ``h`` and its entries, the SOC
+        and V_rc gains and the innovation variance. Where the
         OCV is flat the voltage cannot tell SOC from hysteresis; the covariance keeps that
         ambiguity (their correlation) instead of averaging it away as white noise.
         """
@@ -431,18 +435,15 @@ class BatchEkf:
         ph2 = p02 * h0 - p12 + m * p22
         s_var = h0 * ph0 - ph1 + m * ph2 + r
         k0, k1, k2 = ph0 / s_var, ph1 / s_var, ph2 / s_var
-        new = EkfState(
+        core = (
             clip(soc_p + k0 * innov, lo, hi, xp),
             vrc_p + k1 * innov,
             p00 - k0 * ph0,
             p01 - k0 * ph1,
             p11 - k1 * ph1,
-            hyst=clip(hyst_p + k2 * innov, -1.0, 1.0, xp),
-            p02=p02 - k0 * ph2,
-            p12=p12 - k1 * ph2,
-            p22=p22 - k2 * ph2,
         )
-        return new, k0, k1, s_var
+        extra = (clip(hyst_p + k2 * innov, -1.0, 1.0, xp), p02 - k0 * ph2, p12 - k1 * ph2, p22 - k2 * ph2)
+        return core, extra, k0, k1, s_var
 
     def _gain(self, p00, p01, p11, h0, gb0, gb1, r) -> tuple:
         """Kalman gain ``(k0, k1)`` and innovation variance with the model's voltage error considered.

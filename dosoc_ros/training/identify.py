@@ -27,8 +27,8 @@ SOC RMSE from 0.70 / 0.97 % to 0.50 / 0.61 % on the B0005 / B0006 folds (macro 0
 With ``hysteresis_rates`` (``dosoc identify --hysteresis``) the model gains ``+ M h``, where
 ``h`` is the hysteresis state that the current drives for a rate ``gamma``
 (:mod:`dosoc_ros.cell.ecm`); for a given ``(tau, gamma)`` it is one more linear unknown, so the
-same least squares fits it: ``gamma`` is searched at the best ``tau`` without hysteresis, then
-``tau`` again near it. The OCV
+same least squares fits it: ``tau`` is searched with a mid-grid ``gamma``, then ``gamma``, then
+``tau`` near the last one. The OCV
 table is then the middle branch. Only records that move charge both ways (a charge and a
 discharge, at any rate) tell the branches apart; a C/20 discharge and charge pair does it best.
 """
@@ -285,11 +285,15 @@ def identify_profile(
     best = best_tau(None, taus_s)
     rate, plain_rmse = 0.0, None
     if hysteresis_rates is not None and len(hysteresis_rates):
-        # The rate at the time constant without hysteresis, then the time constant near it again.
+        # Without hysteresis the RC branch stands in for it (a longer time constant), so the time
+        # constant is searched again with a mid-grid rate, then the rate, then the time constant
+        # near the last one.
         columns = {float(g): hysteresis_states(batch, float(g), q_eff)[mask] for g in hysteresis_rates}
-        rate = min(columns, key=lambda g: solve(best[1], columns[g])[0])
+        rates = sorted(columns)
+        plain_rmse, best = best[0], best_tau(columns[rates[len(rates) // 2]], taus_s)
+        rate = min(rates, key=lambda g: solve(best[1], columns[g])[0])
         i = int(np.argmin(np.abs(np.asarray(taus_s) - best[1])))
-        plain_rmse, best = best[0], best_tau(columns[rate], taus_s[max(i - 3, 0) : i + 4])
+        best = best_tau(columns[rate], taus_s[max(i - 3, 0) : i + 4])
     rmse, tau, x, lower_rest, upper_rest = best
     names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
     at_bounds = _bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
