@@ -13,6 +13,7 @@ import pytest
 
 from dosoc_ros.cli import main
 from dosoc_ros.evaluation.bench.report import JSON_NAME, MARKDOWN_NAME, ROWS
+from dosoc_ros.evaluation.bench.ros_plan import ROS_PIPELINES
 from dosoc_ros.evaluation.bench.targets import PAPER, TARGETS, lookup
 
 pytest.importorskip("rclpy")
@@ -45,27 +46,32 @@ def test_quick_bench_produces_every_figure(quick_bench):
         assert lookup(figures, (*path, "repeats")) >= 1
     for n in ("1", "64"):
         assert figures["residual_ms_per_step"][n]["repeats"] == 2
-    for pipeline in ("cell", "pack"):
+    ros = figures["ros"]
+    assert set(ros["latency_10hz_ms"]) == set(ros["pipelines"]) == {p.name for p in ROS_PIPELINES}
+    for pipeline in ros["pipelines"]:
         for key in LATENCY_KEYS:
-            _finite(figures, "ros", f"{pipeline}_latency_10hz_ms", key)
-        run = figures["ros"][f"{pipeline}_latency_10hz_ms"]
+            _finite(figures, "ros", "latency_10hz_ms", pipeline, key)
+        run = ros["latency_10hz_ms"][pipeline]
         assert run["samples"] == run["sent"] > 0 and run["lost"] == 0  # 10 Hz: nothing lost
-    for pipeline in ("cell", "pack"):
         for when in ("before", "after", "pooled"):
             for key in ("p50", "p99"):
                 _finite(figures, "ros", "floor_10hz_ms", pipeline, when, key)
-        floor = figures["ros"]["floor_10hz_ms"][pipeline]
+        floor = ros["floor_10hz_ms"][pipeline]
         assert floor["pooled"]["samples"] == floor["before"]["samples"] + floor["after"]["samples"] > 0
         for key in ("p50", "p99"):
             ratio = _finite(figures, "ros", "ratio_to_floor", pipeline, key)
-            pipe = figures["ros"][f"{pipeline}_latency_10hz_ms"][key]
-            assert ratio == pytest.approx(pipe / floor["pooled"][key])
-    assert set(figures["ros"]["relay_rss_mb"]) == {
+            assert ratio == pytest.approx(run[key] / floor["pooled"][key])
+    assert set(ros["relay_rss_mb"]) == {
         f"floor_{p}/{r}" for p in ("cell", "pack") for r in ("relay_in", "relay_out")
     }
     assert _finite(figures, "ros", "cell_max_rate_hz", "value") > 0
-    rss = figures["ros"]["peak_rss_mb"]
-    assert set(rss) == {f"{p}/{n}" for p in ("cell", "pack") for n in ("ekf_node", "residual_node")} | {"max"}
+    rss = ros["peak_rss_mb"]
+    processes = {
+        f"{p.name}/{n}"
+        for p in ROS_PIPELINES
+        for n in (("estimator_node",) if p.kind == "one" else ("ekf_node", "residual_node"))
+    }
+    assert set(rss) == processes | {"max"}
     assert all(0 < v < 1e5 for v in rss.values())
     assert result["machine"]["cpu_count"] >= 1 and result["machine"]["torch_threads"] >= 1
     assert all(code == 0 for code in result["details"]["ros"]["node_exit_codes"].values())
@@ -80,5 +86,7 @@ def test_quick_bench_checks_every_target_and_paper_figure(quick_bench):
     assert all(p["speedup"] > 0 for p in result["paper"]) and len(result["paper"]) == len(PAPER)
     for name in [t.name for t in TARGETS] + [p.name for p in PAPER] + [label for label, _, _ in ROWS]:
         assert name in markdown
-    assert "floor, 1 cell: before" in markdown and "| 96-cell pack | " in markdown
+    assert "floor, 1 cell (1)" in markdown and "floor, 96-cell pack (4)" in markdown
+    for p in ROS_PIPELINES:
+        assert f"| {p.label} (ms) |" in markdown and f"| {p.label} | " in markdown
     assert "quick run" in markdown

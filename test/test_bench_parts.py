@@ -6,16 +6,20 @@ import numpy as np
 import pytest
 
 from dosoc_ros.data.synthetic import reference_profile
+from dosoc_ros.evaluation.bench import ros_pipeline
 from dosoc_ros.evaluation.bench.rate_search import SearchSettings, search_rate
 from dosoc_ros.evaluation.bench.report import markdown, targets_table
-from dosoc_ros.evaluation.bench.stream_data import load_stream, pack_stream, save_stream
-from dosoc_ros.evaluation.bench.suite import (
-    BenchSettings,
+from dosoc_ros.evaluation.bench.ros_plan import (
+    RATE_PIPELINE,
+    ROS_PIPELINES,
     floor_figures,
     latency_figure,
     ratio_to_floor,
+    ros_figures,
     ros_plan,
 )
+from dosoc_ros.evaluation.bench.stream_data import load_stream, pack_stream, save_stream
+from dosoc_ros.evaluation.bench.suite import BenchSettings
 from dosoc_ros.evaluation.bench.targets import Target, check_all, lookup
 from dosoc_ros.evaluation.timing import scaled, summary
 
@@ -107,8 +111,8 @@ def _run(latency_ms):
 
 
 def test_the_floor_pools_its_runs_before_and_after_and_the_ratio_divides_by_it():
-    runs = {"floor_cell_before": _run([1.0, 2.0, 3.0]), "floor_cell_after": _run([4.0, 5.0, 6.0])}
-    floor = floor_figures(runs, "cell", blocks=2)
+    runs = {"floor_cell_0": _run([1.0, 2.0, 3.0]), "floor_cell_1": _run([4.0, 5.0, 6.0])}
+    floor = floor_figures(runs, "floor_cell_0", "floor_cell_1", blocks=2)
     assert floor["before"]["p50"] == 2.0 and floor["after"]["p50"] == 5.0
     assert floor["pooled"]["samples"] == 6 and floor["pooled"]["p50"] == pytest.approx(3.5)
     pipeline = latency_figure(_run([7.0, 7.0, 7.0])["latency_10hz"], blocks=1)
@@ -117,16 +121,49 @@ def test_the_floor_pools_its_runs_before_and_after_and_the_ratio_divides_by_it()
     assert ratio["p99"] == pytest.approx(7.0 / floor["pooled"]["p99"])
 
 
-def test_each_pipeline_is_timed_between_two_floor_runs_of_its_size():
+def test_every_kind_and_network_is_timed_between_two_floor_runs_of_its_size():
     pipelines, runs = ros_plan(BenchSettings.quick_run(), window=100)
-    sizes = {p.name: (p.kind, p.n_cells) for p in pipelines}
-    assert sizes["floor_cell"] == ("relay", 1) and sizes["floor_pack"] == ("relay", 96)
-    assert sizes["cell"] == ("nodes", 1) and sizes["pack"] == ("nodes", 96)
+    specs = {p.name: p for p in pipelines}
+    assert (specs["floor_cell"].kind, specs["floor_cell"].n_cells) == ("relay", 1)
+    assert (specs["floor_pack"].kind, specs["floor_pack"].n_cells) == ("relay", 96)
+    kinds = {(specs[p.name].kind, specs[p.name].n_cells, specs[p.name].model) for p in ROS_PIPELINES}
+    for n in (1, 96):  # the two nodes with either network, and the one-process estimator with the GRU
+        assert {("nodes", n, "bilstm"), ("nodes", n, "gru"), ("one", n, "gru")} <= kinds
+    assert ("one", 1, "bilstm") in kinds
+    assert specs["cell_one_gru"].middle_topic == "battery/measurement"  # no DDS hop inside it
     order = [r.name for r in runs]
-    for name in ("cell", "pack"):
-        i = order.index(name)
-        assert order[i - 1] == f"floor_{name}_before" and order[i + 1] == f"floor_{name}_after"
-    assert order[-1] == "cell_rate"
+    for p in ROS_PIPELINES:
+        i = order.index(p.name)
+        assert order[i - 1].startswith(f"floor_{p.size}_") and order[i + 1].startswith(f"floor_{p.size}_")
+    assert order[-1] == f"{RATE_PIPELINE}_rate" and specs[RATE_PIPELINE].kind == "one"
+    assert specs[RATE_PIPELINE].model == "gru"
+
+
+def test_one_process_pipeline_runs_estimator_node_with_its_network(tmp_path):
+    one = ros_pipeline.PipelineSpec("x", 1, 10, 1, 10.0, ros_pipeline.ONE_PIPELINE, "gru")
+    argvs = ros_pipeline.process_argvs(one, tmp_path, {"gru": tmp_path / "g.pt", "bilstm": tmp_path / "b.pt"})
+    assert list(argvs) == ["x/estimator_node"] and "dosoc_ros.ros.estimator_node" in argvs["x/estimator_node"]
+    assert "g.pt" in (tmp_path / "x.params.yaml").read_text()
+
+
+def test_ros_figures_give_each_pipeline_its_neighbouring_floors():
+    _, runs = ros_plan(BenchSettings.quick_run(), window=100)
+    probe = {}
+    for k, r in enumerate(runs):
+        probe[r.name] = {"pipeline": r.pipeline} | (
+            {"max_rate": {"max_rate_hz": 800.0, "duration_s": 1.0, "trials": []}}
+            if r.name.endswith("_rate")
+            else _run([float(k + 1)] * 3)
+        )
+    ros = {"runs": probe, "peak_rss_mb": {"cell/ekf_node": 100.0}, "exit_codes": {}, "domain_id": 0}
+    fig = ros_figures(ros, blocks=1)
+    order = [r.name for r in runs]
+    for p in ROS_PIPELINES:
+        i = order.index(p.name)
+        assert fig["floor_10hz_ms"][p.name]["runs"] == [order[i - 1], order[i + 1]]
+        assert fig["ratio_to_floor"][p.name]["p50"] == pytest.approx((i + 1) / ((i + i + 2) / 2))
+    assert fig["cell_max_rate_hz"]["value"] == 800.0 and fig["cell_max_rate_hz"]["pipeline"] == RATE_PIPELINE
+    assert fig["peak_rss_mb"]["max"] == 100.0
 
 
 def test_offline_pipelines_are_timed_in_turn_so_load_changes_touch_them_alike():

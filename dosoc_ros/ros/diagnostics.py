@@ -13,6 +13,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -74,6 +75,23 @@ class StreamCounters:
         else:
             self.rejected[reason or "unknown"] += 1
             self.rejected_in_period += 1
+
+    def count_cells(self, accepted: np.ndarray, reason: str, nis: np.ndarray | None = None) -> None:
+        """Record one sample of every cell at once: exactly what :meth:`count` per cell records
+        (the NIS of the accepted cells summed in cell order, ``reason`` for the others)."""
+        n = len(accepted)
+        n_ok = int(np.count_nonzero(accepted))
+        self.received += n
+        self.received_in_period += n
+        self.accepted += n_ok
+        if n_ok < n:
+            self.rejected[reason or "unknown"] += n - n_ok
+            self.rejected_in_period += n - n_ok
+        if nis is not None and n_ok:
+            for value in np.asarray(nis, dtype=np.float64)[np.asarray(accepted, dtype=bool)].tolist():
+                if math.isfinite(value):
+                    self.nis_sum_in_period += value
+                    self.nis_count_in_period += 1
 
     @property
     def nis_mean(self) -> float:

@@ -31,7 +31,7 @@ from dosoc_ros.estimation.filter_files import load_filter_files, load_pack
 from dosoc_ros.estimation.stream import EkfStream, StateMismatchError
 from dosoc_ros.files import FileFormatError, dump_yaml, load_yaml_mapping
 from dosoc_ros.paths import resolve
-from dosoc_ros.ros import diagnostics, ekf_outputs, messages, node_parameters, qos, topics
+from dosoc_ros.ros import diagnostics, ekf_outputs, messages, node_parameters, qos, topics, wait_set
 from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
 
@@ -44,16 +44,20 @@ class EkfWork:
     """What ekf_node does, in the four steps of :mod:`dosoc_ros.ros.managed`; mixed into a node
     (plain or lifecycle) that has declared :data:`PARAMETERS` as ``self.params``."""
 
-    #: Callbacks of the same process given every ``battery/ekf/output`` message in memory, before
-    #: it is published (:mod:`dosoc_ros.ros.estimator_node`: the residual stage).
-    output_sinks: tuple[Callable[[Float64MultiArray], None], ...] = ()
+    #: Callbacks of the same process given every ``battery/ekf/output`` in memory, before it is
+    #: published (:mod:`dosoc_ros.ros.estimator_node`: the residual stage): its columns by name,
+    #: float64 views of the very table the message carries, so a sink reads exactly what a
+    #: subscriber unpacks (:func:`~dosoc_ros.ros.messages.table_from_msg`), without the message.
+    output_sinks: tuple[Callable[[dict[str, np.ndarray]], None], ...] = ()
 
-    def add_output_sink(self, sink: Callable[[Float64MultiArray], None]) -> None:
-        """Hand every EKF output to ``sink`` too, by a direct call (no DDS hop); it is still published."""
+    def add_output_sink(self, sink: Callable[[dict[str, np.ndarray]], None]) -> None:
+        """Hand every EKF output's columns to ``sink`` too, by a direct call (no DDS hop, no message);
+        it is still published for the topic's subscribers."""
         self.output_sinks = (*self.output_sinks, sink)
 
     def configure_work(self, make_publisher) -> None:
         """Load and validate the files, build the filter, restore the state file, create the publishers."""
+        make_publisher = wait_set.quiet_publishers(make_publisher)
         p = self.params
         pipeline = load_filter_files(p["cell_file"], p["qr_file"], p["estimator"])
         pack = load_pack(p["pack_file"], p["cell_file"], p["n_cells"], pipeline)
@@ -199,8 +203,11 @@ class EkfWork:
         step = self.stream.step(
             meas.stamp_ns, meas.current_a, meas.voltage_v, meas.temperature_c, meas.full, present
         )
-        for ok, reason, nis in zip(step.accepted, step.reasons, step.ekf.nis, strict=True):
-            self.counters.count(bool(ok), reason, float(nis) if ok else None)
+        if step.accepted.all():  # the usual case, counted at once (the same counts and NIS sum)
+            self.counters.count_cells(step.accepted, "", step.ekf.nis)
+        else:
+            for ok, reason, nis in zip(step.accepted, step.reasons, step.ekf.nis, strict=True):
+                self.counters.count(bool(ok), reason, float(nis) if ok else None)
         if not step.accepted.any():
             return
         valid = self.stream.ekf_state.is_valid()
@@ -208,12 +215,18 @@ class EkfWork:
             self.get_logger().error("filter state became invalid; the next sample restarts the record")
             self.stream.restart(~valid)
         capacity, design = self.stream.capacities()
-        frame_id = self.params["frame_id"] or frame_id
-        output = ekf_outputs.output_msg(meas, step, capacity, design, self.stream.soc_bounds)
-        for sink in self.output_sinks:  # first: the in-process residual stage waits on nothing else
-            sink(output)
-        self.output_pub.publish(output)
-        self.state_pub.publish(ekf_outputs.pack_state_msg(meas, step, capacity, design, frame_id))
+        table = ekf_outputs.output_table(meas, step, capacity, design, self.stream.soc_bounds)
+        if self.output_sinks:  # first: the in-process residual stage waits on nothing else
+            columns = messages.table_columns(table, messages.EKF_COLUMNS)
+            for sink in self.output_sinks:
+                sink(columns)
+        # A topic nobody subscribes to is not built (its QoS is volatile: a later reader would
+        # not get this sample anyway); the one-process estimator's EKF output often has none.
+        if self.output_pub.get_subscription_count():
+            self.output_pub.publish(messages.array_msg(table, messages.EKF_COLUMNS))
+        if self.state_pub.get_subscription_count():
+            frame_id = self.params["frame_id"] or frame_id
+            self.state_pub.publish(ekf_outputs.pack_state_msg(meas, step, capacity, design, frame_id))
 
     def _reject_all(self, reason: str) -> None:
         for _ in range(self.stream.n_cells):
@@ -276,6 +289,7 @@ class EkfNode(EkfWork, Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("ekf_node", **kwargs)
+        wait_set.drop_publisher_events(self)
         self.params = declare_parameters(self, PARAMETERS)
         self.configure_work(self.create_publisher)
         self.activate_work()

@@ -27,7 +27,20 @@ def output_msg(
     design_capacity_ah: np.ndarray,
     soc_bounds: tuple[float, float],
 ) -> Float64MultiArray:
-    """The ``battery/ekf/output`` table of one step, one row per cell."""
+    """The ``battery/ekf/output`` message of one step, one row per cell."""
+    table = output_table(meas, step, capacity_ah, design_capacity_ah, soc_bounds)
+    return messages.array_msg(table, messages.EKF_COLUMNS)
+
+
+def output_table(
+    meas: messages.Measurement,
+    step: StreamStep,
+    capacity_ah: np.ndarray,
+    design_capacity_ah: np.ndarray,
+    soc_bounds: tuple[float, float],
+) -> np.ndarray:
+    """The ``battery/ekf/output`` table of one step (:data:`~dosoc_ros.ros.messages.EKF_COLUMNS`),
+    one float64 row per cell: what the message carries, and what the in-process residual stage reads."""
     n = meas.n_cells
     sec, nanosec = divmod(meas.stamp_ns, NS_PER_S)
     ekf = step.ekf
@@ -52,7 +65,7 @@ def output_msg(
         "soc_min": np.full(n, soc_bounds[0]),
         "soc_max": np.full(n, soc_bounds[1]),
     }
-    return messages.ekf_output_msg(columns)
+    return messages.table_array(columns, messages.EKF_COLUMNS)
 
 
 def pack_state_msg(

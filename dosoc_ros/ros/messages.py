@@ -249,13 +249,22 @@ CELL_SOC_COLUMNS = (
 )
 
 
-def table_msg(columns: dict[str, np.ndarray], names: tuple[str, ...]) -> Float64MultiArray:
-    """Pack per-cell columns (every name of ``names``) into a labelled 2-D array.
+def table_array(columns: dict[str, np.ndarray], names: tuple[str, ...]) -> np.ndarray:
+    """Per-cell columns (every name of ``names``) as one float64 table, a row per cell."""
+    return np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in names])
+
+
+def table_columns(table: np.ndarray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The columns of a table, by name: views, laid out exactly as :func:`table_from_msg` gives them."""
+    return {name: table[:, i] for i, name in enumerate(names)}
+
+
+def array_msg(table: np.ndarray, names: tuple[str, ...]) -> Float64MultiArray:
+    """A table of :func:`table_array` as a labelled 2-D array.
 
     ``layout.dim[0]`` is the cell axis (label ``cell``), ``layout.dim[1]`` the column axis,
     whose label lists ``names`` comma-separated, so a reader can check the layout.
     """
-    table = np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in names])
     n_rows, n_cols = table.shape
     msg = Float64MultiArray()
     msg.layout.dim = [
@@ -265,6 +274,11 @@ def table_msg(columns: dict[str, np.ndarray], names: tuple[str, ...]) -> Float64
     msg.layout.data_offset = 0
     msg.data = table.ravel()
     return msg
+
+
+def table_msg(columns: dict[str, np.ndarray], names: tuple[str, ...]) -> Float64MultiArray:
+    """Pack per-cell columns (every name of ``names``) into a labelled 2-D array (:func:`array_msg`)."""
+    return array_msg(table_array(columns, names), names)
 
 
 def table_from_msg(msg: Float64MultiArray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -277,8 +291,7 @@ def table_from_msg(msg: Float64MultiArray, names: tuple[str, ...]) -> dict[str, 
     data = np.asarray(msg.data, dtype=np.float64)
     if len(data) != msg.layout.data_offset + n_rows * n_cols:
         raise ValueError(f"table holds {len(data)} values, layout says {n_rows} x {n_cols}")
-    table = data[msg.layout.data_offset :].reshape(n_rows, n_cols)
-    return {name: table[:, i] for i, name in enumerate(names)}
+    return table_columns(data[msg.layout.data_offset :].reshape(n_rows, n_cols), names)
 
 
 def ekf_output_msg(columns: dict[str, np.ndarray]) -> Float64MultiArray:

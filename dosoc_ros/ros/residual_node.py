@@ -25,7 +25,7 @@ from dosoc_ros.estimation.ekf import EkfOutput
 from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector
 from dosoc_ros.estimation.residual_loading import gate_note, load_checked_residual
 from dosoc_ros.paths import resolve
-from dosoc_ros.ros import diagnostics, messages, node_parameters, qos, residual_outputs, topics
+from dosoc_ros.ros import diagnostics, messages, node_parameters, qos, residual_outputs, topics, wait_set
 from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
 from dosoc_ros.units import NS_PER_S
@@ -50,6 +50,7 @@ class ResidualWork:
 
     def configure_work(self, make_publisher) -> None:
         """Load and check the model, set up the health limits and counters, create the publishers."""
+        make_publisher = wait_set.quiet_publishers(make_publisher)
         p = self.params
         self.limits = residual_outputs.HealthLimits(p["overheat_c"], p["cold_c"], p["end_of_life_soh"])
         self.identity = residual_outputs.BatteryIdentity(
@@ -119,19 +120,25 @@ class ResidualWork:
     def window_length(self) -> int:
         return int(self.model.window) if self.model is not None else 1
 
-    def take_ekf_output(self, msg: Float64MultiArray) -> None:
-        """An EKF output handed over in memory by the EKF node of the same process; dropped while
-        this node is not active (a lifecycle node between deactivate and activate)."""
+    def take_ekf_output(self, cols: dict[str, np.ndarray]) -> None:
+        """An EKF output's columns, handed over in memory by the EKF node of the same process
+        (:meth:`~dosoc_ros.ros.ekf_node.EkfWork.add_output_sink`); dropped while this node is not
+        active (a lifecycle node between deactivate and activate)."""
         if self.accepting:
-            self.on_ekf_output(msg)
+            self.on_ekf_columns(cols)
 
     def on_ekf_output(self, msg: Float64MultiArray) -> None:
-        """Correct one EKF output (all cells) and publish the estimate."""
+        """Correct one EKF output message (all cells) and publish the estimate."""
         try:
             cols = messages.ekf_output_from_msg(msg)
         except ValueError as exc:
             self.counters.count(False, str(exc))
             return
+        self.on_ekf_columns(cols)
+
+    def on_ekf_columns(self, cols: dict[str, np.ndarray]) -> None:
+        """Correct one EKF output, its columns by name (:data:`~dosoc_ros.ros.messages.EKF_COLUMNS`),
+        and publish the estimate (``battery/cell_soc`` only when it has subscribers)."""
         n = len(cols["soc"])
         if self.windows is None or self.windows.n_cells != n:
             self.windows = FeatureWindow(self.model, n)
@@ -145,14 +152,15 @@ class ResidualWork:
         active = cols["accepted"] > 0.5
         correction, full = self._correct(cols, active)
         soc = np.clip(cols["soc"] + correction, cols["soc_min"], cols["soc_max"])
-        for ok in active:
-            self.counters.count(bool(ok), "not accepted by the EKF node")
+        self.counters.count_cells(active, "not accepted by the EKF node")
+        cell = residual_outputs.pack_cell(soc, active)
         state = residual_outputs.state_msg(
-            cols, soc, active, self.limits, self.params["frame_id"], self.identity
+            cols, soc, active, self.limits, self.params["frame_id"], self.identity, cell
         )
         self.state_pub.publish(state)
-        self.last_soc = (float(state.percentage), residual_outputs.pack_soc_std(cols, soc, active))
-        self.cell_soc_pub.publish(residual_outputs.cell_soc_msg(cols, soc, correction, full))
+        self.last_soc = (float(state.percentage), float(cols["soc_std"][cell]))
+        if self.cell_soc_pub.get_subscription_count():
+            self.cell_soc_pub.publish(residual_outputs.cell_soc_msg(cols, soc, correction, full))
 
     def _correct(self, cols: dict[str, np.ndarray], active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ekf = EkfOutput(*(cols[f] for f in EkfOutput.__dataclass_fields__))
@@ -242,6 +250,7 @@ class ResidualNode(ResidualWork, Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("residual_node", **kwargs)
+        wait_set.drop_publisher_events(self)
         self.params = declare_parameters(self, PARAMETERS)
         self.configure_work(self.create_publisher)
         self.activate_work()

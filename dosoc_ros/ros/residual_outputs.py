@@ -68,9 +68,12 @@ def state_msg(
     limits: HealthLimits,
     frame_id: str,
     identity: BatteryIdentity | None = None,
+    cell: int | None = None,
 ) -> BatteryState:
-    """``battery/state``: the lowest SOC of the accepted cells; per-cell values in cell_voltage[]."""
-    cell = pack_cell(soc, active)
+    """``battery/state``: the lowest SOC of the accepted cells; per-cell values in cell_voltage[].
+
+    ``cell``: that cell's index when the caller has it already (:func:`pack_cell`)."""
+    cell = pack_cell(soc, active) if cell is None else cell
     hottest = float(np.max(cols["temperature_c"]))
     coldest = float(np.min(cols["temperature_c"]))
     msg = messages.state_msg(

@@ -1,14 +1,14 @@
 """``latency_probe``: times measurement -> ``battery/state`` through running nodes (``dosoc bench``).
 
-For each pipeline of a plan (a namespace with an ``ekf_node`` and a ``residual_node``, or the
-two relays of the floor), the probe publishes ``battery/measurement`` samples of a stream
-file at a set rate and records, per sample, the time from its ``publish`` call to the arrival
-of the ``battery/state`` with the same stamp. The plan's runs go in order, each a list of
-phases on one pipeline: fixed-rate latency runs and a search for the highest rate with no
-sample lost (:func:`dosoc_ros.evaluation.bench.rate_search.search_rate`); a pipeline's first
-run begins with a warm-up that fills the residual window. Results go to a JSON file, written
-atomically, keyed by run. Run by :mod:`dosoc_ros.evaluation.bench.ros_pipeline` as its own
-process::
+For each pipeline of a plan (a namespace with an ``ekf_node`` and a ``residual_node``, the
+one-process ``estimator_node``, or the two relays of the floor), the probe publishes
+``battery/measurement`` samples of a stream file at a set rate and records, per sample, the
+time from its ``publish`` call to the arrival of the ``battery/state`` with the same stamp.
+The plan's runs go in order, each a list of phases on one pipeline: fixed-rate latency runs
+and a search for the highest rate with no sample lost
+(:func:`dosoc_ros.evaluation.bench.rate_search.search_rate`); a pipeline's first run begins
+with a warm-up that fills the residual window. Results go to a JSON file, written atomically,
+keyed by run. Run by :mod:`dosoc_ros.evaluation.bench.ros_pipeline` as its own process::
 
     python -m dosoc_ros.evaluation.bench.latency_probe PLAN.json
 
@@ -228,8 +228,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     plan = json.loads(Path(args[0]).read_text())
     rclpy.init(args=argv)
+    # No parameter services: the probe is the measuring tool, and one executor spins the probes
+    # of every pipeline, so each entity it needs not wait on is work taken off every sample.
     probes = {
-        name: LatencyProbe(spec["namespace"], load_stream(Path(spec["stream_file"])), spec["middle_topic"])
+        name: LatencyProbe(
+            spec["namespace"],
+            load_stream(Path(spec["stream_file"])),
+            spec["middle_topic"],
+            start_parameter_services=False,
+        )
         for name, spec in plan["pipelines"].items()
     }
     executor = SingleThreadedExecutor()

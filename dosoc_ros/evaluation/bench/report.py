@@ -75,41 +75,48 @@ def _latency_row(label: str, f: dict) -> str:
     )
 
 
+def _size_label(ros: dict, size: str) -> str:
+    return "1 cell" if size == "cell" else f"{ros['pack_cells']}-cell pack"
+
+
 def latency_rows(ros: dict) -> list[str]:
-    """Each pipeline's 10 Hz latency between its floor runs (two relays that only copy the messages)."""
+    """Every 10 Hz run in the order it ran: each size's floor runs between its pipelines."""
     lines = [
-        "| ROS end to end | p50 | p99 | p99 per block (min - max) | max | samples (lost) |",
+        "| ROS end to end, 10 Hz | p50 | p99 | p99 per block (min - max) | max | samples (lost) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    floors = ros.get("floor_10hz_ms", {})
-    for name, label in (("cell", "1 cell"), ("pack", f"{ros['pack_cells']}-cell pack")):
-        floor = floors.get(name)
-        if floor:
-            lines.append(_latency_row(f"floor, {label}: before", floor["before"]))
-        lines.append(_latency_row(f"{label}, 10 Hz", ros[f"{name}_latency_10hz_ms"]))
-        if floor:
-            lines.append(_latency_row(f"floor, {label}: after", floor["after"]))
+    pipelines = ros.get("pipelines", {})
+    floor_runs = ros.get("floor_runs_10hz_ms", {})
+    for size in ("cell", "pack"):
+        names = [n for n in floor_runs if n.startswith(f"floor_{size}_")]
+        timed = [n for n, p in pipelines.items() if (p["cells"] == 1) == (size == "cell")]
+        for i, name in enumerate(names):
+            lines.append(_latency_row(f"floor, {_size_label(ros, size)} ({i + 1})", floor_runs[name]))
+            if i < len(timed):
+                lines.append(_latency_row(pipelines[timed[i]]["label"], ros["latency_10hz_ms"][timed[i]]))
     return lines
 
 
 def floor_rows(ros: dict) -> list[str]:
-    """The pipelines' p50 and p99 over the floor's (before and after pooled)."""
+    """Each pipeline's p50 and p99 over its floor's (the floor runs right before and after it, pooled)."""
     if "ratio_to_floor" not in ros:
         return []
     lines = [
         "| pipeline / floor | p50 ratio | p99 ratio | floor p50 (ms) | floor p99 (ms) |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for name, label in (("cell", "1 cell"), ("pack", f"{ros['pack_cells']}-cell pack")):
+    for name, pipeline in ros["pipelines"].items():
         ratio, pooled = ros["ratio_to_floor"][name], ros["floor_10hz_ms"][name]["pooled"]
+        ratios = f"{_num(ratio['p50'])} | {_num(ratio['p99'])}"
         lines.append(
-            f"| {label} | {_num(ratio['p50'])} | {_num(ratio['p99'])} | {_num(pooled.get('p50'))} | "
-            f"{_num(pooled.get('p99'))} |"
+            f"| {pipeline['label']} | {ratios} | {_num(pooled.get('p50'))} | {_num(pooled.get('p99'))} |"
         )
     return [
         "",
         "The floor: the same probe, QoS and messages through two relay processes that only copy "
-        "them (before and after pooled).",
+        "them; each pipeline over the floor runs right before and after it, pooled. Two nodes: "
+        "ekf_node + residual_node, two DDS hops like the floor; one process: estimator_node, one hop "
+        "(its target is a p99 below the two-hop floor's).",
         "",
         *lines,
     ]
@@ -123,8 +130,8 @@ def ros_table(ros: dict) -> list[str]:
     lines = [*latency_rows(ros), *floor_rows(ros)]
     lines += [
         "",
-        f"Highest single-cell rate with no sample lost over {rate['duration_s']:g} s: "
-        f"**{_num(rate['value'])} Hz**.",
+        f"Highest single-cell rate with no sample lost over {rate['duration_s']:g} s "
+        f"({rate.get('label', '1 cell')}): **{_num(rate['value'])} Hz**.",
         "",
         "| node process | peak RSS (MiB) |",
         "| --- | --- |",

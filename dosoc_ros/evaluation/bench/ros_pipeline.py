@@ -27,9 +27,13 @@ from dosoc_ros.ros import topics
 from dosoc_ros.ros_domain import private_domain
 
 NODES = ("ekf_node", "residual_node")
-#: What a pipeline runs: the project's two nodes, or the two relays of the floor.
+#: What a pipeline runs: the project's two nodes, the one-process estimator (``estimator_node``:
+#: both nodes on one executor, the EKF output handed over in memory), or the two relays of the floor.
 NODE_PIPELINE = "nodes"
+ONE_PIPELINE = "one"
 RELAY_PIPELINE = "relay"
+#: The executable of the one-process pipeline.
+ESTIMATOR = "estimator_node"
 #: The topic between the two relays of a floor chain.
 MIDDLE_TOPIC = "battery/relay"
 #: ``(node name, input topic, output topic)`` of the floor chain's two relays.
@@ -53,6 +57,8 @@ class PipelineSpec:
     warmup_samples: int
     warmup_rate_hz: float
     kind: str = NODE_PIPELINE
+    #: The residual network of a node pipeline: a key of the model files given to :func:`run`.
+    model: str = "bilstm"
 
     @property
     def namespace(self) -> str:
@@ -60,8 +66,13 @@ class PipelineSpec:
 
     @property
     def middle_topic(self) -> str:
-        """The topic between the pipeline's two processes (the probe waits until it is matched)."""
-        return MIDDLE_TOPIC if self.kind == RELAY_PIPELINE else topics.EKF_OUTPUT
+        """The topic between the pipeline's two processes (the probe waits until it is matched).
+
+        The one-process estimator has none on DDS: the probe then waits for its measurement reader.
+        """
+        if self.kind == RELAY_PIPELINE:
+            return MIDDLE_TOPIC
+        return topics.MEASUREMENT if self.kind == ONE_PIPELINE else topics.EKF_OUTPUT
 
 
 @dataclass(frozen=True)
@@ -118,6 +129,15 @@ def peak_rss_mb(pid: int) -> float | None:
     return None
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time (user + system) a live process has used so far, in seconds; ``None`` if unreadable."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def _start(argv: list[str], env: dict, log: Path) -> subprocess.Popen:
     with log.open("w") as out:
         return subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT, text=True)
@@ -160,8 +180,12 @@ def probe_plan(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path
     return plan
 
 
-def process_argvs(spec: PipelineSpec, workdir: Path, model_file: Path) -> dict[str, list[str]]:
-    """The command lines of a pipeline's two processes, by ``<pipeline>/<node>``."""
+def process_argvs(
+    spec: PipelineSpec, workdir: Path, model_files: dict[str, Path] | Path
+) -> dict[str, list[str]]:
+    """The command lines of a pipeline's processes (two, or one for the estimator), by
+    ``<pipeline>/<executable>``; ``model_files``: the residual model of each network name, or
+    one model file for every pipeline."""
     remap = ["-r", f"__ns:={spec.namespace}"]
     if spec.kind == RELAY_PIPELINE:
         relay = [sys.executable, "-m", "dosoc_ros.evaluation.bench.relay"]
@@ -169,16 +193,22 @@ def process_argvs(spec: PipelineSpec, workdir: Path, model_file: Path) -> dict[s
             f"{spec.name}/{name}": [*relay, src, dst, "--ros-args", *remap, "-r", f"__node:={name}"]
             for name, src, dst in RELAY_CHAIN
         }
+    model_file = model_files[spec.model] if isinstance(model_files, dict) else model_files
     params = node_params(workdir / f"{spec.name}.params.yaml", spec.namespace, spec.n_cells, model_file)
     ros_args = ["--ros-args", "--params-file", str(params), *remap]
+    if spec.kind == ONE_PIPELINE:
+        return {f"{spec.name}/{ESTIMATOR}": [sys.executable, "-m", f"dosoc_ros.ros.{ESTIMATOR}", *ros_args]}
     return {
         f"{spec.name}/{node}": [sys.executable, "-m", f"dosoc_ros.ros.{node}", *ros_args] for node in NODES
     }
 
 
-def run(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model_file: Path) -> dict:
+def run(
+    pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model_files: dict[str, Path]
+) -> dict:
     """Start every pipeline's processes, run the probe's plan over them, return its figures and RSS.
 
+    ``model_files``: the residual model file of each network a pipeline names (``PipelineSpec.model``).
     ``peak_rss_mb`` holds the node processes, ``relay_rss_mb`` the relays (the memory floor).
     """
     workdir.mkdir(parents=True, exist_ok=True)
@@ -193,7 +223,7 @@ def run(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model
         logs: dict[str, Path] = {}
         try:
             for spec in pipelines:
-                for key, argv in process_argvs(spec, workdir, model_file).items():
+                for key, argv in process_argvs(spec, workdir, model_files).items():
                     logs[key] = workdir / f"{key.replace('/', '_')}.log"
                     procs[key] = _start(argv, env, logs[key])
             logs["probe"] = workdir / "probe.log"
@@ -208,6 +238,7 @@ def run(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model
             except subprocess.TimeoutExpired:
                 probe_code = _stop(probe)
             rss = {key: peak_rss_mb(proc.pid) for key, proc in procs.items()}
+            cpu = {key: cpu_seconds(proc.pid) for key, proc in procs.items()}
             alive = {key: proc.poll() is None for key, proc in procs.items()}
         finally:
             codes = {key: _stop(proc) for key, proc in procs.items()}
@@ -216,6 +247,7 @@ def run(pipelines: list[PipelineSpec], runs: list[RunSpec], workdir: Path, model
         "runs": results,
         "peak_rss_mb": {k: v for k, v in rss.items() if k.split("/")[0] not in relays},
         "relay_rss_mb": {k: v for k, v in rss.items() if k.split("/")[0] in relays},
+        "cpu_s": cpu,
         "exit_codes": codes,
         "domain_id": domain,
     }

@@ -25,11 +25,9 @@ from dosoc_ros.estimation.features import N_FEATURES
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.residual import RUN_CHUNK_WINDOWS, bfloat16_lstm
 from dosoc_ros.evaluation.bench import ekf_step, offline_pipeline, residual_step, ros_pipeline, train_qr
+from dosoc_ros.evaluation.bench.ros_plan import ros_details, ros_figures, ros_plan
 from dosoc_ros.evaluation.timing import summary
 from dosoc_ros.paths import params_dir
-
-#: Cells of the pack whose latency is measured.
-PACK_CELLS = 96
 
 
 @dataclass(frozen=True)
@@ -144,9 +142,10 @@ def run_bench(settings: BenchSettings, say: Callable[[str], None]) -> dict:
         say("ROS end to end (node processes over DDS)")
         try:
             pipelines, runs = ros_plan(settings, model.window)
-            ros = ros_pipeline.run(pipelines, runs, workdir / "ros", Path(model.path))
+            model_files = {"bilstm": Path(model.path), "gru": Path(streaming.path)}
+            ros = ros_pipeline.run(pipelines, runs, workdir / "ros", model_files)
             figures["ros"] = ros_figures(ros, settings.repeats)
-            details["ros"] = _ros_details(ros)
+            details["ros"] = ros_details(ros)
         except ros_pipeline.RosBenchError as exc:
             figures["ros"] = {"error": str(exc)}
         return {"machine": machine(model.threads), "figures": figures, "details": details}
@@ -226,122 +225,3 @@ def _with_threads(model, threads: int):
     from dosoc_ros.estimation.residual import ResidualModel
 
     return ResidualModel(model.module, model.metadata, model.path, threads)
-
-
-#: Pipelines of the ROS bench and their floors: name, kind, cells.
-ROS_PIPELINES = (
-    ("cell", ros_pipeline.NODE_PIPELINE, 1),
-    ("pack", ros_pipeline.NODE_PIPELINE, PACK_CELLS),
-    ("floor_cell", ros_pipeline.RELAY_PIPELINE, 1),
-    ("floor_pack", ros_pipeline.RELAY_PIPELINE, PACK_CELLS),
-)
-
-
-def ros_plan(
-    settings: BenchSettings, window: int
-) -> tuple[list[ros_pipeline.PipelineSpec], list[ros_pipeline.RunSpec]]:
-    """The ROS pipelines and the probe's runs: each pipeline's 10 Hz latency between two floor
-    runs of its size, then the single-cell rate search."""
-    latency = {"name": "latency_10hz", "kind": "latency", "rate_hz": 10.0, "duration_s": settings.latency_s}
-    floor = {**latency, "duration_s": settings.floor_s}
-    search = {
-        "name": "max_rate",
-        "kind": "search",
-        "start_hz": settings.search_start_hz,
-        "max_hz": settings.search_max_hz,
-        "refine_steps": settings.search_refine,
-        "duration_s": settings.search_s,
-    }
-    cell_samples = 2000 if settings.quick else 9000
-    samples = {"cell": cell_samples, "pack": 1000, "floor_cell": 1000, "floor_pack": 1000}
-    pipelines = [
-        ros_pipeline.PipelineSpec(name, n_cells, samples[name], window + 10, 100.0, kind)
-        for name, kind, n_cells in ROS_PIPELINES
-    ]
-    runs = []
-    for name in ("cell", "pack"):
-        runs += [
-            ros_pipeline.RunSpec(f"floor_{name}_before", f"floor_{name}", (floor,)),
-            ros_pipeline.RunSpec(name, name, (latency,)),
-            ros_pipeline.RunSpec(f"floor_{name}_after", f"floor_{name}", (floor,)),
-        ]
-    runs.append(ros_pipeline.RunSpec("cell_rate", "cell", (search,)))
-    return pipelines, runs
-
-
-def latency_figure(run: dict, blocks: int) -> dict:
-    """p50, p99 and max of one fixed-rate run, with the p99 of each of ``blocks`` equal parts."""
-    lat = np.asarray(run["latency_ms"], dtype=np.float64)
-    if lat.size == 0:
-        return {"samples": 0, "sent": run["sent"], "lost": run["lost"]}
-    parts = [p for p in np.array_split(lat, max(1, min(blocks, lat.size))) if p.size]
-    block_p99 = [float(np.percentile(p, 99)) for p in parts]
-    q1, p50, q3, p99 = np.percentile(lat, [25, 50, 75, 99])
-    return {
-        "p50": float(p50),
-        "p99": float(p99),
-        "q1": float(q1),
-        "q3": float(q3),
-        "max": float(lat.max()),
-        "p99_block_min": min(block_p99),
-        "p99_block_max": max(block_p99),
-        "blocks": len(parts),
-        "samples": int(lat.size),
-        "sent": run["sent"],
-        "lost": run["lost"],
-        "achieved_rate_hz": run["achieved_rate_hz"],
-    }
-
-
-def floor_figures(runs: dict, name: str, blocks: int) -> dict:
-    """The floor of pipeline ``name``: its run before, its run after and both pooled."""
-    before, after = runs[f"floor_{name}_before"]["latency_10hz"], runs[f"floor_{name}_after"]["latency_10hz"]
-    pooled = {
-        "latency_ms": before["latency_ms"] + after["latency_ms"],
-        "sent": before["sent"] + after["sent"],
-        "lost": before["lost"] + after["lost"],
-        "achieved_rate_hz": min(before["achieved_rate_hz"], after["achieved_rate_hz"]),
-    }
-    return {
-        "before": latency_figure(before, blocks),
-        "after": latency_figure(after, blocks),
-        "pooled": latency_figure(pooled, blocks),
-    }
-
-
-def ratio_to_floor(pipeline: dict, floor: dict) -> dict:
-    """Pipeline p50 and p99 over the pooled floor's (how much the nodes' work adds to bare rclpy)."""
-    pooled = floor["pooled"]
-    return {q: pipeline[q] / pooled[q] if pipeline.get(q) and pooled.get(q) else None for q in ("p50", "p99")}
-
-
-def ros_figures(ros: dict, blocks: int) -> dict:
-    """The ROS figures of the probe's results: latencies, floors and ratios, sustained rate, peak RSS."""
-    runs = ros["runs"]
-    search = runs["cell_rate"]["max_rate"]
-    rss = {key: value for key, value in ros["peak_rss_mb"].items() if value is not None}
-    out = {
-        "cell_latency_10hz_ms": latency_figure(runs["cell"]["latency_10hz"], blocks),
-        "pack_latency_10hz_ms": latency_figure(runs["pack"]["latency_10hz"], blocks),
-        "floor_10hz_ms": {name: floor_figures(runs, name, blocks) for name in ("cell", "pack")},
-        "pack_cells": PACK_CELLS,
-        "cell_max_rate_hz": {"value": search["max_rate_hz"], "duration_s": search["duration_s"]},
-        "peak_rss_mb": {**rss, "max": max(rss.values()) if rss else None},
-        "relay_rss_mb": {k: v for k, v in ros.get("relay_rss_mb", {}).items() if v is not None},
-    }
-    out["ratio_to_floor"] = {
-        name: ratio_to_floor(out[f"{name}_latency_10hz_ms"], out["floor_10hz_ms"][name])
-        for name in ("cell", "pack")
-    }
-    return out
-
-
-def _ros_details(ros: dict) -> dict:
-    runs = ros["runs"]
-    return {
-        "rate_trials": runs["cell_rate"]["max_rate"]["trials"],
-        "warmup": {run["pipeline"]: run["warmup"] for run in runs.values() if "warmup" in run},
-        "run_order": list(runs),
-        "node_exit_codes": ros["exit_codes"],
-        "domain_id": ros["domain_id"],
-    }

@@ -7,6 +7,10 @@ limit so a miss says by how much.
 The ROS latency targets are ratios to the floor measured in the same run (two relay
 processes that only copy the messages, :mod:`~dosoc_ros.evaluation.bench.relay`): a fixed
 limit in milliseconds would say more about the machine and its load than about the nodes.
+The 96-cell pack's target is written against the streaming GRU, the pack deployment; the
+paper's BiLSTM pack (a 100-sample window recomputed every step) is reported beside it, with
+no target. The one-process estimator's one-cell target is its p99 below the two-hop floor
+itself (ratio at most 1): one DDS hop fewer must pay for the estimator's work.
 """
 
 from __future__ import annotations
@@ -90,11 +94,49 @@ TARGETS = (
         "pp",
     ),
     Target("train qr", ("train_qr_s", "median"), 30.0, "s"),
-    Target("ROS p99 / floor p99, 1 cell at 10 Hz", ("ros", "ratio_to_floor", "cell", "p99"), 1.3, "x floor"),
     Target(
-        "ROS p99 / floor p99, 96-cell pack at 10 Hz", ("ros", "ratio_to_floor", "pack", "p99"), 2.0, "x floor"
+        "ROS p99 / floor p99, 1 cell at 10 Hz, two nodes, BiLSTM (paper)",
+        ("ros", "ratio_to_floor", "cell", "p99"),
+        1.3,
+        "x floor",
     ),
-    Target("ROS sustained rate, 1 cell, no loss", ("ros", "cell_max_rate_hz", "value"), 500.0, "Hz", True),
+    Target(
+        "ROS p99 / floor p99, 1 cell at 10 Hz, two nodes, streaming GRU",
+        ("ros", "ratio_to_floor", "cell_gru", "p99"),
+        1.3,
+        "x floor",
+    ),
+    Target(
+        "ROS p99 / two-hop floor p99, 1 cell at 10 Hz, one process, BiLSTM (paper)",
+        ("ros", "ratio_to_floor", "cell_one", "p99"),
+        1.0,
+        "x floor",
+    ),
+    Target(
+        "ROS p99 / two-hop floor p99, 1 cell at 10 Hz, one process, streaming GRU",
+        ("ros", "ratio_to_floor", "cell_one_gru", "p99"),
+        1.0,
+        "x floor",
+    ),
+    Target(
+        "ROS p99 / floor p99, 96-cell pack at 10 Hz, two nodes, streaming GRU (the pack deployment)",
+        ("ros", "ratio_to_floor", "pack_gru", "p99"),
+        2.0,
+        "x floor",
+    ),
+    Target(
+        "ROS p99 / floor p99, 96-cell pack at 10 Hz, one process, streaming GRU",
+        ("ros", "ratio_to_floor", "pack_one_gru", "p99"),
+        2.0,
+        "x floor",
+    ),
+    Target(
+        "ROS sustained rate, 1 cell, no loss, one process, streaming GRU",
+        ("ros", "cell_max_rate_hz", "value"),
+        1000.0,
+        "Hz",
+        True,
+    ),
     Target("peak RSS, largest node process", ("ros", "peak_rss_mb", "max"), 400.0, "MiB"),
 )
 
