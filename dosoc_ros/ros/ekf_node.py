@@ -5,7 +5,8 @@ cells), or with ``measurement_mode: cell_topics`` one BatteryState per cell on
 ``battery/cell_<i>/measurement``, joined by stamp (:mod:`dosoc_ros.data.cell_sync`). Every
 accepted sample gives, with the measurement's stamp, ``battery/ekf/state`` (the pack's
 lowest DO-EKF SOC) and ``battery/ekf/output`` (one row per cell: everything the residual
-node needs), built in :mod:`dosoc_ros.ros.ekf_outputs`.
+node needs), built in :mod:`dosoc_ros.ros.ekf_outputs`, each only while it has a subscriber
+(the topics are volatile: a reader that joins later gets nothing older either).
 
 Screening, records and SOH are :class:`~dosoc_ros.estimation.stream.EkfStream`'s; the
 files are checked by :mod:`dosoc_ros.estimation.filter_files`, and a bad one stops the node

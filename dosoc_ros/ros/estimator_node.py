@@ -3,13 +3,14 @@
 The composition idea of ROS 2 for the lowest latency: the two nodes of the estimator share a
 process and a ``SingleThreadedExecutor``, and the residual stage gets each EKF output in
 memory, by a direct call from the EKF node's measurement callback
-(:meth:`~dosoc_ros.ros.ekf_node.EkfWork.add_output_sink`), instead of over DDS. Nothing else
-changes: the nodes are the classes of the two executables, with the same node names, so the
-``/**/ekf_node`` and ``/**/residual_node`` sections of a params file apply as before; the
-topics are the same, ``battery/ekf/output`` and ``battery/ekf/state`` are still published for
-other clients (the residual node just does not subscribe to it), and each node publishes its
-own ``/diagnostics`` status. The residual stage runs before the EKF's topics are published,
-so ``battery/state`` of a sample leaves before ``battery/ekf/output`` of that sample.
+(:meth:`~dosoc_ros.ros.ekf_node.EkfWork.add_output_sink`: the columns of the output's table,
+no message built or unpacked), instead of over DDS. Nothing else changes: the nodes are the
+classes of the two executables, with the same node names, so the ``/**/ekf_node`` and
+``/**/residual_node`` sections of a params file apply as before; the topics are the same,
+``battery/ekf/output`` and ``battery/ekf/state`` are still published for other clients when
+they have any (the residual node just does not subscribe), and each node publishes its own
+``/diagnostics`` status. The residual stage runs before the EKF's topics are published, so
+``battery/state`` of a sample leaves before ``battery/ekf/output`` of that sample.
 
     ros2 run dosoc_ros estimator_node --ros-args --params-file nasa.params.yaml -p state_file:=ekf_state.yaml
 

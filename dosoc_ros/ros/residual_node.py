@@ -1,14 +1,14 @@
 """``residual_node``: the BiLSTM residual correction on the EKF node's output (DO-EKFRes).
 
 Subscribes ``battery/ekf/output`` (one row per cell) and keeps each cell's window of causal
-features (:class:`~dosoc_ros.estimation.pipeline.FeatureWindow`, what ``OnlineEstimator``
-runs offline); all cells are corrected by one batched forward pass per sample. Publishes
-``battery/state`` (the pack's lowest corrected SOC) and ``battery/cell_soc`` (every cell),
-built in :mod:`dosoc_ros.ros.residual_outputs`. Until a window is full, or with a missing or
-invalid model, the DO-EKF SOC goes out unchanged and ``/diagnostics`` says why: the node
-never dies on a bad model or message. In the one-process estimator
-(:mod:`dosoc_ros.ros.estimator_node`) the EKF node in the same process hands each output to
-:meth:`ResidualWork.take_ekf_output` instead of the subscription.
+features (:class:`~dosoc_ros.estimation.pipeline.FeatureWindow`, what ``OnlineEstimator`` runs
+offline); all cells are corrected by one batched forward pass per sample. Publishes
+``battery/state`` (the pack's lowest corrected SOC) and ``battery/cell_soc`` (every cell,
+built only while it has a subscriber), made in :mod:`dosoc_ros.ros.residual_outputs`. Until a
+window is full, or with a missing or invalid model, the DO-EKF SOC goes out unchanged and
+``/diagnostics`` says why: the node never dies on a bad model or message. In the one-process
+estimator (:mod:`dosoc_ros.ros.estimator_node`) the EKF node in the same process hands each
+output to :meth:`ResidualWork.take_ekf_output` instead of the subscription.
 """
 
 from __future__ import annotations
