@@ -109,7 +109,7 @@ flat_ocv() {
   "${DOSOC[@]}" identify "${data[@]}" --name flat-ocv-lfp-no-hysteresis -o "$dir/cell_no_hysteresis.yaml"
   for model in "" _no_hysteresis; do
     "${DOSOC[@]}" train qr --train "$fit/fit.csv.gz" --val "$fit/val.csv.gz" --cell "$dir/cell$model.yaml" \
-      --init grid --mid-starts 1 --innovation-noise-gain auto -o "$dir/qr$model.yaml"
+      --init grid --mid-starts 2 --innovation-noise-gain auto -o "$dir/qr$model.yaml"
   done
 }
 

@@ -35,7 +35,7 @@ DEFAULT_SEED = 1707
 #: The held-out records' seed: no fit (profile, Q/R) ever sees them.
 TEST_SEED = 9001
 N_FIT = 9
-N_VAL = 3
+N_VAL = 6
 N_TEST = 12
 #: A mid-run start begins at this fraction of a record's rows, with no SOC hint.
 MID_FRACTION = 0.2

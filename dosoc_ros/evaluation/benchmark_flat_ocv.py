@@ -40,12 +40,16 @@ def methods() -> dict[str, Pipeline]:
 
 
 def evaluate(start: str) -> dict[str, dict]:
-    """Per-record RMSE, MAE, largest error and time to within 2 % for every method."""
+    """Per-record RMSE, MAE, largest error, time to within 2 % and 2-sigma coverage for every method."""
     batch = SequenceBatch.from_records(flat_ocv.test_set(start))
     rows = {}
     for name, pipeline in methods().items():
-        soc = pipeline.run(batch).soc
+        out = pipeline.run(batch)
+        soc = out.soc
         rows[name] = {
+            "coverage_2sigma_pct": (
+                100 * metrics.per_sequence_coverage(batch, soc, out.ekf.soc_std)
+            ).tolist(),
             "rmse_pct": (100 * metrics.per_sequence(batch, soc)).tolist(),
             "mae_pct": (100 * metrics.per_sequence(batch, soc, "mae")).tolist(),
             "max_error_pct": (100 * metrics.per_sequence_max_error(batch, soc)).tolist(),
@@ -68,21 +72,28 @@ def markdown(results: dict[str, dict[str, dict]]) -> str:
             f"## {start.upper()} start",
             "",
             "| method | mean RMSE (%) | worst RMSE (%) | mean MAE (%) | mean max error (%) "
-            "| median time to 2 % (s) | never within 2 % |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
+            "| median time to 2 % (s) | never within 2 % | 2σ coverage (%) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for name, row in rows.items():
             t2 = np.array(row["time_to_2pct_s"])
             lines.append(
                 f"| {name} | {np.mean(row['rmse_pct']):.2f} | {np.max(row['rmse_pct']):.2f} | "
                 f"{np.mean(row['mae_pct']):.2f} | {np.mean(row['max_error_pct']):.2f} | "
-                f"{np.median(t2):.0f} | {int(np.sum(~np.isfinite(t2)))} of {t2.size} |"
+                f"{np.median(t2):.0f} | {int(np.sum(~np.isfinite(t2)))} of {t2.size} | "
+                f"{np.nanmean(row['coverage_2sigma_pct']):.1f} |"
             )
         lines.append("")
     mid = np.mean(results["mid"]["DO-EKF, hysteresis model"]["rmse_pct"])
     verdict = "pass" if mid <= TARGET_MID_RMSE_PCT else "miss"
-    lines.append(
+    floor = np.mean(results["mid"]["DO-EKF on the true cell"]["rmse_pct"])
+    lines += [
         f"Target (issue 9): MID mean RMSE at most {TARGET_MID_RMSE_PCT:.1f} % with the hysteresis model: "
-        f"{mid:.2f} %, {verdict}."
-    )
+        f"{mid:.2f} %, {verdict}.",
+        "",
+        f"The same filter on the true cell does {floor:.2f} %: a MID start on the plateau (half of them "
+        "land in a rest) cannot tell where between the branches the cell sits, so the OCV read means an SOC "
+        "anywhere within about half-gap / slope (12 mV at 0.7 mV per %) until enough charge has moved "
+        "to set the hysteresis state. The limit there is the data, not the fit.",
+    ]
     return "\n".join(lines) + "\n"
