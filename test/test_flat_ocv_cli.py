@@ -54,9 +54,15 @@ def test_hysteresis_with_temperature_tables_is_fitted_per_temperature(tmp_path, 
     ]
     assert main([*args, "-o", str(out)]) == 0
     profile = CellProfile.load(out)
-    assert profile.has_temperature_tables
-    assert profile.hysteresis_v == pytest.approx(flat_ocv.reference_profile().hysteresis_v, rel=0.3)
-    assert "median of the temperatures' fits" in capsys.readouterr().out
+    assert profile.has_temperature_tables and len(profile.hysteresis_v_at_t) == len(
+        profile.table_temperature_c
+    )
+    assert np.median(profile.hysteresis_v_at_t) == pytest.approx(
+        flat_ocv.reference_profile().hysteresis_v, rel=0.3
+    )
+    assert "half-gap per temperature" in capsys.readouterr().out
+    again = CellProfile.load(out)
+    assert again.hysteresis_v_at_t == profile.hysteresis_v_at_t
 
 
 def test_estimate_on_the_export_equals_the_benchmark_script(tmp_path):

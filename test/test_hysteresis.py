@@ -182,3 +182,16 @@ def test_hysteresis_fitted_on_a_held_profile_recovers_the_half_gap(drives):
     assert fit.profile.hysteresis_v == pytest.approx(CELL.hysteresis_v, rel=0.2)
     assert fit.profile.hysteresis_rate == 50.0 and fit.rmse_after_v < 0.5 * fit.rmse_before_v
     assert fit.profile.ocv_v == pytest.approx(CELL.ocv_v, abs=2e-3)
+
+
+def test_a_half_gap_table_follows_temperature_and_is_checked():
+    tabled = CELL.replace(table_temperature_c=(0.0, 40.0), hysteresis_v_at_t=(0.02, 0.01))
+    assert tabled.has_hysteresis
+    half = tabled.effective(np.array([0.0, 20.0, 60.0]), np.ones(3)).hysteresis_v
+    np.testing.assert_allclose(half, [0.02, 0.015, 0.01])
+    assert tabled.effective(20.0, 1.0, SCALARS).hysteresis_v == pytest.approx(0.015)
+    assert CellProfile.from_dict(tabled.to_dict()) == tabled
+    with pytest.raises(ProfileError, match="hysteresis_v_at_t needs 2 values"):
+        tabled.replace(hysteresis_v_at_t=(0.02,))
+    with pytest.raises(ProfileError, match="hysteresis_rate must be > 0"):
+        tabled.replace(hysteresis_v=0.0, hysteresis_rate=0.0)

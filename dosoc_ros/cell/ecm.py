@@ -46,6 +46,8 @@ class EffectiveParams:
     r1_ohm: np.ndarray
     c1_farad: np.ndarray
     q_eff_ah: np.ndarray
+    #: Hysteresis half-gap ``M`` at these temperatures (0: none).
+    hysteresis_v: np.ndarray | float = 0.0
 
 
 class EcmCoefficients(Protocol):
@@ -80,7 +82,8 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     ``clip`` keeps a temperature factor within :data:`TEMP_FACTOR_RANGE`. A profile with
     temperature tables (``r0_ohm_at_t`` and the like over ``table_temperature_c``) takes that
     parameter's temperature dependence from its table instead, interpolated linearly and held
-    beyond the table's ends; the aging factor still applies.
+    beyond the table's ends; the aging factor still applies. The hysteresis half-gap
+    (``hysteresis_v``, or its table ``hysteresis_v_at_t``) rides along, with no aging.
     """
     if xp is np:
         temperature_c = np.asarray(temperature_c, dtype=np.float64)
@@ -100,6 +103,7 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
         q_eff_ah=cell.capacity_ah
         * xp.maximum(1.0 - cell.k_q_age * d, 0.05)
         * xp.maximum(1.0 - cell.k_q_low_t * cold, 0.5),
+        hysteresis_v=getattr(cell, "hysteresis_v", 0.0),
     )
     if not getattr(cell, "table_temperature_c", ()):
         return params
@@ -116,13 +120,20 @@ def _from_tables(cell, params: EffectiveParams, temperature_c, d, xp) -> Effecti
         "capacity_ah_at_t": xp.maximum(1.0 - cell.k_q_age * d, 0.05),
     }
     fields = dict(
-        zip(("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t"), params.__dict__, strict=True)
+        zip(
+            ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t"),
+            list(params.__dict__)[:4],
+            strict=True,
+        )
     )
     values = dict(params.__dict__)
     for table_key, name in fields.items():
         table = getattr(cell, table_key)
         if len(table):
             values[name] = _interp(temperature_c, grid, table, xp) * aging[table_key]
+    hysteresis = getattr(cell, "hysteresis_v_at_t", ())
+    if len(hysteresis):
+        values["hysteresis_v"] = _interp(temperature_c, grid, hysteresis, xp)
     return EffectiveParams(**values)
 
 

@@ -23,6 +23,7 @@ Hysteresis (absent: none). ``hysteresis_v`` is half the gap between the OCV afte
 after discharge, ``hysteresis_rate`` how fast the voltage crosses between them per unit of SOC
 moved (:mod:`dosoc_ros.cell.ecm`); the OCV table is then the middle of the two branches.
 Flat-OCV chemistries (LFP) need it: 10 mV of hysteresis on a 1 mV per % plateau is 10 % SOC.
+``hysteresis_v_at_t`` gives the half-gap per table temperature instead (the rate is shared).
 """
 
 from __future__ import annotations
@@ -109,6 +110,7 @@ class CellProfile:
     c1_farad_at_t: tuple[float, ...] = ()
     capacity_ah_at_t: tuple[float, ...] = ()
     ocv_v_at_t: tuple[tuple[float, ...], ...] = ()
+    hysteresis_v_at_t: tuple[float, ...] = ()
     name: str = "cell"
     description: str = ""
 
@@ -161,7 +163,17 @@ class CellProfile:
                 f"cell profile field hysteresis_v is half the charge/discharge OCV gap, at most "
                 f"{MAX_HYSTERESIS_V} V; got {self.hysteresis_v}"
             )
-        if self.hysteresis_v > 0.0 and self.hysteresis_rate <= 0.0:
+        table = tuple(float(x) for x in self.hysteresis_v_at_t)
+        object.__setattr__(self, "hysteresis_v_at_t", table)
+        if table and (
+            len(table) != len(self.table_temperature_c)
+            or not all(0.0 <= x <= MAX_HYSTERESIS_V for x in table)
+        ):
+            raise ProfileError(
+                f"cell profile field hysteresis_v_at_t needs {len(self.table_temperature_c)} values (one per "
+                f"table temperature) between 0 and {MAX_HYSTERESIS_V} V, got {list(table)}"
+            )
+        if self.has_hysteresis and self.hysteresis_rate <= 0.0:
             raise ProfileError(
                 "cell profile field hysteresis_rate must be > 0 when hysteresis_v is set "
                 f"(got {self.hysteresis_rate}); typical values are 10 to 300 per unit SOC"
@@ -169,15 +181,17 @@ class CellProfile:
 
     @property
     def has_hysteresis(self) -> bool:
-        return self.hysteresis_v > 0.0
+        return self.hysteresis_v > 0.0 or any(x > 0.0 for x in self.hysteresis_v_at_t)
 
     def _check_temperature_tables(self) -> None:
         """Tables over ``table_temperature_c`` replace the temperature coefficients of their parameter."""
         grid = tuple(float(x) for x in self.table_temperature_c)
         object.__setattr__(self, "table_temperature_c", grid)
         tables = {key: getattr(self, key) for key in _TEMPERATURE_TABLES}
-        present = [key for key, values in tables.items() if len(values)] + (
-            ["ocv_v_at_t"] if self.ocv_v_at_t else []
+        present = (
+            [key for key, values in tables.items() if len(values)]
+            + (["ocv_v_at_t"] if self.ocv_v_at_t else [])
+            + (["hysteresis_v_at_t"] if self.hysteresis_v_at_t else [])
         )
         if not present:
             if grid:
@@ -253,12 +267,12 @@ class CellProfile:
         current_a: np.ndarray,
         temperature_c: np.ndarray,
         r0_ohm: np.ndarray,
-        hysteresis: np.ndarray | float = 0.0,
+        hysteresis_voltage_v: np.ndarray | float = 0.0,
     ) -> np.ndarray:
-        """Measurement model at ``soc`` and hysteresis state ``hysteresis``
+        """Measurement model at ``soc``, with ``hysteresis_voltage_v`` (``M h``) added to the OCV
         (:func:`dosoc_ros.cell.ecm.terminal_voltage`)."""
         return ecm.terminal_voltage(
-            self.ocv_surface.value(soc, temperature_c) + self.hysteresis_v * hysteresis,
+            self.ocv_surface.value(soc, temperature_c) + hysteresis_voltage_v,
             vrc_v,
             current_a,
             r0_ohm,
@@ -291,7 +305,8 @@ class CellProfile:
         for key in ("ocv_soc", "ocv_v", "table_temperature_c", *_TEMPERATURE_TABLES):
             data[key] = list(getattr(self, key))
         data["ocv_v_at_t"] = [list(row) for row in self.ocv_v_at_t]
-        for key in ("table_temperature_c", *_TEMPERATURE_TABLES, "ocv_v_at_t"):
+        data["hysteresis_v_at_t"] = list(self.hysteresis_v_at_t)
+        for key in ("table_temperature_c", *_TEMPERATURE_TABLES, "ocv_v_at_t", "hysteresis_v_at_t"):
             if not data[key]:
                 del data[key]
         if not self.has_hysteresis and not self.hysteresis_rate:
@@ -318,7 +333,13 @@ class CellProfile:
         for key, value in data.items():
             if key in ("name", "description"):
                 values[key] = str(value)
-            elif key in ("ocv_soc", "ocv_v", "table_temperature_c", *_TEMPERATURE_TABLES):
+            elif key in (
+                "ocv_soc",
+                "ocv_v",
+                "table_temperature_c",
+                "hysteresis_v_at_t",
+                *_TEMPERATURE_TABLES,
+            ):
                 values[key] = _as_floats(key, value, source)
             elif key == "ocv_v_at_t":
                 if not isinstance(value, (list, tuple)):

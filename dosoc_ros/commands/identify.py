@@ -187,8 +187,8 @@ def _tabled_hysteresis(profile, result: TemperatureIdentifyResult) -> str:
         f"{fit.temperature_c:g} degC {1000 * fit.result.profile.hysteresis_v:.1f} mV" for fit in result.fits
     )
     return (
-        f"Hysteresis: half-gap {1000 * profile.hysteresis_v:.1f} mV at rate {profile.hysteresis_rate:.0f} "
-        f"per unit SOC (median of the temperatures' fits: {each})"
+        f"Hysteresis: half-gap per temperature {each}, at rate {profile.hysteresis_rate:.0f} per unit SOC "
+        "(the median of the temperatures that found one)"
     )
 
 

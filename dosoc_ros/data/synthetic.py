@@ -200,7 +200,8 @@ def step_cell(
     temp = temperature_c + dt_s * (
         heat_w / _THERMAL_MASS_J_PER_K - (temperature_c - ambient_c) / _THERMAL_TAU_S
     )
-    return soc, vrc, temp, profile.terminal_voltage(soc, vrc, current_a, temp, p.r0_ohm, hyst), hyst
+    voltage = profile.terminal_voltage(soc, vrc, current_a, temp, p.r0_ohm, p.hysteresis_v * hyst)
+    return soc, vrc, temp, voltage, hyst
 
 
 def drive_cycle_current(rng: np.random.Generator, capacity_ah: float) -> np.ndarray:

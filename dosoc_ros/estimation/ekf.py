@@ -99,7 +99,10 @@ class BatchEkf:
         self._bias_var = self.voltage_error_v**2
         self._identity_std = self.std_calibration.is_identity
         self._raw_std = self._identity_std and self._bias_var == 0.0
-        self._hyst = bool(np.any(np.asarray(getattr(profile, "hysteresis_v", 0.0)) > 0.0))
+        self._hyst = bool(
+            np.any(np.asarray(getattr(profile, "hysteresis_v", 0.0)) > 0.0)
+            or np.any(np.asarray(getattr(profile, "hysteresis_v_at_t", ())) > 0.0)
+        )
         if self._hyst and self._bias_var > 0.0:
             raise ValueError(
                 "voltage_error_v (the considered model voltage error) is not supported with hysteresis"
@@ -351,7 +354,7 @@ class BatchEkf:
         ocv, h0 = self.profile.ocv_surface.value_and_slope(soc_p, temperature_c, xp)
         if self._hyst:
             hp = self._predict_hysteresis(s, a, u, current_a, xp)
-            ocv = ocv + self.profile.hysteresis_v * hp[0]
+            ocv = ocv + params.hysteresis_v * hp[0]
         v_pred = ecm.terminal_voltage(
             ocv,
             vrc_p,
@@ -366,7 +369,7 @@ class BatchEkf:
             r = xp.maximum(r, self.innovation_noise_gain * s.innov_ms_v2)
         if self._hyst:
             core, extra, k0, k1, s_var = self._correct_with_hysteresis(
-                (soc_p, vrc_p, p00, p01, p11), hp, h0, r, innov, xp
+                (soc_p, vrc_p, p00, p01, p11), hp, h0, params.hysteresis_v, r, innov, xp
             )
             a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
         else:
@@ -418,8 +421,8 @@ class BatchEkf:
             b * b * s.p22 + HYSTERESIS_DRIFT * (1.0 - b),
         )
 
-    def _correct_with_hysteresis(self, predicted, hp, h0, r, innov, xp) -> tuple:
-        """The three-state update (``x = [SOC, V_rc, h]``, ``H = [dOCV/dSOC, -1, M]``).
+    def _correct_with_hysteresis(self, predicted, hp, h0, m, r, innov, xp) -> tuple:
+        """The three-state update (``x = [SOC, V_rc, h]``, ``H = [dOCV/dSOC, -1, M]``, ``M = m``).
 
         Returns the SOC, V_rc and their covariance entries, then ``h`` and its entries, the SOC
         and V_rc gains and the innovation variance. Where the
@@ -428,7 +431,6 @@ class BatchEkf:
         """
         soc_p, vrc_p, p00, p01, p11 = predicted
         hyst_p, p02, p12, p22 = hp
-        m = self.profile.hysteresis_v
         lo, hi = self.soc_bounds
         ph0 = p00 * h0 - p01 + m * p02
         ph1 = p01 * h0 - p11 + m * p12

@@ -176,8 +176,8 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     A profile with temperature tables is scored with each sample's own R0, R1, C1 and OCV."""
     hysteresis = 0.0
     if profile.has_hysteresis:
-        q_eff = profile.effective(batch.temperature_c, batch.soh[:, None]).q_eff_ah
-        hysteresis = profile.hysteresis_v * hysteresis_states(batch, profile.hysteresis_rate, q_eff)
+        params = profile.effective(batch.temperature_c, batch.soh[:, None])
+        hysteresis = params.hysteresis_v * hysteresis_states(batch, profile.hysteresis_rate, params.q_eff_ah)
     if profile.has_temperature_tables:
         return _tabulated_model_voltage(profile, batch) + hysteresis
     d = 1.0 - batch.soh[:, None]
@@ -362,7 +362,7 @@ def fit_hysteresis(
     ``M`` and an offset are fitted together for each rate and the offset moves the whole OCV
     (every table row) to the middle branch. Records that never charge leave ``M`` at 0.
     """
-    plain = profile.replace(hysteresis_v=0.0, hysteresis_rate=0.0)
+    plain = profile.replace(hysteresis_v=0.0, hysteresis_rate=0.0, hysteresis_v_at_t=())
     batch = SequenceBatch.from_records(records)
     mask = fit_mask(batch)
     residual = (batch.voltage_v - model_voltage(plain, batch))[mask]

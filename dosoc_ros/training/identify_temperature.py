@@ -87,8 +87,9 @@ def identify_over_temperature(
 ) -> TemperatureIdentifyResult:
     """Fit one ECM per temperature group and tabulate the fits (see the module docstring).
 
-    With ``hysteresis_rates`` each group fits its own hysteresis too, and the profile takes the
-    median half-gap and rate of the groups that found one (hysteresis is not tabulated).
+    With ``hysteresis_rates`` each group fits its own hysteresis too: the half-gaps become the
+    table ``hysteresis_v_at_t`` (0 where a group found none) and the rate is the median of the
+    groups that found one.
     Raises ``ValueError`` when the records span one temperature only: tables need two.
     """
     groups = group_by_temperature(records, gap_c)
@@ -102,9 +103,11 @@ def identify_over_temperature(
     profile = _tabulate(fits, nominal_capacity_ah, t_ref_c, knots, name)
     found = [f.result.profile for f in fits if f.result.profile.has_hysteresis]
     if found:
+        table = tuple(f.result.profile.hysteresis_v for f in fits)
         profile = profile.replace(
-            hysteresis_v=float(np.median([p.hysteresis_v for p in found])),
+            hysteresis_v=float(np.interp(t_ref_c, profile.table_temperature_c, table)),
             hysteresis_rate=float(np.median([p.hysteresis_rate for p in found])),
+            hysteresis_v_at_t=table,
         )
     return TemperatureIdentifyResult(profile, fits)
 
