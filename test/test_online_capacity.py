@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,7 @@ from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimato
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.paths import params_dir
+from dosoc_ros.units import S_PER_H
 
 PROFILE = CellProfile.load(params_dir() / "synthetic" / "cell.yaml")
 CONFIG = FilterConfig.load(params_dir() / "synthetic" / "qr.yaml")
@@ -64,8 +67,8 @@ def test_the_state_round_trips_and_a_bad_one_is_refused(records):
     fresh.load_state_dict(tracker.state_dict())
     np.testing.assert_array_equal(fresh.soh, tracker.soh)
     bad = tracker.state_dict()
-    bad["ratio"] = [1.0]
-    with pytest.raises(ValueError, match="ratio"):
+    bad["theta"] = [1.0]
+    with pytest.raises(ValueError, match="theta"):
         fresh.load_state_dict(bad)
 
 
@@ -87,3 +90,93 @@ def test_dosoc_estimate_follows_the_capacity_when_asked(tmp_path, records):
         soc = np.genfromtxt(out, delimiter=",", names=True)["soc"]
         errors.append(np.sqrt(np.mean((soc - rec.soc_true) ** 2)))
     assert errors[1] < 0.8 * errors[0]
+
+
+def _fading_swings(n_swings: int, ratio0: float, fade_per_swing: float, dt_s: float = 10.0):
+    """Swings 0.85 <-> 0.45 SOC of a cell with the profile's own OCV, its capacity falling each swing.
+
+    Samples every ``dt_s``; each swing is a constant 1 A (dis)charge then a 700 s rest, the voltage
+    at rest the OCV of the true SOC (the tracker reads only rested voltages). Returns the
+    current, voltage and the true capacity ratio after each swing."""
+    q_nominal = float(PROFILE.effective(np.asarray(25.0), 1.0).q_eff_ah)
+    current, voltage, ratios = [np.zeros(70)], [np.full(70, float(PROFILE.ocv_surface.value(0.85, 25.0)))], []
+    soc = 0.85
+    for k in range(n_swings):
+        ratio = ratio0 - fade_per_swing * k
+        target = 0.45 if k % 2 == 0 else 0.85
+        amps = 1.0 if target < soc else -1.0
+        n = round(abs(soc - target) * ratio * q_nominal * 3600.0 / (abs(amps) * dt_s))
+        soc -= amps * n * dt_s / 3600.0 / (ratio * q_nominal)
+        current += [np.full(n, amps), np.zeros(70)]
+        rest_v = float(PROFILE.ocv_surface.value(soc, 25.0))
+        voltage += [np.full(n, rest_v - 0.05 * amps), np.full(70, rest_v)]
+        ratios.append(ratio)
+    return np.concatenate(current), np.concatenate(voltage), np.array(ratios), dt_s
+
+
+def _track(settings: CapacitySettings, current, voltage, dt_s):
+    tracker = RestCapacityEstimator(PROFILE, np.ones(1), settings)
+    ratios = []
+    for i, v in zip(current, voltage, strict=True):
+        if tracker.step(np.full(1, i), np.full(1, v), np.full(1, 25.0), np.full(1, dt_s))[0] and i == 0.0:
+            ratios.append(float(tracker.ratio[0]))
+    return tracker, np.array(ratios[1:])  # one anchor after each swing
+
+
+def test_a_cell_that_keeps_fading_is_followed_without_lag():
+    # 0.08 % of capacity lost per swing of 0.19 EFC (0.45 %/EFC); exact OCVs, so a small OCV error.
+    current, voltage, truth, dt = _fading_swings(60, 0.98, 0.0008)
+    efc_per_swing = np.sum(np.abs(current)) * dt / S_PER_H / (2 * PROFILE.capacity_ah) / 60
+    exact = CapacitySettings(ocv_error_v=0.003)
+    tracker, found = _track(exact, current, voltage, dt)
+    assert tracker.readings[0] == 60
+    late = slice(30, None)
+    np.testing.assert_allclose(found[late], truth[late], rtol=0.001)
+    assert tracker.fade_per_efc[0] == pytest.approx(0.0008 / efc_per_swing / truth[-1], rel=0.1)
+    # A random walk alone (no fade rate) trails the same fade by over 0.5 %.
+    _, walk = _track(dataclasses.replace(exact, fade_rate_prior_per_efc=0.0), current, voltage, dt)
+    assert np.mean(walk[late] / truth[late] - 1.0) > 0.005
+    # The default settings (10 mV OCV error) follow it too, a little later.
+    _, default = _track(CapacitySettings(), current, voltage, dt)
+    assert np.max(np.abs(default[late] / truth[late] - 1.0)) < 0.005
+
+
+def test_a_steady_capacity_stays_put_and_its_uncertainty_shrinks():
+    current, voltage, _, dt = _fading_swings(12, 0.9, 0.0)
+    tracker, found = _track(CapacitySettings(ocv_error_v=0.003), current, voltage, dt)
+    np.testing.assert_allclose(found[-1], 0.9, rtol=0.005)
+    assert abs(tracker.fade_per_efc[0]) < 0.005
+    assert np.sqrt(tracker.ratio_var[0]) < 0.01
+
+
+def test_a_short_swing_moves_the_soc_but_not_the_capacity():
+    tracker = RestCapacityEstimator(PROFILE, np.ones(1), CapacitySettings(rest_s=100.0))
+    one = np.ones(1)
+    for current, seconds, soc in ((0.0, 150, 0.8), (2.0, 360, None), (0.0, 150, 0.7)):
+        voltage = 3.7 if soc is None else float(PROFILE.ocv_surface.value(soc, 25.0))
+        for _ in range(seconds):
+            tracker.step(np.full(1, current), np.full(1, voltage), np.full(1, 25.0), one)
+    assert tracker.readings[0] == 0
+    assert tracker.ratio[0] == pytest.approx(1.0)
+    assert 0.69 < tracker.anchor_soc[0] < 0.71
+
+
+def test_a_state_of_the_capacity_only_filter_still_loads():
+    fresh = RestCapacityEstimator(PROFILE, np.ones(2))
+    legacy = {
+        "ratio": [0.9, 0.8],
+        "ratio_var": [1e-4, 4e-4],
+        "anchor_soc": [0.5, float("nan")],
+        "anchor_var": [1e-4, float("nan")],
+        "ah_since_anchor": [0.2, 0.0],
+        "rest_s": [0.0, 0.0],
+        "vrc_v": [0.0, 0.0],
+        "readings": [3, 1],
+    }
+    fresh.load_state_dict(legacy)
+    np.testing.assert_allclose(fresh.ratio, [0.9, 0.8])
+    np.testing.assert_allclose(np.sqrt(fresh.ratio_var), [0.01, 0.02], rtol=1e-9)
+    np.testing.assert_array_equal(fresh.readings, [3, 1])
+    again = RestCapacityEstimator(PROFILE, np.ones(2))
+    again.load_state_dict(fresh.state_dict())
+    np.testing.assert_array_equal(again.ratio, fresh.ratio)
