@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import zipfile
 
 import numpy as np
 import pytest
 import torch
+from raising_residual import RaisingResidual
 
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
@@ -15,6 +17,7 @@ from dosoc_ros.estimation.features import FEATURE_NAMES, N_FEATURES
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.residual import (
+    FORMAT_VERSION,
     METADATA_ENTRY,
     ResidualModel,
     ResidualNet,
@@ -277,3 +280,21 @@ def test_a_whole_run_gives_the_corrections_of_its_windows_one_by_one(features, t
     windows = np.stack([features[s, e - 49 : e + 1] for s, e in zip(seq, end, strict=True)])
     np.testing.assert_array_equal(run[seq, end], model.correct(windows))
     assert np.count_nonzero(run) == len(seq) and not run[:, :49].any() and not run[1, 700:].any()
+
+
+def test_a_model_that_raises_in_the_dry_run_is_refused_by_name(tmp_path):
+    meta = {
+        "format": "dosoc_ros residual model",
+        "format_version": FORMAT_VERSION,
+        "feature_names": list(FEATURE_NAMES),
+        "used_features": list(FEATURE_NAMES),
+        "window": 3,
+        "clip": 0.1,
+        "training": {},
+    }
+    path = tmp_path / "raising.pt"
+    torch.jit.save(
+        torch.jit.script(RaisingResidual()), str(path), _extra_files={METADATA_ENTRY: json.dumps(meta)}
+    )
+    with pytest.raises(FileFormatError, match=r"dry run .* failed"):
+        load_residual(path)

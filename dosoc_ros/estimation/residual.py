@@ -161,7 +161,8 @@ class ResidualModel(CheckedCorrector):
 
     def correct_run(self, features: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Corrections ``(n_seq, n_steps)`` of a whole run: every valid sample with a full window
-        of its record behind it, zero elsewhere (what :meth:`correct` gives window by window).
+        of its record behind it, zero elsewhere (what :meth:`correct` gives window by window, to
+        float32 rounding: batches of different sizes may differ in the last bits, about 1e-9).
 
         The features are converted to float32 once and each chunk gathers its windows from
         them, so no float64 copy of all windows is made.
@@ -301,7 +302,7 @@ def load_residual(path: str | Path, threads: int = 1) -> CheckedCorrector:
     try:
         with _torchscript():
             module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
-    except (RuntimeError, ValueError, zipfile.BadZipFile) as exc:
+    except (RuntimeError, ValueError, zipfile.BadZipFile, torch.jit.Error) as exc:
         first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise FileFormatError(f"{what}: not a readable TorchScript file ({first_line})") from exc
     metadata = _parse_metadata(extra[METADATA_ENTRY], what)
@@ -378,7 +379,7 @@ def _dry_run(model: CheckedCorrector, what: str) -> None:
         outputs = [model.raw_correct(probe)]
         if isinstance(model, streaming.StreamingResidualModel):
             outputs.append(model.raw_step(probe[:, 0], model.initial_state(2))[0])
-    except (RuntimeError, ValueError) as exc:
+    except (RuntimeError, ValueError, torch.jit.Error) as exc:  # a scripted raise is a torch.jit.Error
         raise FileFormatError(
             f"{what}: dry run on a (2, {model.window}, {N_FEATURES}) input failed: {exc}"
         ) from exc
