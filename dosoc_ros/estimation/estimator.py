@@ -70,11 +70,13 @@ class EkfState:
         return _sqrt(self.p00)
 
     def is_valid(self) -> np.ndarray:
-        """Finite state and a positive semi-definite covariance, per cell."""
+        """Finite state and a positive semi-definite covariance (SOC and V_rc; the hysteresis
+        state finite with a variance >= 0), per cell."""
         finite = np.isfinite(self.soc) & np.isfinite(self.vrc_v)
         finite &= np.isfinite(self.p00) & np.isfinite(self.p01) & np.isfinite(self.p11)
+        finite &= np.isfinite(self.hyst) & np.isfinite(self.p22)
         psd = (self.p00 >= 0.0) & (self.p11 >= 0.0) & (self.p00 * self.p11 - self.p01**2 >= -1e-18)
-        return finite & psd
+        return finite & psd & (self.p22 >= 0.0)
 
     def merged(self, fresh: EkfState, which: np.ndarray) -> EkfState:
         """This state where ``which`` is False, ``fresh`` where it is True."""

@@ -23,7 +23,7 @@
     n_cells: 1
     reinit_gap_s: 600.0      # a longer stamp gap starts a new record (new cycle, causal SOH)
     soh: 0.0                 # 0: causal SOH from the previous record's discharged Ah
-    voltage_margin_v: 1.6    # NASA cycles run down to 1.7 V under load, OCV table starts at 3.27 V
+    voltage_margin_v: 1.75   # NASA cycles run down to 1.74 V under load; the OCV table starts at 3.41 V
     current_max_abs_a: 10.0
     measurement_qos: reliable
     state_file: ""
