@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from export_rmse import per_cycle_rmse
 from tiny_cells import write_cycles
 
 from dosoc_ros.cell.profile import CellProfile
@@ -70,11 +71,6 @@ def test_estimate_on_the_export_equals_the_benchmark_script(tmp_path):
     assert main(["data", "flat-ocv", "--set", "test", "--start", "mid", "-o", str(export)]) == 0
     cell, qr = FOLDER / "cell.yaml", FOLDER / "qr.yaml"
     assert main(["estimate", str(export), "-o", str(out), "--cell", str(cell), "--qr", str(qr)]) == 0
-    table = np.genfromtxt(export, delimiter=",", names=True)
-    soc = np.genfromtxt(out, delimiter=",", names=True)["soc"]
-    cli = [
-        np.sqrt(np.mean((soc[table["cycle"] == c] - table["soc_true"][table["cycle"] == c]) ** 2))
-        for c in np.unique(table["cycle"])
-    ]
+    cli = per_cycle_rmse(export, out)
     rows = evaluate("mid")["DO-EKF, hysteresis model"]["rmse_pct"]
     np.testing.assert_allclose(100 * np.array(cli), rows, rtol=1e-6, atol=1e-6)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from export_rmse import per_cycle_rmse
 
 from dosoc_ros.cli import main
 from dosoc_ros.data import panasonic
@@ -24,12 +25,7 @@ def test_estimate_on_the_export_equals_the_benchmark(tmp_path, start):
     assert main(["data", "panasonic", "--files", *NAMES, "--start", start, "-o", str(export)]) == 0
     cell, qr = FOLDER / "cell.yaml", FOLDER / "qr.yaml"
     assert main(["estimate", str(export), "-o", str(out), "--cell", str(cell), "--qr", str(qr)]) == 0
-    table = np.genfromtxt(export, delimiter=",", names=True)
-    soc = np.genfromtxt(out, delimiter=",", names=True)["soc"]
-    cli = [
-        np.sqrt(np.mean((soc[table["cycle"] == c] - table["soc_true"][table["cycle"] == c]) ** 2))
-        for c in np.unique(table["cycle"])
-    ]
+    cli = per_cycle_rmse(export, out)
     batch = SequenceBatch.from_records([panasonic.load_file(n, start) for n in NAMES])
     method = bm.pipeline_method(bm.DO_EKF, load_filter_files(str(cell), str(qr)), "shipped", 3)
     benchmark = metrics.per_sequence(batch, bm.evaluate([method], batch).soc[bm.DO_EKF])
