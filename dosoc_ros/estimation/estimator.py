@@ -56,11 +56,12 @@ class EkfState:
     p22: np.ndarray | float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.soc, np.ndarray):
+        soc = self.soc
+        if isinstance(soc, np.ndarray) and soc.ndim > 0:
             for name in OPTIONAL_FIELDS:
                 value = getattr(self, name)
-                if np.ndim(value) == 0 and self.soc.ndim > 0:
-                    setattr(self, name, np.full(self.soc.shape, float(value)))
+                if not isinstance(value, np.ndarray) or value.ndim == 0:
+                    setattr(self, name, np.full(soc.shape, float(value)))
 
     def copy(self) -> EkfState:
         return EkfState(*(np.array(getattr(self, k)) for k in STATE_FIELDS))
