@@ -175,4 +175,7 @@ def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> d
     if (online := stream.online_soh) is not None:
         values["online_soh"] = float(online[0][0])
         values["online_soh_std"] = float(online[1][0])
+    if np.any(np.asarray(state.p22) > 0.0):  # a profile with hysteresis: where between the branches
+        values["hysteresis_state"] = float(state.hyst[0])
+        values["hysteresis_state_std"] = float(np.sqrt(max(float(state.p22[0]), 0.0)))
     return values

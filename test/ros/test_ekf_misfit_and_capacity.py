@@ -11,14 +11,18 @@ from node_helpers import spin_until
 from test_ekf_node_faults import Rig, nasa_msgs, with_fields
 
 from dosoc_ros.cell.profile import CellProfile
-from dosoc_ros.data import partial_cycles
+from dosoc_ros.data import flat_ocv, partial_cycles
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.capacity import RestCapacityEstimator
 from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
+from dosoc_ros.estimation.stream import EkfStream
 from dosoc_ros.paths import params_dir
 from dosoc_ros.ros import messages
+from dosoc_ros.ros.ekf_outputs import diagnostic_values
 
 pytestmark = pytest.mark.ros
 T0_NS = 1_700_000_000_000_000_000
@@ -82,3 +86,19 @@ def test_online_capacity_in_the_node_is_the_offline_estimate(ros_context):
         rig.executor, lambda: any("online_soh" in _values(s) for s in rig.diags if "do_ekf" in s.name)
     )
     rig.close()
+
+
+def test_a_profile_with_hysteresis_reports_where_between_the_branches_the_cell_sits():
+    cell = flat_ocv.reference_profile()
+    record = flat_ocv.drive_records([0], seed=3)[0]
+    limits = ScreenLimits.around_ocv(cell.ocv.v_min, cell.ocv.v_max, 1.0, 10.0)
+    files = {"cell_file": "lfp.yaml", "qr_file": "", "pack_file": ""}
+    reported = []
+    for profile in (cell, cell.replace(hysteresis_v=0.0, hysteresis_rate=0.0)):
+        stream = EkfStream(Pipeline(profile, FilterConfig()), 1, limits, 600.0)
+        for k in range(900):
+            i, v, t = (getattr(record, f)[k : k + 1] for f in ("current_a", "voltage_v", "temperature_c"))
+            stream.step(T0_NS + k * 1_000_000_000, i, v, t)
+        reported.append(diagnostic_values(stream, files, "none", None))
+    assert -1.0 <= reported[0]["hysteresis_state"] <= 1.0 and reported[0]["hysteresis_state_std"] > 0.0
+    assert "hysteresis_state" not in reported[1]
