@@ -195,3 +195,8 @@ def test_a_half_gap_table_follows_temperature_and_is_checked():
         tabled.replace(hysteresis_v_at_t=(0.02,))
     with pytest.raises(ProfileError, match="hysteresis_rate must be > 0"):
         tabled.replace(hysteresis_v=0.0, hysteresis_rate=0.0)
+
+
+def test_a_half_gap_table_without_its_temperatures_is_refused_by_name():
+    with pytest.raises(ProfileError, match="without table_temperature_c"):
+        CELL.replace(hysteresis_v_at_t=(0.01, 0.02))

@@ -165,6 +165,11 @@ class CellProfile:
             )
         table = tuple(float(x) for x in self.hysteresis_v_at_t)
         object.__setattr__(self, "hysteresis_v_at_t", table)
+        if table and not self.table_temperature_c:
+            raise ProfileError(
+                "cell profile field hysteresis_v_at_t is given without table_temperature_c (the "
+                "temperatures its values belong to)"
+            )
         if table and (
             len(table) != len(self.table_temperature_c)
             or not all(0.0 <= x <= MAX_HYSTERESIS_V for x in table)
@@ -175,7 +180,8 @@ class CellProfile:
             )
         if self.has_hysteresis and self.hysteresis_rate <= 0.0:
             raise ProfileError(
-                "cell profile field hysteresis_rate must be > 0 when hysteresis_v is set "
+                "cell profile field hysteresis_rate must be > 0 when hysteresis_v or hysteresis_v_at_t "
+                "is set "
                 f"(got {self.hysteresis_rate}); typical values are 10 to 300 per unit SOC"
             )
 
