@@ -17,7 +17,14 @@ from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import THETA0, NoiseModel
 from dosoc_ros.paths import params_dir
 from dosoc_ros.training.mid_starts import mid_start_records
-from dosoc_ros.training.optimise_qr import AdamSettings, FiniteDifferencePass, _exact_losses, optimise_qr
+from dosoc_ros.training.optimise_qr import (
+    AdamSettings,
+    FiniteDifferencePass,
+    RepeatedRunProfile,
+    _exact_losses,
+    optimise_qr,
+    sequence_rmse,
+)
 
 
 @pytest.fixture(scope="module")
@@ -157,3 +164,23 @@ def test_mid_starts_are_added_to_training_and_validation(csv_data, tmp_path, cap
     assert "6 training and 4 validation records cut mid-run" in capsys.readouterr().err
     data = yaml.safe_load(out.read_text())
     assert (data["n_train"], data["n_val"], data["mid_starts"], data["mid_start_seed"]) == (9, 6, 2, 0)
+
+
+def test_the_finite_difference_pass_gives_the_plain_filter_s_figures_bit_for_bit(small):
+    train, val = small
+    theta = np.array(THETA0) + 0.3
+    profile = synthetic.estimator_profile()
+    ekf = BatchEkf(profile, NoiseModel(np.array(THETA0)))
+    fd = FiniteDifferencePass(SequenceBatch.from_records(train), SequenceBatch.from_records(val), 3, 0.05)
+    first, again = fd(ekf, theta), fd(ekf, theta)  # the second pass reads the remembered parameters
+    rows = np.vstack([theta, theta + 0.05 * np.eye(3)])
+    per_row = np.vstack([np.repeat(rows, len(train), 0), np.repeat(theta[None], len(val), 0)])
+    plain = sequence_rmse(ekf, fd.batch, per_row)
+    n_fd = 4 * len(train)
+    losses = plain[:n_fd].reshape(4, len(train)).mean(axis=1)
+    assert first[0] == again[0] == float(losses[0]) and first[2] == float(plain[n_fd:].mean())
+    np.testing.assert_array_equal(first[1], (losses[1:] - losses[0]) / 0.05)
+    remembered = RepeatedRunProfile(profile)
+    t, soh = np.array([5.0, 30.0]), np.array([0.9, 1.0])
+    assert remembered.effective(t, soh) is remembered.effective(t.copy(), soh.copy())
+    np.testing.assert_array_equal(remembered.effective(t, soh).r0_ohm, profile.effective(t, soh).r0_ohm)

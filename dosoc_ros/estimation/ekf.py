@@ -112,6 +112,7 @@ class BatchEkf:
         self._floats: EkfState | None = None
         self._noise_key: tuple[float, int] | None = None
         self._noise_one: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._noise_many: tuple | None = None
 
     @property
     def state(self) -> EkfState | None:
@@ -242,7 +243,7 @@ class BatchEkf:
         if self._one_cell(current_a):
             return self._step_one(current_a, voltage_v, temperature_c, dt_s, soh, active)
         params = self.profile.effective(temperature_c, soh)
-        q_soc, q_vrc, r = self.noise.covariances(np.asarray(soh, dtype=np.float64))
+        q_soc, q_vrc, r = self._covariances(np.asarray(soh, dtype=np.float64))
         if self.load_noise_rel > 0.0:
             r = r + self._load_variance(params, current_a)
         if not isinstance(q_soc, np.ndarray):  # torch noise (autograd): inputs follow it
@@ -301,6 +302,16 @@ class BatchEkf:
             np.array([out.innovation_v]),
             np.array([out.innovation_var_v2]),
         )
+
+    def _covariances(self, soh: np.ndarray) -> tuple:
+        """``Q`` and ``r`` per cell, computed again only when the SOH values or the noise change
+        (a run steps every sample with its records' SOH)."""
+        memo = self._noise_many
+        if memo is not None and memo[0] is self.noise and np.array_equal(memo[1], soh):
+            return memo[2]
+        out = self.noise.covariances(soh)
+        self._noise_many = (self.noise, soh.copy(), out)
+        return out
 
     def _covariances_one(self, soh: float) -> tuple[float, float, float]:
         """``Q`` and ``r`` at one cell's SOH, computed again only when the SOH changes (per record)."""

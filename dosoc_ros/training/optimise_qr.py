@@ -12,6 +12,7 @@ so that a fit which ends where it started says so.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from array_api_compat import array_namespace
 
+from dosoc_ros.cell.ecm import EffectiveParams
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation.ekf import BatchEkf, iterate_ekf
@@ -117,6 +119,32 @@ def grid_start(ekf: BatchEkf, batch: SequenceBatch, adaptive: bool) -> np.ndarra
     return np.r_[best, np.zeros(3)] if adaptive else best
 
 
+class RepeatedRunProfile:
+    """A cell profile that remembers the ECM parameters it gave for each (temperature, SOH) row.
+
+    The optimiser filters the same records once per epoch, so every step asks again for the
+    parameters it asked for an epoch before; the answers are the profile's own, bit for bit.
+    Everything else is the wrapped profile's.
+    """
+
+    def __init__(self, profile: CellProfile):
+        self._profile = profile
+        self._memo: dict[tuple, EffectiveParams] = {}
+
+    def __getattr__(self, name: str):
+        return getattr(self._profile, name)
+
+    def effective(self, temperature_c, soh, xp=np) -> EffectiveParams:
+        if xp is not np:
+            return self._profile.effective(temperature_c, soh, xp)
+        temperature_c, soh = np.asarray(temperature_c, dtype=np.float64), np.asarray(soh, dtype=np.float64)
+        key = (temperature_c.shape, temperature_c.tobytes(), soh.shape, soh.tobytes())
+        params = self._memo.get(key)
+        if params is None:
+            params = self._memo[key] = self._profile.effective(temperature_c, soh)
+        return params
+
+
 class FiniteDifferencePass:
     """An epoch's rows in one batch, built once: training at theta and at each ``theta + h e_i``,
     validation at theta; each call is a single filter pass over all of them.
@@ -125,15 +153,24 @@ class FiniteDifferencePass:
     def __init__(self, train: SequenceBatch, val: SequenceBatch, n_params: int, step: float):
         self.n_train, self.n_val, self.k, self.step = train.n_sequences, val.n_sequences, n_params, step
         self.batch = SequenceBatch.concat([train.take(np.tile(np.arange(self.n_train), n_params + 1)), val])
+        self._filters: tuple[BatchEkf, BatchEkf] | None = None
 
     def __call__(self, ekf: BatchEkf, theta: np.ndarray) -> tuple[float, np.ndarray, float]:
         """Training loss, its forward-difference gradient and the validation RMSE at ``theta``."""
         rows = np.vstack([theta, theta + self.step * np.eye(self.k)])
         per_row = np.vstack([np.repeat(rows, self.n_train, 0), np.repeat(theta[None], self.n_val, 0)])
-        rmse = sequence_rmse(ekf, self.batch, per_row)
+        rmse = sequence_rmse(self._repeating(ekf), self.batch, per_row)
         n_fd = (self.k + 1) * self.n_train
         losses = rmse[:n_fd].reshape(self.k + 1, self.n_train).mean(axis=1)
         return float(losses[0]), (losses[1:] - losses[0]) / self.step, float(rmse[n_fd:].mean())
+
+    def _repeating(self, ekf: BatchEkf) -> BatchEkf:
+        """``ekf`` on a :class:`RepeatedRunProfile` of its profile, kept from epoch to epoch."""
+        if self._filters is None or self._filters[0] is not ekf:
+            repeating = copy.copy(ekf)
+            repeating.profile = RepeatedRunProfile(ekf.profile)
+            self._filters = (ekf, repeating)
+        return self._filters[1]
 
 
 def _exact_losses(ekf, train: SequenceBatch, theta: np.ndarray) -> tuple:
