@@ -21,8 +21,6 @@ Everything is deterministic from ``(seed, index)``; the fit and held-out sets of
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
@@ -191,8 +189,4 @@ def test_set(start: str = "mid") -> list[Record]:
 
 def mid_start(record: Record) -> Record:
     """``record`` from :data:`MID_FRACTION` of its rows on, its SOC unknown to the estimator."""
-    cut = int(MID_FRACTION * record.time_s.size)
-    part = {
-        k: getattr(record, k)[cut:] for k in ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
-    }
-    return dataclasses.replace(record, name=f"{record.name}_mid", soc0=None, **part)
+    return record.from_sample(int(MID_FRACTION * record.time_s.size), f"{record.name}_mid")

@@ -71,6 +71,15 @@ class Record:
     def __len__(self) -> int:
         return len(self.time_s)
 
+    def from_sample(self, start: int, name: str, meta: dict | None = None) -> Record:
+        """This record from sample ``start`` on (views of its arrays), its initial SOC unknown:
+        a start mid-run, as after a controller reset. ``meta`` replaces the record's if given."""
+        part = {k: getattr(self, k)[start:] for k in CHANNELS}
+        soc_true = None if self.soc_true is None else self.soc_true[start:]
+        return replace(
+            self, name=name, soc_true=soc_true, soc0=None, meta=self.meta if meta is None else meta, **part
+        )
+
 
 @dataclass(frozen=True)
 class SequenceBatch:

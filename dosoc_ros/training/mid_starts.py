@@ -10,8 +10,6 @@ and SOH measurement flag (the cell has not changed), and its reference SOC from 
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from dosoc_ros.data.records import Record
@@ -24,16 +22,7 @@ MIN_SAMPLES = 20
 
 def cut_record(record: Record, start: int, tag: str) -> Record:
     """``record`` from sample ``start`` on, with no known initial SOC."""
-    part = {k: getattr(record, k)[start:] for k in ("time_s", "current_a", "voltage_v", "temperature_c")}
-    soc_true = None if record.soc_true is None else record.soc_true[start:]
-    return dataclasses.replace(
-        record,
-        name=f"{record.name}_{tag}",
-        soc_true=soc_true,
-        soc0=None,
-        meta={**record.meta, "mid_start_sample": int(start)},
-        **part,
-    )
+    return record.from_sample(start, f"{record.name}_{tag}", {**record.meta, "mid_start_sample": int(start)})
 
 
 def mid_start_records(records: list[Record], copies: int, seed: int) -> list[Record]:
