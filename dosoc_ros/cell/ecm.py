@@ -32,10 +32,13 @@ from typing import Protocol
 import numpy as np
 
 from dosoc_ros.cell.ocv import clip
+from dosoc_ros.scalars import SCALARS
 from dosoc_ros.units import S_PER_H
 
 #: Limits of a temperature correction factor (the paper's "predefined physical ranges").
 TEMP_FACTOR_RANGE = (0.25, 4.0)
+#: The temperature tables of R0, R1, C1 and Q_eff, in the order of :class:`EffectiveParams`.
+_TABLE_KEYS = ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t")
 
 
 @dataclass
@@ -123,13 +126,7 @@ def _from_tables(cell, params: EffectiveParams, temperature_c, d, xp) -> Effecti
         "c1_farad_at_t": xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
         "capacity_ah_at_t": xp.maximum(1.0 - cell.k_q_age * d, 0.05),
     }
-    fields = dict(
-        zip(
-            ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t"),
-            list(params.__dict__)[:4],
-            strict=True,
-        )
-    )
+    fields = dict(zip(_TABLE_KEYS, list(params.__dict__)[:4], strict=True))
     values = dict(params.__dict__)
     for table_key, name in fields.items():
         table = getattr(cell, table_key)
@@ -142,12 +139,102 @@ def _from_tables(cell, params: EffectiveParams, temperature_c, d, xp) -> Effecti
 
 
 def _interp(x, grid, table, xp):
-    """Piecewise-linear ``table(grid)`` at ``x``, held beyond the ends (floats or numpy)."""
+    """Piecewise-linear ``table(grid)`` at ``x``, held beyond the ends (floats or numpy).
+
+    On a float it is ``np.interp``'s arithmetic, so both give the same value to the bit.
+    """
     if xp is np:
         return np.interp(x, grid, table)
-    x = min(max(float(x), grid[0]), grid[-1])
-    i = min(max(bisect.bisect_right(grid, x) - 1, 0), len(grid) - 2)
-    return table[i] + (x - grid[i]) / (grid[i + 1] - grid[i]) * (table[i + 1] - table[i])
+    j, dx = _segment(float(x), grid)
+    return table[j] if dx == 0.0 else (table[j + 1] - table[j]) / (grid[j + 1] - grid[j]) * dx + table[j]
+
+
+def _segment(x: float, grid) -> tuple[int, float]:
+    """Where ``np.interp`` places ``x`` on ``grid``: the knot ``j`` below and ``x - grid[j]``.
+
+    ``dx`` is 0 at a knot and beyond the ends (``j`` the nearest end), where ``np.interp``
+    returns the table value itself; NaN stays NaN.
+    """
+    if x != x:
+        return 0, x
+    if x <= grid[0]:
+        return 0, 0.0
+    if x >= grid[-1]:
+        return len(grid) - 1, 0.0
+    j = bisect.bisect_right(grid, x) - 1
+    return j, x - grid[j]
+
+
+class OneCell:
+    """One cell's ECM parameters at one SOH, on Python floats, read at each sample's temperature.
+
+    The one-cell EKF's path (:meth:`at` per sample): its SOH changes per record and its
+    temperature every sample, so the aging factors are worked out once here and a sample pays
+    only the temperature part, a microsecond less than :func:`effective` on floats. Same
+    formulas, same order of operations: :func:`effective`'s values to the bit.
+    """
+
+    def __init__(self, cell: EcmCoefficients, soh: float) -> None:
+        self.cell, self.soh = cell, soh
+        d = 1.0 - soh
+        self._aged = (
+            cell.r0_ohm * (1.0 + cell.k_r0_age * d),
+            cell.r1_ohm * (1.0 + cell.k_r1_age * d),
+            cell.c1_farad * SCALARS.maximum(1.0 - cell.k_c1_age * d, 0.1),
+            cell.capacity_ah * SCALARS.maximum(1.0 - cell.k_q_age * d, 0.05),
+        )
+        self._coeffs = (cell.t_ref_c, cell.k_r0_low_t, cell.k_r0_high_t, cell.k_r1_low_t, cell.k_r1_high_t)
+        self._k_q_low_t = cell.k_q_low_t
+        self._hysteresis_v = getattr(cell, "hysteresis_v", 0.0)
+        self._grid = tuple(getattr(cell, "table_temperature_c", ()))
+        self._tables = _one_cell_tables(cell, d) if self._grid else ()
+
+    def at(self, temperature_c: float) -> EffectiveParams:
+        """R0, R1, C1, Q_eff and the hysteresis half-gap at ``temperature_c``."""
+        t_ref, k_r0_low, k_r0_high, k_r1_low, k_r1_high = self._coeffs
+        cold, hot = t_ref - temperature_c, temperature_c - t_ref
+        cold, hot = 0.0 if cold < 0.0 else cold, 0.0 if hot < 0.0 else hot
+        low, high = TEMP_FACTOR_RANGE
+        g_r0 = 1.0 + k_r0_low * cold - k_r0_high * hot
+        g_r1 = 1.0 + k_r1_low * cold - k_r1_high * hot
+        g_q = 1.0 - self._k_q_low_t * cold
+        r0, r1, c1, q = self._aged
+        values = [
+            r0 * (low if g_r0 < low else (high if g_r0 > high else g_r0)),
+            r1 * (low if g_r1 < low else (high if g_r1 > high else g_r1)),
+            c1,
+            q * (0.5 if g_q < 0.5 else g_q),
+            self._hysteresis_v,
+        ]
+        if self._tables:
+            j, dx = _segment(temperature_c, self._grid)
+            for index, table, slopes, aging in self._tables:
+                value = table[j] if dx == 0.0 else slopes[j] * dx + table[j]
+                values[index] = value if aging is None else value * aging
+        return EffectiveParams(*values)
+
+
+def _one_cell_tables(cell: EcmCoefficients, d: float) -> tuple:
+    """``(field index, table, segment slopes, aging factor or None)`` of each tabulated parameter.
+
+    The slopes are ``np.interp``'s own, ``dy / dx`` per segment, worked out once.
+    """
+    grid = cell.table_temperature_c
+    aging = (
+        1.0 + cell.k_r0_age * d,
+        1.0 + cell.k_r1_age * d,
+        SCALARS.maximum(1.0 - cell.k_c1_age * d, 0.1),
+        SCALARS.maximum(1.0 - cell.k_q_age * d, 0.05),
+        None,
+    )
+    keys = (*_TABLE_KEYS, "hysteresis_v_at_t")
+    out = []
+    for index, (key, factor) in enumerate(zip(keys, aging, strict=True)):
+        table = tuple(getattr(cell, key, ()))
+        if len(table):
+            slopes = tuple((table[j + 1] - table[j]) / (grid[j + 1] - grid[j]) for j in range(len(grid) - 1))
+            out.append((index, table, slopes, factor))
+    return tuple(out)
 
 
 def rc_factor(dt_s, params: EffectiveParams, xp=np):

@@ -111,6 +111,7 @@ class BatchEkf:
         self._noise_key: tuple[float, int] | None = None
         self._noise_one: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._noise_many: tuple | None = None
+        self._cell_one: ecm.OneCell | None = None
 
     @property
     def state(self) -> EkfState | None:
@@ -276,7 +277,7 @@ class BatchEkf:
         temp, health = _item(temperature_c), _item(soh)
         if self._floats is None:
             self._floats = EkfState(*(getattr(self._state, f).item() for f in STATE_FIELDS))
-        params = self.profile.effective(temp, health, SCALARS)
+        params = self._params_one(temp, health)
         q_soc, q_vrc, r = self._covariances_one(health)
         if self.load_noise_rel > 0.0:
             r = r + self._load_variance(params, current_a.item())
@@ -293,8 +294,16 @@ class BatchEkf:
             None if active is None else bool(_item(active)),
             SCALARS,
         )
-        values = np.array(out)
-        return EkfOutput(*(values[i : i + 1] for i in range(len(out))))
+        v = np.array(out)  # one array, six views of one entry: the cheapest way to six arrays
+        return EkfOutput(v[0:1], v[1:2], v[2:3], v[3:4], v[4:5], v[5:6])
+
+    def _params_one(self, temperature_c: float, soh: float) -> EffectiveParams:
+        """One cell's ECM parameters (:class:`~dosoc_ros.cell.ecm.OneCell`, made again only when
+        the SOH or the profile changes)."""
+        cell = self._cell_one
+        if cell is None or cell.soh != soh or cell.cell is not self.profile:
+            cell = self._cell_one = ecm.OneCell(self.profile, soh)
+        return cell.at(temperature_c)
 
     def _covariances(self, soh: np.ndarray) -> tuple:
         """``Q`` and ``r`` per cell, computed again only when the SOH values or the noise change
