@@ -46,11 +46,21 @@ from dosoc_ros.estimation.estimator import (
 )
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
-from dosoc_ros.units import NS_PER_S
+from dosoc_ros.units import NS_PER_S, S_PER_H
 
 STATE_VERSION = 1
 #: Reason of a cell that has no sample for a stamp (per-cell topics: its message never came).
 MISSING = "no sample for this stamp"
+
+
+def _read_only(values: list[bool]) -> np.ndarray:
+    flags = np.array(values)
+    flags.flags.writeable = False
+    return flags
+
+
+#: The one-cell flags of :meth:`EkfStream._continue_one`'s steps (read-only: every step shares them).
+_ONE_TRUE, _ONE_FALSE = _read_only([True]), _read_only([False])
 
 
 class StateMismatchError(ValueError):
@@ -219,25 +229,28 @@ class EkfStream:
         temperature_c: np.ndarray,
         reasons: list[str | None],
     ) -> StreamStep:
-        """:meth:`step` of such a sample (:meth:`_continues_one`): the same values, its interval on
-        Python floats, without the record checks' one-element numpy calls."""
+        """:meth:`step` of such a sample (:meth:`_continues_one`): the same values, its interval and
+        bookkeeping on Python floats (what :meth:`_finish` does with arrays), and the step's
+        constant flags shared read-only arrays.
+
+        A node at 10 Hz meets this code with cold caches (the process slept since the last
+        sample), and there each numpy call on a one-element array costs 50-150 us instead of
+        1-4 us (docs/bench.md), so the usual sample makes as few of them as it can.
+        """
         gap_s = float(stamp_ns - int(self.last_stamp_ns[0])) / NS_PER_S
         clipped = gap_s > MAX_DT_S
-        dt_s = np.array([MAX_DT_S if clipped else max(gap_s, 0.0)])
+        dt = MAX_DT_S if clipped else max(gap_s, 0.0)
+        dt_s = np.array([dt])
         self.gaps_clipped += int(clipped)
-        accepted, new_record = np.ones(1, dtype=bool), np.zeros(1, dtype=bool)
-        ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
+        ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, _ONE_TRUE)
+        flag = _ONE_TRUE if clipped else _ONE_FALSE
         step = StreamStep(
-            accepted,
-            reasons,
-            new_record,
-            self.record_index.copy(),
-            dt_s,
-            np.array([clipped]),
-            self.soh.copy(),
-            ekf,
+            _ONE_TRUE, reasons, _ONE_FALSE, self.record_index.copy(), dt_s, flag, self.soh.copy(), ekf
         )
-        return self._finish(stamp_ns, current_a, step)
+        self.soc_std[0] = ekf.soc_std[0]
+        self.record_discharged_ah[0] += max(float(current_a[0]), 0.0) * dt / S_PER_H
+        self.last_stamp_ns[0] = stamp_ns
+        return step
 
     def _finish(self, stamp_ns: int, current_a: np.ndarray, step: StreamStep) -> StreamStep:
         """Keep what the accepted cells of ``step`` leave behind (SOC std, the record's discharged
