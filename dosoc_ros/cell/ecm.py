@@ -103,29 +103,33 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     low, high = TEMP_FACTOR_RANGE
     g_r0 = clip(1.0 + cell.k_r0_low_t * cold - cell.k_r0_high_t * hot, low, high, xp)
     g_r1 = clip(1.0 + cell.k_r1_low_t * cold - cell.k_r1_high_t * hot, low, high, xp)
+    f_r0, f_r1, f_c1, f_q = aging = _aging(cell, d, xp)
     params = EffectiveParams(
-        r0_ohm=cell.r0_ohm * (1.0 + cell.k_r0_age * d) * g_r0,
-        r1_ohm=cell.r1_ohm * (1.0 + cell.k_r1_age * d) * g_r1,
-        c1_farad=cell.c1_farad * xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
-        q_eff_ah=cell.capacity_ah
-        * xp.maximum(1.0 - cell.k_q_age * d, 0.05)
-        * xp.maximum(1.0 - cell.k_q_low_t * cold, 0.5),
+        r0_ohm=cell.r0_ohm * f_r0 * g_r0,
+        r1_ohm=cell.r1_ohm * f_r1 * g_r1,
+        c1_farad=cell.c1_farad * f_c1,
+        q_eff_ah=cell.capacity_ah * f_q * xp.maximum(1.0 - cell.k_q_low_t * cold, 0.5),
         hysteresis_v=getattr(cell, "hysteresis_v", 0.0),
     )
     if not getattr(cell, "table_temperature_c", ()):
         return params
-    return _from_tables(cell, params, temperature_c, d, xp)
+    return _from_tables(cell, params, temperature_c, aging, xp)
 
 
-def _from_tables(cell, params: EffectiveParams, temperature_c, d, xp) -> EffectiveParams:
-    """``params`` with each tabulated parameter read from its temperature table."""
+def _aging(cell: EcmCoefficients, d, xp) -> tuple:
+    """The aging factors of R0, R1, C1 and Q_eff at ``d = 1 - SOH`` (see :func:`effective`)."""
+    return (
+        1.0 + cell.k_r0_age * d,
+        1.0 + cell.k_r1_age * d,
+        xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
+        xp.maximum(1.0 - cell.k_q_age * d, 0.05),
+    )
+
+
+def _from_tables(cell, params: EffectiveParams, temperature_c, aging: tuple, xp) -> EffectiveParams:
+    """``params`` with each tabulated parameter read from its temperature table (times its ``aging``)."""
     grid = cell.table_temperature_c
-    aging = {
-        "r0_ohm_at_t": 1.0 + cell.k_r0_age * d,
-        "r1_ohm_at_t": 1.0 + cell.k_r1_age * d,
-        "c1_farad_at_t": xp.maximum(1.0 - cell.k_c1_age * d, 0.1),
-        "capacity_ah_at_t": xp.maximum(1.0 - cell.k_q_age * d, 0.05),
-    }
+    aging = dict(zip(_TABLE_KEYS, aging, strict=True))
     fields = dict(zip(_TABLE_KEYS, list(params.__dict__)[:4], strict=True))
     values = dict(params.__dict__)
     for table_key, name in fields.items():
@@ -176,18 +180,13 @@ class OneCell:
 
     def __init__(self, cell: EcmCoefficients, soh: float) -> None:
         self.cell, self.soh = cell, soh
-        d = 1.0 - soh
-        self._aged = (
-            cell.r0_ohm * (1.0 + cell.k_r0_age * d),
-            cell.r1_ohm * (1.0 + cell.k_r1_age * d),
-            cell.c1_farad * SCALARS.maximum(1.0 - cell.k_c1_age * d, 0.1),
-            cell.capacity_ah * SCALARS.maximum(1.0 - cell.k_q_age * d, 0.05),
-        )
+        aging = f_r0, f_r1, f_c1, f_q = _aging(cell, 1.0 - soh, SCALARS)
+        self._aged = (cell.r0_ohm * f_r0, cell.r1_ohm * f_r1, cell.c1_farad * f_c1, cell.capacity_ah * f_q)
         self._coeffs = (cell.t_ref_c, cell.k_r0_low_t, cell.k_r0_high_t, cell.k_r1_low_t, cell.k_r1_high_t)
         self._k_q_low_t = cell.k_q_low_t
         self._hysteresis_v = getattr(cell, "hysteresis_v", 0.0)
         self._grid = tuple(getattr(cell, "table_temperature_c", ()))
-        self._tables = _one_cell_tables(cell, d) if self._grid else ()
+        self._tables = _one_cell_tables(cell, aging) if self._grid else ()
 
     def at(self, temperature_c: float) -> EffectiveParams:
         """R0, R1, C1, Q_eff and the hysteresis half-gap at ``temperature_c``."""
@@ -214,22 +213,16 @@ class OneCell:
         return EffectiveParams(*values)
 
 
-def _one_cell_tables(cell: EcmCoefficients, d: float) -> tuple:
+def _one_cell_tables(cell: EcmCoefficients, aging: tuple) -> tuple:
     """``(field index, table, segment slopes, aging factor or None)`` of each tabulated parameter.
 
-    The slopes are ``np.interp``'s own, ``dy / dx`` per segment, worked out once.
+    The slopes are ``np.interp``'s own, ``dy / dx`` per segment, worked out once; the
+    hysteresis table has no aging.
     """
     grid = cell.table_temperature_c
-    aging = (
-        1.0 + cell.k_r0_age * d,
-        1.0 + cell.k_r1_age * d,
-        SCALARS.maximum(1.0 - cell.k_c1_age * d, 0.1),
-        SCALARS.maximum(1.0 - cell.k_q_age * d, 0.05),
-        None,
-    )
     keys = (*_TABLE_KEYS, "hysteresis_v_at_t")
     out = []
-    for index, (key, factor) in enumerate(zip(keys, aging, strict=True)):
+    for index, (key, factor) in enumerate(zip(keys, (*aging, None), strict=True)):
         table = tuple(getattr(cell, key, ()))
         if len(table):
             slopes = tuple((table[j + 1] - table[j]) / (grid[j + 1] - grid[j]) for j in range(len(grid) - 1))
