@@ -103,3 +103,17 @@ def test_the_one_cell_filter_follows_a_new_soh_and_a_new_profile():
         np.testing.assert_allclose(a.soc, b.soc[:1], rtol=1e-12, err_msg=f"soc at {k}")
         np.testing.assert_allclose(a.voltage_pred_v, b.voltage_pred_v[:1], rtol=1e-12, err_msg=f"V at {k}")
     assert one._cell_one.soh == 0.85 and one._cell_one.cell is second
+
+
+@pytest.mark.parametrize("name", list(profiles()))
+def test_the_float_ocv_lookup_equals_the_array_path_bit_for_bit(name):
+    """OCV and slope on floats (the one-cell EKF's measurement) as numpy gives them: SOC inside,
+    on the knots and beyond the table, at every temperature the parameters are checked at."""
+    surface = profiles()[name].ocv_surface
+    rng = np.random.default_rng(5)
+    socs = [-0.2, 0.0, 1.0, 1.3, *surface.soc.tolist(), *rng.uniform(0.0, 1.0, 30).tolist()]
+    for soc, t in itertools.product(socs, [tt for tt in temperatures(profiles()[name]) if math.isfinite(tt)]):
+        got = surface.value_and_slope(soc, t, SCALARS)
+        want = surface.value_and_slope(np.array([soc]), np.array([t]))
+        for a, b in zip(got, want, strict=True):
+            assert float(a) == float(b[0]), f"SOC {soc}, T {t}: {float(a)!r} != {float(b[0])!r}"

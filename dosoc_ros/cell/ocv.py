@@ -81,7 +81,8 @@ class OcvTable:
         :data:`~dosoc_ros.scalars.SCALARS` for one float).
         """
         knots, volts, slopes = self._tables(xp)
-        soc = clip(soc, self.soc[0], self.soc[-1], xp)
+        ends = self._lists[0] if xp is SCALARS else self.soc  # floats for floats: no numpy scalars
+        soc = clip(soc, ends[0], ends[-1], xp)
         idx = clip(xp.searchsorted(knots, soc, side="right") - 1, 0, len(self._slopes) - 1, xp)
         slope = slopes[idx]
         return volts[idx] + slope * (soc - knots[idx]), slope
@@ -135,9 +136,10 @@ class OcvSurface:
         """Row index below each temperature and the weight of the row above (0 at the ends)."""
         temps = self.temperatures_c
         if xp is SCALARS:
-            t = min(max(float(temperature_c), temps[0]), temps[-1])
-            i = min(max(bisect.bisect_right(self._lists[3], t) - 1, 0), len(temps) - 2)
-            return i, (t - temps[i]) / (temps[i + 1] - temps[i])
+            grid = self._lists[3]  # the temperatures as floats: no numpy scalars on this path
+            t = min(max(float(temperature_c), grid[0]), grid[-1])
+            i = min(max(bisect.bisect_right(grid, t) - 1, 0), len(grid) - 2)
+            return i, (t - grid[i]) / (grid[i + 1] - grid[i])
         t = np.clip(np.asarray(temperature_c, dtype=np.float64), temps[0], temps[-1])
         i = np.clip(np.searchsorted(temps, t, side="right") - 1, 0, len(temps) - 2)
         return i, (t - temps[i]) / (temps[i + 1] - temps[i])
