@@ -92,6 +92,8 @@ class EkfWork:
             self._restore_state(Path(p["state_file"]))
         self.state_pub = make_publisher(BatteryState, topics.EKF_STATE, qos.stream_qos())
         self.output_pub = make_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
+        #: The battery/ekf/output message, filled again for every sample (publishing copies it out).
+        self.output_out = Float64MultiArray()
         self.diag_pub = make_publisher(diagnostics.DiagnosticArray, topics.DIAGNOSTICS, qos.diagnostics_qos())
         self.sync: StampSync | None = None
         if p["measurement_mode"] == "cell_topics":
@@ -235,7 +237,7 @@ class EkfWork:
         # A topic nobody subscribes to is not built (its QoS is volatile: a later reader would
         # not get this sample anyway); the one-process estimator's EKF output often has none.
         if self.output_pub.get_subscription_count():
-            self.output_pub.publish(messages.array_msg(table, messages.EKF_COLUMNS))
+            self.output_pub.publish(messages.array_msg(table, messages.EKF_COLUMNS, self.output_out))
         if self.state_pub.get_subscription_count():
             frame_id = self.params["frame_id"] or frame_id
             self.state_pub.publish(ekf_outputs.pack_state_msg(meas, step, capacity, design, frame_id))

@@ -270,19 +270,26 @@ def table_columns(table: np.ndarray, names: tuple[str, ...]) -> dict[str, np.nda
     return {name: table[:, i] for i, name in enumerate(names)}
 
 
-def array_msg(table: np.ndarray, names: tuple[str, ...]) -> Float64MultiArray:
+def array_msg(
+    table: np.ndarray, names: tuple[str, ...], msg: Float64MultiArray | None = None
+) -> Float64MultiArray:
     """A table of :func:`table_array` as a labelled 2-D array.
 
     ``layout.dim[0]`` is the cell axis (label ``cell``), ``layout.dim[1]`` the column axis,
-    whose label lists ``names`` comma-separated, so a reader can check the layout.
+    whose label lists ``names`` comma-separated, so a reader can check the layout. ``msg``: a
+    message to fill instead of a new one (a node's own, filled again for every sample, as
+    :func:`state_msg` does); its layout is built again only when the table's shape is new.
     """
     n_rows, n_cols = table.shape
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label=EKF_ROW_LABEL, size=n_rows, stride=n_rows * n_cols),
-        MultiArrayDimension(label=",".join(names), size=n_cols, stride=n_cols),
-    ]
-    msg.layout.data_offset = 0
+    label = ",".join(names)
+    msg = Float64MultiArray() if msg is None else msg
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].size != n_rows or dims[1].size != n_cols or dims[1].label != label:
+        msg.layout.dim = [
+            MultiArrayDimension(label=EKF_ROW_LABEL, size=n_rows, stride=n_rows * n_cols),
+            MultiArrayDimension(label=label, size=n_cols, stride=n_cols),
+        ]
+        msg.layout.data_offset = 0
     msg.data = table.ravel()
     return msg
 

@@ -106,6 +106,19 @@ def test_a_reused_state_message_serialises_as_a_fresh_one():
         assert again is reused and serialize_message(again) == serialize_message(fresh), (k, n)
 
 
+def test_a_reused_table_message_serialises_as_a_fresh_one():
+    reused = Float64MultiArray()
+    for k, n in enumerate((1, 1, 3, 3, 1)):  # a new cell count rebuilds the layout
+        table = messages.table_array(state_columns(n, k), messages.EKF_COLUMNS)
+        fresh = messages.array_msg(table, messages.EKF_COLUMNS)
+        again = messages.array_msg(table, messages.EKF_COLUMNS, reused)
+        assert again is reused and serialize_message(again) == serialize_message(fresh), (k, n)
+    other = messages.array_msg(np.zeros((1, 11)), messages.CELL_SOC_COLUMNS, reused)  # new columns
+    assert serialize_message(other) == serialize_message(
+        messages.array_msg(np.zeros((1, 11)), messages.CELL_SOC_COLUMNS)
+    )
+
+
 def test_a_callback_takes_the_measurements_queued_behind_its_own(ros_context):
     ekf = EkfNode(context=ros_context, parameter_overrides=overrides(diagnostics_period_s=30.0))
     probe = rclpy.create_node("probe", context=ros_context)
