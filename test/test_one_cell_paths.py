@@ -14,6 +14,7 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import nasa
@@ -22,7 +23,9 @@ from dosoc_ros.estimation.ekf import EkfOutput
 from dosoc_ros.estimation.features import FeatureState
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import FeatureWindow, Pipeline
+from dosoc_ros.estimation.residual import load_residual
 from dosoc_ros.estimation.stream import EkfStream
+from dosoc_ros.paths import params_dir
 
 
 def nasa_stream() -> EkfStream:
@@ -141,3 +144,30 @@ def test_one_cell_ring_equals_the_first_of_two():
         assert c1[0] == c2[0] and f1[0] == f2[0]
         assert np.array_equal(one.window[0], two.window[0])
         assert one.head[0] == two.head[0] and one.filled[0] == two.filled[0]
+
+
+@pytest.mark.parametrize("model_file", ["residual_gru.pt", "residual.pt"])
+def test_the_one_cell_window_equals_the_general_path(model_file):
+    """The shipped streaming GRU and windowed BiLSTM: corrections, fill and network state of the
+    one-cell shortcut equal the general path's, through inactive samples, a record reset and a
+    non-finite sample (whose state restarts from zeros)."""
+    model = load_residual(params_dir() / "synthetic" / model_file)
+    fast, general = FeatureWindow(model, 1), FeatureWindow(model, 1)
+    general.one_cell_shortcut = False
+    rng = np.random.default_rng(2)
+    corrected = 0
+    for k in range(model.window + 60):
+        v, i, t, dt, soh, ekf_values = feature_inputs(rng, k)
+        v = math.nan if k == model.window + 20 else 3.2 + 0.5 * abs(v) % 1.0
+        ekf = EkfOutput(*(np.array([0.5 + 0.1 * e]) for e in ekf_values))
+        args = (np.array([i]), np.array([v]), np.array([t]), np.array([dt]), np.array([soh]), ekf)
+        active = np.array([k % 17 != 3])
+        if k == model.window + 40:
+            fast.reset(np.array([True]))
+            general.reset(np.array([True]))
+        (c1, f1), (c2, f2) = fast.step(*args, active), general.step(*args, active)
+        assert np.array_equal(c1, c2, equal_nan=True) and np.array_equal(f1, f2), k
+        corrected += int(c1[0] != 0.0)
+        if fast.streaming:
+            assert np.array_equal(fast.state, general.state), k
+    assert fast.filled[0] == general.filled[0] > 0 and corrected > 10

@@ -26,6 +26,9 @@ from dosoc_ros.estimation.features import N_FEATURES, FeatureState, compute_feat
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, make_estimator
 
+#: The cell selection of a one-cell window (:meth:`FeatureWindow._step_one`).
+_FIRST_CELL = np.array([0])
+
 
 class ResidualCorrector(Protocol):
     """What the pipeline needs of a residual model (see ``estimation.residual``)."""
@@ -132,6 +135,9 @@ class FeatureWindow:
     a cell's correction for the rest of the record.
     """
 
+    #: Whether a single cell takes :meth:`_step_one` (a test sets it False to compare the paths).
+    one_cell_shortcut = True
+
     def __init__(self, residual: ResidualCorrector | None, n_cells: int):
         self.residual = residual
         self.n_cells = n_cells
@@ -182,6 +188,8 @@ class FeatureWindow:
         (streaming) one step of every active cell.
         """
         feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
+        if self.n_cells == 1 and self.one_cell_shortcut:
+            return self._step_one(feats, bool(active[0]))
         cells = np.flatnonzero(active)
         self._push(feats, cells)
         full = self.filled >= self.length
@@ -191,6 +199,24 @@ class FeatureWindow:
         elif self.residual is not None and np.any(full & active):
             idx = np.flatnonzero(full & active)
             correction[idx] = self.residual.correct(self.windows_of(idx))
+        return correction, full
+
+    def _step_one(self, feats: np.ndarray, active: bool) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` of a single cell by plain indexing: the same values without the cell
+        selections' numpy calls (each costs tens of microseconds in a node woken from sleep)."""
+        correction = np.zeros(1)
+        if active:
+            self._push(feats, _FIRST_CELL)
+        full = self.filled >= self.length
+        if not active or self.residual is None:
+            return correction, full
+        if self.streaming:
+            raw, state = self.residual.raw_step(feats, self.state)
+            self.state[0] = state[0] if np.isfinite(state).all() else 0.0
+            if full[0]:
+                correction[0] = self.residual.checked(raw)[0]
+        elif full[0]:
+            correction[0] = self.residual.correct(self.windows_of(_FIRST_CELL))[0]
         return correction, full
 
     def _push(self, feats: np.ndarray, cells: np.ndarray) -> None:

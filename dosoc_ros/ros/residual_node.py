@@ -75,7 +75,6 @@ class ResidualWork:
         self.corrected = 0
         self.fallbacks = 0
         self.fallbacks_at_period_start = 0
-        self.last_window_fill = 0
         self.last_period_ns = self.get_clock().now().nanoseconds
         self.gaps = [StampGapMonitor(messages.seconds_to_ns(p["expected_period_s"]))]
         self.state_pub = make_publisher(BatteryState, topics.STATE, qos.stream_qos())
@@ -185,7 +184,6 @@ class ResidualWork:
             self.windows = FeatureWindow(None, len(active))
             self.record_index = np.full(len(active), -1.0)
             return np.zeros(len(active)), np.zeros(len(active), dtype=bool)
-        self.last_window_fill = int(self.windows.filled.min())
         self.fallbacks = int(getattr(self.model, "fallbacks", self.fallbacks))
         self.corrected += np.count_nonzero(full & active) if self.model is not None else 0
         return correction, full & (self.model is not None)
@@ -194,6 +192,7 @@ class ResidualWork:
         """Model status, window fill and rates."""
         now_ns = self.get_clock().now().nanoseconds
         values = self.counters.period_values(max((now_ns - self.last_period_ns) * 1e-9, 1e-9))
+        window_fill = int(self.windows.filled.min()) if self.windows is not None else 0
         values.update(
             {
                 "model_file": self.model_path or "none",
@@ -201,7 +200,7 @@ class ResidualWork:
                 if self.model is not None
                 else (self.model_error or "not configured"),
                 "window": self.window_length,
-                "window_filled": self.last_window_fill,
+                "window_filled": window_fill,
                 "corrected_samples": self.corrected,
                 "fallback_corrections": self.fallbacks,
                 "soc": self.last_soc[0],
@@ -220,11 +219,9 @@ class ResidualWork:
             level, message = diagnostics.WARN, "no residual model configured: publishing the DO-EKF SOC"
         elif self.counters.accepted == 0:
             level, message = diagnostics.OK, "waiting for EKF output"
-        elif self.last_window_fill < self.window_length:
+        elif window_fill < self.window_length:
             level = diagnostics.OK
-            message = (
-                f"window filling ({self.last_window_fill}/{self.window_length}): publishing the DO-EKF SOC"
-            )
+            message = f"window filling ({window_fill}/{self.window_length}): publishing the DO-EKF SOC"
         elif self.fallbacks > self.fallbacks_at_period_start:
             level, message = diagnostics.WARN, fallback_note
         else:
