@@ -37,6 +37,23 @@ class ScreenLimits:
         """Voltage window of the OCV table widened by ``margin_v`` (covers IR drop and rise)."""
         return cls(v_min - margin_v, v_max + margin_v, current_max_abs_a)
 
+    def admit_all(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> bool:
+        """Whether every value is finite and within the limits: each sample then passes the value
+        tests of :meth:`SampleScreen.check` (a pack's usual sample, tested in a few array calls)."""
+        if not (
+            np.isfinite(current_a).all() and np.isfinite(voltage_v).all() and np.isfinite(temperature_c).all()
+        ):
+            return False
+        windows = (
+            (voltage_v, self.voltage_min_v, self.voltage_max_v),
+            (np.abs(current_a), None, self.current_max_abs_a),
+            (temperature_c, self.temperature_min_c, self.temperature_max_c),
+        )
+        return all(
+            (low is None or values.min() >= low) and (high is None or values.max() <= high)
+            for values, low, high in windows
+        )
+
 
 @dataclass
 class SampleScreen:
@@ -55,11 +72,19 @@ class SampleScreen:
         """``None`` if the sample is usable (and then remembered), else the reason it is not."""
         reason = self._reason(time_s, current_a, voltage_v, temperature_c)
         if reason is None:
-            self.last_time_s = time_s
-            self.accepted += 1
+            self.accept(time_s)
         else:
             self.rejected[reason] += 1
         return reason
+
+    def accept(self, time_s: float) -> None:
+        """Count a sample at ``time_s`` that passed every test (remembered as the last time)."""
+        self.last_time_s = time_s
+        self.accepted += 1
+
+    def admits_time(self, time_s: float) -> bool:
+        """Whether a sample at ``time_s`` passes the time test (finite, after the last accepted)."""
+        return math.isfinite(time_s) and (self.last_time_s is None or time_s > self.last_time_s)
 
     def check_block(
         self, time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray

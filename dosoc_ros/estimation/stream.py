@@ -273,7 +273,19 @@ class EkfStream:
         present: np.ndarray | None,
     ) -> list[str | None]:
         """Each cell's screening verdict (``None``: accepted), :data:`MISSING` where not ``present``;
-        the values go to the screens as Python floats (``tolist``: one call per array, not per cell)."""
+        the values go to the screens as Python floats (``tolist``: one call per array, not per cell).
+
+        A pack's usual sample (every cell present, finite and within the limits, its time after
+        each cell's last) is accepted by a few array tests instead of one screen call per cell.
+        """
+        if (
+            present is None
+            and self.n_cells > 1
+            and self._admit_all(time_s, current_a, voltage_v, temperature_c)
+        ):
+            for screen in self.screens:
+                screen.accept(time_s)
+            return [None] * self.n_cells
         samples = zip(
             self.screens,
             np.asarray(current_a, dtype=np.float64).tolist(),
@@ -288,6 +300,13 @@ class EkfStream:
             screen.check(time_s, i, v, t) if ok else MISSING
             for (screen, i, v, t), ok in zip(samples, here, strict=True)
         ]
+
+    def _admit_all(
+        self, time_s: float, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray
+    ) -> bool:
+        """Whether every cell's sample passes every screening test (see :meth:`_screen`)."""
+        arrays = (np.asarray(a, dtype=np.float64) for a in (current_a, voltage_v, temperature_c))
+        return self.screens[0].limits.admit_all(*arrays) and all(s.admits_time(time_s) for s in self.screens)
 
     def _filter(
         self,

@@ -89,8 +89,8 @@ def pack_state_msg(
         frame_id=frame_id,
     )
     if meas.n_cells > 1:
-        out.cell_voltage = meas.voltage_v.tolist()
-        out.cell_temperature = meas.temperature_c.tolist()
+        out.cell_voltage = messages.float32_field(meas.voltage_v)
+        out.cell_temperature = messages.float32_field(meas.temperature_c)
     return out
 
 

@@ -15,6 +15,7 @@ exact.
 
 from __future__ import annotations
 
+import array
 import math
 from dataclasses import dataclass
 
@@ -35,6 +36,22 @@ def current_to_ros(current_a: np.ndarray | float) -> np.ndarray | float:
 def current_from_ros(current_ros_a: np.ndarray | float) -> np.ndarray | float:
     """BatteryState current (negative on discharge) to the core convention (positive on discharge)."""
     return -current_ros_a
+
+
+def float64_field(values: np.ndarray | list[float]) -> array.array:
+    """``values`` as the ``array.array('d')`` a ``float64[]`` field holds.
+
+    Given one directly, the generated setter keeps it; given a numpy array, it converts the
+    values one by one (about 100 us for a 96-cell table, 1 us this way).
+    """
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def float32_field(values: np.ndarray | list[float]) -> array.array:
+    """``values`` as the ``array.array('f')`` a ``float32[]`` field holds (``cell_voltage``), each
+    rounded to float32 as the setter rounds a list (beyond float32's range: infinite)."""
+    with np.errstate(over="ignore"):
+        return array.array("f", np.ascontiguousarray(values, dtype=np.float32).tobytes())
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -166,8 +183,8 @@ def pack_measurement_to_msg(
         frame_id,
         full,
     )
-    msg.cell_voltage = cell_voltage_v.tolist()
-    msg.cell_temperature = cell_temperature_c.tolist()
+    msg.cell_voltage = float32_field(cell_voltage_v)
+    msg.cell_temperature = float32_field(cell_temperature_c)
     return msg
 
 
@@ -290,7 +307,7 @@ def array_msg(
             MultiArrayDimension(label=label, size=n_cols, stride=n_cols),
         ]
         msg.layout.data_offset = 0
-    msg.data = table.ravel()
+    msg.data = float64_field(table)
     return msg
 
 

@@ -94,8 +94,8 @@ def state_msg(
     )
     (identity or BatteryIdentity()).apply(msg)
     if len(soc) > 1:
-        msg.cell_voltage = [float(v) for v in cols["voltage_v"]]
-        msg.cell_temperature = [float(t) for t in cols["temperature_c"]]
+        msg.cell_voltage = messages.float32_field(cols["voltage_v"])
+        msg.cell_temperature = messages.float32_field(cols["temperature_c"])
     elif len(msg.cell_voltage) or len(msg.cell_temperature):  # a reused message of a pack before
         msg.cell_voltage, msg.cell_temperature = [], []
     return msg

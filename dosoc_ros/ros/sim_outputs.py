@@ -53,6 +53,6 @@ def truth_msg(sample: SimSample, stamp_ns: int, design_capacity_ah: float, frame
         frame_id=frame_id,
     )
     if sample.n_cells > 1:
-        truth.cell_voltage = sample.true_voltage_v.tolist()
-        truth.cell_temperature = sample.true_temperature_c.tolist()
+        truth.cell_voltage = messages.float32_field(sample.true_voltage_v)
+        truth.cell_temperature = messages.float32_field(sample.true_temperature_c)
     return truth

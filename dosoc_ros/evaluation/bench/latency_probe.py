@@ -106,8 +106,8 @@ class LatencyProbe(Node):
             stamp_ns, float(self.stream["current_a"][k]), float(voltage.sum()), float(temperature.max())
         )
         if self.n_cells > 1:
-            msg.cell_voltage = voltage.tolist()
-            msg.cell_temperature = temperature.tolist()
+            msg.cell_voltage = messages.float32_field(voltage)
+            msg.cell_temperature = messages.float32_field(temperature)
         with self.arrivals.lock:
             self.arrivals.pending[stamp_ns] = time.perf_counter_ns()
         self.publisher.publish(msg)
