@@ -72,11 +72,14 @@ def test_train_qr_cli_writes_a_loadable_file_with_provenance(tmp_path):
     out = tmp_path / "qr.yaml"
     cell = str(params_dir() / "synthetic" / "cell.yaml")
     args = ["train", "qr", "--train", str(src / "train.csv"), "--val", str(src / "val.csv"), "--cell", cell]
-    assert main([*args, "--epochs", "3", "-o", str(out), "--quiet"]) == 0
+    gate = ["--p0-known-soc", "1e-8", "--resolution-gate-v", "0.002"]
+    assert main([*args, *gate, "--epochs", "3", "-o", str(out), "--quiet"]) == 0
     data = yaml.safe_load(out.read_text())
     for key in ("theta", "q_at_soh_1", "r_at_soh_1", "fitted_on", "validation_rmse", "git_revision"):
         assert key in data
-    assert FilterConfig.load(out).noise.theta.shape == (3,)
+    config = FilterConfig.load(out)
+    assert config.noise.theta.shape == (3,)
+    assert (config.p0_known_soc, config.resolution_gate_v) == (1e-8, 0.002)
 
 
 def test_train_qr_cli_refuses_csv_without_soc_true(tmp_path, capsys):

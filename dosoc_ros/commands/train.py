@@ -30,7 +30,12 @@ from dosoc_ros.commands.train_calibrate import (
 )
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.estimation.features import FEATURE_NAMES
-from dosoc_ros.estimation.filter_config import DEFAULT_P0, DEFAULT_SOC_BOUNDS, FilterConfig
+from dosoc_ros.estimation.filter_config import (
+    DEFAULT_P0,
+    DEFAULT_P0_KNOWN_SOC,
+    DEFAULT_SOC_BOUNDS,
+    FilterConfig,
+)
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
@@ -106,6 +111,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "the Q/R file",
     )
     qr.add_argument(
+        "--p0-known-soc",
+        type=positive_float,
+        default=DEFAULT_P0_KNOWN_SOC,
+        metavar="VAR",
+        help="initial SOC variance of a start whose SOC is known, such as full after a CC-CV charge "
+        f"(default {DEFAULT_P0_KNOWN_SOC:g}); written to the Q/R file",
+    )
+    qr.add_argument(
+        "--resolution-gate-v",
+        type=non_negative_float,
+        default=0.0,
+        metavar="V",
+        help="no SOC correction while |dOCV/dSOC| sqrt(P_SOC) is below V volts: a known start stays the "
+        "charge count until the voltage can resolve the SOC (default 0: the paper's EKF; not with "
+        "hysteresis); written to the Q/R file",
+    )
+    qr.add_argument(
         "--innovation-noise-gain",
         type=gain_or_auto,
         default=0.0,
@@ -176,8 +198,10 @@ def run_qr(args: argparse.Namespace) -> int:
             NoiseModel.paper_default(),
             tuple(args.soc_bounds),
             DEFAULT_P0,
+            p0_known_soc=args.p0_known_soc,
             load_noise_rel=args.load_noise,
             voltage_error_v=args.voltage_error_v,
+            resolution_gate_v=args.resolution_gate_v,
         )
     except ValueError as exc:
         raise FileFormatError(f"train qr: {exc}") from exc

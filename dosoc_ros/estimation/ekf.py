@@ -80,6 +80,7 @@ class BatchEkf:
         std_calibration: StdCalibration | None = None,
         voltage_error_v: float = 0.0,
         innovation_noise_gain: float = 0.0,
+        resolution_gate_v: float = 0.0,
     ) -> None:
         lo, hi = soc_bounds
         if not 0.0 <= lo < hi <= 1.0:
@@ -96,6 +97,8 @@ class BatchEkf:
         self.std_calibration = std_calibration or StdCalibration()
         self.voltage_error_v = float(voltage_error_v)
         self.innovation_noise_gain = float(innovation_noise_gain)
+        self.resolution_gate_v = float(resolution_gate_v)
+        self._gate_var = self.resolution_gate_v**2
         self._bias_var = self.voltage_error_v**2
         self._identity_std = self.std_calibration.is_identity
         self._raw_std = self._identity_std and self._bias_var == 0.0
@@ -104,6 +107,10 @@ class BatchEkf:
         if self._hyst and self._bias_var > 0.0:
             raise ValueError(
                 "voltage_error_v (the considered model voltage error) is not supported with hysteresis"
+            )
+        if self._hyst and self._gate_var > 0.0:
+            raise ValueError(
+                "resolution_gate_v is not supported with hysteresis (its flat OCV needs every correction)"
             )
         self._state: EkfState | None = None
         #: One cell's state as Python floats while it runs the float path (see :attr:`state`).
@@ -141,6 +148,7 @@ class BatchEkf:
             config.std_calibration,
             config.voltage_error_v,
             config.innovation_noise_gain,
+            config.resolution_gate_v,
         )
 
     def reset(
@@ -390,6 +398,8 @@ class BatchEkf:
             a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
         else:
             k0, k1, s_var = self._gain(p00, p01, p11, h0, s.gb0, a * s.gb1, r)
+            if self._gate_var > 0.0:
+                k0 = xp.where(h0 * h0 * p00 < self._gate_var, 0.0 * k0, k0)
             a00, a10, a11 = 1.0 - k0 * h0, -k1 * h0, 1.0 + k1
             core = self._correct(soc_p, vrc_p, p00, p01, p11, k0, k1, a00, a10, a11, r, innov, xp)
             extra = (s.hyst, s.p02, s.p12, s.p22)
@@ -542,6 +552,7 @@ def iterate_ekf(
             ekf.std_calibration,
             ekf.voltage_error_v,
             ekf.innovation_noise_gain,
+            ekf.resolution_gate_v,
         )
     return estimator.iterate(ekf, batch, soc0)
 

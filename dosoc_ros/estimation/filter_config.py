@@ -52,6 +52,15 @@ class FilterConfig:
 
     ``std_calibration`` makes the published ``soc_std`` from the filter's state
     (:mod:`~dosoc_ros.estimation.std_calibration`); it changes no estimate.
+
+    ``resolution_gate_v`` holds the SOC to the charge count while the voltage cannot resolve
+    it: no SOC correction while ``|dOCV/dSOC| sqrt(P_SOC)``, the OCV change the filter's own SOC
+    uncertainty stands for, is below that many volts. A start known after a full charge then
+    stays the count until the uncertainty has grown (or the OCV steepens, near empty) to where a
+    model that misses the voltage by tens of millivolts can no longer pull it below the count's
+    own accuracy; a start from the OCV, with its wide prior, is corrected as before (0: the
+    paper's EKF, to the bit). Not for a profile with hysteresis, whose flat OCV needs every
+    correction.
     """
 
     noise: NoiseModel = field(default_factory=NoiseModel.paper_default)
@@ -63,6 +72,7 @@ class FilterConfig:
     voltage_error_v: float = 0.0
     innovation_noise_gain: float = 0.0
     std_calibration: StdCalibration = field(default_factory=StdCalibration)
+    resolution_gate_v: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.p0_unrested_soc > 0.0:
@@ -73,6 +83,8 @@ class FilterConfig:
             raise ValueError(f"voltage_error_v must be in [0, 1] V, got {self.voltage_error_v}")
         if not 0.0 <= self.innovation_noise_gain <= 1e6:
             raise ValueError(f"innovation_noise_gain must be in [0, 1e6], got {self.innovation_noise_gain}")
+        if not 0.0 <= self.resolution_gate_v <= 0.1:
+            raise ValueError(f"resolution_gate_v must be in [0, 0.1] V, got {self.resolution_gate_v}")
 
     @classmethod
     def load(cls, path: str | Path) -> FilterConfig:
@@ -89,6 +101,7 @@ class FilterConfig:
             load_noise = float(data.get("load_noise_rel", 0.0))
             voltage_error = float(data.get("voltage_error_v", 0.0))
             innovation_gain = float(data.get("innovation_noise_gain", 0.0))
+            gate = float(data.get("resolution_gate_v", 0.0))
             calibration = StdCalibration.from_dict(data.get("soc_std_calibration"), f"Q/R file {path}")
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
@@ -113,6 +126,7 @@ class FilterConfig:
                 voltage_error,
                 innovation_gain,
                 calibration,
+                gate,
             )
         except ValueError as exc:
             raise FileFormatError(f"Q/R file {path}: {exc}") from exc
@@ -133,6 +147,7 @@ class FilterConfig:
             "load_noise_rel": self.load_noise_rel,
             "voltage_error_v": self.voltage_error_v,
             "innovation_noise_gain": self.innovation_noise_gain,
+            "resolution_gate_v": self.resolution_gate_v,
             "soc_std_calibration": self.std_calibration.to_dict(),
         }
 
