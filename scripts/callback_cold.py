@@ -26,7 +26,8 @@ import numpy as np
 import rclpy
 from rclpy.parameter import Parameter
 
-from dosoc_ros.evaluation.bench.stream_data import NOMINAL_SOH, pack_stream
+from dosoc_ros.evaluation.bench.ros_pipeline import ekf_parameters
+from dosoc_ros.evaluation.bench.stream_data import pack_stream
 from dosoc_ros.paths import params_dir
 from dosoc_ros.ros import messages
 from dosoc_ros.ros.estimator_node import make_nodes
@@ -64,17 +65,8 @@ def measurement_msgs(n_cells: int, n: int) -> list:
 
 
 def node_overrides(n_cells: int, model: str) -> list[Parameter]:
-    """The bench's node parameters (:func:`~dosoc_ros.evaluation.bench.ros_pipeline.node_params`)."""
-    folder = params_dir() / "synthetic"
-    values = {
-        "cell_file": str(folder / "cell.yaml"),
-        "qr_file": str(folder / "qr.yaml"),
-        "n_cells": n_cells,
-        "soh": NOMINAL_SOH,
-        "voltage_margin_v": 1.0,
-        "current_max_abs_a": 20.0,
-        "model_file": str(folder / MODELS[model]),
-    }
+    """The bench's node parameters (:func:`~dosoc_ros.evaluation.bench.ros_pipeline.ekf_parameters`)."""
+    values = {**ekf_parameters(n_cells), "model_file": str(params_dir() / "synthetic" / MODELS[model])}
     return [Parameter(name, value=value) for name, value in values.items()]
 
 

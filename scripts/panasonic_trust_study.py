@@ -54,7 +54,7 @@ from dosoc_ros.data import panasonic
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation import estimator as est
 from dosoc_ros.estimation import metrics
-from dosoc_ros.estimation.ekf import BatchEkf
+from dosoc_ros.estimation.ekf import BatchEkf, filter_settings
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.estimation.pipeline import Pipeline
@@ -96,18 +96,7 @@ class TrustEkf(BatchEkf):
     (every run here has 25 cells)."""
 
     def __init__(self, profile: CellProfile, config: FilterConfig, candidate: Candidate, error_table):
-        super().__init__(
-            profile,
-            config.noise,
-            config.soc_bounds,
-            config.p0,
-            config.p0_known_soc,
-            config.p0_unrested_soc,
-            config.load_noise_rel,
-            config.std_calibration,
-            config.voltage_error_v,
-            config.innovation_noise_gain,
-        )
+        super().__init__(profile, config.noise, **filter_settings(config))
         self.candidate = candidate
         self.error_table = error_table
         self.counted = None

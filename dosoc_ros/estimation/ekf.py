@@ -60,6 +60,26 @@ MAX_GUESS_SOC_VAR = 1.0 / 12.0
 HYSTERESIS_DRIFT = 0.01
 
 
+#: What a :class:`BatchEkf` takes beside its profile and noise, named as :class:`FilterConfig` and
+#: the filter itself name them.
+SETTINGS = (
+    "soc_bounds",
+    "p0",
+    "p0_known_soc",
+    "p0_unrested_soc",
+    "load_noise_rel",
+    "std_calibration",
+    "voltage_error_v",
+    "innovation_noise_gain",
+    "resolution_gate_v",
+)
+
+
+def filter_settings(source: FilterConfig | BatchEkf) -> dict:
+    """The :data:`SETTINGS` of a Q/R file's config or of a filter, as keyword arguments of a BatchEkf."""
+    return {name: getattr(source, name) for name in SETTINGS}
+
+
 def _item(x) -> float:
     """One number (a float, or an array holding one) as a float."""
     return float(x.item() if isinstance(x, np.ndarray) else x)
@@ -137,19 +157,7 @@ class BatchEkf:
     @classmethod
     def from_config(cls, profile: CellProfile, config: FilterConfig) -> BatchEkf:
         """An EKF with the noise, bounds and initial covariance of a Q/R file."""
-        return cls(
-            profile,
-            config.noise,
-            config.soc_bounds,
-            config.p0,
-            config.p0_known_soc,
-            config.p0_unrested_soc,
-            config.load_noise_rel,
-            config.std_calibration,
-            config.voltage_error_v,
-            config.innovation_noise_gain,
-            config.resolution_gate_v,
-        )
+        return cls(profile, config.noise, **filter_settings(config))
 
     def reset(
         self,
@@ -541,19 +549,7 @@ def iterate_ekf(
     tensor runs the whole pass in torch, so the outputs carry gradients with respect to it.
     """
     if theta is not None:
-        ekf = BatchEkf(
-            ekf.profile,
-            NoiseModel(theta),
-            ekf.soc_bounds,
-            ekf.p0,
-            ekf.p0_known_soc,
-            ekf.p0_unrested_soc,
-            ekf.load_noise_rel,
-            ekf.std_calibration,
-            ekf.voltage_error_v,
-            ekf.innovation_noise_gain,
-            ekf.resolution_gate_v,
-        )
+        ekf = BatchEkf(ekf.profile, NoiseModel(theta), **filter_settings(ekf))
     return estimator.iterate(ekf, batch, soc0)
 
 

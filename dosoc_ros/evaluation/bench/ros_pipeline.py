@@ -92,26 +92,29 @@ class RunSpec:
         return total
 
 
+def ekf_parameters(n_cells: int) -> dict:
+    """The EKF node's parameters in every timed pipeline: the synthetic estimator cell and its Q/R."""
+    folder = params_dir() / "synthetic"
+    return {
+        "cell_file": str(folder / "cell.yaml"),
+        "qr_file": str(folder / "qr.yaml"),
+        "n_cells": n_cells,
+        "soh": NOMINAL_SOH,
+        "voltage_margin_v": 1.0,
+        "current_max_abs_a": 20.0,
+    }
+
+
 def node_params(path: Path, namespace: str, n_cells: int, model_file: Path) -> Path:
     """A params file for both nodes: the synthetic estimator cell, its Q/R and ``model_file``.
 
     Sections are keyed by the nodes' fully qualified names, as a params file must be for
     nodes outside the root namespace.
     """
-    folder = params_dir() / "synthetic"
     return dump_yaml(
         path,
         {
-            f"{namespace}/ekf_node": {
-                "ros__parameters": {
-                    "cell_file": str(folder / "cell.yaml"),
-                    "qr_file": str(folder / "qr.yaml"),
-                    "n_cells": n_cells,
-                    "soh": NOMINAL_SOH,
-                    "voltage_margin_v": 1.0,
-                    "current_max_abs_a": 20.0,
-                }
-            },
+            f"{namespace}/ekf_node": {"ros__parameters": ekf_parameters(n_cells)},
             f"{namespace}/residual_node": {"ros__parameters": {"model_file": str(model_file)}},
         },
         header="dosoc bench: node parameters of one timed pipeline.",
