@@ -103,6 +103,13 @@ def test_the_shipped_gru_steps_alike_in_numpy_and_torchscript(shipped, n):
     assert_steps_agree(shipped, n)
 
 
+@pytest.mark.parametrize("past_the_fused_step", [0, 1])
+def test_the_shipped_gru_steps_alike_at_the_end_of_the_fused_step(shipped, past_the_fused_step):
+    fused_cells = shipped.fast_step.fused.max_cells
+    assert 1 < fused_cells < NUMPY_PRODUCT_MAX_CELLS
+    assert_steps_agree(shipped, fused_cells + past_the_fused_step)
+
+
 @pytest.mark.parametrize("cell", CELLS)
 @pytest.mark.parametrize("used", [(), tuple(FEATURE_NAMES[::3])])
 def test_a_fresh_network_steps_alike_scripted_or_not(tmp_path, cell, used):
@@ -112,7 +119,7 @@ def test_a_fresh_network_steps_alike_scripted_or_not(tmp_path, cell, used):
         load_residual(save_residual(tmp_path / f"{cell}.pt", net)),
     ):
         assert model.fast_step is not None and model.fast_step.cell == cell
-        for n in CELL_COUNTS:
+        for n in (*CELL_COUNTS, model.fast_step.fused.max_cells):
             assert_steps_agree(model, n, steps=15)
 
 
@@ -145,6 +152,30 @@ def test_non_finite_features_take_the_scripted_step_and_fall_back(shipped):
     assert shipped.fallbacks == before + refused.sum()
 
 
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_state_takes_the_scripted_step(shipped, value):
+    rng = np.random.default_rng(5)
+    features = plausible_features(shipped, 2, rng)
+    state = shipped.step(features, shipped.initial_state(2))[1]
+    state[1, 7] = value
+    with counted_numpy_steps(shipped) as calls:
+        assert_same(shipped.raw_step(features, state), scripted_step(shipped, features, state))
+    assert calls == []
+
+
+def test_weights_that_give_a_non_finite_state_send_the_next_step_to_the_scripted_one():
+    net = small_net("gru")
+    with torch.no_grad():
+        net.rnn.bias_hh_l0[0] = np.nan
+    model = corrector(net)
+    features = plausible_features(model, 2, np.random.default_rng(7))
+    with counted_numpy_steps(model) as calls:
+        _, state = model.raw_step(features, model.initial_state(2))
+        assert calls == [2] and not np.isfinite(state).all()
+        assert_same(model.raw_step(features, state), scripted_step(model, features, state))
+    assert calls == [2]
+
+
 def test_a_float64_state_or_a_wrong_shape_is_refused_as_before(shipped):
     features = np.zeros((2, N_FEATURES))
     with pytest.raises(RuntimeError):
@@ -153,9 +184,10 @@ def test_a_float64_state_or_a_wrong_shape_is_refused_as_before(shipped):
         shipped.raw_step(features, shipped.initial_state(3))
 
 
-def test_the_numpy_step_reads_the_weights_live():
+def test_the_numpy_step_reads_the_head_live():
     net = small_net("gru")
     model = StreamingResidualModel(net, model_metadata(net))
+    assert model.fast_step.fused.max_cells >= 2
     features = plausible_features(model, 2, np.random.default_rng(3))
     assert np.all(model.raw_step(features, model.initial_state(2))[0] != 0.0)
     net.silence()
