@@ -176,6 +176,20 @@ def test_weights_that_give_a_non_finite_state_send_the_next_step_to_the_scripted
     assert calls == [2]
 
 
+def test_only_a_step_that_calls_torch_sets_its_threads(shipped, monkeypatch):
+    calls = []
+    monkeypatch.setattr(shipped, "set_threads", lambda: calls.append(True))
+    rng = np.random.default_rng(8)
+    for n, sets in ((1, 0), (NUMPY_PRODUCT_MAX_CELLS, 0), (NUMPY_PRODUCT_MAX_CELLS + 1, 1)):
+        shipped.raw_step(plausible_features(shipped, n, rng), shipped.initial_state(n))
+        assert len(calls) == sets
+        calls.clear()
+    features = plausible_features(shipped, 1, rng)
+    features[0, 0] = np.nan
+    shipped.raw_step(features, shipped.initial_state(1))
+    assert len(calls) == 1
+
+
 def test_a_float64_state_or_a_wrong_shape_is_refused_as_before(shipped):
     features = np.zeros((2, N_FEATURES))
     with pytest.raises(RuntimeError):

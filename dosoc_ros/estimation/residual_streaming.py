@@ -201,10 +201,13 @@ class StreamingResidualModel(CheckedCorrector):
     fast_step: NumpyStep | None = field(init=False, default=None, repr=False, compare=False)
     #: The module's state size, read once (an attribute of a scripted module costs 10 us a read).
     _state_size: int = field(init=False, default=0, repr=False, compare=False)
+    #: Most cells whose numpy step calls no torch (so needs no torch thread setting).
+    _torch_free_cells: int = field(init=False, default=0, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.fast_step = numpy_step(self.module)
         self._state_size = int(self.module.state_size)
+        self._torch_free_cells = self.fast_step.numpy_product_cells if self.fast_step else 0
 
     @property
     def state_size(self) -> int:
@@ -221,17 +224,22 @@ class StreamingResidualModel(CheckedCorrector):
 
     def raw_step(self, features: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One unchecked step: the network's output ``(n,)`` (float64) and the next state (float32)."""
-        features = np.asarray(features)
+        features32 = np.ascontiguousarray(features, dtype=np.float32)
         size = self._state_size
-        if features.ndim != 2 or features.shape[1] != N_FEATURES or state.shape != (len(features), size):
+        if (
+            features32.ndim != 2
+            or features32.shape[1] != N_FEATURES
+            or state.shape != (len(features32), size)
+        ):
             raise ValueError(
                 f"streaming residual step expects features (n, {N_FEATURES}) and state "
-                f"(n, {size}), got {features.shape} and {state.shape}"
+                f"(n, {size}), got {np.shape(features)} and {state.shape}"
             )
-        features32 = np.ascontiguousarray(features, dtype=np.float32)
-        self.set_threads()
         if self._in_numpy(features32, state):
+            if len(features32) > self._torch_free_cells:
+                self.set_threads()
             return self.fast_step(features32, state)
+        self.set_threads()
         with torch.inference_mode():
             out, new_state = self.module.step(
                 torch.from_numpy(features32), torch.from_numpy(np.ascontiguousarray(state))
@@ -240,7 +248,11 @@ class StreamingResidualModel(CheckedCorrector):
 
     def _in_numpy(self, features32: np.ndarray, state: np.ndarray) -> bool:
         """Whether this step runs in numpy: a known layout, 1 to :data:`NUMPY_MAX_CELLS` cells, and a
-        finite float32 state and finite features (anything else takes the scripted step, as before)."""
+        finite float32 state and finite features (anything else takes the scripted step, as before).
+
+        ``isfinite(...).all()`` rather than one call fewer with ``isfinite(x.sum())``: in a node woken
+        from sleep the sum's reduction loop, which nothing else on the message runs, measured
+        9-35 us dearer than these loops, which the caller's own check of the new state runs."""
         return (
             self.fast_step is not None
             and 1 <= len(features32) <= NUMPY_MAX_CELLS
