@@ -293,11 +293,13 @@ class CellProfile:
         current_a: np.ndarray,
         temperature_c: np.ndarray,
         soh: np.ndarray,
+        vrc_v: np.ndarray | float = 0.0,
     ) -> np.ndarray:
-        """SOC whose model voltage, with V_rc = 0, equals a measured voltage (OCV lookup)."""
+        """SOC whose model voltage, with the RC voltage ``vrc_v`` (0: a rested cell), equals a
+        measured voltage (OCV lookup)."""
         r0 = self.effective(temperature_c, soh).r0_ohm
         ocv = ecm.rested_ocv(voltage_v, current_a, r0, temperature_c, self.temp_coeff_v_per_c, self.t_ref_c)
-        return self.ocv_surface.inverse(ocv, temperature_c)
+        return self.ocv_surface.inverse(ocv + vrc_v, temperature_c)
 
     def replace(self, **changes: object) -> CellProfile:
         """A copy with some fields changed (validated again)."""

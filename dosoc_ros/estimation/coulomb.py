@@ -43,10 +43,9 @@ class CoulombCounter:
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
     ) -> np.ndarray:
-        """The OCV of a rested cell, as the EKF starts."""
-        return np.clip(
-            self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh), *self.soc_bounds
-        )
+        """The SOC of the first sample's voltage, as the EKF starts."""
+        soc = estimator.soc_from_voltage(self.profile, voltage_v, current_a, temperature_c, soh)
+        return np.clip(soc, *self.soc_bounds)
 
     def start(
         self,

@@ -237,8 +237,9 @@ class BatchEkf:
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
     ) -> np.ndarray:
-        """SOC whose model voltage (V_rc = 0) matches the first sample of each sequence."""
-        soc = self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh)
+        """SOC whose model voltage matches the first sample of each sequence
+        (:func:`~dosoc_ros.estimation.estimator.soc_from_voltage`)."""
+        soc = estimator.soc_from_voltage(self.profile, voltage_v, current_a, temperature_c, soh)
         return np.clip(soc, *self.soc_bounds)
 
     def batch_initial_soc(self, batch: SequenceBatch) -> np.ndarray:

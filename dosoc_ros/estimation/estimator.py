@@ -186,6 +186,27 @@ class SohTracker(Protocol):
     ) -> np.ndarray: ...
 
 
+def soc_from_voltage(
+    profile: CellProfile,
+    voltage_v: np.ndarray,
+    current_a: np.ndarray,
+    temperature_c: np.ndarray,
+    soh: np.ndarray,
+) -> np.ndarray:
+    """SOC guessed from one sample (OCV lookup): for a rested cell (:func:`is_rested`) with no RC
+    voltage, for a cell under load with the steady-state one, ``I R1``.
+
+    A cell found under load has usually been under it for a while, its polarization built up:
+    taken as zero, it reads as missing charge. On the Panasonic fit records started at 20 % of
+    the rows (``scripts/panasonic_start_study.py``; the test drives not read) the first SOC of
+    the DO-EKF was 6.2 % off on average and up to 29 %, always low; with the steady-state
+    polarization 4.1 % and 22 %.
+    """
+    polarization = current_a * profile.effective(temperature_c, soh).r1_ohm
+    vrc = np.where(is_rested(current_a, profile.capacity_ah), 0.0, polarization)
+    return profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
+
+
 def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
     """Each record's known ``soc0`` where it has one, else the OCV of its first sample."""
     from_ocv = estimator.initial_soc(

@@ -1,0 +1,75 @@
+"""How should a start under load guess its SOC? The Panasonic 18650PF fit records started mid-run.
+
+    .venv/bin/python scripts/panasonic_start_study.py      # about a minute on one core
+
+Each fit record (Cycle 1-4 and NN at the five temperatures, :func:`dosoc_ros.data.panasonic.fit_records`;
+the test drives US06 and HWFET are not read) is cut at 20 % of its rows with no SOC hint
+(:func:`~dosoc_ros.data.panasonic.mid_start`), so the filter takes its first SOC from the voltage
+of a sample under load. Two guesses are compared, through the shipped DO-EKF
+(``params/panasonic_18650pf``, no residual, on the profile's SOH forecast):
+
+- ``V_rc = 0``: the OCV of the voltage with the ohmic drop ``I R0`` put back, as if the cell
+  had just been switched on;
+- ``V_rc = I R1``: also the steady-state polarization of that current put back
+  (:func:`~dosoc_ros.estimation.estimator.soc_from_voltage`, what the estimators do).
+
+Printed: the mean and largest error of the first SOC, and the DO-EKF's mean SOC RMSE per
+temperature, in percent.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.data import panasonic
+from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation import estimator, metrics
+from dosoc_ros.estimation.ekf import BatchEkf
+from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.paths import params_dir
+
+TEMPERATURES_C = (25, 10, 0, -10, -20)
+
+
+class UnpolarizedStartEkf(BatchEkf):
+    """The DO-EKF with the first SOC from the voltage with no RC voltage (``V_rc = 0``)."""
+
+    def initial_soc(self, voltage_v, current_a, temperature_c, soh) -> np.ndarray:
+        soc = self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh)
+        return np.clip(soc, *self.soc_bounds)
+
+
+def nominal_temperature(name: str) -> int:
+    """The chamber temperature in a record's name (``..._m10C_...`` is -10 degC)."""
+    sign, value = re.search(r"_(m?)(\d+)C", name).groups()
+    return -int(value) if sign else int(value)
+
+
+def row(label: str, ekf: BatchEkf, batch: SequenceBatch, temps: np.ndarray) -> str:
+    soc = np.clip(estimator.run(ekf, batch.forecast(ekf.profile)).soc, *ekf.soc_bounds)
+    first = 100 * np.abs(soc[:, 0] - batch.soc_true[:, 0])
+    rmse = 100 * metrics.per_sequence(batch, soc, "rmse")
+    per_t = " | ".join(f"{rmse[temps == t].mean():.3f}" for t in TEMPERATURES_C)
+    return f"| {label} | {first.mean():.2f} | {first.max():.2f} | {per_t} | {rmse.mean():.3f} |"
+
+
+def main() -> int:
+    folder = params_dir() / "panasonic_18650pf"
+    profile = CellProfile.load(folder / "cell.yaml")
+    config = FilterConfig.load(folder / "qr.yaml")
+    records = panasonic.fit_records()
+    batch = SequenceBatch.from_records([panasonic.mid_start(r) for r in records])
+    temps = np.array([nominal_temperature(r.name) for r in records])
+    heads = " | ".join(f"RMSE {t} degC" for t in TEMPERATURES_C)
+    print(f"| first SOC from | first SOC error, mean | largest | {heads} | RMSE, mean |")
+    print("| --- " * (4 + len(TEMPERATURES_C)) + "|")
+    print(row("V_rc = 0", UnpolarizedStartEkf.from_config(profile, config), batch, temps))
+    print(row("V_rc = I R1", BatchEkf.from_config(profile, config), batch, temps))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
