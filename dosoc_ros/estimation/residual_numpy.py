@@ -14,14 +14,18 @@ block of rows (numpy's elementwise loops on column slices measured 2-4x slower).
 arithmetic is numpy's; the matrix products are numpy's for a few cells and ``torch.mm`` (one
 call, no module dispatch) for more (:meth:`NumpyStep.product_for`).
 
-A step of a few cells (:class:`FusedStep`, one cell in the nodes) is mostly the fixed cost of
-its numpy calls, so it makes fewer (shipped GRU: 50 instead of 67, 9 instead of 15 ufuncs and
-products per layer): the feature scaling and subset are folded into the first layer's input
-weights, each layer's input and hidden weights sit side by side (one product and one bias
-per layer; a GRU's two zero blocks cost a third more multiply-adds, cheap for a few cells
-only), the state lives in one work array in which each layer's new hidden vector overwrites
-its old one, and the logistic function is one call. These fused weights are copies made at
-load: unlike the head's, a later change to the recurrent weights or the scaling is not seen.
+In a loop, a step of a few cells (:class:`FusedStep`, one cell in the nodes) is mostly the
+fixed cost of its numpy calls, so it makes fewer (shipped GRU: 50 instead of 67, 9 instead of
+15 ufuncs and products per layer; 1 cell 39 -> 30 us): the feature scaling and subset are
+folded into the first layer's input weights, each layer's input and hidden weights sit side by
+side (one product and one bias per layer; a GRU's two zero blocks cost a third more
+multiply-adds, cheap for a few cells only), the state lives in one work array in which each
+layer's new hidden vector overwrites its old one, and the logistic function is one call. After
+a sleep (a node at 10 Hz) the step costs about 10x as much, and fewer calls do not change that
+(measured the same, 320-340 us): the cost is then the first use of each distinct operation and
+of the weights (the second layer, the first's operations again, costs a tenth of the first).
+These fused weights are copies made at load: unlike the head's, a later change to the
+recurrent weights or the scaling is not seen.
 """
 
 from __future__ import annotations

@@ -236,6 +236,7 @@ class StreamingResidualModel(CheckedCorrector):
                 f"(n, {size}), got {np.shape(features)} and {state.shape}"
             )
         if self._in_numpy(features32, state):
+            # without torch.get_num_threads (and np.asarray) a woken node measured 30-38 us less a step
             if len(features32) > self._torch_free_cells:
                 self.set_threads()
             return self.fast_step(features32, state)
