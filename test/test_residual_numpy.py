@@ -103,13 +103,6 @@ def test_the_shipped_gru_steps_alike_in_numpy_and_torchscript(shipped, n):
     assert_steps_agree(shipped, n)
 
 
-@pytest.mark.parametrize("past_the_fused_step", [0, 1])
-def test_the_shipped_gru_steps_alike_at_the_end_of_the_fused_step(shipped, past_the_fused_step):
-    fused_cells = shipped.fast_step.fused.max_cells
-    assert 1 < fused_cells < NUMPY_PRODUCT_MAX_CELLS
-    assert_steps_agree(shipped, fused_cells + past_the_fused_step)
-
-
 @pytest.mark.parametrize("cell", CELLS)
 @pytest.mark.parametrize("used", [(), tuple(FEATURE_NAMES[::3])])
 def test_a_fresh_network_steps_alike_scripted_or_not(tmp_path, cell, used):
@@ -119,7 +112,7 @@ def test_a_fresh_network_steps_alike_scripted_or_not(tmp_path, cell, used):
         load_residual(save_residual(tmp_path / f"{cell}.pt", net)),
     ):
         assert model.fast_step is not None and model.fast_step.cell == cell
-        for n in (*CELL_COUNTS, model.fast_step.fused.max_cells):
+        for n in CELL_COUNTS:
             assert_steps_agree(model, n, steps=15)
 
 
@@ -198,10 +191,9 @@ def test_a_float64_state_or_a_wrong_shape_is_refused_as_before(shipped):
         shipped.raw_step(features, shipped.initial_state(3))
 
 
-def test_the_numpy_step_reads_the_head_live():
+def test_the_numpy_step_reads_the_weights_live():
     net = small_net("gru")
     model = StreamingResidualModel(net, model_metadata(net))
-    assert model.fast_step.fused.max_cells >= 2
     features = plausible_features(model, 2, np.random.default_rng(3))
     assert np.all(model.raw_step(features, model.initial_state(2))[0] != 0.0)
     net.silence()

@@ -13,19 +13,6 @@ The activations are held unit-major, ``(units, n cells)``, so that each gate is 
 block of rows (numpy's elementwise loops on column slices measured 2-4x slower). The gate
 arithmetic is numpy's; the matrix products are numpy's for a few cells and ``torch.mm`` (one
 call, no module dispatch) for more (:meth:`NumpyStep.product_for`).
-
-In a loop, a step of a few cells (:class:`FusedStep`, one cell in the nodes) is mostly the
-fixed cost of its numpy calls, so it makes fewer (shipped GRU: 50 instead of 67, 9 instead of
-15 ufuncs and products per layer; 1 cell 39 -> 30 us): the feature scaling and subset are
-folded into the first layer's input weights, each layer's input and hidden weights sit side by
-side (one product and one bias per layer; a GRU's two zero blocks cost a third more
-multiply-adds, cheap for a few cells only), the state lives in one work array in which each
-layer's new hidden vector overwrites its old one, and the logistic function is one call. After
-a sleep (a node at 10 Hz) the step costs about 10x as much, and fewer calls do not change that
-(measured the same, 320-340 us): the cost is then the first use of each distinct operation and
-of the weights (the second layer, the first's operations again, costs a tenth of the first).
-These fused weights are copies made at load: unlike the head's, a later change to the
-recurrent weights or the scaling is not seen.
 """
 
 from __future__ import annotations
@@ -36,7 +23,6 @@ from functools import cached_property
 
 import numpy as np
 import torch
-from scipy.special import expit
 from torch import nn
 
 #: Gate blocks per recurrent cell, in ``torch.nn`` row order: GRU (r, z, n), LSTM (i, f, g, o).
@@ -154,8 +140,6 @@ class NumpyStep:
     layers: tuple[RecurrentLayer, ...]
     head: tuple[tuple[Weight, np.ndarray], ...]
     clip: float
-    #: The same step for a few cells in fewer numpy calls (:func:`fused_step`).
-    fused: FusedStep
 
     @property
     def hidden(self) -> int:
@@ -174,9 +158,7 @@ class NumpyStep:
 
     def __call__(self, features32: np.ndarray, state32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The output ``(n,)`` (float64) and next state ``(n, state_size)`` (float32, a new array) for
-        float32 features ``(n, 14)`` and state; a few cells by :attr:`fused`."""
-        if len(features32) <= self.fused.max_cells:
-            return self.fused(features32, state32)
+        float32 features ``(n, 14)`` and state."""
         product = self.product_for(len(features32))
         x = ((features32 - self.feature_mean) * self.feature_scale)[:, self.feature_index].T
         new_state = np.empty_like(state32)
@@ -193,95 +175,15 @@ class NumpyStep:
         return self._output(x, product), new_state
 
     def _output(self, h: np.ndarray, product: Product) -> np.ndarray:
-        return head_output(self.head, self.clip, h, product)
-
-
-def head_output(
-    head: tuple[tuple[Weight, np.ndarray], ...], clip: float, h: np.ndarray, product: Product
-) -> np.ndarray:
-    """The dense head (ReLU between layers), then ``clip * tanh``, as the scripted ``_output``."""
-    for weight, bias in head[:-1]:
-        h = product(weight, h)
-        h += bias
-        np.maximum(h, 0.0, out=h)
-    weight, bias = head[-1]
-    out = product(weight, h)
-    out += bias
-    return (clip * np.tanh(out[0])).astype(np.float64)
-
-
-@dataclass(frozen=True)
-class FusedLayer:
-    """One recurrent layer with its input and hidden weights side by side, ``(rows, in + hidden)``:
-    one product of the rows ``inputs`` of the work array (the layer's input, then its hidden
-    vector) gives every gate. GRU rows ``(r, z, n of the input, n of the hidden)``, LSTM rows
-    ``(i, f, o, g)``, so that the sigmoid gates are one block."""
-
-    weight: np.ndarray
-    bias: np.ndarray
-    inputs: slice
-    hidden: slice
-    cells: slice | None = None
-
-    def gates(self, work: np.ndarray) -> np.ndarray:
-        """The gates' pre-activations ``(4, hidden, n)``."""
-        gates = self.weight @ work[self.inputs]
-        gates += self.bias
-        return gates.reshape(4, self.hidden.stop - self.hidden.start, -1)
-
-    def gru(self, work: np.ndarray) -> None:
-        """``torch.nn.GRU``'s step: the new hidden vector ``(h - n) z + n`` over the old in ``work``."""
-        gates = self.gates(work)
-        rz = gates[:2]
-        expit(rz, out=rz)
-        r, z, n_in, n = gates
-        n *= r
-        n += n_in
-        np.tanh(n, out=n)
-        h = work[self.hidden]
-        np.subtract(h, n, out=h)
-        h *= z
-        h += n
-
-    def lstm(self, work: np.ndarray) -> None:
-        """``torch.nn.LSTM``'s step: ``c' = f c + i g`` and ``h' = o tanh(c')`` over the old in ``work``."""
-        gates = self.gates(work)
-        ifo = gates[:3]
-        expit(ifo, out=ifo)
-        i, f, o, g = gates
-        np.tanh(g, out=g)
-        c = work[self.cells]
-        c *= f
-        i *= g
-        c += i
-        np.tanh(c, out=g)
-        np.multiply(o, g, out=work[self.hidden])
-
-
-@dataclass(frozen=True)
-class FusedStep:
-    """The step of up to :attr:`max_cells` cells in one work array ``(features + state_size, n)``: the
-    centred features (their scale and subset are in the first layer's weights), then the state
-    transposed, each layer's new vectors written over its old ones."""
-
-    cell: str
-    feature_mean: np.ndarray
-    layers: tuple[FusedLayer, ...]
-    head: tuple[tuple[Weight, np.ndarray], ...]
-    clip: float
-    max_cells: int
-
-    def __call__(self, features32: np.ndarray, state32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`NumpyStep.__call__`."""
-        n_features = len(self.feature_mean)
-        work = np.empty((n_features + state32.shape[1], len(features32)), dtype=np.float32)
-        np.subtract(features32.T, self.feature_mean, out=work[:n_features])
-        work[n_features:] = state32.T
-        step = FusedLayer.gru if self.cell == "gru" else FusedLayer.lstm
-        for layer in self.layers:
-            step(layer, work)
-        out = head_output(self.head, self.clip, work[self.layers[-1].hidden], numpy_product)
-        return out, np.ascontiguousarray(work[n_features:].T)
+        """The dense head (ReLU between layers), then ``clip * tanh``, as the scripted ``_output``."""
+        for weight, bias in self.head[:-1]:
+            h = product(weight, h)
+            h += bias
+            np.maximum(h, 0.0, out=h)
+        weight, bias = self.head[-1]
+        out = product(weight, h)
+        out += bias
+        return (self.clip * np.tanh(out[0])).astype(np.float64)
 
 
 def numpy_step(module: torch.jit.ScriptModule | nn.Module) -> NumpyStep | None:
@@ -300,69 +202,15 @@ def numpy_step(module: torch.jit.ScriptModule | nn.Module) -> NumpyStep | None:
     expected |= {f"head.{i}.{p}" for i in range(0, 2 * len(head), 2) for p in ("weight", "bias")}
     if set(weights) != expected:
         return None
-    index, mean, scale = (weights[name].numpy() for name in SCALING_KEYS)
-    clip = float(module.clip)
-    fused = fused_step(cell, index, mean, scale, layers, head, clip)
-    return NumpyStep(cell, index, mean, scale, layers, head, clip, fused)
-
-
-def fused_step(
-    cell: str,
-    index: np.ndarray,
-    mean: np.ndarray,
-    scale: np.ndarray,
-    layers: tuple[RecurrentLayer, ...],
-    head: tuple[tuple[Weight, np.ndarray], ...],
-    clip: float,
-) -> FusedStep:
-    """The :class:`FusedStep` of these weights (copies; the head's are shared). Its cell limit is
-    :data:`NUMPY_PRODUCT_MAX_CELLS`, fewer where its largest product would exceed
-    :data:`NUMPY_PRODUCT_MAX_SIZE` (its products are numpy's)."""
-    hidden, n_layers, n_features = layers[0].w_hh.array.shape[1], len(layers), len(mean)
-    half = n_features + n_layers * hidden  # an LSTM's cell vectors follow its hidden vectors
-    fused = []
-    for k, layer in enumerate(layers):
-        w_ih = _folded_inputs(layer.w_ih.array, index, scale, n_features) if k == 0 else layer.w_ih.array
-        start = n_features + (k - 1) * hidden if k else 0
-        rows = slice(n_features + k * hidden, n_features + (k + 1) * hidden)
-        inputs = slice(start, rows.stop)
-        if cell == "gru":
-            weight, bias = _fused_gru(w_ih, layer, hidden)
-            fused.append(FusedLayer(weight, bias, inputs, rows))
-        else:
-            weight, bias = _fused_lstm(w_ih, layer, hidden)
-            cells = slice(rows.start - n_features + half, rows.stop - n_features + half)
-            fused.append(FusedLayer(weight, bias, inputs, rows, cells))
-    largest = max([f.weight.size for f in fused] + [w.array.size for w, _ in head])
-    max_cells = min(NUMPY_PRODUCT_MAX_CELLS, NUMPY_PRODUCT_MAX_SIZE // largest)
-    return FusedStep(cell, mean.reshape(-1, 1).copy(), tuple(fused), head, clip, max_cells)
-
-
-def _folded_inputs(w_ih: np.ndarray, index: np.ndarray, scale: np.ndarray, n_features: int) -> np.ndarray:
-    """The first layer's input weights on the centred features ``x - mean``: column ``j`` is
-    ``scale[j]`` times the sum of the columns that read feature ``j`` (zero for a feature not
-    used), in float64 then rounded once to float32."""
-    folded = np.zeros((n_features, len(w_ih)))
-    np.add.at(folded, index, (w_ih.astype(np.float64) * scale[index].astype(np.float64)).T)
-    return folded.T.astype(np.float32)
-
-
-def _fused_gru(w_ih: np.ndarray, layer: RecurrentLayer, hidden: int) -> tuple[np.ndarray, np.ndarray]:
-    """GRU weights ``(4 hidden, in + hidden)``: r and z read input and hidden vector (their two
-    biases summed), the new gate's input and hidden parts stay apart (``r`` scales the latter)."""
-    n_in, two = w_ih.shape[1], 2 * hidden
-    weight = np.zeros((4 * hidden, n_in + hidden), dtype=np.float32)
-    weight[:two, :n_in], weight[:two, n_in:] = w_ih[:two], layer.w_hh.array[:two]
-    weight[two : 3 * hidden, :n_in], weight[3 * hidden :, n_in:] = w_ih[two:], layer.w_hh.array[two:]
-    b_ih, b_hh = layer.b_ih[:, 0], layer.b_hh[:, 0]
-    bias = np.concatenate([b_ih[:two] + b_hh[:two], b_ih[two:], b_hh[two:]])
-    return weight, bias.reshape(-1, 1)
-
-
-def _fused_lstm(w_ih: np.ndarray, layer: RecurrentLayer, hidden: int) -> tuple[np.ndarray, np.ndarray]:
-    """LSTM weights ``(4 hidden, in + hidden)`` and summed biases, gate rows reordered (i, f, o, g)."""
-    order = np.concatenate([np.arange(b * hidden, (b + 1) * hidden) for b in (0, 1, 3, 2)])
-    return np.concatenate([w_ih, layer.w_hh.array], axis=1)[order], (layer.b_ih + layer.b_hh)[order]
+    return NumpyStep(
+        cell,
+        weights["feature_index"].numpy(),
+        weights["feature_mean"].numpy(),
+        weights["feature_scale"].numpy(),
+        layers,
+        head,
+        float(module.clip),
+    )
 
 
 def _column(bias: torch.Tensor) -> np.ndarray:
