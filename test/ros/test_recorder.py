@@ -106,12 +106,14 @@ class Source:
         self.sent_at: list[float] = []
 
     def wait_for_recorder(self, proc: subprocess.Popen, output: Path) -> None:
-        """Wait for that recorder's own subscription, not just any subscriber on the topic."""
+        """Wait for that recorder's own subscription, not just any subscriber on the topic, and for
+        this publisher to have matched it (the graph can show a reader before the writer has
+        matched it, and a sample published in between never reaches the recorder)."""
         name = recorder_name(output)
 
         def subscribed() -> bool:
             infos = self.node.get_subscriptions_info_by_topic("/battery/measurement")
-            return any(info.node_name == name for info in infos)
+            return any(info.node_name == name for info in infos) and self.pub.get_subscription_count() >= 1
 
         ok = spin_until(self.executor, subscribed, timeout_s=30.0)
         assert ok, proc.stdout.read() if proc.poll() is not None else "recorder did not subscribe"
