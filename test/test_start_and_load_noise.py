@@ -12,6 +12,7 @@ from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.files import FileFormatError
 
 PROFILE = synthetic.estimator_profile()
@@ -90,3 +91,26 @@ def test_a_full_cell_reads_one_by_default_and_the_paper_bounds_remain_available(
     assert soc[:30].min() > 0.999 and soc.max() <= 1.0
     paper = FilterConfig(soc_bounds=(0.01, 0.99))
     assert estimator.run(BatchEkf.from_config(PROFILE, paper), batch).soc[0].max() <= 0.99
+
+
+def test_a_start_under_load_puts_its_steady_state_polarization_back():
+    """A sample under load, its voltage the model's in steady state (V_rc = I R1), gives back its
+    SOC; a rested one its OCV's; the EKF and Coulomb counting from the EKF's start guess alike."""
+    soc = np.array([0.3, 0.55, 0.8, 0.55])
+    current = np.array([2.0, 1.5, -1.0, 0.0])  # discharge, discharge, charge, rest
+    temperature, soh = np.full(4, 15.0), np.full(4, 0.95)
+    params = PROFILE.effective(temperature, soh)
+    ocv = PROFILE.ocv_surface.value(soc, temperature)
+    voltage = (
+        ocv
+        - current * (params.r0_ohm + params.r1_ohm)
+        + PROFILE.temp_coeff_v_per_c * (temperature - PROFILE.t_ref_c)
+    )
+    guess = estimator.soc_from_voltage(PROFILE, voltage, current, temperature, soh)
+    np.testing.assert_allclose(guess, soc, atol=1e-9)
+    unpolarized = PROFILE.soc_at_voltage(voltage, current, temperature, soh)
+    assert np.all(unpolarized[:2] < soc[:2] - 0.005) and unpolarized[2] > soc[2] + 0.005  # reads off without
+    config = FilterConfig()
+    for name in ("do_ekf", "coulomb"):
+        est = make_estimator(name, PROFILE, config)
+        np.testing.assert_allclose(est.initial_soc(voltage, current, temperature, soh), soc, atol=1e-9)
