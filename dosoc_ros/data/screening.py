@@ -44,15 +44,18 @@ class ScreenLimits:
             np.isfinite(current_a).all() and np.isfinite(voltage_v).all() and np.isfinite(temperature_c).all()
         ):
             return False
-        windows = (
+        return all(
+            (low is None or values.min() >= low) and (high is None or values.max() <= high)
+            for values, low, high in self.windows(current_a, voltage_v, temperature_c)
+        )
+
+    def windows(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> list:
+        """Each value check's values and bounds, in the order :meth:`SampleScreen.check` applies them."""
+        return [
             (voltage_v, self.voltage_min_v, self.voltage_max_v),
             (np.abs(current_a), None, self.current_max_abs_a),
             (temperature_c, self.temperature_min_c, self.temperature_max_c),
-        )
-        return all(
-            (low is None or values.min() >= low) and (high is None or values.max() <= high)
-            for values, low, high in windows
-        )
+        ]
 
 
 @dataclass
@@ -102,7 +105,7 @@ class SampleScreen:
         with np.errstate(invalid="ignore"):
             bad = [
                 self._outside(v, lo, hi) & finite
-                for v, lo, hi in self._windows(current_a, voltage_v, temperature_c)
+                for v, lo, hi in self.limits.windows(current_a, voltage_v, temperature_c)
             ]
         accepted = finite.copy()
         counts = {NON_FINITE: int(np.sum(~finite))}
@@ -117,15 +120,6 @@ class SampleScreen:
             self.accepted += int(accepted.sum())
         return accepted
 
-    def _windows(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> list:
-        """Each check's values and bounds, in the order :meth:`_reason` applies them."""
-        lim = self.limits
-        return [
-            (voltage_v, lim.voltage_min_v, lim.voltage_max_v),
-            (np.abs(current_a), None, lim.current_max_abs_a),
-            (temperature_c, lim.temperature_min_c, lim.temperature_max_c),
-        ]
-
     @staticmethod
     def _outside(values: np.ndarray, low: float | None, high: float | None) -> np.ndarray:
         out = np.zeros(values.shape, dtype=bool)
@@ -138,7 +132,7 @@ class SampleScreen:
     def _reason(self, time_s: float, current_a: float, voltage_v: float, temperature_c: float) -> str | None:
         if not all(math.isfinite(x) for x in (time_s, current_a, voltage_v, temperature_c)):
             return NON_FINITE
-        if self.last_time_s is not None and time_s <= self.last_time_s:
+        if not self.admits_time(time_s):
             return TIME_NOT_INCREASING
         lim = self.limits
         if (lim.voltage_min_v is not None and voltage_v < lim.voltage_min_v) or (
