@@ -85,15 +85,12 @@ class Candidate:
     #: prior SOC variance to ``p0 + (g C)^2``, ``C`` the charge fraction counted since the start
     #: (the error variance of Coulomb counting from that start); 0: not used.
     correlated_gain: float = 0.0
-    #: No SOC correction while the predicted SOC spread in volts, ``|dOCV/dSOC| sqrt(P_SOC)``, is
-    #: below this (V): the voltage cannot resolve an SOC error the model's voltage error hides.
-    gate_v: float = 0.0
 
 
 class TrustEkf(BatchEkf):
-    """The shipped :class:`BatchEkf` kernel with a sensor-error ``q_SOC``, a per-temperature model
-    voltage error (white or considered) and a resolution gate on the SOC gain; the batch path only
-    (every run here has 25 cells)."""
+    """The shipped :class:`BatchEkf` kernel with a sensor-error ``q_SOC`` and a per-temperature
+    model voltage error (white or considered); the resolution gate is the filter's own
+    (``resolution_gate_v``); the batch path only (every run here has 25 cells)."""
 
     def __init__(self, profile: CellProfile, config: FilterConfig, candidate: Candidate, error_table):
         super().__init__(profile, config.noise, **filter_settings(config))
@@ -138,13 +135,6 @@ class TrustEkf(BatchEkf):
             self.trace.append(np.sqrt(np.maximum(self.state.p00, 0.0)))
         return out
 
-    def _gain(self, p00, p01, p11, h0, gb0, gb1, r) -> tuple:
-        k0, k1, s_var = super()._gain(p00, p01, p11, h0, gb0, gb1, r)
-        gate = self.candidate.gate_v
-        if gate > 0.0:
-            k0 = np.where(h0 * h0 * p00 < gate * gate, 0.0, k0)
-        return k0, k1, s_var
-
 
 def model_error_table(profile: CellProfile, config: FilterConfig, records: list[Record]):
     """RMS voltage error (V) of the cell model at each ambient temperature: the innovation of
@@ -174,6 +164,7 @@ def candidates(config: FilterConfig) -> list[Candidate]:
     low_q = np.asarray(config.noise.theta, dtype=np.float64).copy()
     low_q[0] = -28.0
     gain_only = (0.005, 0.0)
+    gated = {**tiny, "resolution_gate_v": 0.002}
     return [
         Candidate("shipped", {}),
         Candidate("a: q_SOC white sensor g 0.5 %, s 10 mA", {}, sensor=(0.005, 0.01)),
@@ -193,35 +184,30 @@ def candidates(config: FilterConfig) -> list[Candidate]:
         Candidate("d: consider 30 mV", {"voltage_error_v": 0.03}),
         Candidate("b+d: p0_known 1e-8, consider model error(T)", tiny, consider_model_error=True),
         Candidate("b+d: p0_known 1e-8, consider 10 mV", {**tiny, "voltage_error_v": 0.01}),
-        Candidate("e: gate 2 mV", {}, gate_v=0.002),
-        Candidate("b+e: p0_known 1e-8, gate 2 mV", tiny, gate_v=0.002),
-        Candidate("b+e: p0_known 1e-8, gate 5 mV", tiny, gate_v=0.005),
-        Candidate(
-            "a+b+e: p0_known 1e-8, white sensor g 0.5 %, gate 2 mV", tiny, sensor=gain_only, gate_v=0.002
-        ),
+        Candidate("e: gate 2 mV", {"resolution_gate_v": 0.002}),
+        Candidate("b+e: p0_known 1e-8, gate 2 mV", {**tiny, "resolution_gate_v": 0.002}),
+        Candidate("b+e: p0_known 1e-8, gate 5 mV", {**tiny, "resolution_gate_v": 0.005}),
+        Candidate("a+b+e: p0_known 1e-8, white sensor g 0.5 %, gate 2 mV", gated, sensor=gain_only),
         Candidate(
             "a+b+e: p0_known 1e-8, persistent gain 0.05 %, gate 2 mV",
-            tiny,
+            gated,
             correlated_gain=0.0005,
-            gate_v=0.002,
         ),
         Candidate(
             "a+b+e: p0_known 1e-8, persistent gain 0.15 %, gate 2 mV",
-            tiny,
+            gated,
             correlated_gain=0.0015,
-            gate_v=0.002,
         ),
         Candidate(
             "a+b+e: p0_known 1e-8, persistent gain 0.5 %, gate 2 mV",
-            tiny,
+            gated,
             correlated_gain=0.005,
-            gate_v=0.002,
         ),
     ]
 
 
 #: The proposed filter (``b+e``): the DO-EKFRes table runs it beside the shipped one.
-PROPOSED = Candidate("b+e: p0_known 1e-8, gate 2 mV", {"p0_known_soc": 1e-8}, gate_v=0.002)
+PROPOSED = Candidate("b+e: p0_known 1e-8, gate 2 mV", {"p0_known_soc": 1e-8, "resolution_gate_v": 0.002})
 
 
 def study(profile: CellProfile, config: FilterConfig, records: list[Record], chosen: list[Candidate]):
