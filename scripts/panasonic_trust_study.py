@@ -97,8 +97,6 @@ class TrustEkf(BatchEkf):
         self.candidate = candidate
         self.error_table = error_table
         self.counted = None
-        #: The raw SOC standard deviation after every step, kept when a list is given.
-        self.trace: list | None = None
 
     def start(self, soc0, known=False, soh=1.0, which=None, rested=True) -> None:
         super().start(soc0, known, soh, which, rested)
@@ -130,10 +128,7 @@ class TrustEkf(BatchEkf):
             r = r + self._model_error(temperature_c) ** 2
         if c.consider_model_error:
             self._bias_var = self._model_error(temperature_c) ** 2
-        out = self.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
-        if self.trace is not None:
-            self.trace.append(np.sqrt(np.maximum(self.state.p00, 0.0)))
-        return out
+        return self.advance(params, q_soc, q_vrc, r, current_a, voltage_v, temperature_c, dt_s, active)
 
 
 def model_error_table(profile: CellProfile, config: FilterConfig, records: list[Record]):
@@ -232,12 +227,9 @@ class TrustPipeline(Pipeline):
     def __init__(self, profile, config, residual, candidate: Candidate, table):
         super().__init__(profile, config, residual)
         self.candidate, self.table = candidate, table
-        self.last: TrustEkf | None = None
 
     def make_estimator(self) -> TrustEkf:
-        self.last = TrustEkf(self.profile, self.config, self.candidate, self.table)
-        self.last.trace = []
-        return self.last
+        return TrustEkf(self.profile, self.config, self.candidate, self.table)
 
 
 def residual_study(profile, config, table, batches: dict, residual) -> dict:
@@ -248,8 +240,7 @@ def residual_study(profile, config, table, batches: dict, residual) -> dict:
         runs = {}
         for start, batch in batches.items():
             result = pipe.run(batch)
-            raw_std = np.stack(pipe.last.trace, axis=1)
-            gated = np.where(raw_std >= RESIDUAL_MIN_STD, result.correction, 0.0)
+            gated = np.where(result.ekf.filter_soc_std >= RESIDUAL_MIN_STD, result.correction, 0.0)
             lo, hi = config.soc_bounds
             runs[start] = (
                 metrics.per_sequence(batch, result.soc, "rmse"),
@@ -304,6 +295,7 @@ def main() -> int:
     from dosoc_ros.estimation.residual import load_residual  # torch only here
 
     residual = load_residual(f"{PARAMS}/residual.pt")
+    residual.metadata = {**residual.metadata, "min_filter_soc_std": 0.0}  # the hold is this table's own
     print("\nSOC RMSE (%) of DO-EKFRes (shipped residual.pt, trained on these records), fit records\n")
     print(markdown(records, coulomb, residual_study(profile, config, table, batches, residual)))
     return 0

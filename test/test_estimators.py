@@ -108,7 +108,7 @@ class HoldEstimator:
     def step(self, current_a, voltage_v, temperature_c, dt_s, soh, active=None):
         s = self._state
         nan = np.full(s.soc.shape, np.nan)
-        return EkfOutput(s.soc, s.soc_std, s.vrc_v, nan, nan, nan)
+        return EkfOutput(s.soc, s.soc_std, s.soc_std, s.vrc_v, nan, nan, nan)
 
 
 def test_a_new_estimator_is_one_class_and_one_registry_line(tmp_path, monkeypatch, batch):

@@ -20,6 +20,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import nasa
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation.ekf import EkfOutput
+from dosoc_ros.estimation.estimator import OUTPUT_FIELDS
 from dosoc_ros.estimation.features import FeatureState
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import FeatureWindow, Pipeline
@@ -102,7 +103,14 @@ def feature_inputs(rng: np.random.Generator, k: int) -> tuple:
     v = 3.7 + 0.1 * rng.standard_normal()
     i = float(rng.choice([0.0, 2.0, 2.0 + 1e-6, -1.5]))  # held current: di/dt below the threshold
     dt = float(rng.choice([0.0, 1.0, 10.0, 60.0]))
-    return v, i, 25.0 + rng.standard_normal(), dt, 0.9 + 0.01 * (k % 3), rng.standard_normal(6)
+    return (
+        v,
+        i,
+        25.0 + rng.standard_normal(),
+        dt,
+        0.9 + 0.01 * (k % 3),
+        rng.standard_normal(len(OUTPUT_FIELDS)),
+    )
 
 
 def test_one_sequence_features_equal_the_array_path():

@@ -97,7 +97,13 @@ def records():
 def test_soc_report_with_one_record_tests_blocks_and_the_gate_uses_them(records):
     train, val = records
     result = train_residual(synthetic.estimator_profile(), FilterConfig(), train, val, TINY)
-    report = soc_report(synthetic.estimator_profile(), FilterConfig(), result.net, val, block_samples=90)
+    report = soc_report(
+        synthetic.estimator_profile(),
+        FilterConfig(),
+        result.net,
+        val,
+        dataclasses.replace(TINY, val_block=90),
+    )
     assert report["consistency_test"] == BLOCK_BOOTSTRAP and report["n_blocks"] == 10
     assert 0.0 < report["consistency_p"] <= 1.0
     gate = apply_validation_gate(Silenceable(), {**report, "consistency_p": 0.001}, 0.0, 0.05)
@@ -132,7 +138,9 @@ def test_the_stride_grows_with_the_data_only_where_the_user_chose_neither_stride
         args |= {"threads": 1, "voltage_offset": 0.0, "features": [], "min_val_gain": 0.01, "max_val_p": 0.05}
         args |= {"arch": "bilstm", "hidden": None}
         data = SimpleNamespace(train=[range(25_099)] * 10, val=[range(20_099)] * 2)
-        return residual_settings(argparse.Namespace(**(args | given | {"val_block": 1000})), data)
+        return residual_settings(
+            argparse.Namespace(**(args | given | {"val_block": 1000, "min_filter_soc_std": 0.0})), data
+        )
 
     chosen, notes = settings()
     assert (chosen.stride, chosen.val_stride, chosen.batch_size) == (25, 10, 64)

@@ -361,6 +361,15 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         help=f"validation gate with fewer than {MIN_WILCOXON_RECORDS} validation records: the size of the "
         f"blocks its bootstrap draws (default {d.val_block})",
     )
+    res.add_argument(
+        "--min-filter-soc-std",
+        type=fraction,
+        default=d.min_filter_soc_std,
+        metavar="FRACTION",
+        help="hold the correction at zero wherever the filter's own SOC standard deviation is below this "
+        "(a known start, counted since); stored in the model file, used by every door and by the "
+        f"validation gate (default {d.min_filter_soc_std}: never held)",
+    )
     res.add_argument("--quiet", action="store_true", help="no progress bar")
     res.set_defaults(func=run_residual)
 
@@ -400,6 +409,7 @@ def residual_settings(args: argparse.Namespace, data: TrainingData) -> tuple[Res
         min_val_gain=args.min_val_gain,
         max_val_p=args.max_val_p,
         val_block=args.val_block,
+        min_filter_soc_std=args.min_filter_soc_std,
     )
     return settings, notes
 
@@ -480,9 +490,7 @@ def run_residual(args: argparse.Namespace) -> int:
             bar.close()
 
     def report_now() -> dict:
-        return soc_report(
-            profile, config, result.net, data.val, settings.threads, settings.val_block, settings.seed
-        )
+        return soc_report(profile, config, result.net, data.val, settings)
 
     report = report_now()
     gate = apply_validation_gate(result.net, report, settings.min_val_gain, settings.max_val_p)
@@ -491,6 +499,7 @@ def run_residual(args: argparse.Namespace) -> int:
     save_residual(
         args.output,
         result.net,
+        min_filter_soc_std=settings.min_filter_soc_std,
         training={
             **result.summary(settings),
             "validation_soc": report,

@@ -109,7 +109,8 @@ class CoulombCounter:
             self.profile.t_ref_c,
         )
         variance = slope * slope * out.p00 - 2.0 * slope * out.p01 + out.p11 + r
-        return EkfOutput(out.soc, out.soc_std, out.vrc_v, v_pred, voltage_v - v_pred, variance)
+        std = out.soc_std
+        return EkfOutput(out.soc, std, std, out.vrc_v, v_pred, voltage_v - v_pred, variance)
 
 
 def coulomb_count(

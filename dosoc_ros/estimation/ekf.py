@@ -311,8 +311,8 @@ class BatchEkf:
             None if active is None else bool(_item(active)),
             SCALARS,
         )
-        v = np.array(out)  # one array, six views of one entry: the cheapest way to six arrays
-        return EkfOutput(v[0:1], v[1:2], v[2:3], v[3:4], v[4:5], v[5:6])
+        v = np.array(out)  # one array, seven views of one entry: the cheapest way to seven arrays
+        return EkfOutput(v[0:1], v[1:2], v[2:3], v[3:4], v[4:5], v[5:6], v[6:7])
 
     def _params_one(self, temperature_c: float, soh: float) -> EffectiveParams:
         """One cell's ECM parameters (:class:`~dosoc_ros.cell.ecm.OneCell`, made again only when
@@ -420,7 +420,9 @@ class BatchEkf:
         )
         if active is not None:
             new = EkfState(*(xp.where(active, getattr(new, f), getattr(s, f)) for f in STATE_FIELDS))
-        return new, (new.soc, self.published_soc_std(new), new.vrc_v, v_pred, innov, s_var)
+        raw_std = new.soc_std
+        published = raw_std if self._raw_std else self.published_soc_std(new)
+        return new, (new.soc, published, raw_std, new.vrc_v, v_pred, innov, s_var)
 
     def _correct(self, soc_p, vrc_p, p00, p01, p11, k0, k1, a00, a10, a11, r, innov, xp) -> tuple:
         """The two-state update with gain ``(k0, k1)`` and ``I - K H = [[a00, k0], [a10, a11]]``:

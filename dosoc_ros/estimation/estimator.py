@@ -98,7 +98,11 @@ class EkfOutput:
     """
 
     soc: np.ndarray
+    #: The SOC standard deviation the estimator reports (calibrated, :mod:`.std_calibration`).
     soc_std: np.ndarray
+    #: The filter's own SOC standard deviation ``sqrt(P_SOC)``, before any calibration: what
+    #: the residual stage compares with the accuracy it can add (``min_filter_soc_std``).
+    filter_soc_std: np.ndarray
     vrc_v: np.ndarray
     voltage_pred_v: np.ndarray
     innovation_v: np.ndarray

@@ -31,13 +31,31 @@ _FIRST_CELL = np.array([0])
 
 
 class ResidualCorrector(Protocol):
-    """What the pipeline needs of a residual model (see ``estimation.residual``)."""
+    """What the pipeline needs of a residual model (see ``estimation.residual``); a model may
+    also say ``min_filter_soc_std`` (:func:`held_where_known`), 0 when it does not."""
 
     window: int
 
     def correct(self, windows: np.ndarray) -> np.ndarray:
         """Corrections ``(n,)`` for feature windows ``(n, window, 14)``, already clipped."""
         ...
+
+
+def hold_floor(residual: ResidualCorrector | None) -> float:
+    """The filter SOC std below which ``residual``'s correction is held at zero (0: never)."""
+    return float(getattr(residual, "min_filter_soc_std", 0.0))
+
+
+def held_where_known(correction: np.ndarray, filter_soc_std: np.ndarray, floor: float) -> np.ndarray:
+    """``correction``, set to zero in place where the filter's own SOC std is below ``floor``.
+
+    A filter that knows its SOC to better than the residual network's error (a known start,
+    counted since) gains nothing from a correction; the network, trained mostly where the
+    filter is unsure, can only pull it off. An estimator without a filter std (NaN) is not held.
+    """
+    if floor > 0.0:
+        correction[filter_soc_std < floor] = 0.0
+    return correction
 
 
 @dataclass(frozen=True)
@@ -85,7 +103,11 @@ class Pipeline:
         features = compute_features(batch, ekf_out)
         correction = np.zeros_like(ekf_out.soc)
         if self.residual is not None:
-            correction = self._corrections(features, batch.mask, batch_size)
+            correction = held_where_known(
+                self._corrections(features, batch.mask, batch_size),
+                ekf_out.filter_soc_std,
+                hold_floor(self.residual),
+            )
         lo, hi = self.config.soc_bounds
         return PipelineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), features)
 
@@ -144,6 +166,7 @@ class FeatureWindow:
         self.features = FeatureState.zeros(n_cells)
         self.length = residual.window if residual is not None else 1
         self.streaming = bool(getattr(residual, "streaming", False))
+        self.floor = hold_floor(residual)
         self.state = residual.initial_state(n_cells) if self.streaming else None
         # A ring without np.roll (which copies every window each sample): each sample is
         # written at ``head`` and ``head + length``, so a cell's last ``length`` samples are
@@ -189,7 +212,13 @@ class FeatureWindow:
         """
         feats = self.features.step(voltage_v, current_a, temperature_c, dt_s, soh, ekf_out, active)
         if self.n_cells == 1 and self.one_cell_shortcut:
-            return self._step_one(feats, bool(active[0]))
+            correction, full = self._step_one(feats, bool(active[0]))
+        else:
+            correction, full = self._step_many(feats, active)
+        return held_where_known(correction, ekf_out.filter_soc_std, self.floor), full
+
+    def _step_many(self, feats: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` of any number of cells, after the features."""
         cells = np.flatnonzero(active)
         self._push(feats, cells)
         full = self.filled >= self.length

@@ -249,8 +249,9 @@ def corrector_for(
 Network = ResidualNet | streaming.StreamingNet
 
 
-def model_metadata(net: Network, training: dict | None = None) -> dict:
-    """The JSON metadata stored with a network: what loading checks, plus provenance."""
+def model_metadata(net: Network, training: dict | None = None, min_filter_soc_std: float = 0.0) -> dict:
+    """The JSON metadata stored with a network: what loading checks, how the pipeline applies its
+    correction (:attr:`~.residual_parts.CheckedCorrector.min_filter_soc_std`), plus provenance."""
     return {
         "format": "dosoc_ros residual model",
         "format_version": FORMAT_VERSION,
@@ -260,11 +261,14 @@ def model_metadata(net: Network, training: dict | None = None) -> dict:
         "window": net.window,
         "clip": net.clip,
         "architecture": net.architecture(),
+        "min_filter_soc_std": float(min_filter_soc_std),
         "training": training or {},
     }
 
 
-def to_bytes(net: Network, training: dict | None = None, metadata: dict | None = None) -> bytes:
+def to_bytes(
+    net: Network, training: dict | None = None, metadata: dict | None = None, min_filter_soc_std: float = 0.0
+) -> bytes:
     """The TorchScript archive of ``net``; ``metadata`` overrides the generated entry (tests)."""
     was_training = net.training
     net.eval()
@@ -273,16 +277,18 @@ def to_bytes(net: Network, training: dict | None = None, metadata: dict | None =
             scripted = torch.jit.script(net)
     finally:
         net.train(was_training)
-    meta = metadata if metadata is not None else model_metadata(net, training)
+    meta = metadata if metadata is not None else model_metadata(net, training, min_filter_soc_std)
     buffer = io.BytesIO()
     with _torchscript():
         torch.jit.save(scripted, buffer, _extra_files={METADATA_ENTRY: json.dumps(meta, indent=1)})
     return buffer.getvalue()
 
 
-def save_residual(path: str | Path, net: Network, training: dict | None = None) -> Path:
+def save_residual(
+    path: str | Path, net: Network, training: dict | None = None, min_filter_soc_std: float = 0.0
+) -> Path:
     """Write ``net`` as one TorchScript file, atomically; ``training`` is provenance."""
-    return atomic_write_bytes(path, to_bytes(net, training))
+    return atomic_write_bytes(path, to_bytes(net, training, min_filter_soc_std=min_filter_soc_std))
 
 
 def load_residual(path: str | Path, threads: int = 1) -> CheckedCorrector:
@@ -349,6 +355,9 @@ def _check_metadata(metadata: dict, module: torch.jit.ScriptModule, what: str) -
         raise FileFormatError(f"{what}: window must be a positive integer, got {window!r}")
     if not isinstance(clip, int | float) or not 0.0 < clip < 1.0:
         raise FileFormatError(f"{what}: clip bound must be in (0, 1), got {clip!r}")
+    hold = metadata.get("min_filter_soc_std", 0.0)
+    if not isinstance(hold, int | float) or not 0.0 <= hold < 1.0:
+        raise FileFormatError(f"{what}: min_filter_soc_std must be in [0, 1), got {hold!r}")
     if not isinstance(metadata.get("training", {}), dict):
         raise FileFormatError(f"{what}: the training record must be a JSON object")
     expected = {"format_version": version, "feature_names": names, "window": window, "clip": clip}

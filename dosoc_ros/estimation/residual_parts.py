@@ -148,6 +148,15 @@ class CheckedCorrector:
         return int(sum(p.numel() for p in self.module.parameters()))
 
     @property
+    def min_filter_soc_std(self) -> float:
+        """The filter SOC standard deviation below which the correction is held at zero (0: never).
+
+        An estimate the filter already knows better than the network's own error (a known
+        start, counted since) gains nothing from a correction and can only lose.
+        """
+        return float(self.metadata.get("min_filter_soc_std", 0.0))
+
+    @property
     def training_seconds(self) -> float | None:
         """Wall time of the training run that produced the model, if recorded."""
         seconds = self.metadata.get("training", {}).get("seconds")

@@ -51,6 +51,7 @@ def output_table(
         "accepted": step.accepted,
         "soc": ekf.soc,
         "soc_std": ekf.soc_std,
+        "filter_soc_std": ekf.filter_soc_std,
         "vrc_v": ekf.vrc_v,
         "voltage_pred_v": ekf.voltage_pred_v,
         "innovation_v": ekf.innovation_v,

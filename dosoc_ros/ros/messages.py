@@ -233,6 +233,7 @@ EKF_COLUMNS = (
     "accepted",
     "soc",
     "soc_std",
+    "filter_soc_std",
     "vrc_v",
     "voltage_pred_v",
     "innovation_v",

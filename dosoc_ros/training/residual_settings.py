@@ -80,6 +80,8 @@ class ResidualSettings:
     max_val_p: float = 0.05
     val_block: int = 1000
     arch: str = BILSTM
+    #: Filter SOC std below which the trained network's correction is held at zero (0: never).
+    min_filter_soc_std: float = 0.0
 
     @classmethod
     def for_arch(cls, arch: str, **changes) -> ResidualSettings:
@@ -118,6 +120,8 @@ class ResidualSettings:
             raise ValueError(f"min_val_gain must be in [0, 1), got {self.min_val_gain}")
         if not 0.0 < self.max_val_p <= 1.0:
             raise ValueError(f"max_val_p must be in (0, 1], got {self.max_val_p}")
+        if not 0.0 <= self.min_filter_soc_std < 1.0:
+            raise ValueError(f"min_filter_soc_std must be in [0, 1), got {self.min_filter_soc_std}")
         if not self.voltage_offset_v >= 0.0:
             raise ValueError(f"voltage_offset_v must be >= 0, got {self.voltage_offset_v}")
 

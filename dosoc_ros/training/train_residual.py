@@ -329,16 +329,18 @@ def soc_report(
     config: FilterConfig,
     net: Network,
     records: list[Record],
-    threads: int = 1,
-    block_samples: int = ResidualSettings.val_block,
-    seed: int = 0,
+    settings: ResidualSettings | None = None,
 ) -> dict:
-    """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline,
-    with how many records the correction improves, the one-sided Wilcoxon p that it does, and the
-    gate's consistency test for this many records (with few, a bootstrap over blocks of
-    ``block_samples`` samples, seeded by ``seed``)."""
+    """Mean per-record SOC RMSE of the DO-EKF and of DO-EKFRes with ``net``, through the pipeline
+    (the correction held as ``settings.min_filter_soc_std`` says), with how many records the
+    correction improves, the one-sided Wilcoxon p that it does, and the gate's consistency test
+    for this many records (with few, a bootstrap over blocks of ``settings.val_block`` samples,
+    seeded by ``settings.seed``)."""
+    settings = settings or ResidualSettings()
+    block_samples, seed = settings.val_block, settings.seed
     batch = SequenceBatch.from_records(records)
-    corrector = corrector_for(net.eval(), model_metadata(net), threads=threads)
+    metadata = model_metadata(net, min_filter_soc_std=settings.min_filter_soc_std)
+    corrector = corrector_for(net.eval(), metadata, threads=settings.threads)
     out = Pipeline(profile, config, corrector).run(batch)
     do_ekf = metrics.per_sequence(batch, out.ekf.soc)
     corrected = metrics.per_sequence(batch, out.soc)

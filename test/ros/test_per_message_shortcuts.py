@@ -45,6 +45,12 @@ def test_counting_every_cell_at_once_equals_counting_each():
     assert all_in.rejected == {} and all_in.accepted == 3 and all_in.period_values(1.0)["rejected"] == 0
 
 
+def on_the_wire(msg: Float64MultiArray) -> Float64MultiArray:
+    """What a subscriber receives of ``msg``: compared as messages, since the serialised bytes
+    hold the CDR alignment padding, which the serialiser leaves as it finds it in memory."""
+    return deserialize_message(serialize_message(msg), Float64MultiArray)
+
+
 def test_in_memory_columns_are_what_a_subscriber_unpacks():
     rng = np.random.default_rng(4)
     columns = {name: rng.normal(size=5) for name in messages.EKF_COLUMNS}
@@ -58,7 +64,7 @@ def test_in_memory_columns_are_what_a_subscriber_unpacks():
         assert in_memory[name].dtype == received[name].dtype == np.float64
         assert in_memory[name].strides == received[name].strides
         assert np.array_equal(in_memory[name], received[name])
-    assert serialize_message(messages.ekf_output_msg(columns)) == wire
+    assert on_the_wire(messages.ekf_output_msg(columns)) == deserialize_message(wire, Float64MultiArray)
 
 
 def test_a_table_filled_column_by_column_is_column_stack():
@@ -103,7 +109,7 @@ def test_a_reused_state_message_serialises_as_a_fresh_one():
         args = (cols, soc, active, limits, "battery", identity)
         fresh = residual_outputs.state_msg(*args)
         again = residual_outputs.state_msg(*args, msg=reused)
-        assert again is reused and serialize_message(again) == serialize_message(fresh), (k, n)
+        assert again is reused and on_the_wire(again) == on_the_wire(fresh), (k, n)
 
 
 def test_a_reused_table_message_serialises_as_a_fresh_one():
@@ -112,11 +118,9 @@ def test_a_reused_table_message_serialises_as_a_fresh_one():
         table = messages.table_array(state_columns(n, k), messages.EKF_COLUMNS)
         fresh = messages.array_msg(table, messages.EKF_COLUMNS)
         again = messages.array_msg(table, messages.EKF_COLUMNS, reused)
-        assert again is reused and serialize_message(again) == serialize_message(fresh), (k, n)
+        assert again is reused and on_the_wire(again) == on_the_wire(fresh), (k, n)
     other = messages.array_msg(np.zeros((1, 11)), messages.CELL_SOC_COLUMNS, reused)  # new columns
-    assert serialize_message(other) == serialize_message(
-        messages.array_msg(np.zeros((1, 11)), messages.CELL_SOC_COLUMNS)
-    )
+    assert on_the_wire(other) == on_the_wire(messages.array_msg(np.zeros((1, 11)), messages.CELL_SOC_COLUMNS))
 
 
 def test_a_callback_takes_the_measurements_queued_behind_its_own(ros_context):

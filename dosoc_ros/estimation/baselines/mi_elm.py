@@ -220,4 +220,4 @@ class MiElmEstimator:
         soc = self.model.predict_features(feats[:, : len(MEASUREMENT_FEATURES)])
         self.soc = soc if active is None else np.where(active, soc, self.soc)
         nan = np.full(zero.shape, np.nan)
-        return EkfOutput(self.soc, nan, zero, nan, nan, nan)
+        return EkfOutput(self.soc, nan, nan, zero, nan, nan, nan)
