@@ -58,9 +58,10 @@ def test_quick_bench_produces_every_figure(quick_bench):
                 _finite(figures, "ros", "floor_10hz_ms", pipeline, when, key)
         floor = ros["floor_10hz_ms"][pipeline]
         assert floor["pooled"]["samples"] == floor["before"]["samples"] + floor["after"]["samples"] > 0
+        under = {"p50": floor["pooled"]["p50"], "p99": floor["p99"]}  # p99: the floor's median block p99
         for key in ("p50", "p99"):
             ratio = _finite(figures, "ros", "ratio_to_floor", pipeline, key)
-            assert ratio == pytest.approx(run[key] / floor["pooled"][key])
+            assert ratio == pytest.approx(run[key] / under[key])
     assert set(ros["relay_rss_mb"]) == {
         f"floor_{p}/{r}" for p in ("cell", "pack") for r in ("relay_in", "relay_out")
     }

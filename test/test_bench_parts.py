@@ -118,7 +118,20 @@ def test_the_floor_pools_its_runs_before_and_after_and_the_ratio_divides_by_it()
     pipeline = latency_figure(_run([7.0, 7.0, 7.0])["latency_10hz"], blocks=1)
     ratio = ratio_to_floor(pipeline, floor)
     assert ratio["p50"] == pytest.approx(7.0 / 3.5)
-    assert ratio["p99"] == pytest.approx(7.0 / floor["pooled"]["p99"])
+    assert floor["p99"] == pytest.approx(
+        np.median(floor["before"]["p99_blocks"] + floor["after"]["p99_blocks"])
+    )
+    assert ratio["p99"] == pytest.approx(7.0 / floor["p99"])
+
+
+def test_a_burst_in_one_floor_block_cannot_make_a_pipeline_pass():
+    quiet = [5.0] * 60
+    burst = quiet[:48] + [400.0] * 12  # the last of five blocks of the run before
+    runs = {"floor_cell_0": _run(quiet * 4 + burst), "floor_cell_1": _run(quiet * 5)}
+    floor = floor_figures(runs, "floor_cell_0", "floor_cell_1", blocks=5)
+    assert floor["pooled"]["p99"] > 100.0 and floor["p99"] == 5.0
+    pipeline = latency_figure(_run([10.0] * 300)["latency_10hz"], blocks=5)
+    assert ratio_to_floor(pipeline, floor)["p99"] == pytest.approx(2.0)
 
 
 def test_every_kind_and_network_is_timed_between_two_floor_runs_of_its_size():

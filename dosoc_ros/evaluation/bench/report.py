@@ -98,7 +98,7 @@ def latency_rows(ros: dict) -> list[str]:
 
 
 def floor_rows(ros: dict) -> list[str]:
-    """Each pipeline's p50 and p99 over its floor's (the floor runs right before and after it, pooled)."""
+    """Each pipeline's p50 and p99 over its floor's (the floor runs right before and after it)."""
     if "ratio_to_floor" not in ros:
         return []
     lines = [
@@ -106,15 +106,16 @@ def floor_rows(ros: dict) -> list[str]:
         "| --- | --- | --- | --- | --- |",
     ]
     for name, pipeline in ros["pipelines"].items():
-        ratio, pooled = ros["ratio_to_floor"][name], ros["floor_10hz_ms"][name]["pooled"]
+        ratio, floor = ros["ratio_to_floor"][name], ros["floor_10hz_ms"][name]
         ratios = f"{_num(ratio['p50'])} | {_num(ratio['p99'])}"
-        lines.append(
-            f"| {pipeline['label']} | {ratios} | {_num(pooled.get('p50'))} | {_num(pooled.get('p99'))} |"
-        )
+        p99 = floor.get("p99", floor["pooled"].get("p99"))
+        lines.append(f"| {pipeline['label']} | {ratios} | {_num(floor['pooled'].get('p50'))} | {_num(p99)} |")
     return [
         "",
         "The floor: the same probe, QoS and messages through two relay processes that only copy "
-        "them; each pipeline over the floor runs right before and after it, pooled. Two nodes: "
+        "them; each pipeline over the floor runs right before and after it. The floor p50 pools both "
+        "runs; the floor p99 is the median of their block p99s, so a burst of other work in one "
+        "floor block cannot make a pipeline pass (the pipeline's p99 pools all its blocks). Two nodes: "
         "ekf_node + residual_node, two DDS hops like the floor; one process: estimator_node, one hop "
         "(its target is a p99 below the two-hop floor's).",
         "",

@@ -128,6 +128,7 @@ def latency_figure(run: dict, blocks: int) -> dict:
         "max": float(lat.max()),
         "p99_block_min": min(block_p99),
         "p99_block_max": max(block_p99),
+        "p99_blocks": block_p99,
         "blocks": len(parts),
         "samples": int(lat.size),
         "sent": run["sent"],
@@ -137,7 +138,13 @@ def latency_figure(run: dict, blocks: int) -> dict:
 
 
 def floor_figures(runs: dict, before: str, after: str, blocks: int) -> dict:
-    """A pipeline's floor: the floor run right before it, the one right after, and both pooled."""
+    """A pipeline's floor: the floor run right before it, the one right after, both pooled, and
+    ``p99``: the median of the two runs' block p99s.
+
+    The ratio divides by that median rather than the pooled p99, so that a burst of other work
+    in one block of a floor run (a floor block at 383 ms made a pipeline at twice the floor
+    read 0.4x) cannot make a pipeline pass; the pipeline's own p99 stays pooled, every block in.
+    """
     first, last = runs[before]["latency_10hz"], runs[after]["latency_10hz"]
     pooled = {
         "latency_ms": first["latency_ms"] + last["latency_ms"],
@@ -145,18 +152,21 @@ def floor_figures(runs: dict, before: str, after: str, blocks: int) -> dict:
         "lost": first["lost"] + last["lost"],
         "achieved_rate_hz": min(first["achieved_rate_hz"], last["achieved_rate_hz"]),
     }
+    figures = {"before": latency_figure(first, blocks), "after": latency_figure(last, blocks)}
+    block_p99 = [x for side in figures.values() for x in side.get("p99_blocks", [])]
     return {
-        "before": latency_figure(first, blocks),
-        "after": latency_figure(last, blocks),
+        **figures,
         "pooled": latency_figure(pooled, blocks),
+        "p99": float(np.median(block_p99)) if block_p99 else None,
         "runs": [before, after],
     }
 
 
 def ratio_to_floor(pipeline: dict, floor: dict) -> dict:
-    """Pipeline p50 and p99 over the pooled floor's (how much the nodes' work adds to bare rclpy)."""
-    pooled = floor["pooled"]
-    return {q: pipeline[q] / pooled[q] if pipeline.get(q) and pooled.get(q) else None for q in ("p50", "p99")}
+    """Pipeline p50 over the pooled floor's, and pipeline p99 over the floor's median block p99
+    (:func:`floor_figures`): how much the nodes' work adds to bare rclpy."""
+    under = {"p50": floor["pooled"].get("p50"), "p99": floor.get("p99")}
+    return {q: pipeline[q] / under[q] if pipeline.get(q) and under[q] else None for q in ("p50", "p99")}
 
 
 def ros_figures(ros: dict, blocks: int) -> dict:
