@@ -157,6 +157,27 @@ def test_residual_models_give_the_whole_file_path_estimates(tmp_path, model):
     assert streamed(tmp_path, src, residual_args(model)) == whole_file(tmp_path, src, residual_args(model))
 
 
+def test_a_held_model_is_held_by_dosoc_estimate_as_by_the_whole_file_path(tmp_path, tiny_chunks):
+    import json
+
+    import torch
+
+    from dosoc_ros.estimation.residual import METADATA_ENTRY
+
+    extra = {METADATA_ENTRY: ""}
+    module = torch.jit.load(str(SYN / "residual_gru.pt"), _extra_files=extra)
+    held = tmp_path / "held.pt"
+    meta = {**json.loads(extra[METADATA_ENTRY]), "min_filter_soc_std": 0.026}
+    torch.jit.save(module, str(held), _extra_files={METADATA_ENTRY: json.dumps(meta)})
+    src = two_scenarios(tmp_path)
+    args = [*residual_args("residual_gru.pt")[:-1], str(held)]
+    assert streamed(tmp_path, src, args) == whole_file(tmp_path, src, args)
+    out = np.genfromtxt(tmp_path / "out.csv", delimiter=",", names=True)
+    unheld = streamed(tmp_path, src, residual_args("residual_gru.pt"))
+    assert unheld != (tmp_path / "ref.csv").read_bytes()
+    assert np.any(out["soc"] == out["soc_ekf"]) and np.any(out["soc"] != out["soc_ekf"])
+
+
 def test_a_bilstm_over_chunk_boundaries_differs_by_float32_rounding_only(tmp_path, tiny_chunks, monkeypatch):
     monkeypatch.setattr(estimate_run, "RESIDUAL_WHOLE_CELLS", 0)
     src = two_scenarios(tmp_path)

@@ -168,7 +168,7 @@ class GroupRun:
         correction = np.zeros_like(ekf.soc)
         if self.features is not None:
             feats = self._features(current_a, voltage_v, temperature_c, dt_s, mask, ekf)
-            correction = self._corrections(feats, mask, s0)
+            correction = self.pipeline.held(self._corrections(feats, mask, s0), ekf)
         lo, hi = self.pipeline.config.soc_bounds
         soc = np.clip(ekf.soc + correction, lo, hi)
         for r, plan in enumerate(self.plans):

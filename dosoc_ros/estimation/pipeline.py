@@ -103,13 +103,14 @@ class Pipeline:
         features = compute_features(batch, ekf_out)
         correction = np.zeros_like(ekf_out.soc)
         if self.residual is not None:
-            correction = held_where_known(
-                self._corrections(features, batch.mask, batch_size),
-                ekf_out.filter_soc_std,
-                hold_floor(self.residual),
-            )
+            correction = self.held(self._corrections(features, batch.mask, batch_size), ekf_out)
         lo, hi = self.config.soc_bounds
         return PipelineOutput(ekf_out, correction, np.clip(ekf_out.soc + correction, lo, hi), features)
+
+    def held(self, correction: np.ndarray, ekf_out: EkfOutput) -> np.ndarray:
+        """``correction`` held at zero where the filter knows better (:func:`held_where_known` at
+        the residual's ``min_filter_soc_std``): every offline door applies it through here."""
+        return held_where_known(correction, ekf_out.filter_soc_std, hold_floor(self.residual))
 
     def _corrections(self, features: np.ndarray, mask: np.ndarray, batch_size: int) -> np.ndarray:
         """The residual's corrections of every sample; the model's own whole-run path when it has one

@@ -23,10 +23,12 @@ from dosoc_ros.ros.residual_node import ResidualNode
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-@pytest.fixture(scope="module", params=["bilstm", "gru"])
+@pytest.fixture(scope="module", params=["bilstm", "gru", "gru_held"])
 def small_model(tmp_path_factory, request):
     """A small, untrained (random, seeded) residual network with the paper's 100-sample window:
-    the paper's windowed BiLSTM, or a streaming GRU whose state the residual node carries per cell."""
+    the paper's windowed BiLSTM, or a streaming GRU whose state the residual node carries per cell
+    (``gru_held``: its correction held where the filter's SOC std is below 0.099 %, as it is on
+    about half of the samples of these NASA cycles, each started known full)."""
     import torch
 
     torch.manual_seed(0)
@@ -34,9 +36,11 @@ def small_model(tmp_path_factory, request):
     if request.param == "bilstm":
         net = ResidualNet(np.zeros(14), np.ones(14), **sizes)
     else:
-        net = streaming_net(request.param, np.zeros(14), np.ones(14), **sizes)
+        net = streaming_net("gru", np.zeros(14), np.ones(14), **sizes)
     path = tmp_path_factory.mktemp("model") / "residual.pt"
-    save_residual(path, net, {"purpose": "node test"})
+    save_residual(
+        path, net, {"purpose": "node test"}, min_filter_soc_std=0.00099 if "held" in request.param else 0.0
+    )
     return path
 
 
@@ -101,6 +105,10 @@ def test_nodes_match_offline_pipeline_sample_for_sample(ros_context, small_model
     node_std = np.array([o["soc_std"][0] for o in outputs])
     assert np.all(node_std[first] < 2e-3)  # known full: sqrt(p0_known_soc) plus one step's q
     np.testing.assert_allclose(node_ekf[first], upper, atol=5e-3)
+    floor = pipeline.residual.min_filter_soc_std
+    if floor > 0.0:  # the node reads the filter's std off the wire and holds where offline holds
+        node_filter_std = np.array([o["filter_soc_std"][0] for o in outputs])
+        assert np.any(node_filter_std < floor) and np.any(node_filter_std >= floor)
     # The residual really corrects (after the 100-sample window of each record) ...
     assert np.max(np.abs(soc_res - soc_ekf)) > 1e-3
     # ... and the published SOC is the offline DO-EKFRes SOC within float32 rounding.
