@@ -5,7 +5,8 @@ default). :meth:`Pipeline.run` processes whole batches offline (tools, benchmark
 estimate``); :class:`OnlineEstimator` processes one sample at a time for N cells (the
 nodes). Both call the same estimator step, :meth:`FeatureState.step` and residual
 model, and the correction is applied only once a full window of samples of the
-current record exists, so both give the same numbers for the same samples. The residual
+current record exists (and, for a model that says ``min_filter_soc_std``, only where the
+filter's own SOC std is at least that), so both give the same numbers for the same samples. The residual
 network is the paper's windowed BiLSTM or a streaming one that carries its state per cell
 (:mod:`~dosoc_ros.estimation.residual_streaming`).
 """

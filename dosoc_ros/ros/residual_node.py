@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from dosoc_ros.cell.ocv import clip
 from dosoc_ros.data.stamp_gaps import StampGapMonitor
 from dosoc_ros.estimation.ekf import EkfOutput
-from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector
+from dosoc_ros.estimation.pipeline import FeatureWindow, ResidualCorrector, hold_floor
 from dosoc_ros.estimation.residual_loading import gate_note, load_checked_residual
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, messages, node_parameters, qos, residual_outputs, topics, wait_set
@@ -96,7 +96,11 @@ class ResidualWork:
             self.params["diagnostics_period_s"], self.publish_diagnostics
         )
         self.accepting = True
-        status = f"model {self.model_path} (window {self.model.window})" if self.model else "no model"
+        status = "no model"
+        if self.model:
+            floor = hold_floor(self.model)
+            held = f", held where the filter's SOC std is below {100 * floor:.3g} %" if floor > 0.0 else ""
+            status = f"model {self.model_path} (window {self.model.window}{held})"
         self.get_logger().info(f"residual correction on {source}: {status}")
 
     def deactivate_work(self) -> None:
