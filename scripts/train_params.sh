@@ -78,7 +78,8 @@ panasonic() {
     --by-temperature drive --name panasonic-18650pf -o params/panasonic_18650pf/cell.yaml
   "${DOSOC[@]}" train qr --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" \
     --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 \
-    --load-noise 1.0 --innovation-noise-gain auto -o params/panasonic_18650pf/qr.yaml
+    --load-noise 1.0 --innovation-noise-gain auto --p0-known-soc 1e-8 --resolution-gate-v 0.002 \
+    -o params/panasonic_18650pf/qr.yaml
   # soc_std calibrated on every fit-set record: NN alone is gentler than the held-out cycles.
   "${DOSOC[@]}" train calibrate --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --include-train \
     --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml \
@@ -94,7 +95,7 @@ panasonic() {
   else
     "${DOSOC[@]}" train residual --arch gru --train "$fit"/train_*.csv.gz "$fit/train_mid" \
       --val "$fit/val_NN.csv.gz" "$fit/val_mid" --cell params/panasonic_18650pf/cell.yaml \
-      --qr params/panasonic_18650pf/qr.yaml -o params/panasonic_18650pf/residual.pt
+      --qr params/panasonic_18650pf/qr.yaml --min-filter-soc-std 0.001 -o params/panasonic_18650pf/residual.pt
   fi
 }
 
