@@ -80,8 +80,9 @@ panasonic() {
     --cell params/panasonic_18650pf/cell.yaml --soc-bounds 0 1 --init grid --epochs 30 --mid-starts 1 \
     --load-noise 1.0 --innovation-noise-gain auto --p0-known-soc 1e-8 --resolution-gate-v 0.002 \
     -o params/panasonic_18650pf/qr.yaml
-  # soc_std calibrated on every fit-set record: NN alone is gentler than the held-out cycles.
-  "${DOSOC[@]}" train calibrate --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --include-train \
+  # soc_std calibrated on every fit-set record (NN alone is gentler than the held-out cycles), the band
+  # chosen for its worst-covered record: the cold records are where the one-RC model errs most.
+  "${DOSOC[@]}" train calibrate --train "$fit"/train_*.csv.gz --val "$fit/val_NN.csv.gz" --include-train --choose worst-record \
     --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr params/panasonic_18650pf/qr.yaml \
     -o params/panasonic_18650pf/qr.yaml
   # The streaming residual network, on full and mid-run starts (the DO-EKF's error is in the latter).

@@ -22,7 +22,12 @@ from dosoc_ros.estimation.std_calibration import StdCalibration
 from dosoc_ros.estimation.stream import EkfStream
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import params_dir
-from dosoc_ros.training.std_calibration_fit import COVERAGE_TOLERANCE, TARGET_COVERAGE, fit_std_calibration
+from dosoc_ros.training.std_calibration_fit import (
+    COVERAGE_TOLERANCE,
+    TARGET_COVERAGE,
+    WORST_RECORD,
+    fit_std_calibration,
+)
 
 PROFILE = synthetic.estimator_profile()
 RECORDS = synthetic.make_scenarios([1, 2, 3])
@@ -134,3 +139,19 @@ def test_the_live_stream_publishes_the_calibrated_std_and_restores_old_states():
         del saved["filter"][name]  # a state file written before the calibration existed
     stream.load_state_dict(saved)
     assert stream.ekf_state.gb0[0] == 0.0
+
+
+def test_the_worst_record_choice_covers_the_worst_record_best_within_the_tolerance():
+    # One record's voltage biased: a band sharp enough for the others misses that one.
+    records = [
+        dataclasses.replace(r, voltage_v=r.voltage_v + (0.02 if i == 0 else 0.0))
+        for i, r in enumerate(RECORDS)
+    ]
+    sharp = fit_std_calibration(PROFILE, FilterConfig(), records)
+    worst = fit_std_calibration(PROFILE, FilterConfig(), records, choice=WORST_RECORD)
+    assert sharp.calibrated and worst.calibrated and worst.choice == WORST_RECORD
+    assert worst.after.worst_coverage > sharp.after.worst_coverage + 0.05  # 0.83 -> 0.89 here
+    assert worst.after.mean_std > sharp.after.mean_std  # paid for with a wider band
+    assert worst.to_dict()["after"]["worst_record_coverage_2sigma"] == worst.after.worst_coverage
+    with pytest.raises(ValueError, match="calibration choice must be one of sharpest, worst-record"):
+        fit_std_calibration(PROFILE, FilterConfig(), records, choice="widest")

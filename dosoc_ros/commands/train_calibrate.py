@@ -20,8 +20,11 @@ from dosoc_ros.files import load_yaml_mapping
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.mid_starts import mid_start_records
 from dosoc_ros.training.std_calibration_fit import (
+    CHOICES,
     COVERAGE_TOLERANCE,
+    SHARPEST,
     TARGET_COVERAGE,
+    WORST_RECORD,
     CalibrationResult,
     fit_std_calibration,
 )
@@ -47,15 +50,23 @@ def add_calibrate_parser(which: argparse._SubParsersAction) -> None:
         help="calibrate on the training records too: more loads and temperatures than a small "
         "validation set shows (the calibration has four numbers, so fitting them in-sample costs little)",
     )
+    cal.add_argument(
+        "--choose",
+        choices=CHOICES,
+        default=SHARPEST,
+        help="among the bands whose mean coverage is within the tolerance of the target: the "
+        f"sharpest ({SHARPEST}, default), or the one whose worst-covered record is covered best "
+        f"({WORST_RECORD}: for records whose model error differs, e.g. across temperatures)",
+    )
     cal.add_argument("-o", "--output", required=True, help="Q/R YAML to write (may be --qr itself)")
     cal.set_defaults(func=run_calibrate)
 
 
 def calibrated(
-    profile: CellProfile, config: FilterConfig, records: list[Record]
+    profile: CellProfile, config: FilterConfig, records: list[Record], choice: str = SHARPEST
 ) -> tuple[FilterConfig, CalibrationResult]:
     """``config`` with its ``soc_std`` calibrated on ``records``, and what the fit found."""
-    result = fit_std_calibration(profile, config, records)
+    result = fit_std_calibration(profile, config, records, choice)
     return dataclasses.replace(config, std_calibration=result.calibration), result
 
 
@@ -64,7 +75,9 @@ def result_line(result: CalibrationResult) -> str:
     cal = result.calibration
     return (
         f"2-sigma coverage on {result.n_records} calibration records {100 * result.before.coverage:.1f} % "
-        f"-> {100 * result.after.coverage:.1f} % (NEES {result.before.nees:.3g} -> {result.after.nees:.3g}); "
+        f"-> {100 * result.after.coverage:.1f} % (worst record {100 * result.before.worst_coverage:.1f} -> "
+        f"{100 * result.after.worst_coverage:.1f} %; "
+        f"NEES {result.before.nees:.3g} -> {result.after.nees:.3g}); "
         f"white_scale {cal.white_scale:g}, voltage_error_v {cal.voltage_error_v:g}, "
         f"innovation_weight {cal.innovation_weight:g}, capacity_error_rel {cal.capacity_error_rel:g}"
     )
@@ -88,7 +101,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     data = training_data(args)
     chosen = data.train + data.val if args.include_train else data.val
     records = chosen + mid_start_records(chosen, args.mid_starts, args.mid_start_seed)
-    fitted, result = calibrated(profile, config, records)
+    fitted, result = calibrated(profile, config, records, args.choose)
     kept = {k: v for k, v in load_yaml_mapping(args.qr, "Q/R file").items() if k not in config.to_dict()}
     fitted.save(
         args.output,

@@ -13,7 +13,7 @@ load_noise_rel: 1.0
 voltage_error_v: 0.0
 innovation_noise_gain: 16.0
 resolution_gate_v: 0.002
-soc_std_calibration: {white_scale: 1.0, voltage_error_v: 0.02, innovation_weight: 0.0, capacity_error_rel: 0.0025,
+soc_std_calibration: {white_scale: 1.0, voltage_error_v: 0.04, innovation_weight: 4.0, capacity_error_rel: 0.0,
   innovation_window_s: 300.0}
 fitted_on:
   dataset: csv
@@ -38,8 +38,11 @@ innovation_noise_gain_validation_rmse: {'0': 0.01284300860987842, '4': 0.0120573
 soc_std_calibration_fit:
   n_records: 50
   target_coverage_2sigma: 0.95
-  before: {coverage_2sigma: 0.7474624817761487, nees: 13.830876814366798, mean_soc_std: 0.003903670020877592}
-  after: {coverage_2sigma: 0.9395203283173729, nees: 2.673068323493563, mean_soc_std: 0.011465673901709517}
+  choice: worst-record
+  before: {coverage_2sigma: 0.7474624817761487, nees: 13.830876814366798, mean_soc_std: 0.003903670020877592,
+    worst_record_coverage_2sigma: 0.0}
+  after: {coverage_2sigma: 0.9698440540710825, nees: 0.6738674347089316, mean_soc_std: 0.045213795930322584,
+    worst_record_coverage_2sigma: 0.3752969121140142}
   records:
     dataset: csv
     train: [out/panasonic_fit/train_Cycle_1.csv.gz, out/panasonic_fit/train_Cycle_2.csv.gz, out/panasonic_fit/train_Cycle_3.csv.gz,
@@ -48,12 +51,12 @@ soc_std_calibration_fit:
   mid_starts: 1
   include_train: true
   dosoc_ros_version: 0.1.0
-  git_revision: 456bb9f52c29ca2e2badce49dc41454f948bd879+dirty
-  created_utc: '2026-12-16T19:00:44+00:00'
+  git_revision: 44cd6b893f314ec41a641711d84016f57ea15834+dirty
+  created_utc: '2026-12-16T20:07:20+00:00'
   command: dosoc train calibrate --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz
     out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz
-    --include-train --mid-starts 1 --cell params/panasonic_18650pf/cell.yaml --qr /tmp/pana/qr.yaml -o
-    /tmp/pana/qr.yaml
+    --include-train --mid-starts 1 --choose worst-record --cell params/panasonic_18650pf/cell.yaml --qr
+    params/panasonic_18650pf/qr.yaml -o /tmp/pana/qr_worst.yaml
 dosoc_ros_version: 0.1.0
 git_revision: 456bb9f52c29ca2e2badce49dc41454f948bd879+dirty
 created_utc: '2026-12-16T18:59:57+00:00'
