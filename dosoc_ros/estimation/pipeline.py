@@ -111,7 +111,8 @@ class Pipeline:
     def held(self, correction: np.ndarray, ekf_out: EkfOutput) -> np.ndarray:
         """``correction`` held at zero where the filter knows better (:func:`held_where_known` at
         the residual's ``min_filter_soc_std``): every offline door applies it through here."""
-        return held_where_known(correction, ekf_out.filter_soc_std, hold_floor(self.residual))
+        floor = hold_floor(self.residual)
+        return correction if floor <= 0.0 else held_where_known(correction, ekf_out.filter_soc_std, floor)
 
     def _corrections(self, features: np.ndarray, mask: np.ndarray, batch_size: int) -> np.ndarray:
         """The residual's corrections of every sample; the model's own whole-run path when it has one
@@ -217,7 +218,9 @@ class FeatureWindow:
             correction, full = self._step_one(feats, bool(active[0]))
         else:
             correction, full = self._step_many(feats, active)
-        return held_where_known(correction, ekf_out.filter_soc_std, self.floor), full
+        if self.floor > 0.0:
+            held_where_known(correction, ekf_out.filter_soc_std, self.floor)
+        return correction, full
 
     def _step_many(self, feats: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`step` of any number of cells, after the features."""
