@@ -32,9 +32,10 @@ Candidates, each a change of the shipped ``params/panasonic_18650pf/qr.yaml`` on
   error that small), so a known start is counted until its uncertainty grows visible.
 
 A second table runs DO-EKFRes (the shipped ``residual.pt``, trained on these fit records, so
-in-sample) on the shipped filter and on the proposed one, with the correction as shipped and
-with it applied only where the filter's own SOC standard deviation ``sqrt(P_SOC)`` is at least
-0.1 % (a correction cannot improve an estimate already known better than the residual's error).
+in-sample) on the shipped filter and on the proposed one, with the correction never held (the
+model file's ``min_filter_soc_std`` set to 0 here) and with it applied only where the filter's own
+SOC standard deviation ``sqrt(P_SOC)`` is at least 0.1 % (a correction cannot improve an
+estimate already known better than the residual's error; the shipped file holds it so).
 
 Figures: mean SOC RMSE (%) per temperature for each start, and the worst margin over the 25
 records of each start (the largest ``RMSE(candidate) - RMSE(Coulomb, same start)`` in
@@ -246,7 +247,7 @@ def residual_study(profile, config, table, batches: dict, residual) -> dict:
                 metrics.per_sequence(batch, result.soc, "rmse"),
                 metrics.per_sequence(batch, np.clip(result.ekf.soc + gated, lo, hi), "rmse"),
             )
-        out[f"DO-EKFRes, {c.name}"] = {s: r[0] for s, r in runs.items()}
+        out[f"DO-EKFRes, {c.name}, correction never held"] = {s: r[0] for s, r in runs.items()}
         out[f"DO-EKFRes, {c.name}, correction where sqrt(P_SOC) >= 0.1 %"] = {
             s: r[1] for s, r in runs.items()
         }
