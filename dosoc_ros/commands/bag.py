@@ -1,4 +1,5 @@
-"""``dosoc bag``: make rosbag2 MCAP bags of NASA cycles, inspect bags, salvage killed or damaged ones.
+"""``dosoc bag``: make rosbag2 MCAP bags of NASA cycles or Panasonic drive cycles, inspect bags,
+salvage killed or damaged ones.
 
 ``from-nasa`` writes one ``battery/measurement`` message (``sensor_msgs/BatteryState``, ROS
 sign: current negative on discharge; unmeasured fields NaN) and one ``battery/soc_truth``
@@ -8,7 +9,13 @@ NASA index (taken as UTC) plus ``time_s``, so the cycles keep their real spacing
 Every cycle follows a completed CC-CV charge (``soc0`` = 1), so its rest samples before the
 discharge current starts report ``power_supply_status`` FULL, which is what makes the EKF
 node start the cycle known full.
-It needs rclpy (the messages are built and serialized by the same code the nodes use).
+
+``from-panasonic`` writes the same two topics for Panasonic 18650PF files (``soc_truth``'s
+``capacity`` is the nominal 2.9 Ah the set's reference counts against). The files carry no clock
+time, so stamps start at ``--origin`` (default the data set's publication date). A full start
+follows a completed charge but the drive begins at once, so its first sample reports FULL; a
+mid-run start (``--start mid``) reports none and the node guesses its SOC from the voltage.
+Both need rclpy (the messages are built and serialized by the same code the nodes use).
 """
 
 from __future__ import annotations
@@ -16,11 +23,19 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 
+import numpy as np
+
 from dosoc_ros import bag
 from dosoc_ros.commands.data import parse_range
-from dosoc_ros.data import nasa
+from dosoc_ros.data import nasa, panasonic
+from dosoc_ros.data.records import Record
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
+
+#: Stamp origin of a Panasonic bag: the data set's publication date (its files carry no clock time).
+PANASONIC_ORIGIN = "2018-06-21T00:00:00+00:00"
+#: Rest between two files of one Panasonic bag, s (each file is a record of its own).
+PANASONIC_GAP_S = 3600.0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +47,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     n.add_argument("-o", "--output", required=True, help="bag directory to create")
     n.add_argument("--overwrite", action="store_true", help="replace an existing bag directory")
     n.set_defaults(func=run_from_nasa)
+    pan = which.add_parser("from-panasonic", help="a bag of Panasonic 18650PF drive cycles")
+    pan.add_argument("--files", nargs="+", required=True, metavar="NAME", help="e.g. pan18650pf_25C_US06")
+    pan.add_argument("--start", choices=panasonic.STARTS, default=panasonic.START_FULL, help="(default full)")
+    pan.add_argument(
+        "--origin",
+        default=PANASONIC_ORIGIN,
+        help=f"UTC time of the first file's first sample, ISO 8601 (default {PANASONIC_ORIGIN})",
+    )
+    pan.add_argument("-o", "--output", required=True, help="bag directory to create")
+    pan.add_argument("--overwrite", action="store_true", help="replace an existing bag directory")
+    pan.set_defaults(func=run_from_panasonic)
     r = which.add_parser(
         "recover",
         help="salvage a killed or damaged bag into a new bag; the original is never modified",
@@ -61,16 +87,49 @@ def _ros():
         from dosoc_ros.ros.recorder_node import offered_qos
     except ImportError as exc:
         raise FileFormatError(
-            f"bag from-nasa needs rclpy (pip install -r requirements-ros.txt): {exc}"
+            f"dosoc bag from-nasa and from-panasonic need rclpy (pip install -r requirements-ros.txt): {exc}"
         ) from exc
     return serialize_message, messages, qos, topics, offered_qos, full_rest_mask
 
 
 def run_from_nasa(args: argparse.Namespace) -> int:
-    serialize_message, messages, qos, topics, offered_qos, full_rest_mask = _ros()
     records = nasa.load_cell(args.cell)
     wanted = parse_range(args.cycles, len(records))
     starts = nasa.cycle_start_ns(args.cell)
+    cycles = [
+        (records[c - 1], starts[c], args.cell, float(records[c - 1].meta["capacity_ah"])) for c in wanted
+    ]
+    source = f"NASA PCoE battery data set, cell {args.cell}, discharge cycles {args.cycles}"
+    writer = _write_bag(args, source, cycles)
+    n = writer.stats.counts[f"/{_ros()[3].MEASUREMENT}"]
+    print(f"dosoc bag: {len(wanted)} cycle(s) of {args.cell}, {n} samples -> {writer.path}")
+    return 0
+
+
+def run_from_panasonic(args: argparse.Namespace) -> int:
+    try:
+        origin = _dt.datetime.fromisoformat(args.origin)
+        records = [panasonic.load_file(name, args.start) for name in args.files]
+    except ValueError as exc:
+        raise FileFormatError(f"dosoc bag from-panasonic: {exc}") from None
+    if origin.tzinfo is None:
+        raise FileFormatError(f"dosoc bag from-panasonic: --origin {args.origin!r} needs a UTC offset")
+    start_ns = int(origin.timestamp()) * 10**9
+    files = []
+    for rec in records:
+        files.append((rec, start_ns, rec.name, panasonic.NOMINAL_CAPACITY_AH))
+        start_ns += int((float(rec.time_s[-1] - rec.time_s[0]) + PANASONIC_GAP_S) * 1e9)
+    source = f"Panasonic 18650PF (Kollmeyer, Mendeley Data), {', '.join(args.files)}, {args.start} start"
+    writer = _write_bag(args, source, files)
+    n = writer.stats.counts[f"/{_ros()[3].MEASUREMENT}"]
+    print(f"dosoc bag: {len(records)} Panasonic file(s), {args.start} start, {n} samples -> {writer.path}")
+    return 0
+
+
+def _write_bag(args: argparse.Namespace, source: str, records: list[tuple[Record, int, str, float]]):
+    """A bag of ``battery/measurement`` and ``battery/soc_truth`` from ``(record, stamp of its first
+    sample in ns, frame_id, reference capacity in Ah)``, each stamped from its own first sample on."""
+    serialize_message, messages, qos, topics, offered_qos, full_rest_mask = _ros()
     stream = [offered_qos(qos.stream_qos())]
     measurement, truth = f"/{topics.MEASUREMENT}", f"/{topics.SOC_TRUTH}"
     try:
@@ -78,33 +137,39 @@ def run_from_nasa(args: argparse.Namespace) -> int:
     except FileExistsError as exc:
         raise FileFormatError(f"{exc} (or pass --overwrite)") from None
     writer.custom_data = {
-        "dosoc_ros.source": f"NASA PCoE battery data set, cell {args.cell}, discharge cycles {args.cycles}",
+        "dosoc_ros.source": source,
         **{f"dosoc_ros.{key}": str(value) for key, value in provenance().items()},
     }
     writer.add_topic(bag.BagTopic.of_type(measurement, "sensor_msgs/msg/BatteryState", stream))
     writer.add_topic(bag.BagTopic.of_type(truth, "sensor_msgs/msg/BatteryState", stream))
-    for cycle in wanted:
-        rec = records[cycle - 1]
-        stamps = starts[cycle] + (rec.time_s * 1e9).round().astype("int64")
-        full = full_rest_mask(rec.current_a, rec.soc0)
+    for rec, first_ns, frame_id, capacity_ah in records:
+        stamps = first_ns + ((rec.time_s - rec.time_s[0]) * 1e9).round().astype("int64")
+        full = full_start_mask(rec, full_rest_mask)
         for k, stamp in enumerate(stamps.tolist()):
             meas = messages.measurement_to_msg(
                 stamp,
                 rec.current_a[k],
                 rec.voltage_v[k],
                 rec.temperature_c[k],
-                frame_id=args.cell,
+                frame_id=frame_id,
                 full=bool(full[k]),
             )
             writer.write(measurement, stamp, serialize_message(meas))
             meas.percentage = float(rec.soc_true[k])
-            meas.capacity = float(rec.meta["capacity_ah"])
-            meas.charge = float(rec.soc_true[k] * rec.meta["capacity_ah"])
+            meas.capacity = capacity_ah
+            meas.charge = float(rec.soc_true[k] * capacity_ah)
             writer.write(truth, stamp, serialize_message(meas))
     writer.close()
-    n = writer.stats.counts
-    print(f"dosoc bag: {len(wanted)} cycle(s) of {args.cell}, {n[measurement]} samples -> {writer.path}")
-    return 0
+    return writer
+
+
+def full_start_mask(record: Record, full_rest_mask) -> np.ndarray:
+    """The samples that report FULL: the rest after the charge (:func:`full_rest_mask`), or the
+    first sample of a record known full whose load starts at once."""
+    full = full_rest_mask(record.current_a, record.soc0)
+    if record.soc0 is not None and record.soc0 >= nasa.FULL_SOC and not full.any():
+        full[0] = True
+    return full
 
 
 def _per_topic(counts: dict[str, int]) -> str:

@@ -26,7 +26,7 @@ from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_reco
 from dosoc_ros.data.csv_stream import CutRecords, EstimateSpool, cut_records, spool_table, write_output_csv
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
-from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.data.screening import CURRENT_MAX_C, ScreenLimits, current_limit_a
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
@@ -36,8 +36,6 @@ from dosoc_ros.files import FileFormatError
 #: default (1.6 V) so that a recorded file's deepest dips under load stay in (NASA B0007 reaches
 #: 1.74 V, 1.67 V below its OCV table); a unit error (mV) or a pack voltage is still far outside.
 VOLTAGE_MARGIN_V = 2.0
-#: Default current limit, in C of the profile's capacity (20 A for a 2 Ah cell).
-CURRENT_MAX_C = 10.0
 #: Default plausible cell temperatures, degC: beyond them a reading is a sensor fault or a unit
 #: error (kelvin), not a temperature the cell runs at.
 TEMPERATURE_RANGE_C = (-50.0, 100.0)
@@ -96,9 +94,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def screen_limits(profile: CellProfile, args: argparse.Namespace) -> ScreenLimits:
     """The node's plausibility window (the OCV range widened by the margin, the current limit)
     and the temperature window, from the profile and the options."""
-    current_max = (
-        args.current_max_abs_a if args.current_max_abs_a is not None else CURRENT_MAX_C * profile.capacity_ah
-    )
+    current_max = current_limit_a(args.current_max_abs_a, profile.capacity_ah)
     limits = ScreenLimits.around_ocv(
         profile.ocv_surface.v_min, profile.ocv_surface.v_max, args.voltage_margin_v, current_max
     )

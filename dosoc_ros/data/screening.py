@@ -18,6 +18,18 @@ TIME_NOT_INCREASING = "time not increasing"
 VOLTAGE_OUT_OF_RANGE = "voltage out of range"
 CURRENT_OUT_OF_RANGE = "current out of range"
 TEMPERATURE_OUT_OF_RANGE = "temperature out of range"
+#: Default current limit, in C of the cell's capacity (29 A for a 2.9 Ah cell): a drive cycle's
+#: peaks (US06 reaches 6 C) stay in, a unit error (mA) or a pack current is still far outside.
+CURRENT_MAX_C = 10.0
+
+
+def current_limit_a(given_a: float | None, capacity_ah: float) -> float:
+    """``given_a``, or where none is given (None or 0) :data:`CURRENT_MAX_C` times the capacity.
+
+    A limit in amperes fixed for every cell would drop a large cell's ordinary peaks, and with
+    them their charge: the SOC would drift by what they carried.
+    """
+    return float(given_a) if given_a else CURRENT_MAX_C * capacity_ah
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
 from dosoc_ros.data.cell_sync import StampSync
-from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.data.screening import ScreenLimits, current_limit_a
 from dosoc_ros.data.stamp_gaps import StampGapMonitor
 from dosoc_ros.estimation.capacity import CapacitySettings
 from dosoc_ros.estimation.filter_files import load_filter_files, load_pack
@@ -73,7 +73,7 @@ class EkfWork:
             profile.ocv_surface.v_min,
             profile.ocv_surface.v_max,
             p["voltage_margin_v"],
-            p["current_max_abs_a"],
+            current_limit_a(p["current_max_abs_a"], profile.capacity_ah),
         )
         self.stream = EkfStream(
             pipeline,

@@ -209,7 +209,11 @@ EKF_NODE = [
         high=100.0,
     ),
     ParamSpec(
-        "current_max_abs_a", 10.0, "samples with |current| above this are dropped, A", low=1e-3, high=1e5
+        "current_max_abs_a",
+        0.0,
+        "samples with |current| above this are dropped, A (0: 10 C of the cell profile's capacity)",
+        low=0.0,
+        high=1e5,
     ),
     ParamSpec(
         "measurement_qos",
