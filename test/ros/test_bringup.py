@@ -70,3 +70,28 @@ def test_one_thread_is_a_single_threaded_executor_and_zero_is_refused(ros_contex
     assert isinstance(make_executor(3, ros_context), MultiThreadedExecutor)
     with pytest.raises(ValueError, match="--threads: 0"):
         make_executor(0, ros_context)
+
+
+def test_the_shipped_panasonic_bag_through_the_nodes_gives_the_benchmark_figures(ros_domain, tmp_path):
+    """One door: the US06 drive at 25 degC played through the nodes with the shipped Panasonic files
+    scores what `dosoc benchmark panasonic` committed for that file (FULL start)."""
+    import json
+
+    params = "params/panasonic_18650pf"
+    args = [
+        "--bag",
+        "bags/panasonic_25C_US06",
+        "--record",
+        str(tmp_path / "run"),
+        "--plot",
+        str(tmp_path / "p.png"),
+    ]
+    files = ["--cell", f"{params}/cell.yaml", "--qr", f"{params}/qr.yaml", "--model", f"{params}/residual.pt"]
+    result = bringup(ros_domain, *args, *files)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "4812 samples in 1 cycle(s)" in result.stdout
+    rows = dict(re.findall(r"^(EKF \(theta0\)|DO-EKF|DO-EKFRes)\s+([\d.]+)", result.stdout, re.MULTILINE))
+    bench = json.loads((REPO / "results/panasonic/benchmark.json").read_text())
+    methods = bench["records"]["pan18650pf_25C_US06"]["methods"]
+    for name in ("DO-EKF", "DO-EKFRes"):
+        assert float(rows[name]) == pytest.approx(methods[name]["rmse_pct"], abs=1e-3), name
