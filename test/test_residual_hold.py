@@ -8,6 +8,8 @@ the calibrated ``soc_std`` it publishes.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
@@ -120,6 +122,9 @@ def test_the_filter_std_is_the_raw_one_when_the_published_one_is_calibrated(batc
 
 def test_an_estimator_without_a_filter_std_is_not_held():
     correction = np.array([0.01, 0.02, -0.01])
-    got = held_where_known(correction.copy(), np.array([np.nan, 1e-4, 0.1]), 1e-3)
+    got = held_where_known(
+        correction.copy(), SimpleNamespace(filter_soc_std=np.array([np.nan, 1e-4, 0.1])), 1e-3
+    )
     np.testing.assert_array_equal(got, [0.01, 0.0, -0.01])
-    np.testing.assert_array_equal(held_where_known(correction.copy(), np.zeros(3), 0.0), correction)
+    unread = SimpleNamespace()  # with no hold, an output without filter_soc_std is not read
+    np.testing.assert_array_equal(held_where_known(correction.copy(), unread, 0.0), correction)

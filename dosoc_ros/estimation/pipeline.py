@@ -47,15 +47,16 @@ def hold_floor(residual: ResidualCorrector | None) -> float:
     return float(getattr(residual, "min_filter_soc_std", 0.0))
 
 
-def held_where_known(correction: np.ndarray, filter_soc_std: np.ndarray, floor: float) -> np.ndarray:
-    """``correction``, set to zero in place where the filter's own SOC std is below ``floor``.
+def held_where_known(correction: np.ndarray, ekf_out: EkfOutput, floor: float) -> np.ndarray:
+    """``correction``, set to zero in place where the filter's own SOC std
+    (``ekf_out.filter_soc_std``, read only when ``floor`` is above 0) is below ``floor``.
 
     A filter that knows its SOC to better than the residual network's error (a known start,
     counted since) gains nothing from a correction; the network, trained mostly where the
     filter is unsure, can only pull it off. An estimator without a filter std (NaN) is not held.
     """
     if floor > 0.0:
-        correction[filter_soc_std < floor] = 0.0
+        correction[ekf_out.filter_soc_std < floor] = 0.0
     return correction
 
 
@@ -111,8 +112,7 @@ class Pipeline:
     def held(self, correction: np.ndarray, ekf_out: EkfOutput) -> np.ndarray:
         """``correction`` held at zero where the filter knows better (:func:`held_where_known` at
         the residual's ``min_filter_soc_std``): every offline door applies it through here."""
-        floor = hold_floor(self.residual)
-        return correction if floor <= 0.0 else held_where_known(correction, ekf_out.filter_soc_std, floor)
+        return held_where_known(correction, ekf_out, hold_floor(self.residual))
 
     def _corrections(self, features: np.ndarray, mask: np.ndarray, batch_size: int) -> np.ndarray:
         """The residual's corrections of every sample; the model's own whole-run path when it has one
@@ -218,9 +218,7 @@ class FeatureWindow:
             correction, full = self._step_one(feats, bool(active[0]))
         else:
             correction, full = self._step_many(feats, active)
-        if self.floor > 0.0:
-            held_where_known(correction, ekf_out.filter_soc_std, self.floor)
-        return correction, full
+        return held_where_known(correction, ekf_out, self.floor), full
 
     def _step_many(self, feats: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`step` of any number of cells, after the features."""
