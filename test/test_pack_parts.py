@@ -11,7 +11,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cell.stacked_profile import StackedProfile, profile_groups
 from dosoc_ros.data import nasa
 from dosoc_ros.data.cell_sync import StampSync
-from dosoc_ros.data.charge_status import full_rest_mask
+from dosoc_ros.data.charge_status import full_rest_mask, full_start_mask
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.data.simulation import CellSpread, NasaSource, SensorErrors, SyntheticSource
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -104,6 +104,15 @@ def test_full_rest_mask_marks_the_rest_before_the_load_of_a_full_start():
     starts = [s for s in samples if s.full]
     assert len(starts) >= 2 and all(abs(s.current_a) <= 0.02 for s in starts)
     assert samples[0].full and {s.record_index for s in starts} == {0, 1}
+
+
+def test_full_start_mask_marks_the_first_sample_of_a_full_start_loaded_at_once():
+    rested = np.array([0.005, -0.001, 2.0, 2.0, 0.0])
+    np.testing.assert_array_equal(full_start_mask(rested, 1.0), full_rest_mask(rested, 1.0))
+    loaded = np.array([0.07, 9.0, 2.0])
+    np.testing.assert_array_equal(full_start_mask(loaded, 1.0), [True, False, False])
+    assert not full_start_mask(loaded, None).any() and not full_start_mask(loaded, 0.9).any()
+    assert full_start_mask(np.zeros(0), 1.0).shape == (0,)
 
 
 def nasa_stream(n_cells: int = 1, pack=None) -> EkfStream:

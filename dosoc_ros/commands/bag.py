@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-
-import numpy as np
+from pathlib import Path
 
 from dosoc_ros import bag
 from dosoc_ros.commands.data import parse_range
 from dosoc_ros.data import nasa, panasonic
+from dosoc_ros.data.charge_status import full_start_mask
 from dosoc_ros.data.records import Record
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
@@ -82,14 +82,13 @@ def _ros():
     try:
         from rclpy.serialization import serialize_message
 
-        from dosoc_ros.data.charge_status import full_rest_mask
         from dosoc_ros.ros import messages, qos, topics
         from dosoc_ros.ros.recorder_node import offered_qos
     except ImportError as exc:
         raise FileFormatError(
             f"dosoc bag from-nasa and from-panasonic need rclpy (pip install -r requirements-ros.txt): {exc}"
         ) from exc
-    return serialize_message, messages, qos, topics, offered_qos, full_rest_mask
+    return serialize_message, messages, qos, topics, offered_qos
 
 
 def run_from_nasa(args: argparse.Namespace) -> int:
@@ -100,9 +99,8 @@ def run_from_nasa(args: argparse.Namespace) -> int:
         (records[c - 1], starts[c], args.cell, float(records[c - 1].meta["capacity_ah"])) for c in wanted
     ]
     source = f"NASA PCoE battery data set, cell {args.cell}, discharge cycles {args.cycles}"
-    writer = _write_bag(args, source, cycles)
-    n = writer.stats.counts[f"/{_ros()[3].MEASUREMENT}"]
-    print(f"dosoc bag: {len(wanted)} cycle(s) of {args.cell}, {n} samples -> {writer.path}")
+    path, n = _write_bag(args, source, cycles)
+    print(f"dosoc bag: {len(wanted)} cycle(s) of {args.cell}, {n} samples -> {path}")
     return 0
 
 
@@ -120,16 +118,18 @@ def run_from_panasonic(args: argparse.Namespace) -> int:
         files.append((rec, start_ns, rec.name, panasonic.NOMINAL_CAPACITY_AH))
         start_ns += int((float(rec.time_s[-1] - rec.time_s[0]) + PANASONIC_GAP_S) * 1e9)
     source = f"Panasonic 18650PF (Kollmeyer, Mendeley Data), {', '.join(args.files)}, {args.start} start"
-    writer = _write_bag(args, source, files)
-    n = writer.stats.counts[f"/{_ros()[3].MEASUREMENT}"]
-    print(f"dosoc bag: {len(records)} Panasonic file(s), {args.start} start, {n} samples -> {writer.path}")
+    path, n = _write_bag(args, source, files)
+    print(f"dosoc bag: {len(records)} Panasonic file(s), {args.start} start, {n} samples -> {path}")
     return 0
 
 
-def _write_bag(args: argparse.Namespace, source: str, records: list[tuple[Record, int, str, float]]):
+def _write_bag(
+    args: argparse.Namespace, source: str, records: list[tuple[Record, int, str, float]]
+) -> tuple[Path, int]:
     """A bag of ``battery/measurement`` and ``battery/soc_truth`` from ``(record, stamp of its first
-    sample in ns, frame_id, reference capacity in Ah)``, each stamped from its own first sample on."""
-    serialize_message, messages, qos, topics, offered_qos, full_rest_mask = _ros()
+    sample in ns, frame_id, reference capacity in Ah)``, each stamped from its own first sample on;
+    returns its path and the measurements written."""
+    serialize_message, messages, qos, topics, offered_qos = _ros()
     stream = [offered_qos(qos.stream_qos())]
     measurement, truth = f"/{topics.MEASUREMENT}", f"/{topics.SOC_TRUTH}"
     try:
@@ -144,7 +144,7 @@ def _write_bag(args: argparse.Namespace, source: str, records: list[tuple[Record
     writer.add_topic(bag.BagTopic.of_type(truth, "sensor_msgs/msg/BatteryState", stream))
     for rec, first_ns, frame_id, capacity_ah in records:
         stamps = first_ns + ((rec.time_s - rec.time_s[0]) * 1e9).round().astype("int64")
-        full = full_start_mask(rec, full_rest_mask)
+        full = full_start_mask(rec.current_a, rec.soc0)
         for k, stamp in enumerate(stamps.tolist()):
             meas = messages.measurement_to_msg(
                 stamp,
@@ -160,16 +160,7 @@ def _write_bag(args: argparse.Namespace, source: str, records: list[tuple[Record
             meas.charge = float(rec.soc_true[k] * capacity_ah)
             writer.write(truth, stamp, serialize_message(meas))
     writer.close()
-    return writer
-
-
-def full_start_mask(record: Record, full_rest_mask) -> np.ndarray:
-    """The samples that report FULL: the rest after the charge (:func:`full_rest_mask`), or the
-    first sample of a record known full whose load starts at once."""
-    full = full_rest_mask(record.current_a, record.soc0)
-    if record.soc0 is not None and record.soc0 >= nasa.FULL_SOC and not full.any():
-        full[0] = True
-    return full
+    return writer.path, writer.stats.counts[measurement]
 
 
 def _per_topic(counts: dict[str, int]) -> str:

@@ -31,3 +31,12 @@ def full_rest_mask(current_a: np.ndarray, soc0: float | None) -> np.ndarray:
     first_loaded = int(np.argmax(loaded)) if loaded.any() else len(current_a)
     mask[:first_loaded] = True
     return mask
+
+
+def full_start_mask(current_a: np.ndarray, soc0: float | None) -> np.ndarray:
+    """:func:`full_rest_mask`, or for a record known full whose load starts at once (no rest
+    before it, as the Panasonic drive cycles) its first sample alone, so it still says FULL."""
+    mask = full_rest_mask(current_a, soc0)
+    if soc0 is not None and soc0 >= FULL_SOC and len(mask) and not mask.any():
+        mask[0] = True
+    return mask
