@@ -108,8 +108,9 @@ def floor_rows(ros: dict) -> list[str]:
     for name, pipeline in ros["pipelines"].items():
         ratio, floor = ros["ratio_to_floor"][name], ros["floor_10hz_ms"][name]
         ratios = f"{_num(ratio['p50'])} | {_num(ratio['p99'])}"
-        p99 = floor.get("p99", floor["pooled"].get("p99"))
-        lines.append(f"| {pipeline['label']} | {ratios} | {_num(floor['pooled'].get('p50'))} | {_num(p99)} |")
+        lines.append(
+            f"| {pipeline['label']} | {ratios} | {_num(floor['pooled'].get('p50'))} | {_num(floor['p99'])} |"
+        )
     return [
         "",
         "The floor: the same probe, QoS and messages through two relay processes that only copy "
