@@ -19,8 +19,6 @@ temperature, in percent.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
@@ -31,8 +29,6 @@ from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.paths import params_dir
 
-TEMPERATURES_C = (25, 10, 0, -10, -20)
-
 
 class UnpolarizedStartEkf(BatchEkf):
     """The DO-EKF with the first SOC from the voltage with no RC voltage (``V_rc = 0``)."""
@@ -42,17 +38,11 @@ class UnpolarizedStartEkf(BatchEkf):
         return np.clip(soc, *self.soc_bounds)
 
 
-def nominal_temperature(name: str) -> int:
-    """The chamber temperature in a record's name (``..._m10C_...`` is -10 degC)."""
-    sign, value = re.search(r"_(m?)(\d+)C", name).groups()
-    return -int(value) if sign else int(value)
-
-
 def row(label: str, ekf: BatchEkf, batch: SequenceBatch, temps: np.ndarray) -> str:
     soc = np.clip(estimator.run(ekf, batch.forecast(ekf.profile)).soc, *ekf.soc_bounds)
     first = 100 * np.abs(soc[:, 0] - batch.soc_true[:, 0])
     rmse = 100 * metrics.per_sequence(batch, soc, "rmse")
-    per_t = " | ".join(f"{rmse[temps == t].mean():.3f}" for t in TEMPERATURES_C)
+    per_t = " | ".join(f"{rmse[temps == t].mean():.3f}" for t in panasonic.TEMPERATURES_C)
     return f"| {label} | {first.mean():.2f} | {first.max():.2f} | {per_t} | {rmse.mean():.3f} |"
 
 
@@ -62,10 +52,10 @@ def main() -> int:
     config = FilterConfig.load(folder / "qr.yaml")
     records = panasonic.fit_records()
     batch = SequenceBatch.from_records([panasonic.mid_start(r) for r in records])
-    temps = np.array([nominal_temperature(r.name) for r in records])
-    heads = " | ".join(f"RMSE {t} degC" for t in TEMPERATURES_C)
+    temps = np.array([r.meta["ambient_c"] for r in records])
+    heads = " | ".join(f"RMSE {t:g} degC" for t in panasonic.TEMPERATURES_C)
     print(f"| first SOC from | first SOC error, mean | largest | {heads} | RMSE, mean |")
-    print("| --- " * (4 + len(TEMPERATURES_C)) + "|")
+    print("| --- " * (4 + len(panasonic.TEMPERATURES_C)) + "|")
     print(row("V_rc = 0", UnpolarizedStartEkf.from_config(profile, config), batch, temps))
     print(row("V_rc = I R1", BatchEkf.from_config(profile, config), batch, temps))
     return 0
