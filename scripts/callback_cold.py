@@ -28,20 +28,19 @@ from rclpy.parameter import Parameter
 
 from dosoc_ros.evaluation.bench.ros_pipeline import ekf_parameters
 from dosoc_ros.evaluation.bench.stream_data import pack_stream
+from dosoc_ros.evaluation.bench.suite import MODEL_FILES
 from dosoc_ros.paths import params_dir
 from dosoc_ros.ros import messages
 from dosoc_ros.ros.estimator_node import make_nodes
 from dosoc_ros.ros_domain import private_domain
 
-#: ``--model``: the shipped synthetic residual networks.
-MODELS = {"gru": "residual_gru.pt", "bilstm": "residual.pt"}
 WARMUP_SAMPLES = 120
 
 
 def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cells", type=int, default=1)
-    parser.add_argument("--model", choices=sorted(MODELS), default="gru")
+    parser.add_argument("--model", choices=sorted(MODEL_FILES), default="gru")
     parser.add_argument("--samples", type=int, default=150, help="timed messages per gap")
     parser.add_argument("--gaps-s", type=float, nargs="+", default=[0.0, 0.001, 0.01, 0.1])
     return parser.parse_args()
@@ -66,7 +65,7 @@ def measurement_msgs(n_cells: int, n: int) -> list:
 
 def node_overrides(n_cells: int, model: str) -> list[Parameter]:
     """The bench's node parameters (:func:`~dosoc_ros.evaluation.bench.ros_pipeline.ekf_parameters`)."""
-    values = {**ekf_parameters(n_cells), "model_file": str(params_dir() / "synthetic" / MODELS[model])}
+    values = {**ekf_parameters(n_cells), "model_file": str(params_dir() / "synthetic" / MODEL_FILES[model])}
     return [Parameter(name, value=value) for name, value in values.items()]
 
 
