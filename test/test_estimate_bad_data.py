@@ -96,7 +96,9 @@ def test_a_negated_current_is_warned_about(tmp_path, capsys):
     assert "the voltage rises with the discharge current" in err
     assert "the SOC sat at a bound for" in err
     assert "current_a must be positive on discharge" in err
-    assert len(err.strip().splitlines()) == 1
+    # one line on the sign; the other says the negated cycles delivered no capacity for the next one
+    lines = err.strip().splitlines()
+    assert len(lines) == 2 and "2 record(s) (in_c2, in_c3) took the profile's SOH prior" in lines[0]
 
 
 @pytest.mark.parametrize("source", ["nasa", "synthetic"])

@@ -94,7 +94,9 @@ def test_a_capacity_the_data_contradict_is_said_in_one_line(files, tmp_path, cap
     assert measured == pytest.approx(1.92, abs=0.03)
     assert line.startswith("dosoc identify: note: capacity: given 1.100 Ah, the data deliver")
     assert f"{measured:.3f} Ah" in line and "SOH prior 1.7" in line and "--capacity-ah auto" in line
-    assert CellProfile.load(out).soh_prior == pytest.approx(measured / 1.1, rel=1e-6)
+    # 1.75 is beyond cell.soh.PLAUSIBLE_SOH, so the later records take the prior too: its median
+    # runs over all of them, within 1e-3 of the capacity of them all
+    assert CellProfile.load(out).soh_prior == pytest.approx(measured / 1.1, rel=1e-3)
 
 
 def test_a_dropped_prior_gives_its_reason_and_auto_takes_the_data_capacity(files, tmp_path, capsys):

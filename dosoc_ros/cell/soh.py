@@ -3,6 +3,12 @@
 A record's SOH is the capacity its previous record delivered over the cell's nominal
 capacity; a cell's first record has no previous one and gets the placeholder 1.0 (the
 profile's ``soh_prior`` may replace it, see :meth:`CellProfile.forecast_soh`).
+
+The delivered charge is a capacity only when the previous record was a full discharge. A
+partial one (a drive that stops at half charge, an HPPC test) gives far less, and a drive
+cycle's regenerative pulses make the positive-current sum count charge twice; either would
+give an SOH far from the truth and every SOC of the record with it. So a ratio outside
+:data:`PLAUSIBLE_SOH` measures nothing: the record takes the placeholder, as a first one does.
 """
 
 from __future__ import annotations
@@ -17,16 +23,36 @@ def discharged_ah(current_a: np.ndarray, dt_s: np.ndarray) -> np.ndarray:
     return np.sum(np.maximum(current_a, 0.0) * dt_s, axis=-1) / S_PER_H
 
 
+#: Range of the previous record's delivered charge over the nominal capacity that is taken as an
+#: SOH: a cell in service lies within it (end of life is 0.7-0.8), a partial record below it.
+PLAUSIBLE_SOH = (0.5, 1.1)
+
+
 def causal_soh(previous_capacity_ah: float | None, capacity_ah: float) -> float:
     """SOH of a record: the charge delivered in the previous record over the nominal capacity.
 
-    The first record (no previous one, or one that delivered nothing) has SOH 1.0.
+    The first record (no previous one, or one that delivered nothing) and a record after one
+    that was no full discharge (:func:`soh_refused`) have SOH 1.0.
     """
-    if not soh_was_measured(previous_capacity_ah):
+    if not soh_was_measured(previous_capacity_ah, capacity_ah):
         return 1.0
     return previous_capacity_ah / capacity_ah
 
 
-def soh_was_measured(previous_capacity_ah: float | None) -> bool:
-    """Whether :func:`causal_soh` measures an SOH (a previous record delivered charge) or gives 1.0."""
-    return previous_capacity_ah is not None and previous_capacity_ah > 0.0
+def soh_was_measured(previous_capacity_ah: float | None, capacity_ah: float) -> bool:
+    """Whether :func:`causal_soh` measures an SOH (the previous record delivered a plausible
+    capacity) or gives 1.0."""
+    if previous_capacity_ah is None or not previous_capacity_ah > 0.0:
+        return False
+    low, high = PLAUSIBLE_SOH
+    return low <= previous_capacity_ah / capacity_ah <= high
+
+
+def soh_refused(previous_capacity_ah: float | None, capacity_ah: float) -> bool:
+    """Whether the previous record delivered charge that is no plausible capacity (outside
+    :data:`PLAUSIBLE_SOH`): the record then takes the placeholder, and a tool should say so."""
+    return (
+        previous_capacity_ah is not None
+        and previous_capacity_ah > 0.0
+        and not soh_was_measured(previous_capacity_ah, capacity_ah)
+    )

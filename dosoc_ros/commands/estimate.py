@@ -21,12 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.cell.soh import PLAUSIBLE_SOH
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
 from dosoc_ros.data.csv_stream import CutRecords, EstimateSpool, cut_records, spool_table, write_output_csv
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
-from dosoc_ros.data.screening import CURRENT_MAX_C, ScreenLimits, current_limit_a
+from dosoc_ros.data.screening import CURRENT_MAX_C, CURRENT_OUT_OF_RANGE, ScreenLimits, current_limit_a
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
@@ -129,6 +130,8 @@ def load_estimate_pipeline(args: argparse.Namespace) -> Pipeline:
 
 #: How far (degC) a measured temperature may lie beyond a profile's table before it is said.
 TABLE_MARGIN_C = 2.0
+#: Sample intervals shorter than this (s) are no cell log's: a time in hours or minutes.
+TINY_DT_S = 1e-3
 
 
 class RunTally:
@@ -141,10 +144,14 @@ class RunTally:
         self.n = self.outside = 0
         self.t_min, self.t_max = np.inf, -np.inf
         self.sign: dict[str, SignEvidence] = {}
+        self.n_dt = self.tiny_dt = 0
 
     def add(self, chunk: RecordChunk) -> None:
         time_s, current_a, voltage_v, temperature_c = (chunk.samples[:, j] for j in range(4))
         self._add_temperatures(temperature_c)
+        dt = np.diff(time_s)
+        self.n_dt += len(dt)
+        self.tiny_dt += int(np.sum(dt < TINY_DT_S))
         name = chunk.plan.name
         if name not in self.sign:
             self.sign[name] = SignEvidence(self.profile.capacity_ah, self.soc_bounds)
@@ -167,6 +174,15 @@ class RunTally:
             f"{100 * self.outside / self.n:.1f} % of the samples ({self.t_min:.1f} to {self.t_max:.1f} degC) "
             f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters "
             "of the nearest table temperature were used"
+        )
+
+    def time_unit_note(self) -> str | None:
+        """Where most sample intervals are under :data:`TINY_DT_S`: time_s is not in seconds."""
+        if not self.n_dt or self.tiny_dt <= self.n_dt / 2:
+            return None
+        return (
+            f"{self.tiny_dt} of {self.n_dt} sample intervals are shorter than {1e3 * TINY_DT_S:g} ms: "
+            "time_s must be in seconds (a time in hours or minutes counts almost no charge)"
         )
 
     def sign_note(self) -> str | None:
@@ -202,6 +218,7 @@ def estimate_file(
         cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
         if not cut.records:
             raise FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
+        check_current_unit(cut, table.n_rows, limits, input_path)
         estimates = EstimateSpool(Path(tmp), table.n_rows)
         tally = RunTally(pipeline.profile, pipeline.config.soc_bounds)
         try:
@@ -218,6 +235,37 @@ def estimate_file(
         for spool in (table.rows, cut.kept, estimates.rows):
             spool.close()
     return cut, tally, table.n_rows
+
+
+def check_current_unit(cut: CutRecords, n_rows: int, limits: ScreenLimits, input_path: str) -> None:
+    """Refuse a file most of whose rows exceed the current limit: its current is not in amperes
+    (a current in mA passes only at rest, and those rows alone would give a wrong SOC)."""
+    too_high = cut.screen.rejected[CURRENT_OUT_OF_RANGE]
+    if too_high > n_rows / 2:
+        raise FileFormatError(
+            f"input {input_path}: {too_high} of {n_rows} rows have |current_a| above "
+            f"{limits.current_max_abs_a:g} A: current_a must be in amperes (a current in mA: divide by "
+            "1000), or raise --current-max-abs-a for a larger cell or a pack"
+        )
+
+
+def gap_note(cut: CutRecords) -> str:
+    """The clipped gaps, with a unit hint where they are most of the sample intervals (time in ms)."""
+    note = f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s"
+    if cut.gaps_clipped > cut.screen.accepted / 2:
+        note += "; that is most sample intervals: time_s must be in seconds (a time in ms: divide by 1000)"
+    return note
+
+
+def soh_note(names: list[str]) -> str:
+    """The records whose previous cycle delivered no plausible capacity, so took the SOH prior."""
+    low, high = PLAUSIBLE_SOH
+    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+    return (
+        f"{len(names)} record(s) ({shown}) took the profile's SOH prior: the charge the cycle before "
+        f"each delivered is no capacity (its SOH would lie outside {low:g}-{high:g}: a partial discharge); "
+        "give an soh column"
+    )
 
 
 def _sink(estimates: EstimateSpool, tally: RunTally) -> Callable[[RecordChunk], None]:
@@ -245,7 +293,11 @@ def run(args: argparse.Namespace) -> int:
             f"(plausible: {describe_limits(limits)})"
         )
     if cut.gaps_clipped:
-        warn(f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s")
+        warn(gap_note(cut))
+    if cut.soh_refused:
+        warn(soh_note(cut.soh_refused))
+    if note := tally.time_unit_note():
+        warn(note)
     if note := tally.temperature_note():
         warn(note)
     if note := tally.sign_note():

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import codecs
 import contextlib
-import csv
 import gzip
 import io
 import math
@@ -29,13 +28,17 @@ from typing import TextIO
 
 import numpy as np
 
+from dosoc_ros.cell.soh import soh_refused
 from dosoc_ros.data.csv_table import (
     OPTIONAL_COLUMNS,
     OUTPUT_COLUMNS,
     REQUIRED_COLUMNS,
+    TimeResets,
+    csv_rows,
     first_finite,
     format_row,
     record_soh,
+    record_suffix,
     rest_before_s,
 )
 from dosoc_ros.data.records import MAX_DT_S
@@ -159,7 +162,7 @@ def spool_table(
     :func:`~dosoc_ros.data.csv_table.read_table`'s (missing column, non-number with its line)."""
     path = Path(path)
     with open_csv_text(path) as text:
-        reader = csv.reader(text)
+        reader, skipped = csv_rows(text)
         try:
             header = [h.strip() for h in _next_row(reader, path)]
         except StopIteration:
@@ -170,9 +173,13 @@ def spool_table(
         names = tuple(c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in header)
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
         index = [header.index(c) for c in names]
-        for block in _parsed_blocks(reader, names, index, path):
+        resets = None if "cycle" in names else TimeResets()
+        for block in _parsed_blocks(reader, names, index, path, first_line=1 + skipped):
             start = table.rows.append(block)
-            cycle_ids = _cycle_ids(block, names, start, path)
+            if resets is None:
+                cycle_ids = _cycle_ids(block, names, start, path)
+            else:
+                cycle_ids = resets.ids(block[:, names.index("time_s")])
             table.add_cycles(start, cycle_ids)
     if table.n_rows == 0:
         raise FileFormatError(f"input {path}: no data rows")
@@ -191,11 +198,14 @@ def _next_row(reader, path: Path) -> list[str]:
         raise FileFormatError(f"input {path}: gzip data is corrupt or truncated ({exc})") from exc
 
 
-def _parsed_blocks(reader, names: tuple[str, ...], index: list[int], path: Path) -> Iterator[np.ndarray]:
+def _parsed_blocks(
+    reader, names: tuple[str, ...], index: list[int], path: Path, first_line: int = 1
+) -> Iterator[np.ndarray]:
     """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(names))``; blank lines are skipped,
-    an empty or missing field is NaN, and a non-number stops with its line and column."""
+    an empty or missing field is NaN, and a non-number stops with its line and column
+    (``first_line``: the header's line in the file)."""
     block: list[list[float]] = []
-    line_no = 1
+    line_no = first_line
     while True:
         try:
             row = _next_row(reader, path)
@@ -281,6 +291,9 @@ class CutRecords:
     kept: Spool
     screen: SampleScreen
     gaps_clipped: int = 0
+    #: Records whose previous cycle delivered no plausible capacity (:func:`~dosoc_ros.cell.soh.soh_refused`):
+    #: they took the placeholder SOH (and the profile's prior) instead.
+    soh_refused: list[str] = field(default_factory=list)
 
     @property
     def records(self) -> list[RecordPlan]:
@@ -300,12 +313,14 @@ def cut_records(
     previous_end_s: float | None = None
     stem = Path(table.path).stem
     for cycle, runs in table.cycles.items():
-        name = stem + (f"_c{cycle}" if table.has("cycle") else "")
+        name = stem + record_suffix(table.has("cycle"), cycle, len(table.cycles))
         plan, firsts = _cut_cycle(table, cut, cycle, name, runs)
         if plan.length == 0:
             cut.plans.append(plan)
             continue
         soh, measured = record_soh(firsts["soh"], discharged_prev_ah, capacity_ah, table.path)
+        if firsts["soh"] is None and soh_refused(discharged_prev_ah, capacity_ah):
+            cut.soh_refused.append(name)
         plan = _with_start(
             plan, soh, measured, firsts, rest_before_s(firsts["time_s"], previous_end_s), table.path
         )

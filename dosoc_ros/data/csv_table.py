@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -32,6 +35,8 @@ from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
 REQUIRED_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c")
 OPTIONAL_COLUMNS = ("soh", "cycle", "soc0", "soc_true")
 OUTPUT_COLUMNS = ("time_s", "soc_ekf", "soc", "soc_std", "innovation_v")
+#: Largest ``soh`` a file may give (a fraction of the profile's capacity: 98 is a percentage).
+SOH_MAX = 1.5
 
 
 @dataclass(frozen=True)
@@ -66,12 +71,26 @@ def _parse(value: str) -> float:
     return float(value)
 
 
+def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int]:
+    """A csv reader past the lines before the header (blank, or ``#`` comments as loggers write),
+    splitting on the header's delimiter: ``,`` unless the header has none and has ``;`` or a tab
+    (a European or a spreadsheet's tab-separated export); and the number of lines skipped."""
+    skipped = 0
+    line = text.readline()
+    while line and (not line.strip() or line.lstrip().startswith("#")):
+        skipped += 1
+        line = text.readline()
+    delimiter = ","
+    if "," not in line:
+        delimiter = ";" if ";" in line else "\t" if "\t" in line else ","
+    return csv.reader(itertools.chain([line] if line else [], text), delimiter=delimiter), skipped
+
+
 def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> MeasurementTable:
     """Read a measurement CSV, plain or gzip-compressed (told by its bytes, so ``.csv.gz`` works);
     a missing file, a binary file, a missing column or a non-number is named in the error."""
     path = Path(path)
-    text = read_text(path, "input")
-    reader = csv.reader(io.StringIO(text))
+    reader, skipped = csv_rows(io.StringIO(read_text(path, "input")))
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
@@ -82,7 +101,7 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
     wanted = [c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in header]
     index = {c: header.index(c) for c in wanted}
     values: dict[str, list[float]] = {c: [] for c in wanted}
-    for line_no, row in enumerate(reader, start=2):
+    for line_no, row in enumerate(reader, start=2 + skipped):
         if not row or all(not f.strip() for f in row):
             continue
         for name, col in index.items():
@@ -97,9 +116,59 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
     return MeasurementTable(str(path), {k: np.asarray(v, dtype=np.float64) for k, v in values.items()})
 
 
+class TimeResets:
+    """Record ids of a file without a ``cycle`` column, block by block: a new record starts where
+    ``time_s`` restarts, falling back by more than :data:`MAX_DT_S` below the record's latest time
+    and going on from there (a logger's new test, files joined end to end). Without this every
+    row after a restart fails the screen's time test until the time passes its old maximum, and
+    the output holds one stale estimate there.
+
+    A restart is taken at the second row of the new clock: a single row that falls back and is
+    followed by the old clock again is a glitch, which the screen skips as before. So a restart
+    costs the record its first sample (skipped as not increasing).
+    """
+
+    def __init__(self) -> None:
+        self.latest_s = -math.inf
+        self.pending_s: float | None = None
+        self.record = 0
+
+    def ids(self, time_s: np.ndarray) -> np.ndarray:
+        """The record id of every row of the next block (NaN times keep the current record)."""
+        ids = np.full(len(time_s), self.record, dtype=np.int64)
+        finite = np.isfinite(time_s)
+        running = np.maximum.accumulate(np.where(finite, time_s, -math.inf))
+        if self.pending_s is None and not np.any(
+            time_s[finite] < np.maximum(running, self.latest_s)[finite] - MAX_DT_S
+        ):
+            self.latest_s = max(self.latest_s, float(running[-1])) if len(time_s) else self.latest_s
+            return ids
+        for i, t in enumerate(time_s.tolist()):
+            if math.isfinite(t):
+                self._row(t)
+            ids[i] = self.record
+        return ids
+
+    def _row(self, t: float) -> None:
+        if t >= self.latest_s - MAX_DT_S:
+            self.latest_s, self.pending_s = max(self.latest_s, t), None
+        elif self.pending_s is not None and t >= self.pending_s:
+            self.record += 1
+            self.latest_s, self.pending_s = t, None
+        else:
+            self.pending_s = t
+
+
+def record_suffix(has_cycle: bool, cycle: int, n_records: int) -> str:
+    """``_c<cycle>`` for a file's cycles, ``_r<n>`` for the records of a file whose clock restarted."""
+    if has_cycle:
+        return f"_c{cycle}"
+    return f"_r{cycle + 1}" if n_records > 1 else ""
+
+
 def _cycle_ids(table: MeasurementTable) -> np.ndarray:
     if not table.has("cycle"):
-        return np.zeros(table.n_rows, dtype=np.int64)
+        return TimeResets().ids(table.columns["time_s"])
     cycle = table.columns["cycle"]
     bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
     if bad.any():
@@ -147,7 +216,7 @@ def split_records(
         soc_true = cols["soc_true"][keep] if table.has("soc_true") else None
         records.append(
             Record(
-                name=f"{Path(table.path).stem}" + (f"_c{cycle}" if table.has("cycle") else ""),
+                name=f"{Path(table.path).stem}" + record_suffix(table.has("cycle"), cycle, len(order)),
                 time_s=time_s,
                 current_a=current,
                 voltage_v=cols["voltage_v"][keep],
@@ -181,10 +250,14 @@ def record_soh(
     measured yet) takes the causal rule, which marks a first record as a placeholder.
     """
     if soh_value is not None:
-        if soh_value <= 0.0:
-            raise FileFormatError(f"input {path}: column soh must be positive, got {soh_value}")
+        if not 0.0 < soh_value <= SOH_MAX:
+            hint = " (a percentage? divide by 100)" if soh_value > SOH_MAX else ""
+            raise FileFormatError(
+                f"input {path}: column soh must be a fraction of the profile's capacity in "
+                f"(0, {SOH_MAX:g}], got {soh_value:g}{hint}"
+            )
         return soh_value, True
-    return causal_soh(discharged_prev_ah, capacity_ah), soh_was_measured(discharged_prev_ah)
+    return causal_soh(discharged_prev_ah, capacity_ah), soh_was_measured(discharged_prev_ah, capacity_ah)
 
 
 def rest_before_s(start_s: float, previous_end_s: float | None) -> float | None:
@@ -200,9 +273,13 @@ def first_finite(values: np.ndarray) -> float | None:
 
 
 def format_row(values: np.ndarray) -> str:
-    """One output line: each value to 9 significant digits, NaN as an empty field (as Python
-    floats, which format as numpy's do, twice as fast)."""
-    return ",".join(f"{x:.9g}" if math.isfinite(x) else "" for x in values.tolist()) + "\n"
+    """One output line: the first value (``time_s``) as the shortest text that reads back to the
+    same float, so an absolute time (epoch seconds, as ``dosoc data nasa`` writes) keeps its
+    sub-second digits and every output row still names its input row; the estimates to 9
+    significant digits; NaN as an empty field (as Python floats, twice as fast as numpy's)."""
+    first, *rest = values.tolist()
+    head = repr(first) if math.isfinite(first) else ""
+    return ",".join([head, *(f"{x:.9g}" if math.isfinite(x) else "" for x in rest)]) + "\n"
 
 
 def write_estimates(path: str | Path, columns: dict[str, np.ndarray]) -> Path:

@@ -31,7 +31,7 @@ import numpy as np
 
 from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.pack import PackSpec
-from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
+from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_refused, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
@@ -135,6 +135,8 @@ class EkfStream:
             else [RestCapacityEstimator(profile, self.soh[idx], capacity) for idx, profile, _ in self.groups]
         )
         self.gaps_clipped = 0
+        #: Records that began after one which delivered no plausible capacity (the SOH prior instead).
+        self.soh_refused = 0
         #: The published SOC standard deviation of each cell's last accepted sample.
         self.soc_std = np.full(n_cells, np.nan)
         self.pending_restart = np.zeros(n_cells, dtype=bool)
@@ -347,8 +349,11 @@ class EkfStream:
                 float(p) if had else None
                 for p, had in zip(self.record_discharged_ah, had_record, strict=True)
             ]
-            soh = np.array([causal_soh(p, float(c)) for p, c in zip(previous, self.capacity_ah, strict=True)])
-            measured = np.array([soh_was_measured(p) for p in previous])
+            pairs = list(zip(previous, self.capacity_ah.tolist(), strict=True))
+            soh = np.array([causal_soh(p, c) for p, c in pairs])
+            measured = np.array([soh_was_measured(p, c) for p, c in pairs])
+            refused = np.array([soh_refused(p, c) for p, c in pairs])
+            self.soh_refused += int(np.count_nonzero(which & causal & refused))
             rest = np.where(had_record, rest_s, np.nan)
             for idx, profile, _ in self.groups:
                 soh[idx] = profile.forecast_soh(soh[idx], rest[idx], measured[idx])

@@ -155,6 +155,7 @@ def diagnostic_values(stream, files: dict[str, str], state_note: str, sync) -> d
         "soh": float(stream.soh[0]),
         "record_index": int(stream.record_index[0]),
         "gaps_clipped": stream.gaps_clipped,
+        "soh_refused_records": stream.soh_refused,
         "cell_file": files["cell_file"],
         "qr_file": files["qr_file"],
         "state": state_note,

@@ -24,7 +24,7 @@ from dosoc_ros.data.screening import (
     VOLTAGE_OUT_OF_RANGE,
 )
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.ros import messages, qos, topics
+from dosoc_ros.ros import ekf_outputs, messages, qos, topics
 from dosoc_ros.ros.ekf_node import EkfNode
 
 pytestmark = pytest.mark.ros
@@ -136,24 +136,45 @@ def test_bad_samples_are_dropped_counted_and_warned_without_touching_the_filter(
 
 def test_gaps_are_clipped_and_long_rests_start_a_record_with_causal_soh(ros_context):
     rig = Rig(ros_context, reinit_gap_s=600.0)
-    msgs = nasa_msgs(20)
+    n = len(nasa.load_cell("B0005")[0])  # a whole discharge: its charge is a capacity
+    msgs = nasa_msgs(n)
     last_ns = messages.stamp_to_ns(msgs[-1].header.stamp)
     gap = with_fields(msgs[-1], stamp_ns=last_ns + 70 * 10**9)
     second = nasa_msgs(5, cycle=1, t0_ns=last_ns + 3600 * 10**9)
-    out = rig.feed([*msgs, gap, *second], 26)
-    assert out[20]["dt_s"][0] == 60.0  # 70 s clipped to the core's 60 s
+    for start in range(0, n, 100):  # within the stream QoS depth
+        rig.feed(msgs[start : start + 100], len(msgs[start : start + 100]))
+    out = rig.feed([gap, *second], 6)
+    assert out[n]["dt_s"][0] == 60.0  # 70 s clipped to the core's 60 s
     assert rig.ekf.stream.gaps_clipped == 1
-    assert [o["record_index"][0] for o in out] == [0] * 21 + [1] * 5
-    assert out[21]["dt_s"][0] == 0.0
-    dt = np.array([o["dt_s"][0] for o in out[:21]])
-    current = np.array([o["current_a"][0] for o in out[:21]])
+    assert [o["record_index"][0] for o in out] == [0] * (n + 1) + [1] * 5
+    assert out[n + 1]["dt_s"][0] == 0.0
+    dt = np.array([o["dt_s"][0] for o in out[: n + 1]])
+    current = np.array([o["current_a"][0] for o in out[: n + 1]])
     causal_soh = np.sum(np.maximum(current, 0.0) * dt) / 3600.0 / 2.0
+    assert 0.8 < causal_soh < 1.0
     rest_ns = messages.stamp_to_ns(second[0].header.stamp) - messages.stamp_to_ns(gap.header.stamp)
     rest_s = rest_ns / 1e9  # from the last accepted sample to the new record
     profile = rig.ekf.stream.pipeline.profile  # the one cell of this node has the profile of cell_file
     expected_soh = profile.forecast_soh(causal_soh, rest_s)  # the profile's SOH forecast over the rest
-    assert out[21]["soh"][0] == pytest.approx(float(expected_soh), rel=1e-12)
+    assert out[n + 1]["soh"][0] == pytest.approx(float(expected_soh), rel=1e-12)
     assert out[0]["soh"][0] == profile.soh_prior  # a first record: nothing measured yet
+    assert rig.ekf.stream.soh_refused == 0
+    rig.close()
+
+
+def test_a_record_after_a_partial_one_takes_the_soh_prior_and_says_so(ros_context):
+    rig = Rig(ros_context, reinit_gap_s=600.0)
+    msgs = nasa_msgs(20)  # 20 samples of a discharge: a few percent of the capacity
+    last_ns = messages.stamp_to_ns(msgs[-1].header.stamp)
+    second = nasa_msgs(5, cycle=1, t0_ns=last_ns + 3600 * 10**9)
+    out = rig.feed([*msgs, *second], 25)
+    profile = rig.ekf.stream.pipeline.profile
+    rest_s = (messages.stamp_to_ns(second[0].header.stamp) - last_ns) / 1e9
+    expected = profile.forecast_soh(np.ones(1), np.array([rest_s]), np.zeros(1, dtype=bool))
+    assert out[20]["soh"][0] == pytest.approx(float(expected[0]), rel=1e-12)
+    assert rig.ekf.stream.soh_refused == 1
+    values = ekf_outputs.diagnostic_values(rig.ekf.stream, rig.ekf.files, rig.ekf.state_note, rig.ekf.sync)
+    assert values["soh_refused_records"] == 1  # in the node's /diagnostics status
     rig.close()
 
 

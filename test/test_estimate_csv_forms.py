@@ -1,0 +1,135 @@
+"""``dosoc estimate`` on the CSVs labs and loggers write: other delimiters, comment lines before the
+header, absolute times, a clock that restarts, wrong units, and cycles that measure no capacity.
+
+Each case is made from one canonical file and compared with its run, so a form that is read
+differently from the canonical one fails here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_estimate_bad_data import estimate, nasa_cycles, one_line_error
+from test_estimate_cli import read_csv, scenario_columns, write_csv
+
+from dosoc_ros.cell.soh import PLAUSIBLE_SOH, causal_soh, soh_refused, soh_was_measured
+from dosoc_ros.data.csv_table import TimeResets, read_table
+from dosoc_ros.paths import params_dir
+
+CELL = str(params_dir() / "synthetic" / "cell.yaml")
+NASA_CELL = str(params_dir() / "nasa" / "cell.yaml")
+
+
+def canonical(tmp_path, capsys) -> tuple[dict, dict]:
+    """The scenario's columns and the output of its comma-separated file."""
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "canonical.csv", cols)
+    assert estimate(tmp_path, src, "--cell", CELL, out="canonical_out.csv") == 0
+    capsys.readouterr()
+    return cols, read_csv(tmp_path / "canonical_out.csv")
+
+
+@pytest.mark.parametrize(
+    ("delimiter", "preamble"),
+    [(";", ""), ("\t", ""), (",", "# logger: bench 3\n# cell: A17\n\n"), (";", "# exported\n")],
+)
+def test_semicolon_tab_and_comment_lines_read_as_the_comma_file(tmp_path, capsys, delimiter, preamble):
+    cols, reference = canonical(tmp_path, capsys)
+    text = (tmp_path / "canonical.csv").read_text().replace(",", delimiter)
+    src = tmp_path / "other.csv"
+    src.write_text(preamble + text)
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    out = read_csv(tmp_path / "out.csv")
+    np.testing.assert_array_equal(out["soc"], reference["soc"])
+    assert read_table(src).n_rows == len(cols["time_s"])  # the whole-file reader of train and identify too
+
+
+def test_a_bad_number_after_comment_lines_names_its_line_in_the_file(tmp_path, capsys):
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "in.csv", cols)
+    lines = src.read_text().splitlines(keepends=True)
+    lines[5] = lines[5].replace(lines[5].split(",")[0], "oops", 1)  # the 5th data row
+    src.write_text("# two comment lines\n#\n" + "".join(lines))
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    assert "line 8: column voltage_v is not a number: 'oops'" in one_line_error(capsys)
+
+
+def test_absolute_times_are_written_back_exactly(tmp_path, capsys):
+    _, cols = scenario_columns()
+    epoch = 1_700_000_000.25 + cols["time_s"]
+    src = write_csv(tmp_path / "in.csv", dict(cols, time_s=epoch))
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    out = read_csv(tmp_path / "out.csv")
+    np.testing.assert_array_equal(out["time_s"], epoch)  # 9 significant digits had lost the seconds
+
+
+def test_a_clock_restart_starts_a_record_and_a_glitch_does_not():
+    time_s = np.r_[np.arange(1000.0), np.arange(500.0)]
+    np.testing.assert_array_equal(np.bincount(TimeResets().ids(time_s)), [1001, 499])
+    glitch = np.arange(1000.0)
+    glitch[300] = 10.0  # one row off the clock, then the clock again
+    np.testing.assert_array_equal(TimeResets().ids(glitch), np.zeros(1000))
+    blocks = TimeResets()  # the same ids block by block, the restart at a block boundary
+    ids = np.concatenate(
+        [blocks.ids(time_s[:1000]), blocks.ids(time_s[1000:1001]), blocks.ids(time_s[1001:])]
+    )
+    np.testing.assert_array_equal(ids, TimeResets().ids(time_s))
+
+
+def test_a_file_whose_clock_restarts_is_estimated_after_the_restart(tmp_path, capsys):
+    cols, reference = canonical(tmp_path, capsys)
+    joined = {k: np.r_[v, v] for k, v in cols.items()}
+    src = write_csv(tmp_path / "joined.csv", joined)
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    assert "2 record(s)" in capsys.readouterr().out
+    out = read_csv(tmp_path / "out.csv")
+    n = len(cols["time_s"])
+    np.testing.assert_array_equal(out["soc"][:n], reference["soc"])
+    second = out["soc"][n + 1 :]
+    assert out["soc"][n] == out["soc"][n - 1]  # the restart's first row is skipped (it could be a glitch)
+    assert np.all(np.isfinite(second))
+    assert np.abs(second - reference["soc"][1:]).max() < 0.05  # not one stale estimate held
+
+
+def test_a_current_in_milliamperes_is_one_line_naming_the_unit(tmp_path, capsys):
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "in.csv", dict(cols, current_a=1000.0 * cols["current_a"]))
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    line = one_line_error(capsys)
+    assert "current_a must be in amperes (a current in mA: divide by 1000)" in line
+
+
+@pytest.mark.parametrize(("scale", "hint"), [(1000.0, "a time in ms"), (1 / 3600.0, "hours or minutes")])
+def test_a_time_not_in_seconds_is_warned_about(tmp_path, capsys, scale, hint):
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "in.csv", dict(cols, time_s=scale * cols["time_s"]))
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    err = capsys.readouterr().err
+    assert "time_s must be in seconds" in err and hint in err
+
+
+def test_an_soh_in_percent_is_one_line(tmp_path, capsys):
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "in.csv", dict(cols, soh=np.full(len(cols["soh"]), 98.0)))
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    assert "column soh must be a fraction" in (line := one_line_error(capsys))
+    assert "(a percentage? divide by 100)" in line
+
+
+def test_the_causal_soh_takes_only_a_plausible_capacity():
+    low, high = PLAUSIBLE_SOH
+    assert causal_soh(1.8, 2.0) == pytest.approx(0.9) and soh_was_measured(1.8, 2.0)
+    for delivered in (0.4 * low * 2.0, 1.05 * high * 2.0):  # a partial discharge; regen counted twice
+        assert causal_soh(delivered, 2.0) == 1.0
+        assert not soh_was_measured(delivered, 2.0) and soh_refused(delivered, 2.0)
+    assert not soh_refused(None, 2.0) and not soh_refused(0.0, 2.0)  # a first record: nothing to refuse
+
+
+def test_a_cycle_after_a_partial_one_takes_the_prior_with_a_warning(tmp_path, capsys):
+    cols = nasa_cycles(3)
+    first = cols["cycle"] == 1
+    keep = ~first | (np.cumsum(first) < first.sum() // 3)  # cycle 1 stops a third of the way down
+    src = write_csv(tmp_path / "in.csv", {k: v[keep] for k, v in cols.items()})
+    assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
+    err = capsys.readouterr().err
+    assert "1 record(s) (in_c2) took the profile's SOH prior" in err and "give an soh column" in err
