@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from dosoc_ros.cli import main
 from dosoc_ros.data import partial_cycles
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator, metrics
-from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
+from dosoc_ros.estimation.capacity import OCV_ERROR_KNOTS, CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.registry import make_estimator
 from dosoc_ros.paths import params_dir
@@ -92,23 +93,36 @@ def test_dosoc_estimate_follows_the_capacity_when_asked(tmp_path, records):
     assert errors[1] < 0.8 * errors[0]
 
 
-def _fading_swings(n_swings: int, ratio0: float, fade_per_swing: float, dt_s: float = 10.0):
-    """Swings 0.85 <-> 0.45 SOC of a cell with the profile's own OCV, its capacity falling each swing.
+def _fading_swings(
+    n_swings: int,
+    ratio0: float,
+    fade_per_swing: float,
+    dt_s: float = 10.0,
+    ranges: tuple[tuple[float, float], ...] = ((0.45, 0.85),),
+    ocv_bias_v=None,
+):
+    """Swings between the SOCs of ``ranges`` (one range after another, a discharge and a charge
+    each) of a cell with the profile's own OCV plus ``ocv_bias_v(soc)``, its capacity falling each swing.
 
     Samples every ``dt_s``; each swing is a constant 1 A (dis)charge then a 700 s rest, the voltage
-    at rest the OCV of the true SOC (the tracker reads only rested voltages). Returns the
+    at rest the cell's OCV of the true SOC (the tracker reads only rested voltages). Returns the
     current, voltage and the true capacity ratio after each swing."""
     q_nominal = float(PROFILE.effective(np.asarray(25.0), 1.0).q_eff_ah)
-    current, voltage, ratios = [np.zeros(70)], [np.full(70, float(PROFILE.ocv_surface.value(0.85, 25.0)))], []
-    soc = 0.85
+
+    def ocv(soc: float) -> float:
+        return float(PROFILE.ocv_surface.value(soc, 25.0)) + (0.0 if ocv_bias_v is None else ocv_bias_v(soc))
+
+    soc = ranges[0][1]
+    current, voltage, ratios = [np.zeros(70)], [np.full(70, ocv(soc))], []
     for k in range(n_swings):
         ratio = ratio0 - fade_per_swing * k
-        target = 0.45 if k % 2 == 0 else 0.85
+        low, high = ranges[(k // 2) % len(ranges)]
+        target = low if k % 2 == 0 else high
         amps = 1.0 if target < soc else -1.0
         n = round(abs(soc - target) * ratio * q_nominal * 3600.0 / (abs(amps) * dt_s))
         soc -= amps * n * dt_s / 3600.0 / (ratio * q_nominal)
         current += [np.full(n, amps), np.zeros(70)]
-        rest_v = float(PROFILE.ocv_surface.value(soc, 25.0))
+        rest_v = ocv(soc)
         voltage += [np.full(n, rest_v - 0.05 * amps), np.full(70, rest_v)]
         ratios.append(ratio)
     return np.concatenate(current), np.concatenate(voltage), np.array(ratios), dt_s
@@ -123,11 +137,16 @@ def _track(settings: CapacitySettings, current, voltage, dt_s):
     return tracker, np.array(ratios[1:])  # one anchor after each swing
 
 
+#: Settings for a cell read with the profile's own OCV: the curve taken as exact, 3 mV per reading,
+#: a slow random walk (what the filter was before it learned the curve's error).
+EXACT_CURVE = CapacitySettings(ocv_error_v=0.003, ocv_curve_error_v=0.0, drift_rel_per_sqrt_efc=0.003)
+
+
 def test_a_cell_that_keeps_fading_is_followed_without_lag():
     # 0.08 % of capacity lost per swing of 0.19 EFC (0.45 %/EFC); exact OCVs, so a small OCV error.
     current, voltage, truth, dt = _fading_swings(60, 0.98, 0.0008)
     efc_per_swing = np.sum(np.abs(current)) * dt / S_PER_H / (2 * PROFILE.capacity_ah) / 60
-    exact = CapacitySettings(ocv_error_v=0.003)
+    exact = EXACT_CURVE
     tracker, found = _track(exact, current, voltage, dt)
     assert tracker.readings[0] == 60
     late = slice(30, None)
@@ -136,14 +155,14 @@ def test_a_cell_that_keeps_fading_is_followed_without_lag():
     # A random walk alone (no fade rate) trails the same fade by over 0.5 %.
     _, walk = _track(dataclasses.replace(exact, fade_rate_prior_per_efc=0.0), current, voltage, dt)
     assert np.mean(walk[late] / truth[late] - 1.0) > 0.005
-    # The default settings (10 mV OCV error) follow it too, a little later.
+    # The default settings (a 5 mV curve error besides 5 mV per reading) follow it too, a little later.
     _, default = _track(CapacitySettings(), current, voltage, dt)
     assert np.max(np.abs(default[late] / truth[late] - 1.0)) < 0.005
 
 
 def test_a_steady_capacity_stays_put_and_its_uncertainty_shrinks():
     current, voltage, _, dt = _fading_swings(12, 0.9, 0.0)
-    tracker, found = _track(CapacitySettings(ocv_error_v=0.003), current, voltage, dt)
+    tracker, found = _track(EXACT_CURVE, current, voltage, dt)
     np.testing.assert_allclose(found[-1], 0.9, rtol=0.005)
     assert abs(tracker.fade_per_efc[0]) < 0.005
     assert np.sqrt(tracker.ratio_var[0]) < 0.01
@@ -180,3 +199,42 @@ def test_a_state_of_the_capacity_only_filter_still_loads():
     again = RestCapacityEstimator(PROFILE, np.ones(2))
     again.load_state_dict(fresh.state_dict())
     np.testing.assert_array_equal(again.ratio, fresh.ratio)
+
+
+def test_a_biased_ocv_curve_is_learned_instead_of_taken_for_a_capacity_change():
+    # The cell's OCV is the profile's plus a smooth 6 mV bump around SOC 0.3 (a fitted curve's kind
+    # of error), and it cycles in three SOC ranges in turn while fading: read as exact, the bump
+    # makes each range's swings disagree and moves the capacity with them.
+    def bump(soc: float) -> float:
+        return 0.006 * math.exp(-0.5 * ((soc - 0.3) / 0.2) ** 2)
+
+    ranges = ((0.45, 0.85), (0.2, 0.6), (0.3, 0.9))
+    current, voltage, truth, dt = _fading_swings(60, 0.95, 0.001, ranges=ranges, ocv_bias_v=bump)
+    _, as_exact = _track(dataclasses.replace(CapacitySettings(), ocv_curve_error_v=0.0), current, voltage, dt)
+    tracker, learned = _track(CapacitySettings(), current, voltage, dt)
+    error_exact = np.abs(as_exact[30:] / truth[30:] - 1.0).max()  # measured 1.48 %
+    error_learned = np.abs(learned[30:] / truth[30:] - 1.0).max()  # measured 0.65 %
+    assert error_learned < 0.6 * error_exact
+    # the curve error it found is the bump, as an SOC error: anchors there read high
+    at = int(np.argmin(np.abs(OCV_ERROR_KNOTS - 0.3)))
+    assert tracker.ocv_soc_error[0, at] > 0.0
+
+
+def test_the_curve_error_survives_the_state_file(records):
+    _, tracker = _run(records, online=True)
+    fresh = RestCapacityEstimator(PROFILE, np.ones(2))
+    fresh.load_state_dict(tracker.state_dict())
+    np.testing.assert_array_equal(fresh.ocv_soc_error, tracker.ocv_soc_error)
+    np.testing.assert_array_equal(fresh.cov, tracker.cov)
+
+
+def test_a_state_of_the_filter_before_the_curve_error_still_loads(records):
+    _, tracker = _run(records, online=True)
+    old = {k: v for k, v in tracker.state_dict().items() if k not in ("ocv_soc_error", "cov")}
+    fresh = RestCapacityEstimator(PROFILE, np.ones(2))
+    fresh.load_state_dict(old)
+    np.testing.assert_array_equal(fresh.ratio, tracker.ratio)
+    np.testing.assert_array_equal(fresh.ocv_soc_error, 0.0)  # the curve's error starts at its prior
+    np.testing.assert_array_equal(
+        fresh.cov[:, 3:, 3:], RestCapacityEstimator(PROFILE, np.ones(2)).cov[:, 3:, 3:]
+    )

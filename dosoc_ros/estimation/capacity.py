@@ -13,16 +13,26 @@ Each cell carries a small linear Kalman filter over its anchors, with the state
   linear in it: ``s' = s - u theta``, ``u`` the charge counted since, in nominal capacities),
 - ``rate``: how fast ``theta`` grows per equivalent full cycle (``EFC``: the charge moved
   both ways over twice the nominal capacity), so that a cell which keeps fading is followed
-  without the lag of a random walk.
+  without the lag of a random walk,
+- ``ocv_soc_error``: the error of the profile's OCV curve, as the SOC error it gives an anchor,
+  at the SOC knots :data:`OCV_ERROR_KNOTS` (read between them by linear interpolation).
 
 At each anchor the state moves by the counted charge and the throughput (``theta`` by
 ``rate`` times the cycles since, with a random walk of ``drift_rel_per_sqrt_efc`` for fade
-that is not linear) and the anchor's OCV SOC is the measurement. Its variance follows from the
-OCV reading error through the curve's slope (a flat OCV, as in LFP, gives anchors that count
-for little), and every anchor enters once: the error of an anchor shared by the swing into it
-and the swing out of it is not counted twice. An anchor after a swing smaller than
-``min_swing`` moves only the SOC (a Schmidt update: a short swing under model error says more
-about the OCV than about the capacity). Between anchors the capacity follows ``rate``.
+that is not linear) and the anchor's OCV SOC is the measurement: the SOC plus the curve's error
+there plus a reading error. The reading error (``ocv_error_v``: noise, relaxation left,
+temperature) is new at every anchor; its variance follows from the voltage error through the
+curve's slope (a flat OCV, as in LFP, gives anchors that count for little), and every anchor
+enters once: the error of an anchor shared by the swing into it and the swing out of it is not
+counted twice. The curve's error (``ocv_curve_error_v``) is the same every time the cell rests
+at the same SOC and alike at nearby SOCs (correlated over ``ocv_curve_error_length``): without
+it the filter takes a fitted curve's local bias as a change of capacity whenever the cell
+cycles in a new SOC range, with it swings over different ranges that disagree teach the
+filter the curve's error instead. (An error linear in SOC scales every swing alike and stays
+indistinguishable from a capacity error; its prior keeps it to the curve's stated accuracy.)
+An anchor after a swing smaller than ``min_swing`` moves only the SOC and the curve's error (a
+Schmidt update: a short swing under model error says more about the OCV than about the
+capacity). Between anchors the capacity follows ``rate``.
 
 The estimate is kept relative to the profile's capacity at the same temperature and SOH 1, and
 reported as the SOH that gives the profile that capacity (through its ``k_q_age``). The counted
@@ -42,9 +52,13 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.estimation.estimator import REST_C_RATE
 from dosoc_ros.units import S_PER_H
 
-#: The filter's covariance entries (symmetric 3 x 3 over ``s``, ``theta``, ``rate``), per cell.
+#: The filter's covariance entries of ``s``, ``theta`` and ``rate`` (symmetric 3 x 3), per cell.
 COV_FIELDS = ("p_ss", "p_st", "p_sr", "p_tt", "p_tr", "p_rr")
-#: What a state file keeps of the estimator, per cell (and ``readings``).
+#: SOCs at which the OCV curve's error is a state (linear interpolation between them).
+OCV_ERROR_KNOTS = np.linspace(0.0, 1.0, 11)
+#: Where the covariance's OCV-error block starts (after ``s``, ``theta``, ``rate``).
+_E = 3
+#: What a state file keeps of the estimator, per cell (and ``readings``, ``ocv_soc_error`` and ``cov``).
 STATE_FIELDS = (
     "theta",
     "rate",
@@ -71,24 +85,30 @@ class CapacitySettings:
     rest_s: float = 600.0
     #: Smallest SOC change between two anchors that moves the capacity (and counts as a reading).
     min_swing: float = 0.2
-    #: Error of an OCV read at the end of such a rest (relaxation left, hysteresis, model).
-    ocv_error_v: float = 0.01
+    #: Error of an OCV read at the end of such a rest that is new at every rest (noise, relaxation
+    #: left, temperature).
+    ocv_error_v: float = 0.005
+    #: Error of the profile's OCV curve (a fitted curve is good to a few mV), the same at every rest
+    #: at one SOC; 0 takes the curve as exact (each anchor's error then is ``ocv_error_v`` alone).
+    ocv_curve_error_v: float = 0.005
+    #: SOC distance over which the curve's error is alike (the correlation length of its prior).
+    ocv_curve_error_length: float = 0.3
     #: Prior standard deviation of the capacity, as a fraction of the prior: where the prior is a record's
     #: placeholder SOH (a cell of unknown age) its capacity lies anywhere from about 70 to 100 % of the
     #: nominal; a state file's estimate replaces the prior with its own variance.
     prior_rel: float = 0.10
     #: Random-walk standard deviation of the capacity per square-root EFC, as a fraction (fade
     #: that does not follow the rate).
-    drift_rel_per_sqrt_efc: float = 0.003
+    drift_rel_per_sqrt_efc: float = 0.01
     #: Prior standard deviation of the fade rate, as a fraction of the capacity per EFC (cells
     #: lose 0.01-0.1 % per cycle in service, hot or abused ones more; the data set the rate).
     fade_rate_prior_per_efc: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("rest_s", "min_swing", "ocv_error_v", "prior_rel"):
+        for name in ("rest_s", "min_swing", "ocv_error_v", "ocv_curve_error_length", "prior_rel"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"capacity setting {name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("drift_rel_per_sqrt_efc", "fade_rate_prior_per_efc"):
+        for name in ("ocv_curve_error_v", "drift_rel_per_sqrt_efc", "fade_rate_prior_per_efc"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"capacity setting {name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -111,11 +131,12 @@ class RestCapacityEstimator:
         ratio = 1.0 - profile.k_q_age * (1.0 - prior_soh)
         self.theta = 1.0 / ratio
         self.rate = np.zeros(shape)
-        zeros = np.zeros(shape)
-        self.p_ss, self.p_st, self.p_sr, self.p_tr = (zeros.copy() for _ in range(4))
-        self.p_ss[:] = _UNANCHORED_VAR
-        self.p_tt = (self.settings.prior_rel * self.theta) ** 2
-        self.p_rr = np.full(shape, (self.settings.fade_rate_prior_per_efc * self.theta) ** 2)
+        self.ocv_soc_error = np.zeros((*shape, len(OCV_ERROR_KNOTS)))
+        self.cov = np.zeros((*shape, _E + len(OCV_ERROR_KNOTS), _E + len(OCV_ERROR_KNOTS)))
+        self.cov[..., 0, 0] = _UNANCHORED_VAR
+        self.cov[..., 1, 1] = (self.settings.prior_rel * self.theta) ** 2
+        self.cov[..., 2, 2] = (self.settings.fade_rate_prior_per_efc * self.theta) ** 2
+        self.cov[..., _E:, _E:] = self._curve_error_prior()
         self.vrc_v = np.zeros(shape)
         self.readings = np.zeros(shape, dtype=np.int64)
         self.rest_s = np.zeros(shape)
@@ -123,6 +144,23 @@ class RestCapacityEstimator:
         self.anchor_soc = np.full(shape, np.nan)
         self.charge_since_anchor = np.zeros(shape)
         self.efc_since_anchor = np.zeros(shape)
+
+    def _curve_error_prior(self) -> np.ndarray:
+        """Prior covariance of the OCV curve's SOC error at the knots: ``ocv_curve_error_v`` through the
+        curve's slope at the reference temperature, correlated over ``ocv_curve_error_length``."""
+        t_ref = np.full(OCV_ERROR_KNOTS.shape, self.profile.t_ref_c)
+        _, slope = self.profile.ocv_surface.value_and_slope(OCV_ERROR_KNOTS, t_ref)
+        std = self.settings.ocv_curve_error_v / np.maximum(np.abs(slope), MIN_OCV_SLOPE_V)
+        gap = OCV_ERROR_KNOTS[:, None] - OCV_ERROR_KNOTS[None, :]
+        return np.outer(std, std) * np.exp(-0.5 * (gap / self.settings.ocv_curve_error_length) ** 2)
+
+    # The 3 x 3 block of s, theta and rate, by the names a state file keeps.
+    p_ss = property(lambda self: self.cov[..., 0, 0])
+    p_st = property(lambda self: self.cov[..., 0, 1])
+    p_sr = property(lambda self: self.cov[..., 0, 2])
+    p_tt = property(lambda self: self.cov[..., 1, 1])
+    p_tr = property(lambda self: self.cov[..., 1, 2])
+    p_rr = property(lambda self: self.cov[..., 2, 2])
 
     @property
     def theta_now(self) -> np.ndarray:
@@ -198,51 +236,70 @@ class RestCapacityEstimator:
         first = new & ~np.isfinite(self.anchor_soc)
         later = new & ~first
         x, p = self._predicted()
-        swing = np.abs(x[0] - self.anchor_soc)
+        swing = np.abs(x[..., 0] - self.anchor_soc)
         usable = later & np.isfinite(swing) & (swing >= self.settings.min_swing)
-        # Measurement of s alone: gain K = P[:, 0] / (P[0, 0] + R); a short swing keeps theta and rate (K = 0
-        # there), and the Joseph form keeps P right for that gain.
-        innovation_var = p[0][0] + soc_var
-        gain = [p[i][0] / innovation_var for i in range(3)]
-        gain[1] = np.where(usable, gain[1], 0.0)
-        gain[2] = np.where(usable, gain[2], 0.0)
-        residual = soc - x[0]
-        updated = [x[i] + gain[i] * residual for i in range(3)]
-        p_updated = _joseph(p, gain, soc_var)
-        # A first anchor: the capacity and rate only move over the cycles before it, and the SOC is
-        # the anchor's, uncorrelated with them.
-        state = {"anchor_soc": (soc, updated[0]), "theta": (x[1], updated[1]), "rate": (x[2], updated[2])}
-        for name, (i, j) in zip(COV_FIELDS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
-            on_first = soc_var if name == "p_ss" else (p[i][j] if i > 0 else 0.0)
-            state[name] = (on_first, p_updated[i][j])
-        for name, (on_first, on_later) in state.items():
-            setattr(self, name, np.where(first, on_first, np.where(later, on_later, getattr(self, name))))
+        # The reading is the SOC plus the curve's error where it was read: h = e0 + the knots' weights.
+        h = np.zeros(x.shape)
+        h[..., 0] = 1.0
+        h[..., _E:] = _knot_weights(soc)
+        ph = np.einsum("...ij,...j->...i", p, h)
+        innovation_var = np.einsum("...i,...i->...", h, ph) + soc_var
+        gain = ph / innovation_var[..., None]
+        # A short swing keeps theta and rate (K = 0 there), and the Joseph form keeps P right for that gain.
+        gain[..., 1:_E] = np.where(usable[..., None], gain[..., 1:_E], 0.0)
+        residual = soc - np.einsum("...i,...i->...", h, x)
+        x_updated = x + gain * residual[..., None]
+        p_updated = _joseph(p, gain, h, soc_var)
+        # A first anchor: the capacity, rate and curve error only move over the cycles before it, and the SOC
+        # is the reading less the curve's error there, uncorrelated with the capacity and rate.
+        x_first = x.copy()
+        x_first[..., 0] = soc - np.einsum("...i,...i->...", h[..., _E:], x[..., _E:])
+        p_first = p.copy()
+        p_first[..., 0, :] = 0.0
+        p_first[..., :, 0] = 0.0
+        pe_h = -np.einsum("...ij,...j->...i", p[..., _E:, _E:], h[..., _E:])
+        p_first[..., 0, _E:] = pe_h
+        p_first[..., _E:, 0] = pe_h
+        p_first[..., 0, 0] = soc_var - np.einsum("...i,...i->...", h[..., _E:], pe_h)
+        x_new = np.where(first[..., None], x_first, x_updated)
+        p_new = np.where(first[..., None, None], p_first, p_updated)
+        self.anchor_soc = np.where(new, x_new[..., 0], self.anchor_soc)
+        self.theta = np.where(new, x_new[..., 1], self.theta)
+        self.rate = np.where(new, x_new[..., 2], self.rate)
+        self.ocv_soc_error = np.where(new[..., None], x_new[..., _E:], self.ocv_soc_error)
+        self.cov = np.where(new[..., None, None], p_new, self.cov)
         self.readings = self.readings + usable
         self.charge_since_anchor = np.where(new, 0.0, self.charge_since_anchor)
         self.efc_since_anchor = np.where(new, 0.0, self.efc_since_anchor)
         self.anchored |= new
 
-    def _predicted(self) -> tuple[list, list]:
+    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
         """State and covariance moved from the last anchor over the charge and cycles since (``x' = F x``)."""
         u, d = self.charge_since_anchor, self.efc_since_anchor
-        f = ((1.0, -u, -0.5 * u * d), (0.0, 1.0, d), (0.0, 0.0, 1.0))
-        x = (np.where(np.isfinite(self.anchor_soc), self.anchor_soc, 0.0), self.theta, self.rate)
-        p = _symmetric(self.p_ss, self.p_st, self.p_sr, self.p_tt, self.p_tr, self.p_rr)
-        x_new = [sum(f[i][k] * x[k] for k in range(3)) for i in range(3)]
-        fp = [[sum(f[i][k] * p[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
-        p_new = [[sum(fp[i][k] * f[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
-        p_new[1][1] = p_new[1][1] + self.settings.drift_rel_per_sqrt_efc**2 * d
+        n = self.cov.shape[-1]
+        f = np.broadcast_to(np.eye(n), self.cov.shape).copy()
+        f[..., 0, 1] = -u
+        f[..., 0, 2] = -0.5 * u * d
+        f[..., 1, 2] = d
+        soc = np.where(np.isfinite(self.anchor_soc), self.anchor_soc, 0.0)
+        x = np.concatenate([np.stack([soc, self.theta, self.rate], -1), self.ocv_soc_error], axis=-1)
+        x_new = np.einsum("...ij,...j->...i", f, x)
+        p_new = np.einsum("...ik,...kl,...jl->...ij", f, self.cov, f)
+        p_new[..., 1, 1] = p_new[..., 1, 1] + self.settings.drift_rel_per_sqrt_efc**2 * d
         return x_new, p_new
 
     def state_dict(self) -> dict:
         """The estimate and the open swing of every cell, as plain lists (for state files)."""
         out = {f: [float(x) for x in getattr(self, f)] for f in STATE_FIELDS}
         out["readings"] = [int(x) for x in self.readings]
+        out["ocv_soc_error"] = self.ocv_soc_error.tolist()
+        out["cov"] = self.cov.tolist()
         return out
 
     def load_state_dict(self, data: dict) -> None:
-        """Continue from :meth:`state_dict` (or a state of the earlier capacity-only filter, whose
-        fade rate starts at 0); a missing or malformed entry raises ``ValueError``."""
+        """Continue from :meth:`state_dict` (or a state of an earlier filter: one without the OCV curve's
+        error starts it at its prior, one of the capacity-only filter also starts the fade rate at 0); a
+        missing or malformed entry raises ``ValueError``."""
         n = self.theta.shape
         legacy = "theta" not in data and "ratio" in data
         values = {}
@@ -258,8 +315,24 @@ class RestCapacityEstimator:
             values = self._from_legacy(values)
         if not (np.all(values["theta"] > 0.0) and np.all(values["p_tt"] > 0.0)):
             raise ValueError("capacity state: capacity ratios and their variances must be positive")
+        cov = np.zeros(self.cov.shape)
+        cov[..., _E:, _E:] = self._curve_error_prior()
+        for name, (i, j) in zip(COV_FIELDS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
+            cov[..., i, j] = cov[..., j, i] = values.pop(name)
+        error = np.zeros(self.ocv_soc_error.shape)
+        if "cov" in data or "ocv_soc_error" in data:
+            for key, shape in (("cov", cov.shape), ("ocv_soc_error", error.shape)):
+                if key not in data:
+                    raise ValueError(f"capacity state: missing {key}")
+                value = np.asarray(data[key], dtype=np.float64)
+                if value.shape != shape:
+                    raise ValueError(f"capacity state {key}: expected shape {shape}, got {value.shape}")
+            cov = np.asarray(data["cov"], dtype=np.float64)
+            error = np.asarray(data["ocv_soc_error"], dtype=np.float64)
         for f, v in values.items():
             setattr(self, f, v)
+        self.cov = cov
+        self.ocv_soc_error = error
         self.readings = np.asarray(data["readings"], dtype=np.int64).reshape(n)
         self.anchored = np.zeros(n, dtype=bool)
 
@@ -286,15 +359,20 @@ class RestCapacityEstimator:
         }
 
 
-def _symmetric(ss, st, sr, tt, tr, rr) -> list:
-    return [[ss, st, sr], [st, tt, tr], [sr, tr, rr]]
+def _knot_weights(soc: np.ndarray) -> np.ndarray:
+    """Weights of the :data:`OCV_ERROR_KNOTS` that interpolate linearly to ``soc`` (clipped to [0, 1])."""
+    soc = np.clip(np.nan_to_num(np.asarray(soc, dtype=np.float64)), 0.0, 1.0)
+    position = soc * (len(OCV_ERROR_KNOTS) - 1)
+    low = np.minimum(np.floor(position).astype(int), len(OCV_ERROR_KNOTS) - 2)
+    frac = position - low
+    weights = np.zeros((*soc.shape, len(OCV_ERROR_KNOTS)))
+    np.put_along_axis(weights, low[..., None], (1.0 - frac)[..., None], -1)
+    np.put_along_axis(weights, low[..., None] + 1, frac[..., None], -1)
+    return weights
 
 
-def _joseph(p: list, gain: list, r: np.ndarray) -> list:
-    """``(I - K H) P (I - K H)^T + K R K^T`` for a measurement of the first state (``H = e0``)."""
-    a = [[(1.0 if i == j else 0.0) - (gain[i] if j == 0 else 0.0) for j in range(3)] for i in range(3)]
-    ap = [[sum(a[i][k] * p[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
-    return [
-        [sum(ap[i][k] * a[j][k] for k in range(3)) + gain[i] * gain[j] * r for j in range(3)]
-        for i in range(3)
-    ]
+def _joseph(p: np.ndarray, gain: np.ndarray, h: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``(I - K h^T) P (I - K h^T)^T + K R K^T`` for a scalar measurement ``h^T x``."""
+    a = np.eye(p.shape[-1]) - gain[..., :, None] * h[..., None, :]
+    noise = gain[..., :, None] * gain[..., None, :] * r[..., None, None]
+    return np.einsum("...ik,...kl,...jl->...ij", a, p, a) + noise
