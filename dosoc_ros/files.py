@@ -3,6 +3,7 @@ anything out atomically."""
 
 from __future__ import annotations
 
+import codecs
 import contextlib
 import gzip
 import os
@@ -38,6 +39,8 @@ def load_yaml_mapping(path: str | Path, what: str) -> dict:
     return data
 
 
+#: Bytes from the start of a file that tell its text encoding.
+TEXT_HEAD_BYTES = 65536
 #: The first two bytes of every gzip member (RFC 1952); a file is gzip by its content, not its name.
 GZIP_MAGIC = b"\x1f\x8b"
 #: Leading bytes of binary formats a measurement file is often mistaken for, and what they are.
@@ -54,11 +57,11 @@ _BINARY_SIGNATURES = (
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The UTF-8 text of ``path``, decompressed first when its bytes are gzip (``.csv.gz``).
+    """The text of ``path``, decompressed first when its bytes are gzip (``.csv.gz``).
 
-    A leading byte-order mark is dropped. A file that is neither UTF-8 text nor gzip-compressed
-    UTF-8 text is refused in one line that says which it is not and, for common binary formats,
-    what it looks like instead.
+    UTF-8 (a leading byte-order mark dropped), UTF-16 with its byte-order mark, or Windows'
+    8-bit text (:func:`text_encoding`). A file that is not text is refused in one line that says
+    which it is not and, for common binary formats, what it looks like instead.
     """
     path = Path(path)
     try:
@@ -71,10 +74,43 @@ def read_text(path: str | Path, what: str) -> str:
             raw = gzip.decompress(raw)
         except (OSError, EOFError, zlib.error) as exc:
             raise FileFormatError(f"{what} {path}: gzip data is corrupt or truncated ({exc})") from exc
+    encoding = text_encoding(raw[:TEXT_HEAD_BYTES]) or "utf-8"
     try:
-        return raw.decode("utf-8-sig")
+        return raw.decode(encoding, errors=decode_errors(encoding))
     except UnicodeDecodeError as exc:
         raise FileFormatError(f"{what} {path}: {_not_text(raw, exc, compressed)}") from None
+
+
+#: Byte-order marks of UTF-16 text (a spreadsheet's "Unicode text" export).
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+#: Share of ASCII bytes above which a file that is not UTF-8 is read as :data:`FALLBACK_ENCODING`.
+MIN_ASCII_SHARE = 0.95
+#: Windows' 8-bit text, what a file that is not UTF-8 but text most likely is (a degree sign in a
+#: header); its few undefined bytes read as U+FFFD.
+FALLBACK_ENCODING = "cp1252"
+
+
+def text_encoding(head: bytes) -> str | None:
+    """The encoding of a text file by its first bytes: UTF-16 by its byte-order mark, UTF-8 where
+    they decode as it, else :data:`FALLBACK_ENCODING` where they are nearly all ASCII (a CSV of
+    numbers with a degree sign in its header); None where they look binary (a NUL byte, a known
+    binary format's signature, or mostly bytes beyond ASCII)."""
+    if head.startswith(_UTF16_BOMS):
+        return "utf-16"
+    try:
+        codecs.getincrementaldecoder("utf-8")().decode(head, final=False)
+        return "utf-8-sig"
+    except UnicodeDecodeError:
+        pass
+    if b"\x00" in head or any(head.startswith(magic) for magic, _ in _BINARY_SIGNATURES):
+        return None
+    ascii_share = sum(b < 0x80 for b in head) / max(len(head), 1)
+    return FALLBACK_ENCODING if ascii_share >= MIN_ASCII_SHARE else None
+
+
+def decode_errors(encoding: str) -> str:
+    """How undecodable bytes are handled: replaced in the fallback encoding, refused in the others."""
+    return "replace" if encoding == FALLBACK_ENCODING else "strict"
 
 
 def _not_text(raw: bytes, exc: UnicodeDecodeError, compressed: bool) -> str:

@@ -133,3 +133,86 @@ def test_a_cycle_after_a_partial_one_takes_the_prior_with_a_warning(tmp_path, ca
     assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
     err = capsys.readouterr().err
     assert "1 record(s) (in_c2) took the profile's SOH prior" in err and "give an soh column" in err
+
+
+def _with_header(tmp_path, cols: dict, names: dict[str, str], scale: dict[str, float] | None = None):
+    """The scenario's CSV with its columns renamed (and scaled: the file's units)."""
+    scale = scale or {}
+    renamed = {names.get(k, k): np.asarray(v, dtype=float) * scale.get(k, 1.0) for k, v in cols.items()}
+    return write_csv(tmp_path / "renamed.csv", renamed)
+
+
+def test_a_cycler_header_is_read_as_the_project_names(tmp_path, capsys):
+    cols, reference = canonical(tmp_path, capsys)
+    names = {
+        "time_s": "Test_Time(s)",
+        "current_a": "Current(A)",
+        "voltage_v": "Voltage(V)",
+        "temperature_c": "Aux_Temperature_1(C)",
+        "soh": "SOH",
+        "extra": "Step_Time(s)",
+    }
+    assert estimate(tmp_path, _with_header(tmp_path, cols, names), "--cell", CELL) == 0
+    np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+
+
+def test_units_in_the_header_are_converted(tmp_path, capsys):
+    cols, reference = canonical(tmp_path, capsys)
+    names = {
+        "time_s": "Time [ms]",
+        "current_a": "Current (mA)",
+        "voltage_v": "voltage_mV",
+        "temperature_c": "Temp (K)",
+    }
+    scale = {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}
+    cols = dict(cols, temperature_c=np.asarray(cols["temperature_c"]) + 273.15)
+    assert estimate(tmp_path, _with_header(tmp_path, cols, names, scale), "--cell", CELL) == 0
+    np.testing.assert_allclose(read_csv(tmp_path / "out.csv")["soc"], reference["soc"], atol=1e-7)
+
+
+@pytest.mark.parametrize(
+    ("names", "needle"),
+    [
+        ({"current_a": "Current (uA)"}, "column 'Current (uA)' reads as current_a in a unit 'ua' not known"),
+        ({"extra": "Voltage(V)"}, "columns ['voltage_v', 'Voltage(V)'] are all voltage_v"),
+        ({"temperature_c": "Aux_Voltage(V)"}, "missing column(s) ['temperature_c']"),
+    ],
+)
+def test_a_header_that_cannot_be_read_is_one_line_naming_it(tmp_path, capsys, names, needle):
+    _, cols = scenario_columns()
+    assert estimate(tmp_path, _with_header(tmp_path, cols, names), "--cell", CELL) == 2
+    assert needle in one_line_error(capsys)
+
+
+def test_missing_value_marks_and_decimal_commas_read_as_numbers(tmp_path, capsys):
+    _, cols = scenario_columns()
+    blank = dict(cols, temperature_c=np.asarray(cols["temperature_c"], dtype=float).copy())
+    blank["temperature_c"][10:14] = np.nan  # the comma file: empty fields
+    assert (
+        estimate(tmp_path, write_csv(tmp_path / "blank.csv", blank), "--cell", CELL, out="blank.csv.out") == 0
+    )
+    capsys.readouterr()
+    text = (tmp_path / "blank.csv").read_text().splitlines()
+    header = text[0].split(",")
+    t = header.index("temperature_c")
+    rows = [line.split(",") for line in text[1:]]
+    for i, mark in ((10, "NA"), (11, "null"), (12, "-"), (13, "N/A")):
+        rows[i][t] = mark
+    semicolon = "\n".join([";".join(header), *(";".join(f.replace(".", ",") for f in r) for r in rows)])
+    src = tmp_path / "european.csv"
+    src.write_text(semicolon + "\n")
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    assert "4 non-finite value" in capsys.readouterr().err
+    reference = read_csv(tmp_path / "blank.csv.out")
+    np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "cp1252"])
+def test_a_utf16_or_windows_text_file_reads_as_the_utf8_one(tmp_path, capsys, encoding):
+    cols, reference = canonical(tmp_path, capsys)
+    text = (tmp_path / "canonical.csv").read_text().replace("extra", "Cell Temp (°C) spare", 1)
+    src = tmp_path / f"{encoding}.csv"
+    src.write_bytes(text.encode(encoding))
+    assert estimate(tmp_path, src, "--cell", CELL) == 0
+    np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+    assert read_table(src).n_rows == len(cols["time_s"])

@@ -50,7 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
-        "input", help="CSV with time_s, current_a (positive on discharge), voltage_v, temperature_c"
+        "input",
+        help="CSV with time_s, current_a (positive on discharge), voltage_v, temperature_c (or a "
+        "cycler's names with their units: Test_Time(s), Current (mA), ...)",
     )
     p.add_argument(
         "--online-capacity",

@@ -15,11 +15,9 @@ output format, so the estimates equal those of the whole-file path for every row
 
 from __future__ import annotations
 
-import codecs
 import contextlib
 import gzip
 import io
-import math
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,6 +27,7 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import soh_refused
+from dosoc_ros.data.csv_header import Column, parse_row, resolve_columns, to_project_units
 from dosoc_ros.data.csv_table import (
     OPTIONAL_COLUMNS,
     OUTPUT_COLUMNS,
@@ -43,7 +42,15 @@ from dosoc_ros.data.csv_table import (
 )
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
-from dosoc_ros.files import GZIP_MAGIC, FileFormatError, _not_text, atomic_output
+from dosoc_ros.files import (
+    GZIP_MAGIC,
+    TEXT_HEAD_BYTES,
+    FileFormatError,
+    _not_text,
+    atomic_output,
+    decode_errors,
+    text_encoding,
+)
 from dosoc_ros.units import S_PER_H
 
 #: Rows parsed, screened or written per block (about 4 MB of float64 at 8 columns).
@@ -53,7 +60,6 @@ SUM_BLOCK = 1 << 16
 #: Numpy adds up to this many values in one unrolled loop and splits longer sums in two.
 NUMPY_PAIRWISE_BLOCK = 128
 #: Bytes of a file looked at to tell text from a binary format before streaming it.
-HEAD_BYTES = 65_536
 #: Columns of the accepted-sample spool: the measurement and the sample's row within its cycle.
 KEPT_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c", "row")
 
@@ -108,20 +114,25 @@ def open_csv_text(path: str | Path, what: str = "input") -> Iterator[TextIO]:
         raw.seek(0)
         binary = gzip.GzipFile(fileobj=raw, mode="rb") if compressed else raw
         try:
-            _check_head(binary, path, what, compressed)
-            yield io.TextIOWrapper(binary, encoding="utf-8-sig", newline="")
+            encoding = _check_head(binary, path, what, compressed)
+            yield io.TextIOWrapper(binary, encoding=encoding, errors=decode_errors(encoding), newline="")
         except (EOFError, zlib.error, gzip.BadGzipFile) as exc:
             raise FileFormatError(f"{what} {path}: gzip data is corrupt or truncated ({exc})") from exc
 
 
-def _check_head(binary, path: Path, what: str, compressed: bool) -> None:
-    """Refuse a file whose first bytes are not UTF-8, naming what it looks like instead."""
-    head = binary.read(HEAD_BYTES)
+def _check_head(binary, path: Path, what: str, compressed: bool) -> str:
+    """The encoding of the file's text (:func:`~dosoc_ros.files.text_encoding`); a file whose first
+    bytes are not text is refused, naming what it looks like instead."""
+    head = binary.read(TEXT_HEAD_BYTES)
     binary.seek(0)
-    try:
-        codecs.getincrementaldecoder("utf-8")().decode(head, final=False)
-    except UnicodeDecodeError as exc:
-        raise FileFormatError(f"{what} {path}: {_not_text(head, exc, compressed)}") from None
+    encoding = text_encoding(head)
+    if encoding is None:
+        try:
+            head.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise FileFormatError(f"{what} {path}: {_not_text(head, exc, compressed)}") from None
+        raise FileFormatError(f"{what} {path}: not text (it holds NUL bytes)")
+    return encoding
 
 
 @dataclass
@@ -167,14 +178,11 @@ def spool_table(
             header = [h.strip() for h in _next_row(reader, path)]
         except StopIteration:
             raise FileFormatError(f"input {path}: empty file (no header row)") from None
-        missing = [c for c in required if c not in header]
-        if missing:
-            raise FileFormatError(f"input {path}: missing column(s) {missing}; header is {header}")
-        names = tuple(c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in header)
+        columns = resolve_columns(header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), required, path)
+        names = tuple(c.name for c in columns)
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
-        index = [header.index(c) for c in names]
         resets = None if "cycle" in names else TimeResets()
-        for block in _parsed_blocks(reader, names, index, path, first_line=1 + skipped):
+        for block in _parsed_blocks(reader, columns, header, path, first_line=1 + skipped):
             start = table.rows.append(block)
             if resets is None:
                 cycle_ids = _cycle_ids(block, names, start, path)
@@ -199,11 +207,11 @@ def _next_row(reader, path: Path) -> list[str]:
 
 
 def _parsed_blocks(
-    reader, names: tuple[str, ...], index: list[int], path: Path, first_line: int = 1
+    reader, columns: list[Column], header: list[str], path: Path, first_line: int = 1
 ) -> Iterator[np.ndarray]:
-    """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(names))``; blank lines are skipped,
-    an empty or missing field is NaN, and a non-number stops with its line and column
-    (``first_line``: the header's line in the file)."""
+    """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(columns))`` in the project's units;
+    blank lines are skipped, an empty, missing or marked-missing field is NaN, and a non-number
+    stops with its line and column (``first_line``: the header's line in the file)."""
     block: list[list[float]] = []
     line_no = first_line
     while True:
@@ -214,30 +222,19 @@ def _parsed_blocks(
         line_no += 1
         if not row or all(not f.strip() for f in row):
             continue
-        block.append(_parse_row(row, names, index, line_no, path))
+        block.append(parse_row(row, columns, header, line_no, path))
         if len(block) == BLOCK_ROWS:
-            yield np.asarray(block, dtype=np.float64)
+            yield _in_units(block, columns)
             block = []
     if block:
-        yield np.asarray(block, dtype=np.float64)
+        yield _in_units(block, columns)
 
 
-def _parse_row(
-    row: list[str], names: tuple[str, ...], index: list[int], line_no: int, path: Path
-) -> list[float]:
-    values = []
-    for name, col in zip(names, index, strict=True):
-        if col >= len(row):
-            values.append(math.nan)
-            continue
-        field_text = row[col].strip()
-        try:
-            values.append(float(field_text) if field_text else math.nan)
-        except ValueError:
-            raise FileFormatError(
-                f"input {path}, line {line_no}: column {name} is not a number: {row[col]!r}"
-            ) from None
-    return values
+def _in_units(block: list[list[float]], columns: list[Column]) -> np.ndarray:
+    data = np.asarray(block, dtype=np.float64)
+    for j, column in enumerate(columns):
+        data[:, j] = to_project_units(data[:, j], column)
+    return data
 
 
 def _cycle_ids(block: np.ndarray, names: tuple[str, ...], start: int, path: Path) -> np.ndarray:

@@ -28,6 +28,7 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
+from dosoc_ros.data.csv_header import parse_row, resolve_columns, to_project_units
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
@@ -64,13 +65,6 @@ class RecordSet:
     gaps_clipped: int
 
 
-def _parse(value: str) -> float:
-    value = value.strip()
-    if not value:
-        return math.nan
-    return float(value)
-
-
 def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int]:
     """A csv reader past the lines before the header (blank, or ``#`` comments as loggers write),
     splitting on the header's delimiter: ``,`` unless the header has none and has ``;`` or a tab
@@ -95,25 +89,16 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
         header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise FileFormatError(f"input {path}: empty file (no header row)") from None
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise FileFormatError(f"input {path}: missing column(s) {missing}; header is {header}")
-    wanted = [c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in header]
-    index = {c: header.index(c) for c in wanted}
-    values: dict[str, list[float]] = {c: [] for c in wanted}
+    columns = resolve_columns(header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), required, path)
+    rows: list[list[float]] = []
     for line_no, row in enumerate(reader, start=2 + skipped):
-        if not row or all(not f.strip() for f in row):
-            continue
-        for name, col in index.items():
-            try:
-                values[name].append(_parse(row[col]) if col < len(row) else math.nan)
-            except ValueError:
-                raise FileFormatError(
-                    f"input {path}, line {line_no}: column {name} is not a number: {row[col]!r}"
-                ) from None
-    if not values["time_s"]:
+        if row and any(f.strip() for f in row):
+            rows.append(parse_row(row, columns, header, line_no, path))
+    data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(columns))
+    values = {c.name: to_project_units(data[:, j], c) for j, c in enumerate(columns)}
+    if not rows:
         raise FileFormatError(f"input {path}: no data rows")
-    return MeasurementTable(str(path), {k: np.asarray(v, dtype=np.float64) for k, v in values.items()})
+    return MeasurementTable(str(path), values)
 
 
 class TimeResets:

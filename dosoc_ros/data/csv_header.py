@@ -1,0 +1,169 @@
+"""Which column of a measurement CSV is which, and in which unit: the header as labs write it.
+
+The project's own names (``time_s``, ``current_a``, ``voltage_v``, ``temperature_c``, and the
+optional ``soh``, ``cycle``, ``soc0``, ``soc_true``) are taken as they are. Other headers are
+read the way cyclers and loggers write them: any case, the unit in brackets or after an
+underscore (``Voltage(V)``, ``Current [mA]``, ``Test_Time(s)``, ``Aux_Temperature_1(C)``,
+``time_ms``), with a few common names for each quantity. A unit other than the project's is
+converted on reading (mA, mV, ms, min, h, K); a unit that is not known, two columns for one
+quantity, or a missing one stop with an error that names the header cells. A current is read
+as the file gives it: the sign is ``current_a``'s (positive on discharge), and a file counting
+discharge negative is told by the run's sign check, not by its header.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from dosoc_ros.files import FileFormatError
+
+#: Field texts read as a missing value (NaN), compared in lower case.
+MISSING_TOKENS = frozenset({"", "nan", "na", "n/a", "null", "none", "-", "--"})
+#: Names (lower case, words joined by ``_``) that mean each quantity, besides the project's own.
+ALIASES = {
+    "time_s": ("time", "test_time", "elapsed_time", "total_time", "time_elapsed"),
+    "current_a": ("current", "cell_current", "battery_current"),
+    "voltage_v": ("voltage", "cell_voltage", "battery_voltage"),
+    "temperature_c": (
+        "temperature",
+        "temp",
+        "cell_temperature",
+        "battery_temperature",
+        "aux_temperature",
+        "aux_temperature_1",
+    ),
+}
+#: Units of each quantity as ``(scale, offset)`` to the project's unit (value * scale + offset).
+UNITS = {
+    "time_s": {
+        "s": (1.0, 0.0),
+        "sec": (1.0, 0.0),
+        "ms": (1e-3, 0.0),
+        "min": (60.0, 0.0),
+        "h": (3600.0, 0.0),
+        "hr": (3600.0, 0.0),
+    },
+    "current_a": {"a": (1.0, 0.0), "ma": (1e-3, 0.0)},
+    "voltage_v": {"v": (1.0, 0.0), "mv": (1e-3, 0.0)},
+    "temperature_c": {
+        "c": (1.0, 0.0),
+        "degc": (1.0, 0.0),
+        "deg c": (1.0, 0.0),
+        "°c": (1.0, 0.0),
+        "celsius": (1.0, 0.0),
+        "k": (1.0, -273.15),
+    },
+}
+_UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]*)[\)\]]\s*$")
+
+
+@dataclass(frozen=True)
+class Column:
+    """A column of the file taken as one of the project's: its position and the unit conversion."""
+
+    name: str
+    index: int
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+def parse_field(text: str) -> float:
+    """A field as a number; empty and the usual missing-value marks (``NA``, ``null``, ``-``) are NaN,
+    and a decimal comma (a semicolon-separated European export) reads as a decimal point.
+
+    Raises ``ValueError`` for any other text that is not a number.
+    """
+    stripped = text.strip()
+    if stripped.lower() in MISSING_TOKENS:
+        return math.nan
+    try:
+        return float(stripped)
+    except ValueError:
+        if stripped.count(",") == 1 and "." not in stripped:  # a decimal comma (3,712)
+            return float(stripped.replace(",", "."))
+        raise
+
+
+def resolve_columns(
+    header: list[str], wanted: tuple[str, ...], required: tuple[str, ...], path
+) -> list[Column]:
+    """The columns of ``wanted`` the header has, in ``wanted`` order; a ``required`` one missing, two
+    header cells for one name, or an unknown unit raise ``FileFormatError`` naming the header."""
+    found: dict[str, list[tuple[int, float, float]]] = {}
+    for index, cell in enumerate(header):
+        match = _match(cell.strip(), wanted, header, path)
+        if match is not None:
+            name, scale, offset = match
+            found.setdefault(name, []).append((index, scale, offset))
+    twice = {name: [header[i] for i, _, _ in hits] for name, hits in found.items() if len(hits) > 1}
+    if twice:
+        name, cells = next(iter(twice.items()))
+        raise FileFormatError(f"input {path}: columns {cells} are all {name}; keep one (header is {header})")
+    missing = [c for c in required if c not in found]
+    if missing:
+        raise FileFormatError(f"input {path}: missing column(s) {missing}; header is {header}")
+    return [Column(name, *found[name][0]) for name in wanted if name in found]
+
+
+def _match(cell: str, wanted: tuple[str, ...], header: list[str], path) -> tuple[str, float, float] | None:
+    """Which wanted name a header cell is, with its unit's conversion; None if it is none of them."""
+    if cell in wanted or cell.lower() in wanted:
+        return cell.lower(), 1.0, 0.0
+    base, unit = _split_unit(cell)
+    for name, aliases in ALIASES.items():
+        if name not in wanted:
+            continue
+        if base in aliases and unit is None:
+            return name, 1.0, 0.0
+        stem = name.rsplit("_", 1)[0]
+        if base in (*aliases, stem, name) and unit is not None:
+            units = UNITS[name]
+            if unit not in units:
+                raise FileFormatError(
+                    f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
+                    f"(known: {', '.join(units)}); header is {header}"
+                )
+            return name, *units[unit]
+    return None
+
+
+def _split_unit(cell: str) -> tuple[str, str | None]:
+    """A header cell's name (lower case, words joined by ``_``) and its unit (lower case) if it says one:
+    in brackets (``Voltage (V)``), or as a last word after ``_`` that is a known unit (``time_ms``)."""
+    unit = None
+    bracketed = _UNIT_IN_BRACKETS.match(cell)
+    if bracketed:
+        cell, unit = bracketed["name"], bracketed["unit"].strip().lower()
+    base = re.sub(r"[\s\-]+", "_", cell.strip().lower()).strip("_")
+    if unit is None and "_" in base:
+        head, last = base.rsplit("_", 1)
+        if any(last in units for units in UNITS.values()) and head:
+            base, unit = head, last
+    return base, unit
+
+
+def parse_row(row: list[str], columns: list[Column], header: list[str], line_no: int, path) -> list[float]:
+    """The values of ``columns`` in one row, in the file's units (NaN where the row is short or the
+    field is empty or marked missing); a field that is no number stops with its line and column."""
+    values = []
+    for column in columns:
+        if column.index >= len(row):
+            values.append(math.nan)
+            continue
+        try:
+            values.append(parse_field(row[column.index]))
+        except ValueError:
+            raise FileFormatError(
+                f"input {path}, line {line_no}: column {header[column.index].strip()} is not a number: "
+                f"{row[column.index]!r}"
+            ) from None
+    return values
+
+
+def to_project_units(values, column: Column):
+    """``values`` of ``column`` (an array) in the project's unit."""
+    if column.scale == 1.0 and column.offset == 0.0:
+        return values
+    return values * column.scale + column.offset
