@@ -103,15 +103,22 @@ class Measurement:
         return len(self.voltage_v)
 
 
+#: Why a measurement with a zero ``header.stamp`` is refused.
+UNSTAMPED = "header.stamp is zero: stamp each measurement with its sample time (e.g. node.get_clock().now())"
+
+
 def measurement_from_msg(msg: BatteryState) -> Measurement:
     """Read a BatteryState; a pack message (``cell_voltage`` set) gives one entry per cell.
 
     Raises ``ValueError`` naming the problem when ``cell_temperature`` and ``cell_voltage``
-    disagree in length.
+    disagree in length, or when ``header.stamp`` is zero (a publisher that does not stamp its
+    messages: every sample after the first would read as not later than the one before).
     """
     current = float(current_from_ros(msg.current))
     full = msg.power_supply_status == BatteryState.POWER_SUPPLY_STATUS_FULL
     stamp_ns = stamp_to_ns(msg.header.stamp)
+    if stamp_ns == 0:
+        raise ValueError(UNSTAMPED)
     pack_v, pack_t = float(msg.voltage), float(msg.temperature)
     if len(msg.cell_voltage) == 0:  # one cell: one-element arrays, built directly (np.full is slower)
         one = (np.array([current]), np.array([pack_v]), np.array([pack_t]), np.array([full]))

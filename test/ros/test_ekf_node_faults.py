@@ -252,3 +252,13 @@ def test_main_exits_non_zero_naming_the_file(tmp_path):
     )
     assert proc.returncode == 1
     assert "/nonexistent/cell.yaml" in proc.stderr
+
+
+def test_unstamped_measurements_are_refused_saying_why(ros_context):
+    rig = Rig(ros_context)
+    for msg in nasa_msgs(5):
+        rig.pub.publish(with_fields(msg, stamp_ns=0))
+    assert spin_until(rig.executor, lambda: rig.ekf.counters.received >= 5)
+    assert rig.ekf.counters.rejected == {f"malformed message ({messages.UNSTAMPED})": 5}
+    assert rig.got.count(topics.EKF_OUTPUT) == 0
+    rig.close()
