@@ -58,7 +58,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--online-capacity",
         action="store_true",
         help="follow each record's capacity from partial swings between rests (10 min at C/20 or less); "
-        "the SOH then comes from it",
+        "the SOH then comes from it, and the OCV curve's error learned at the rests is taken out of "
+        "the filter",
     )
     p.add_argument("-o", "--output", required=True, help="output CSV (written atomically)")
     p.add_argument("--cell", required=True, help="cell profile YAML")

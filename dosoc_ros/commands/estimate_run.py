@@ -213,8 +213,8 @@ class GroupRun:
             if self.tracker is not None:
                 soh = np.where(self.tracker.estimated, self.tracker.soh, self.soh)
             outputs.append(self.estimator.step(*sample, soh, active))
-            if self.tracker is not None:
-                self.tracker.step(*sample, active)
+            if self.tracker is not None and self.tracker.step(*sample, active).any():
+                est.use_ocv_correction(self.estimator, self.tracker)
         return est.stack(outputs)
 
     def _features(self, current_a, voltage_v, temperature_c, dt_s, mask, ekf: EkfOutput) -> np.ndarray:

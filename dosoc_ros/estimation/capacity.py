@@ -34,6 +34,10 @@ An anchor after a swing smaller than ``min_swing`` moves only the SOC and the cu
 Schmidt update: a short swing under model error says more about the OCV than about the
 capacity). Between anchors the capacity follows ``rate``.
 
+What is learned of the curve also reaches the filter (:meth:`RestCapacityEstimator.ocv_correction`,
+:mod:`.ocv_correction`): the same bias that would move the capacity would pull every SOC the
+filter reads through the curve.
+
 The estimate is kept relative to the profile's capacity at the same temperature and SOH 1, and
 reported as the SOH that gives the profile that capacity (through its ``k_q_age``). The counted
 charge is divided by that temperature's nominal capacity sample by sample (the model's own SOC
@@ -50,6 +54,7 @@ import numpy as np
 from dosoc_ros.cell import ecm
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.estimation.estimator import REST_C_RATE
+from dosoc_ros.estimation.ocv_correction import OcvCorrection, knot_weights
 from dosoc_ros.units import S_PER_H
 
 #: The filter's covariance entries of ``s``, ``theta`` and ``rate`` (symmetric 3 x 3), per cell.
@@ -183,6 +188,13 @@ class RestCapacityEstimator:
     def ratio_var(self) -> np.ndarray:
         return self.theta_var_now / self.theta_now**4
 
+    def ocv_correction(self) -> OcvCorrection:
+        """What the cells' rests taught of the profile's OCV curve, for the filter to take back out
+        (:mod:`.ocv_correction`): zeros until an anchor has moved it."""
+        t_ref = np.full(OCV_ERROR_KNOTS.shape, self.profile.t_ref_c)
+        _, slope = self.profile.ocv_surface.value_and_slope(OCV_ERROR_KNOTS, t_ref)
+        return OcvCorrection(self.ocv_soc_error.copy(), self.ocv_soc_error * slope)
+
     @property
     def fade_per_efc(self) -> np.ndarray:
         """The estimated capacity loss per equivalent full cycle, as a fraction of the capacity."""
@@ -241,7 +253,7 @@ class RestCapacityEstimator:
         # The reading is the SOC plus the curve's error where it was read: h = e0 + the knots' weights.
         h = np.zeros(x.shape)
         h[..., 0] = 1.0
-        h[..., _E:] = _knot_weights(soc)
+        h[..., _E:] = knot_weights(soc, len(OCV_ERROR_KNOTS))
         ph = np.einsum("...ij,...j->...i", p, h)
         innovation_var = np.einsum("...i,...i->...", h, ph) + soc_var
         gain = ph / innovation_var[..., None]
@@ -357,18 +369,6 @@ class RestCapacityEstimator:
             "rest_s": old["rest_s"],
             "vrc_v": old["vrc_v"],
         }
-
-
-def _knot_weights(soc: np.ndarray) -> np.ndarray:
-    """Weights of the :data:`OCV_ERROR_KNOTS` that interpolate linearly to ``soc`` (clipped to [0, 1])."""
-    soc = np.clip(np.nan_to_num(np.asarray(soc, dtype=np.float64)), 0.0, 1.0)
-    position = soc * (len(OCV_ERROR_KNOTS) - 1)
-    low = np.minimum(np.floor(position).astype(int), len(OCV_ERROR_KNOTS) - 2)
-    frac = position - low
-    weights = np.zeros((*soc.shape, len(OCV_ERROR_KNOTS)))
-    np.put_along_axis(weights, low[..., None], (1.0 - frac)[..., None], -1)
-    np.put_along_axis(weights, low[..., None] + 1, frac[..., None], -1)
-    return weights
 
 
 def _joseph(p: np.ndarray, gain: np.ndarray, h: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.estimator import EkfOutput, EkfState
 from dosoc_ros.estimation.filter_config import FilterConfig, initial_soc_variance
+from dosoc_ros.estimation.ocv_correction import OcvCorrection
 
 
 class CoulombCounter:
@@ -29,6 +30,8 @@ class CoulombCounter:
         self.config = config
         self.soc_bounds = config.soc_bounds
         self.counted: EkfState | None = None
+        #: The online correction of the OCV curve its starts read through (as the EKF's).
+        self.ocv_correction: OcvCorrection | None = None
 
     @property
     def state(self) -> EkfState:
@@ -43,8 +46,10 @@ class CoulombCounter:
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
     ) -> np.ndarray:
-        """The SOC of the first sample's voltage, as the EKF starts."""
-        soc = estimator.soc_from_voltage(self.profile, voltage_v, current_a, temperature_c, soh)
+        """The SOC of the first sample's voltage, as the EKF starts (with the same OCV correction)."""
+        soc = estimator.soc_from_voltage(
+            self.profile, voltage_v, current_a, temperature_c, soh, self.ocv_correction
+        )
         return np.clip(soc, *self.soc_bounds)
 
     def start(

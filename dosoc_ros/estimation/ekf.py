@@ -49,6 +49,7 @@ from dosoc_ros.estimation.filter_config import (
     initial_soc_variance,
 )
 from dosoc_ros.estimation.noise import NoiseModel
+from dosoc_ros.estimation.ocv_correction import OcvCorrection
 from dosoc_ros.estimation.std_calibration import StdCalibration
 from dosoc_ros.scalars import SCALARS
 
@@ -139,6 +140,8 @@ class BatchEkf:
         self._noise_one: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._noise_many: tuple | None = None
         self._cell_one: ecm.OneCell | None = None
+        #: The online correction of the profile's OCV curve (:mod:`.ocv_correction`); None: as it is.
+        self.ocv_correction: OcvCorrection | None = None
 
     @property
     def state(self) -> EkfState | None:
@@ -239,7 +242,9 @@ class BatchEkf:
     ) -> np.ndarray:
         """SOC whose model voltage matches the first sample of each sequence
         (:func:`~dosoc_ros.estimation.estimator.soc_from_voltage`)."""
-        soc = estimator.soc_from_voltage(self.profile, voltage_v, current_a, temperature_c, soh)
+        soc = estimator.soc_from_voltage(
+            self.profile, voltage_v, current_a, temperature_c, soh, self.ocv_correction
+        )
         return np.clip(soc, *self.soc_bounds)
 
     def batch_initial_soc(self, batch: SequenceBatch) -> np.ndarray:
@@ -385,6 +390,8 @@ class BatchEkf:
         p11 = a * a * s.p11 + q_vrc
 
         ocv, h0 = self.profile.ocv_surface.value_and_slope(soc_p, temperature_c, xp)
+        if self.ocv_correction is not None:
+            ocv = ocv + self.ocv_correction.offset_at(soc_p)
         if self._hyst:
             hp = self._predict_hysteresis(s, a, u, current_a, xp)
             ocv = ocv + params.hysteresis_v * hp[0]

@@ -24,6 +24,7 @@ import numpy as np
 from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.estimation.ocv_correction import OcvCorrection
 
 
 @dataclass
@@ -170,7 +171,10 @@ class Estimator(Protocol):
 
 
 class SohTracker(Protocol):
-    """An online SOH per cell, fed every sample (:class:`~.capacity.RestCapacityEstimator`)."""
+    """An online SOH per cell, fed every sample (:class:`~.capacity.RestCapacityEstimator`), and what
+    it learned of the OCV curve."""
+
+    def ocv_correction(self) -> OcvCorrection: ...
 
     @property
     def soh(self) -> np.ndarray: ...
@@ -196,9 +200,11 @@ def soc_from_voltage(
     current_a: np.ndarray,
     temperature_c: np.ndarray,
     soh: np.ndarray,
+    correction: OcvCorrection | None = None,
 ) -> np.ndarray:
     """SOC guessed from one sample (OCV lookup): for a rested cell (:func:`is_rested`) with no RC
-    voltage, for a cell under load with the steady-state one, ``I R1``.
+    voltage, for a cell under load with the steady-state one, ``I R1``; with the online
+    ``correction`` of the OCV curve where one is learned.
 
     A cell found under load has usually been under it for a while, its polarization built up:
     taken as zero, it reads as missing charge. On the Panasonic fit records started at 20 % of
@@ -208,7 +214,8 @@ def soc_from_voltage(
     """
     polarization = current_a * profile.effective(temperature_c, soh).r1_ohm
     vrc = np.where(is_rested(current_a, profile.capacity_ah), 0.0, polarization)
-    return profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
+    soc = profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
+    return soc if correction is None else correction.true_soc(soc)
 
 
 def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
@@ -247,6 +254,8 @@ def iterate(
     ``capacity`` (one entry per record, e.g. :class:`~.capacity.RestCapacityEstimator`) follows
     each record's capacity online: where it holds an estimate, the record's SOH is its.
     """
+    if capacity is not None:
+        use_ocv_correction(estimator, capacity)
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
         known = np.isfinite(batch.known_soc0)
@@ -263,8 +272,14 @@ def iterate(
         if capacity is not None:
             soh = np.where(capacity.estimated, capacity.soh, batch.soh)
         yield estimator.step(*sample, soh, active)
-        if capacity is not None:
-            capacity.step(*sample, active)
+        if capacity is not None and capacity.step(*sample, active).any():
+            use_ocv_correction(estimator, capacity)
+
+
+def use_ocv_correction(estimator: Estimator, capacity: SohTracker) -> None:
+    """Give an estimator that corrects its OCV (``ocv_correction``) what ``capacity`` learned of it."""
+    if hasattr(estimator, "ocv_correction"):
+        estimator.ocv_correction = capacity.ocv_correction()
 
 
 def run(

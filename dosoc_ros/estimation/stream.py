@@ -43,6 +43,7 @@ from dosoc_ros.estimation.estimator import (
     EkfOutput,
     EkfState,
     is_rested,
+    use_ocv_correction,
 )
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
@@ -202,8 +203,12 @@ class EkfStream:
         self.gaps_clipped += np.count_nonzero(gap_clipped)
         ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
         if self.capacity is not None:
-            for (idx, _, _), tracker in zip(self.groups, self.capacity, strict=True):
-                tracker.step(current_a[idx], voltage_v[idx], temperature_c[idx], dt_s[idx], accepted[idx])
+            for (idx, _, estimator), tracker in zip(self.groups, self.capacity, strict=True):
+                anchored = tracker.step(
+                    current_a[idx], voltage_v[idx], temperature_c[idx], dt_s[idx], accepted[idx]
+                )
+                if anchored.any():
+                    use_ocv_correction(estimator, tracker)
             self._apply_online_soh()
         step = StreamStep(
             accepted, reasons, new_record, self.record_index.copy(), dt_s, gap_clipped, self.soh.copy(), ekf
@@ -491,6 +496,8 @@ class EkfStream:
         except (TypeError, ValueError, KeyError) as exc:
             raise StateMismatchError(f"state holds a malformed online capacity ({exc})") from exc
         self.capacity = restored
+        for (_, _, estimator), tracker in zip(self.groups, self.capacity, strict=True):
+            use_ocv_correction(estimator, tracker)
 
     def _cell_array(self, values: list, kind: type) -> np.ndarray:
         if not isinstance(values, list) or len(values) != self.n_cells:

@@ -250,7 +250,8 @@ EKF_NODE = [
     ParamSpec(
         "online_capacity",
         False,
-        "follow each cell's capacity from partial swings between rests; the SOH then comes from it",
+        "follow each cell's capacity from partial swings between rests; the SOH then comes from it, and "
+        "the OCV curve's error learned at the rests is taken out of the filter",
     ),
     ParamSpec("frame_id", "", "header.frame_id of the published messages (the measurement's when empty)"),
     HARDWARE_ID,

@@ -15,7 +15,7 @@ from dosoc_ros.data import flat_ocv, partial_cycles
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation import estimator
-from dosoc_ros.estimation.capacity import RestCapacityEstimator
+from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
@@ -64,7 +64,7 @@ def test_online_capacity_in_the_node_is_the_offline_estimate(ros_context):
     profile, config = CellProfile.load(cell), FilterConfig.load(qr)
     batch = SequenceBatch.from_records([record])
     tracker = RestCapacityEstimator(profile, batch.soh)
-    estimator.run(make_estimator("do_ekf", profile, config), batch, capacity=tracker)
+    offline = estimator.run(make_estimator("do_ekf", profile, config), batch, capacity=tracker)
     assert tracker.readings[0] >= 3
     assert abs(tracker.soh[0] - record.meta["true_soh"]) < 0.05
 
@@ -77,7 +77,14 @@ def test_online_capacity_in_the_node_is_the_offline_estimate(ros_context):
     rig = Rig(ros_context, cell_file=str(cell), qr_file=str(qr), online_capacity=True, reinit_gap_s=3600.0)
     for start in range(0, len(msgs), 25):  # within the stream QoS depth
         chunk = msgs[start : start + 25]
-        rig.feed(chunk, len(chunk))
+        outputs = rig.feed(chunk, len(chunk))
+    # the SOC too, with the OCV curve's error the capacity learned taken out alike (to the float32
+    # of BatteryState's voltage); without that error learned the SOC is another
+    node_soc = np.array([o["soc"][0] for o in outputs])
+    np.testing.assert_allclose(node_soc, offline.soc[0], rtol=0, atol=1e-5)
+    exact_curve = RestCapacityEstimator(profile, batch.soh, CapacitySettings(ocv_curve_error_v=0.0))
+    other = estimator.run(make_estimator("do_ekf", profile, config), batch, capacity=exact_curve)
+    assert np.abs(node_soc - other.soc[0]).max() > 1e-3
     online_soh, online_std = rig.ekf.stream.online_soh
     assert online_soh[0] == pytest.approx(tracker.soh[0], abs=1e-6)  # stamps carry whole ns
     assert rig.ekf.stream.soh[0] == pytest.approx(tracker.soh[0], abs=1e-6)
