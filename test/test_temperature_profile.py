@@ -128,4 +128,9 @@ def test_estimate_says_where_the_data_lie_beyond_the_temperature_tables(tmp_path
         writer.writerows(zip(rec.time_s, rec.current_a, rec.voltage_v, hot, strict=True))
     assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(cell)]) == 0
     err = capsys.readouterr().err
-    assert "beyond the profile's temperature tables (-20 to 25 degC)" in err and "nearest" in err
+    assert "beyond the temperatures the profile was fitted on (-20 to 25 degC)" in err and "nearest" in err
+    # a profile fitted on samples up to 60 degC (its 25 degC group spanning them) says nothing
+    fitted_hot = table_profile().replace(fit_temperature_c=(-22.0, 60.0)).save(tmp_path / "hot.yaml")
+    assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(fitted_hot)]) == 0
+    assert "beyond" not in capsys.readouterr().err
+    assert CellProfile.load(fitted_hot).fit_temperature_c == (-22.0, 60.0)  # round trip

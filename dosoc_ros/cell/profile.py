@@ -111,6 +111,9 @@ class CellProfile:
     capacity_ah_at_t: tuple[float, ...] = ()
     ocv_v_at_t: tuple[tuple[float, ...], ...] = ()
     hysteresis_v_at_t: tuple[float, ...] = ()
+    #: ``(low, high)``: the cell temperatures of the samples the tables were fitted on (each table
+    #: temperature is its group's median, the group spans more); empty: the table temperatures.
+    fit_temperature_c: tuple[float, ...] = ()
     name: str = "cell"
     description: str = ""
 
@@ -141,6 +144,7 @@ class CellProfile:
         object.__setattr__(self, "ocv_v", tuple(float(x) for x in self.ocv_v))
         object.__setattr__(self, "_ocv", table)
         self._check_temperature_tables()
+        self._check_fit_temperatures()
         rows, temps = (
             (self.ocv_v_at_t, self.table_temperature_c)
             if self.ocv_v_at_t
@@ -188,6 +192,23 @@ class CellProfile:
     @property
     def has_hysteresis(self) -> bool:
         return self.hysteresis_v > 0.0 or any(x > 0.0 for x in self.hysteresis_v_at_t)
+
+    def _check_fit_temperatures(self) -> None:
+        span = tuple(float(x) for x in self.fit_temperature_c)
+        object.__setattr__(self, "fit_temperature_c", span)
+        if span and (len(span) != 2 or not np.all(np.isfinite(span)) or span[0] > span[1]):
+            raise ProfileError(
+                f"cell profile field fit_temperature_c must be [low, high] in degC, got {list(span)}"
+            )
+
+    @property
+    def covered_temperature_c(self) -> tuple[float, float] | None:
+        """The temperatures the profile's tables hold for, fitted: ``fit_temperature_c`` where given,
+        else the table temperatures; None without tables."""
+        if not self.has_temperature_tables:
+            return None
+        low, high = self.fit_temperature_c or (self.table_temperature_c[0], self.table_temperature_c[-1])
+        return min(low, self.table_temperature_c[0]), max(high, self.table_temperature_c[-1])
 
     def _check_temperature_tables(self) -> None:
         """Tables over ``table_temperature_c`` replace the temperature coefficients of their parameter."""
@@ -310,11 +331,17 @@ class CellProfile:
     def to_dict(self) -> dict:
         """Plain-Python form, the same keys as the YAML file."""
         data = asdict(self)
-        for key in ("ocv_soc", "ocv_v", "table_temperature_c", *_TEMPERATURE_TABLES):
+        for key in ("ocv_soc", "ocv_v", "table_temperature_c", "fit_temperature_c", *_TEMPERATURE_TABLES):
             data[key] = list(getattr(self, key))
         data["ocv_v_at_t"] = [list(row) for row in self.ocv_v_at_t]
         data["hysteresis_v_at_t"] = list(self.hysteresis_v_at_t)
-        for key in ("table_temperature_c", *_TEMPERATURE_TABLES, "ocv_v_at_t", "hysteresis_v_at_t"):
+        for key in (
+            "table_temperature_c",
+            "fit_temperature_c",
+            *_TEMPERATURE_TABLES,
+            "ocv_v_at_t",
+            "hysteresis_v_at_t",
+        ):
             if not data[key]:
                 del data[key]
         if not self.has_hysteresis and not self.hysteresis_rate:
@@ -345,6 +372,7 @@ class CellProfile:
                 "ocv_soc",
                 "ocv_v",
                 "table_temperature_c",
+                "fit_temperature_c",
                 "hysteresis_v_at_t",
                 *_TEMPERATURE_TABLES,
             ):

@@ -163,20 +163,23 @@ class RunTally:
     def _add_temperatures(self, temperature_c: np.ndarray) -> None:
         self.n += len(temperature_c)
         self.t_min, self.t_max = min(self.t_min, temperature_c.min()), max(self.t_max, temperature_c.max())
-        if self.profile.has_temperature_tables:
-            low, high = self.profile.table_temperature_c[0], self.profile.table_temperature_c[-1]
+        covered = self.profile.covered_temperature_c
+        if covered is not None:
+            low, high = covered
             beyond = (temperature_c < low - TABLE_MARGIN_C) | (temperature_c > high + TABLE_MARGIN_C)
             self.outside += int(beyond.sum())
 
     def temperature_note(self) -> str | None:
-        """What was assumed where the data lie beyond the profile's temperature tables, or None."""
-        if not self.profile.has_temperature_tables or not self.outside:
+        """What was assumed where the data lie beyond the temperatures the profile was fitted on, or None."""
+        covered = self.profile.covered_temperature_c
+        if covered is None or not self.outside:
             return None
-        low, high = self.profile.table_temperature_c[0], self.profile.table_temperature_c[-1]
+        table = self.profile.table_temperature_c
         return (
             f"{100 * self.outside / self.n:.1f} % of the samples ({self.t_min:.1f} to {self.t_max:.1f} degC) "
-            f"lie beyond the profile's temperature tables ({low:g} to {high:g} degC); there the parameters "
-            "of the nearest table temperature were used"
+            f"lie beyond the temperatures the profile was fitted on ({covered[0]:g} to {covered[1]:g} degC); "
+            f"beyond its tables ({table[0]:g} to {table[-1]:g} degC) the parameters of the nearest table "
+            "temperature were used"
         )
 
     def time_unit_note(self) -> str | None:

@@ -101,6 +101,11 @@ def identify_over_temperature(
         )
     fits = tuple(_fit_group(group, nominal_capacity_ah, knots, name, hysteresis_rates) for group in groups)
     profile = _tabulate(fits, nominal_capacity_ah, t_ref_c, knots, name)
+    temperatures = np.concatenate([r.temperature_c for r in records])
+    temperatures = temperatures[np.isfinite(temperatures)]
+    profile = profile.replace(
+        fit_temperature_c=(round(float(temperatures.min()), 2), round(float(temperatures.max()), 2))
+    )
     found = [f.result.profile for f in fits if f.result.profile.has_hysteresis]
     if found:
         table = tuple(f.result.profile.hysteresis_v for f in fits)
