@@ -1,5 +1,5 @@
 # Written by: dosoc identify --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz --capacity-ah 2.9 --by-temperature drive --name panasonic-18650pf -o params/panasonic_18650pf/cell.yaml
-# Revision: a5361722ef4c83be63a025807f7772970578d2f5  (2026-12-16T07:09:53+00:00)
+# Revision: 0f43d13f73bcb01ecbc0667348a008d0a96e2554  (2026-12-16T22:37:46+00:00)
 # Fitted on: {'dataset': 'csv', 'train': ['out/panasonic_fit/train_Cycle_1.csv.gz', 'out/panasonic_fit/train_Cycle_2.csv.gz', 'out/panasonic_fit/train_Cycle_3.csv.gz', 'out/panasonic_fit/train_Cycle_4.csv.gz'], 'val': ['out/panasonic_fit/val_NN.csv.gz']}
 #  -14.99 degC: R0 102.2 mOhm, R1 68.6 mOhm, RC time constant 13.6 s, OCV 3.389-3.877 V, fit RMSE 73.8 mV
 #   -6.25 degC: R0 79.7 mOhm, R1 55.7 mOhm, RC time constant 22.4 s, OCV 3.388-4.015 V, fit RMSE 39.6 mV
@@ -55,6 +55,7 @@ ocv_v_at_t:
 - [2.767374772, 2.925261336, 3.162091182, 3.279920315, 3.370990493, 3.438127137, 3.499123064, 3.533426569,
   3.569505826, 3.599277681, 3.633156518, 3.666607726, 3.708305471, 3.758943324, 3.807995425, 3.852477918,
   3.89850087, 3.943582324, 4.000519382, 4.05967706, 4.103683772, 4.135809505, 4.162852318]
+fit_temperature_c: [-20.4, 30.02]
 name: panasonic-18650pf
 description: Identified per temperature (-14.99, -6.25, 2.83, 12.06, 26.49 degC) from 20 records by dosoc
   identify.
