@@ -37,6 +37,8 @@ def test_drive_tables_follow_the_cell_across_temperature(files, tmp_path, capsys
     truth = synthetic.reference_profile()
     true_cold = float(truth.effective(profile.table_temperature_c[0], 1.0).r0_ohm)
     assert cold > hot and cold == pytest.approx(true_cold, rel=0.25)
+    temps = np.concatenate([r.temperature_c for r in records(files["hot"], files["cold"])])
+    assert profile.fit_temperature_c == (round(temps.min(), 2), round(temps.max(), 2))  # the samples' span
     text = capsys.readouterr().out
     assert "degC: R0" in text and "val.csv" in text
     assert "Validation voltage RMSE" in out.read_text()
@@ -63,6 +65,8 @@ def test_rests_give_the_ocv_surface_and_too_few_rests_are_named(files):
     result = identify_from_rests(recs, 2.0, min_rest_s=25.0)
     profile = result.profile
     assert len(profile.table_temperature_c) == 2 and all(r.n_rest_points >= 5 for r in result.rows)
+    low, high = profile.fit_temperature_c
+    assert low <= profile.table_temperature_c[0] and high >= profile.table_temperature_c[-1]
     truth = synthetic.reference_profile()
     soc = np.linspace(0.3, 0.9, 7)
     hot = profile.ocv_surface.value(soc, np.full(7, profile.table_temperature_c[1]))

@@ -32,7 +32,12 @@ from dosoc_ros.training.identify import (
     _low_pass,
     fit_mask,
 )
-from dosoc_ros.training.identify_temperature import DEFAULT_GAP_C, group_by_gap, group_by_temperature
+from dosoc_ros.training.identify_temperature import (
+    DEFAULT_GAP_C,
+    group_by_gap,
+    group_by_temperature,
+    sample_temperature_range,
+)
 
 #: Shortest rest whose last sample is taken as an OCV point, seconds.
 DEFAULT_MIN_REST_S = 600.0
@@ -203,6 +208,7 @@ def identify_from_rests(
         c1_farad_at_t=tuple(t / r for t, r in zip(tau, r1, strict=True)),
         description=f"OCV from {len(points)} rests at {', '.join(f'{t:.0f}' for t in temps)} degC; "
         f"resistances from {len(loaded)} loaded records; by dosoc identify.",
+        fit_temperature_c=sample_temperature_range(records),
     )
     row_figures = []
     for k, t in enumerate(temps):

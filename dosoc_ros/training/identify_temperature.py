@@ -101,11 +101,7 @@ def identify_over_temperature(
         )
     fits = tuple(_fit_group(group, nominal_capacity_ah, knots, name, hysteresis_rates) for group in groups)
     profile = _tabulate(fits, nominal_capacity_ah, t_ref_c, knots, name)
-    temperatures = np.concatenate([r.temperature_c for r in records])
-    temperatures = temperatures[np.isfinite(temperatures)]
-    profile = profile.replace(
-        fit_temperature_c=(round(float(temperatures.min()), 2), round(float(temperatures.max()), 2))
-    )
+    profile = profile.replace(fit_temperature_c=sample_temperature_range(records))
     found = [f.result.profile for f in fits if f.result.profile.has_hysteresis]
     if found:
         table = tuple(f.result.profile.hysteresis_v for f in fits)
@@ -115,6 +111,13 @@ def identify_over_temperature(
             hysteresis_v_at_t=table,
         )
     return TemperatureIdentifyResult(profile, fits)
+
+
+def sample_temperature_range(records: list[Record]) -> tuple[float, float]:
+    """The lowest and highest cell temperature of the records' samples (a profile's ``fit_temperature_c``)."""
+    temperatures = np.concatenate([r.temperature_c for r in records])
+    temperatures = temperatures[np.isfinite(temperatures)]
+    return round(float(temperatures.min()), 2), round(float(temperatures.max()), 2)
 
 
 def _fit_group(
