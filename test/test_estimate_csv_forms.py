@@ -13,6 +13,7 @@ from test_estimate_bad_data import estimate, nasa_cycles, one_line_error
 from test_estimate_cli import read_csv, scenario_columns, write_csv
 
 from dosoc_ros.cell.soh import PLAUSIBLE_SOH, causal_soh, soh_refused, soh_was_measured
+from dosoc_ros.data.csv_header import parse_field
 from dosoc_ros.data.csv_table import TimeResets, read_table
 from dosoc_ros.paths import params_dir
 
@@ -69,6 +70,8 @@ def test_a_clock_restart_starts_a_record_and_a_glitch_does_not():
     glitch = np.arange(1000.0)
     glitch[300] = 10.0  # one row off the clock, then the clock again
     np.testing.assert_array_equal(TimeResets().ids(glitch), np.zeros(1000))
+    glitch[301] = 10.0  # the same value twice is no clock either
+    np.testing.assert_array_equal(TimeResets().ids(glitch), np.zeros(1000))
     blocks = TimeResets()  # the same ids block by block, the restart at a block boundary
     ids = np.concatenate(
         [blocks.ids(time_s[:1000]), blocks.ids(time_s[1000:1001]), blocks.ids(time_s[1001:])]
@@ -99,7 +102,7 @@ def test_a_current_in_milliamperes_is_one_line_naming_the_unit(tmp_path, capsys)
     assert "current_a must be in amperes (a current in mA: divide by 1000)" in line
 
 
-@pytest.mark.parametrize(("scale", "hint"), [(1000.0, "a time in ms"), (1 / 3600.0, "hours or minutes")])
+@pytest.mark.parametrize(("scale", "hint"), [(1000.0, "a time in ms"), (1 / 3600.0, "a time in hours")])
 def test_a_time_not_in_seconds_is_warned_about(tmp_path, capsys, scale, hint):
     _, cols = scenario_columns()
     src = write_csv(tmp_path / "in.csv", dict(cols, time_s=scale * cols["time_s"]))
@@ -167,7 +170,9 @@ def test_units_in_the_header_are_converted(tmp_path, capsys):
     scale = {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}
     cols = dict(cols, temperature_c=np.asarray(cols["temperature_c"]) + 273.15)
     assert estimate(tmp_path, _with_header(tmp_path, cols, names, scale), "--cell", CELL) == 0
-    np.testing.assert_allclose(read_csv(tmp_path / "out.csv")["soc"], reference["soc"], atol=1e-7)
+    out = read_csv(tmp_path / "out.csv")
+    np.testing.assert_allclose(out["soc"], reference["soc"], atol=1e-7)
+    np.testing.assert_array_equal(out["time_s"], reference["time_s"])  # ms / 1000 exactly, no float noise
 
 
 @pytest.mark.parametrize(
@@ -216,3 +221,10 @@ def test_a_utf16_or_windows_text_file_reads_as_the_utf8_one(tmp_path, capsys, en
     assert estimate(tmp_path, src, "--cell", CELL) == 0
     np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
     assert read_table(src).n_rows == len(cols["time_s"])
+
+
+def test_a_decimal_comma_is_read_only_where_commas_do_not_separate():
+    assert parse_field("3,712", decimal_comma=True) == 3.712
+    with pytest.raises(ValueError):
+        parse_field("1,234")  # a quoted thousands mark in a comma-separated file is no 1.234
+    assert np.isnan(parse_field(" N/A "))

@@ -10,11 +10,14 @@ import pytest
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import SequenceBatch
+from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation import estimator, metrics
-from dosoc_ros.estimation.capacity import OCV_ERROR_KNOTS, RestCapacityEstimator
+from dosoc_ros.estimation.capacity import OCV_ERROR_KNOTS, CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.filter_config import FilterConfig
 from dosoc_ros.estimation.ocv_correction import OcvCorrection, knot_weights
+from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
+from dosoc_ros.estimation.stream import EkfStream
 from dosoc_ros.paths import params_dir
 
 PROFILE = CellProfile.load(params_dir() / "synthetic" / "cell.yaml")
@@ -76,3 +79,27 @@ def test_the_filter_with_the_curve_error_taken_out_follows_a_cell_whose_ocv_is_o
     corrected = estimator.run(ekf, batch)
     before, after = metrics.per_sequence(batch, plain.soc), metrics.per_sequence(batch, corrected.soc)
     assert np.all(after < 0.75 * before) and after.mean() < 0.4 * before.mean()  # 1.16 -> 0.36 % measured
+
+
+def test_the_sage_husa_filter_takes_the_correction_too():
+    sage = make_estimator("sage_husa", PROFILE, CONFIG)
+    correction = OcvCorrection(np.zeros((1, 11)), np.full((1, 11), 0.01))
+    sage.ocv_correction = correction
+    assert sage.ekf.ocv_correction is correction
+
+
+def test_a_rejected_sample_after_an_anchor_does_not_stop_the_one_cell_filter():
+    correction = OcvCorrection(np.zeros((1, 11)), np.full((1, 11), 0.01))
+    assert correction.offset_at(float("nan")) == pytest.approx(0.01)  # as the array path reads NaN
+    limits = ScreenLimits.around_ocv(PROFILE.ocv_surface.v_min, PROFILE.ocv_surface.v_max, 1.0, 20.0)
+    stream = EkfStream(Pipeline(PROFILE, CONFIG), 1, limits, 600.0, capacity=CapacitySettings(rest_s=100.0))
+    ocv = float(PROFILE.ocv_surface.value(0.8, 25.0))
+    stamp = 10**18
+    for _ in range(20):  # a rest long enough for an anchor
+        stamp += 10 * 10**9
+        stream.step(stamp, np.zeros(1), np.full(1, ocv), np.full(1, 25.0))
+    assert stream.ekf_state.is_valid().all()
+    step = stream.step(stamp + 10**10, np.full(1, np.nan), np.full(1, ocv), np.full(1, 25.0))  # rejected
+    assert not step.accepted[0]
+    step = stream.step(stamp + 2 * 10**10, np.full(1, 1.0), np.full(1, ocv - 0.03), np.full(1, 25.0))
+    assert step.accepted[0] and np.isfinite(step.ekf.soc[0])

@@ -238,3 +238,12 @@ def test_a_state_of_the_filter_before_the_curve_error_still_loads(records):
     np.testing.assert_array_equal(
         fresh.cov[:, 3:, 3:], RestCapacityEstimator(PROFILE, np.ones(2)).cov[:, 3:, 3:]
     )
+
+
+@pytest.mark.parametrize("field", ["cov", "ocv_soc_error"])
+def test_a_state_whose_curve_error_or_covariance_is_not_finite_is_refused(records, field):
+    _, tracker = _run(records, online=True)
+    bad = tracker.state_dict()
+    bad[field] = (np.asarray(bad[field]) * np.nan).tolist()
+    with pytest.raises(ValueError, match="must be finite"):
+        RestCapacityEstimator(PROFILE, np.ones(2)).load_state_dict(bad)

@@ -133,7 +133,7 @@ def load_estimate_pipeline(args: argparse.Namespace) -> Pipeline:
 
 #: How far (degC) a measured temperature may lie beyond a profile's table before it is said.
 TABLE_MARGIN_C = 2.0
-#: Sample intervals shorter than this (s) are no cell log's: a time in hours or minutes.
+#: Sample intervals shorter than this (s) are no cell log's: a time in hours.
 TINY_DT_S = 1e-3
 
 
@@ -188,7 +188,7 @@ class RunTally:
             return None
         return (
             f"{self.tiny_dt} of {self.n_dt} sample intervals are shorter than {1e3 * TINY_DT_S:g} ms: "
-            "time_s must be in seconds (a time in hours or minutes counts almost no charge)"
+            "time_s must be in seconds (a time in hours counts almost no charge)"
         )
 
     def sign_note(self) -> str | None:

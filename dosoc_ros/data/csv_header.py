@@ -1,7 +1,8 @@
 """Which column of a measurement CSV is which, and in which unit: the header as labs write it.
 
 The project's own names (``time_s``, ``current_a``, ``voltage_v``, ``temperature_c``, and the
-optional ``soh``, ``cycle``, ``soc0``, ``soc_true``) are taken as they are. Other headers are
+optional ``soh``, ``cycle``, ``soc0``, ``soc_true``) are taken in any case (a cycler's ``Cycle``
+column splits the records, as ``cycle`` does; Arbin's ``Cycle_Index`` is not taken). Other headers are
 read the way cyclers and loggers write them: any case, the unit in brackets or after an
 underscore (``Voltage(V)``, ``Current [mA]``, ``Test_Time(s)``, ``Aux_Temperature_1(C)``,
 ``time_ms``), with a few common names for each quantity. A unit other than the project's is
@@ -35,25 +36,27 @@ ALIASES = {
         "aux_temperature_1",
     ),
 }
-#: Units of each quantity as ``(scale, offset)`` to the project's unit (value * scale + offset).
+#: Units of each quantity as ``(multiplier, divisor, offset)`` to the project's unit
+#: (``value * multiplier / divisor + offset``: a division by 1000 is exact where a product by 1e-3 is not).
 UNITS = {
     "time_s": {
-        "s": (1.0, 0.0),
-        "sec": (1.0, 0.0),
-        "ms": (1e-3, 0.0),
-        "min": (60.0, 0.0),
-        "h": (3600.0, 0.0),
-        "hr": (3600.0, 0.0),
+        "s": (1.0, 1.0, 0.0),
+        "sec": (1.0, 1.0, 0.0),
+        "ms": (1.0, 1000.0, 0.0),
+        "min": (60.0, 1.0, 0.0),
+        "h": (3600.0, 1.0, 0.0),
+        "hr": (3600.0, 1.0, 0.0),
     },
-    "current_a": {"a": (1.0, 0.0), "ma": (1e-3, 0.0)},
-    "voltage_v": {"v": (1.0, 0.0), "mv": (1e-3, 0.0)},
+    "current_a": {"a": (1.0, 1.0, 0.0), "ma": (1.0, 1000.0, 0.0)},
+    "voltage_v": {"v": (1.0, 1.0, 0.0), "mv": (1.0, 1000.0, 0.0)},
     "temperature_c": {
-        "c": (1.0, 0.0),
-        "degc": (1.0, 0.0),
-        "deg c": (1.0, 0.0),
-        "°c": (1.0, 0.0),
-        "celsius": (1.0, 0.0),
-        "k": (1.0, -273.15),
+        "c": (1.0, 1.0, 0.0),
+        "degc": (1.0, 1.0, 0.0),
+        "deg c": (1.0, 1.0, 0.0),
+        "°c": (1.0, 1.0, 0.0),
+        "℃": (1.0, 1.0, 0.0),
+        "celsius": (1.0, 1.0, 0.0),
+        "k": (1.0, 1.0, -273.15),
     },
 }
 _UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]*)[\)\]]\s*$")
@@ -65,13 +68,15 @@ class Column:
 
     name: str
     index: int
-    scale: float = 1.0
+    multiplier: float = 1.0
+    divisor: float = 1.0
     offset: float = 0.0
 
 
-def parse_field(text: str) -> float:
-    """A field as a number; empty and the usual missing-value marks (``NA``, ``null``, ``-``) are NaN,
-    and a decimal comma (a semicolon-separated European export) reads as a decimal point.
+def parse_field(text: str, decimal_comma: bool = False) -> float:
+    """A field as a number; empty and the usual missing-value marks (``NA``, ``null``, ``-``) are NaN.
+    ``decimal_comma`` (a file separated by semicolons or tabs, as European exports are): a comma
+    reads as a decimal point (in a comma-separated file a quoted ``"1,234"`` is a thousands mark).
 
     Raises ``ValueError`` for any other text that is not a number.
     """
@@ -81,7 +86,7 @@ def parse_field(text: str) -> float:
     try:
         return float(stripped)
     except ValueError:
-        if stripped.count(",") == 1 and "." not in stripped:  # a decimal comma (3,712)
+        if decimal_comma and stripped.count(",") == 1 and "." not in stripped:  # 3,712
             return float(stripped.replace(",", "."))
         raise
 
@@ -91,13 +96,13 @@ def resolve_columns(
 ) -> list[Column]:
     """The columns of ``wanted`` the header has, in ``wanted`` order; a ``required`` one missing, two
     header cells for one name, or an unknown unit raise ``FileFormatError`` naming the header."""
-    found: dict[str, list[tuple[int, float, float]]] = {}
+    found: dict[str, list[tuple[int, float, float, float]]] = {}
     for index, cell in enumerate(header):
         match = _match(cell.strip(), wanted, header, path)
         if match is not None:
-            name, scale, offset = match
-            found.setdefault(name, []).append((index, scale, offset))
-    twice = {name: [header[i] for i, _, _ in hits] for name, hits in found.items() if len(hits) > 1}
+            name, *conversion = match
+            found.setdefault(name, []).append((index, *conversion))
+    twice = {name: [header[hit[0]] for hit in hits] for name, hits in found.items() if len(hits) > 1}
     if twice:
         name, cells = next(iter(twice.items()))
         raise FileFormatError(f"input {path}: columns {cells} are all {name}; keep one (header is {header})")
@@ -107,16 +112,18 @@ def resolve_columns(
     return [Column(name, *found[name][0]) for name in wanted if name in found]
 
 
-def _match(cell: str, wanted: tuple[str, ...], header: list[str], path) -> tuple[str, float, float] | None:
+def _match(
+    cell: str, wanted: tuple[str, ...], header: list[str], path
+) -> tuple[str, float, float, float] | None:
     """Which wanted name a header cell is, with its unit's conversion; None if it is none of them."""
     if cell in wanted or cell.lower() in wanted:
-        return cell.lower(), 1.0, 0.0
+        return cell.lower(), 1.0, 1.0, 0.0
     base, unit = _split_unit(cell)
     for name, aliases in ALIASES.items():
         if name not in wanted:
             continue
         if base in aliases and unit is None:
-            return name, 1.0, 0.0
+            return name, 1.0, 1.0, 0.0
         stem = name.rsplit("_", 1)[0]
         if base in (*aliases, stem, name) and unit is not None:
             units = UNITS[name]
@@ -144,16 +151,19 @@ def _split_unit(cell: str) -> tuple[str, str | None]:
     return base, unit
 
 
-def parse_row(row: list[str], columns: list[Column], header: list[str], line_no: int, path) -> list[float]:
+def parse_row(
+    row: list[str], columns: list[Column], header: list[str], line_no: int, path, decimal_comma: bool = False
+) -> list[float]:
     """The values of ``columns`` in one row, in the file's units (NaN where the row is short or the
-    field is empty or marked missing); a field that is no number stops with its line and column."""
+    field is empty or marked missing; ``decimal_comma``: :func:`parse_field`'s); a field that is no
+    number stops with its line and column."""
     values = []
     for column in columns:
         if column.index >= len(row):
             values.append(math.nan)
             continue
         try:
-            values.append(parse_field(row[column.index]))
+            values.append(parse_field(row[column.index], decimal_comma))
         except ValueError:
             raise FileFormatError(
                 f"input {path}, line {line_no}: column {header[column.index].strip()} is not a number: "
@@ -164,6 +174,6 @@ def parse_row(row: list[str], columns: list[Column], header: list[str], line_no:
 
 def to_project_units(values, column: Column):
     """``values`` of ``column`` (an array) in the project's unit."""
-    if column.scale == 1.0 and column.offset == 0.0:
+    if column.multiplier == 1.0 and column.divisor == 1.0 and column.offset == 0.0:
         return values
-    return values * column.scale + column.offset
+    return values * column.multiplier / column.divisor + column.offset

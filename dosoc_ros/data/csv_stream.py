@@ -59,7 +59,6 @@ BLOCK_ROWS = 65_536
 SUM_BLOCK = 1 << 16
 #: Numpy adds up to this many values in one unrolled loop and splits longer sums in two.
 NUMPY_PAIRWISE_BLOCK = 128
-#: Bytes of a file looked at to tell text from a binary format before streaming it.
 #: Columns of the accepted-sample spool: the measurement and the sample's row within its cycle.
 KEPT_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c", "row")
 
@@ -102,7 +101,8 @@ class Spool:
 
 @contextlib.contextmanager
 def open_csv_text(path: str | Path, what: str = "input") -> Iterator[TextIO]:
-    """The UTF-8 text of ``path`` as a stream (decompressed when its bytes are gzip), with the
+    """The text of ``path`` as a stream (decompressed when its bytes are gzip; its encoding by
+    :func:`~dosoc_ros.files.text_encoding`), with the
     refusals of :func:`dosoc_ros.files.read_text`: a file that is not text says what it looks like."""
     path = Path(path)
     try:
@@ -126,12 +126,11 @@ def _check_head(binary, path: Path, what: str, compressed: bool) -> str:
     head = binary.read(TEXT_HEAD_BYTES)
     binary.seek(0)
     encoding = text_encoding(head)
-    if encoding is None:
+    if encoding is None:  # never UTF-8 (text_encoding takes any UTF-8), so this decode says where
         try:
             head.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise FileFormatError(f"{what} {path}: {_not_text(head, exc, compressed)}") from None
-        raise FileFormatError(f"{what} {path}: not text (it holds NUL bytes)")
     return encoding
 
 
@@ -173,7 +172,7 @@ def spool_table(
     :func:`~dosoc_ros.data.csv_table.read_table`'s (missing column, non-number with its line)."""
     path = Path(path)
     with open_csv_text(path) as text:
-        reader, skipped = csv_rows(text)
+        reader, skipped, delimiter = csv_rows(text)
         try:
             header = [h.strip() for h in _next_row(reader, path)]
         except StopIteration:
@@ -182,7 +181,8 @@ def spool_table(
         names = tuple(c.name for c in columns)
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
         resets = None if "cycle" in names else TimeResets()
-        for block in _parsed_blocks(reader, columns, header, path, first_line=1 + skipped):
+        blocks = _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ",")
+        for block in blocks:
             start = table.rows.append(block)
             if resets is None:
                 cycle_ids = _cycle_ids(block, names, start, path)
@@ -200,18 +200,25 @@ def _next_row(reader, path: Path) -> list[str]:
         return next(reader)
     except UnicodeDecodeError as exc:
         raise FileFormatError(
-            f"input {path}: not UTF-8 text after line {reader.line_num} ({exc.reason})"
+            f"input {path}: not text in the encoding its start reads in after line {reader.line_num} "
+            f"({exc.encoding}: {exc.reason})"
         ) from None
     except (OSError, EOFError, zlib.error) as exc:
         raise FileFormatError(f"input {path}: gzip data is corrupt or truncated ({exc})") from exc
 
 
 def _parsed_blocks(
-    reader, columns: list[Column], header: list[str], path: Path, first_line: int = 1
+    reader,
+    columns: list[Column],
+    header: list[str],
+    path: Path,
+    first_line: int = 1,
+    decimal_comma: bool = False,
 ) -> Iterator[np.ndarray]:
     """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(columns))`` in the project's units;
     blank lines are skipped, an empty, missing or marked-missing field is NaN, and a non-number
-    stops with its line and column (``first_line``: the header's line in the file)."""
+    stops with its line and column (``first_line``: the header's line in the file;
+    ``decimal_comma``: :func:`~dosoc_ros.data.csv_header.parse_field`'s)."""
     block: list[list[float]] = []
     line_no = first_line
     while True:
@@ -222,7 +229,7 @@ def _parsed_blocks(
         line_no += 1
         if not row or all(not f.strip() for f in row):
             continue
-        block.append(parse_row(row, columns, header, line_no, path))
+        block.append(parse_row(row, columns, header, line_no, path, decimal_comma))
         if len(block) == BLOCK_ROWS:
             yield _in_units(block, columns)
             block = []

@@ -65,10 +65,11 @@ class RecordSet:
     gaps_clipped: int
 
 
-def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int]:
+def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int, str]:
     """A csv reader past the lines before the header (blank, or ``#`` comments as loggers write),
     splitting on the header's delimiter: ``,`` unless the header has none and has ``;`` or a tab
-    (a European or a spreadsheet's tab-separated export); and the number of lines skipped."""
+    (a European or a spreadsheet's tab-separated export); the number of lines skipped, and the
+    delimiter."""
     skipped = 0
     line = text.readline()
     while line and (not line.strip() or line.lstrip().startswith("#")):
@@ -77,14 +78,14 @@ def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int]:
     delimiter = ","
     if "," not in line:
         delimiter = ";" if ";" in line else "\t" if "\t" in line else ","
-    return csv.reader(itertools.chain([line] if line else [], text), delimiter=delimiter), skipped
+    return csv.reader(itertools.chain([line] if line else [], text), delimiter=delimiter), skipped, delimiter
 
 
 def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> MeasurementTable:
     """Read a measurement CSV, plain or gzip-compressed (told by its bytes, so ``.csv.gz`` works);
     a missing file, a binary file, a missing column or a non-number is named in the error."""
     path = Path(path)
-    reader, skipped = csv_rows(io.StringIO(read_text(path, "input")))
+    reader, skipped, delimiter = csv_rows(io.StringIO(read_text(path, "input")))
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
@@ -93,7 +94,7 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
     rows: list[list[float]] = []
     for line_no, row in enumerate(reader, start=2 + skipped):
         if row and any(f.strip() for f in row):
-            rows.append(parse_row(row, columns, header, line_no, path))
+            rows.append(parse_row(row, columns, header, line_no, path, decimal_comma=delimiter != ","))
     data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(columns))
     values = {c.name: to_project_units(data[:, j], c) for j, c in enumerate(columns)}
     if not rows:
@@ -108,9 +109,10 @@ class TimeResets:
     row after a restart fails the screen's time test until the time passes its old maximum, and
     the output holds one stale estimate there.
 
-    A restart is taken at the second row of the new clock: a single row that falls back and is
-    followed by the old clock again is a glitch, which the screen skips as before. So a restart
-    costs the record its first sample (skipped as not increasing).
+    A restart is taken at the second row of the new clock, later than the first: rows that fall
+    back (one, or the same value repeated) and are followed by the old clock again are a glitch,
+    which the screen skips as before. So a restart costs the record its first sample (skipped as
+    not increasing).
     """
 
     def __init__(self) -> None:
@@ -137,7 +139,7 @@ class TimeResets:
     def _row(self, t: float) -> None:
         if t >= self.latest_s - MAX_DT_S:
             self.latest_s, self.pending_s = max(self.latest_s, t), None
-        elif self.pending_s is not None and t >= self.pending_s:
+        elif self.pending_s is not None and t > self.pending_s:
             self.record += 1
             self.latest_s, self.pending_s = t, None
         else:

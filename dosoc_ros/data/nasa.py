@@ -99,6 +99,7 @@ def load_cell(cell: str) -> list[Record]:
     for start, end in zip(starts, ends, strict=True):
         rows = table[start:end]
         capacity = float(rows[0, 5])
+        # the measured capacities of these cells (0.58 to 1.02 of nominal) lie within PLAUSIBLE_SOH
         soh = causal_soh(previous_capacity, NOMINAL_CAPACITY_AH)
         start_s = starts_ns[int(rows[0, 0])] / NS_PER_S
         rest_s = None if previous_end_s is None else max(float(start_s + rows[0, 1] - previous_end_s), 0.0)

@@ -341,6 +341,7 @@ class RestCapacityEstimator:
                     raise ValueError(f"capacity state {key}: expected shape {shape}, got {value.shape}")
             cov = np.asarray(data["cov"], dtype=np.float64)
             error = np.asarray(data["ocv_soc_error"], dtype=np.float64)
+            _check_covariance(cov, error)
         for f, v in values.items():
             setattr(self, f, v)
         self.cov = cov
@@ -369,6 +370,20 @@ class RestCapacityEstimator:
             "rest_s": old["rest_s"],
             "vrc_v": old["vrc_v"],
         }
+
+
+def _check_covariance(cov: np.ndarray, error: np.ndarray) -> None:
+    """Refuse a state file's covariance no filter can hold: not finite, not symmetric, a negative
+    variance or no capacity variance (and a curve error that is not finite)."""
+    diagonal = np.diagonal(cov, axis1=-2, axis2=-1)
+    if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(error))):
+        raise ValueError("capacity state: cov and ocv_soc_error must be finite")
+    if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-9, atol=1e-15):
+        raise ValueError("capacity state: cov must be symmetric")
+    if np.any(diagonal < 0.0) or not np.all(cov[..., 1, 1] > 0.0):
+        raise ValueError(
+            "capacity state: cov must have non-negative variances and a positive capacity variance"
+        )
 
 
 def _joseph(p: np.ndarray, gain: np.ndarray, h: np.ndarray, r: np.ndarray) -> np.ndarray:

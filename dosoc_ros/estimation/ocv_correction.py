@@ -8,7 +8,9 @@ The same error biases every other use of that curve, so the filter takes it back
   ``OCV(s) + dOCV/dSOC e(s)`` (:attr:`OcvCorrection.offset_v` at the knots);
 - a start from a rested voltage: the SOC read is ``s + e(s)``, so ``s`` is about ``read - e(read)``.
 
-Linear between the knots, per cell; a cell with nothing learned has zeros (no correction).
+Linear between the knots, per cell; a cell with nothing learned has zeros (no correction). The
+filter's Jacobian keeps the profile's slope alone: the correction's own slope (a few mV over a
+tenth of SOC) is small beside it wherever the curve pins the SOC at all.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ def knot_weights(soc: np.ndarray, n_knots: int) -> np.ndarray:
 def _interpolate_one(table: np.ndarray, soc: float) -> float:
     """A row of knot values at one SOC, on Python floats (the one-cell filter's path)."""
     n = len(table)
+    if soc != soc:  # NaN (a rejected sample, which the filter discards): as knot_weights reads it
+        soc = 0.0
     position = min(max(soc, 0.0), 1.0) * (n - 1)
     low = min(int(position), n - 2)
     frac = position - low

@@ -177,7 +177,8 @@ class EkfWork:
 
     def on_measurement(self, msg: BatteryState) -> None:
         """Screen and filter one (pack) measurement; publish the estimate if any cell accepted it."""
-        self.gaps[0].add(messages.stamp_to_ns(msg.header.stamp))
+        if stamp_ns := messages.stamp_to_ns(msg.header.stamp):  # an unstamped one is refused below
+            self.gaps[0].add(stamp_ns)
         try:
             meas = messages.measurement_from_msg(msg)
         except ValueError as exc:
@@ -190,7 +191,8 @@ class EkfWork:
 
     def on_cell_measurement(self, cell: int, msg: BatteryState) -> None:
         """One cell's measurement (cell_topics mode): filtered once every cell of its stamp is in."""
-        self.gaps[cell].add(messages.stamp_to_ns(msg.header.stamp))
+        if stamp_ns := messages.stamp_to_ns(msg.header.stamp):
+            self.gaps[cell].add(stamp_ns)
         try:
             meas = messages.measurement_from_msg(msg)
         except ValueError as exc:

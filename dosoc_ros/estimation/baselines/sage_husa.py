@@ -29,6 +29,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.estimator import EkfOutput, EkfState
 from dosoc_ros.estimation.filter_config import FilterConfig
+from dosoc_ros.estimation.ocv_correction import OcvCorrection
 
 #: Forgetting factor ``b``; [20] and the usual range are 0.95-0.99.
 DEFAULT_FORGETTING = 0.97
@@ -67,6 +68,15 @@ class SageHusaEkf:
     @property
     def soc_bounds(self) -> tuple[float, float]:
         return self.ekf.soc_bounds
+
+    @property
+    def ocv_correction(self) -> OcvCorrection | None:
+        """The online OCV correction of the EKF inside (:mod:`~dosoc_ros.estimation.ocv_correction`)."""
+        return self.ekf.ocv_correction
+
+    @ocv_correction.setter
+    def ocv_correction(self, value: OcvCorrection | None) -> None:
+        self.ekf.ocv_correction = value
 
     @property
     def state(self) -> EkfState:
