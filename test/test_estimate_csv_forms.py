@@ -145,33 +145,38 @@ def _with_header(tmp_path, cols: dict, names: dict[str, str], scale: dict[str, f
     return write_csv(tmp_path / "renamed.csv", renamed)
 
 
-def test_a_cycler_header_is_read_as_the_project_names(tmp_path, capsys):
-    cols, reference = canonical(tmp_path, capsys)
-    names = {
-        "time_s": "Test_Time(s)",
-        "current_a": "Current(A)",
-        "voltage_v": "Voltage(V)",
-        "temperature_c": "Aux_Temperature_1(C)",
-        "soh": "SOH",
-        "extra": "Step_Time(s)",
-    }
-    assert estimate(tmp_path, _with_header(tmp_path, cols, names), "--cell", CELL) == 0
-    np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+CYCLER_NAMES = {
+    "time_s": "Test_Time(s)",
+    "current_a": "Current(A)",
+    "voltage_v": "Voltage(V)",
+    "temperature_c": "Aux_Temperature_1(C)",
+    "soh": "SOH",
+    "extra": "Step_Time(s)",
+}
+UNIT_NAMES = {
+    "time_s": "Time [ms]",
+    "current_a": "Current (mA)",
+    "voltage_v": "voltage_mV",
+    "temperature_c": "Temp (K)",
+}
 
 
-def test_units_in_the_header_are_converted(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("names", "scale", "kelvin", "atol"),
+    [
+        (CYCLER_NAMES, {}, False, 0.0),  # the same numbers: the same estimates
+        (UNIT_NAMES, {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}, True, 1e-7),
+    ],
+)
+def test_a_cycler_header_and_its_units_are_read_as_the_project_columns(
+    tmp_path, capsys, names, scale, kelvin, atol
+):
     cols, reference = canonical(tmp_path, capsys)
-    names = {
-        "time_s": "Time [ms]",
-        "current_a": "Current (mA)",
-        "voltage_v": "voltage_mV",
-        "temperature_c": "Temp (K)",
-    }
-    scale = {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}
-    cols = dict(cols, temperature_c=np.asarray(cols["temperature_c"]) + 273.15)
+    if kelvin:
+        cols = dict(cols, temperature_c=np.asarray(cols["temperature_c"]) + 273.15)
     assert estimate(tmp_path, _with_header(tmp_path, cols, names, scale), "--cell", CELL) == 0
     out = read_csv(tmp_path / "out.csv")
-    np.testing.assert_allclose(out["soc"], reference["soc"], atol=1e-7)
+    np.testing.assert_allclose(out["soc"], reference["soc"], rtol=0, atol=atol)
     np.testing.assert_array_equal(out["time_s"], reference["time_s"])  # ms / 1000 exactly, no float noise
 
 
