@@ -84,6 +84,11 @@ def summary(runs: list[list], m: dict) -> dict:
     for key, values in m["rmse"].items():
         out[f"soc_rmse_mean_pct/{key}"] = float(values.mean())
         out[f"soc_rmse_after_ten_mean_pct/{key}"] = float(values[:, later].mean())
+    # "never worse than counting": the DO-EKF against Coulomb counting with the same online capacity
+    margin = m["rmse"]["coulomb/online"] - m["rmse"]["do_ekf/online"]
+    out["records_do_ekf_worse_than_coulomb"] = int(np.count_nonzero(margin < 0.0))
+    out["records"] = int(margin.size)
+    out["smallest_margin_vs_coulomb_pp"] = float(margin.min())
     return out
 
 
@@ -117,6 +122,11 @@ def markdown(args, runs: list[list], m: dict, s: dict, seconds: float) -> str:
         f"| Capacity error {when}, largest (%) | {s['capacity_error_after_ten_max_pct']:.2f} |",
         f"| Capacity error {when}, mean of abs (%) | {s['capacity_error_after_ten_mean_pct']:.2f} |",
     ]
+    lines.append(
+        f"| Records where the DO-EKF (online SOH) is worse than Coulomb counting (online SOH) | "
+        f"{s['records_do_ekf_worse_than_coulomb']} of {s['records']} (smallest margin "
+        f"{s['smallest_margin_vs_coulomb_pp']:+.3f} pp) |"
+    )
     for name, soh in CONFIGS:
         key = f"{name}/{soh}"
         lines.append(
