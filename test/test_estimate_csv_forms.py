@@ -184,7 +184,10 @@ def test_a_cycler_header_and_its_units_are_read_as_the_project_columns(
     ("names", "needle"),
     [
         ({"current_a": "Current (uA)"}, "column 'Current (uA)' reads as current_a in a unit 'ua' not known"),
-        ({"extra": "Voltage(V)"}, "columns ['voltage_v', 'Voltage(V)'] are all voltage_v"),
+        (
+            {"voltage_v": "Voltage", "extra": "Voltage(V)"},
+            "columns ['Voltage', 'Voltage(V)'] are all voltage_v",
+        ),
         ({"temperature_c": "Aux_Voltage(V)"}, "missing column(s) ['temperature_c']"),
     ],
 )
@@ -233,3 +236,10 @@ def test_a_decimal_comma_is_read_only_where_commas_do_not_separate():
     with pytest.raises(ValueError):
         parse_field("1,234")  # a quoted thousands mark in a comma-separated file is no 1.234
     assert np.isnan(parse_field(" N/A "))
+
+
+def test_the_project_name_wins_over_another_column_of_its_quantity(tmp_path, capsys):
+    cols, reference = canonical(tmp_path, capsys)
+    src = _with_header(tmp_path, dict(cols, extra=np.full(len(cols["time_s"]), 7.0)), {"extra": "Time"})
+    assert estimate(tmp_path, src, "--cell", CELL) == 0  # time_s is the time; a logger's Time column aside
+    np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])

@@ -94,14 +94,19 @@ def parse_field(text: str, decimal_comma: bool = False) -> float:
 def resolve_columns(
     header: list[str], wanted: tuple[str, ...], required: tuple[str, ...], path
 ) -> list[Column]:
-    """The columns of ``wanted`` the header has, in ``wanted`` order; a ``required`` one missing, two
-    header cells for one name, or an unknown unit raise ``FileFormatError`` naming the header."""
+    """The columns of ``wanted`` the header has, in ``wanted`` order (a project name spelt exactly wins
+    over other names of its quantity); a ``required`` one missing, two other header cells for one
+    name, or an unknown unit raise ``FileFormatError`` naming the header."""
     found: dict[str, list[tuple[int, float, float, float]]] = {}
     for index, cell in enumerate(header):
         match = _match(cell.strip(), wanted, header, path)
         if match is not None:
             name, *conversion = match
             found.setdefault(name, []).append((index, *conversion))
+    for name, hits in found.items():  # the project's own name, where the file has it, is the one
+        exact = [hit for hit in hits if header[hit[0]].strip() == name]
+        if exact:
+            found[name] = exact
     twice = {name: [header[hit[0]] for hit in hits] for name, hits in found.items() if len(hits) > 1}
     if twice:
         name, cells = next(iter(twice.items()))
