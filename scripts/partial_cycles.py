@@ -136,12 +136,12 @@ def markdown(args, runs: list[list], m: dict, s: dict, seconds: float) -> str:
     lines += [
         "",
         "Per record: true SOH, online SOH, capacity error (%), DO-EKF RMSE (%) with the record's / online / "
-        "true SOH.",
+        "true SOH, and Coulomb counting's RMSE (%) with the online SOH.",
         "",
     ]
     lines += [
-        "| Record | True SOH | Online SOH | Capacity error | record | online | true |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| Record | True SOH | Online SOH | Capacity error | record | online | true | Coulomb, online |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for i, run in enumerate(runs):
         for j, rec in enumerate(run):
@@ -151,7 +151,7 @@ def markdown(args, runs: list[list], m: dict, s: dict, seconds: float) -> str:
                 + " | ".join(
                     f"{m['rmse'][f'do_ekf/{soh}'][i, j]:.3f}" for soh in ("record", "online", "true")
                 )
-                + " |"
+                + f" | {m['rmse']['coulomb/online'][i, j]:.3f} |"
             )
     return "\n".join(lines) + "\n"
 
