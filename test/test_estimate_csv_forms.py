@@ -14,7 +14,8 @@ from test_estimate_cli import read_csv, scenario_columns, write_csv
 
 from dosoc_ros.cell.soh import PLAUSIBLE_SOH, causal_soh, soh_refused, soh_was_measured
 from dosoc_ros.data.csv_header import parse_field
-from dosoc_ros.data.csv_table import TimeResets, read_table
+from dosoc_ros.data.csv_table import TimeResets, read_table, split_records
+from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import params_dir
 
 CELL = str(params_dir() / "synthetic" / "cell.yaml")
@@ -243,3 +244,15 @@ def test_the_project_name_wins_over_another_column_of_its_quantity(tmp_path, cap
     src = _with_header(tmp_path, dict(cols, extra=np.full(len(cols["time_s"]), 7.0)), {"extra": "Time"})
     assert estimate(tmp_path, src, "--cell", CELL) == 0  # time_s is the time; a logger's Time column aside
     np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+
+
+def test_a_bad_cycle_after_comment_lines_names_its_line_in_the_file(tmp_path, capsys):
+    _, cols = scenario_columns()
+    cycle = np.ones(len(cols["time_s"]))
+    cycle[3] = 1.5  # the 4th data row
+    src = write_csv(tmp_path / "in.csv", dict(cols, cycle=cycle))
+    src.write_text("# a comment\n# another\n" + src.read_text())
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    assert "line 7: column cycle must be an integer" in one_line_error(capsys)
+    with pytest.raises(FileFormatError, match="line 7: column cycle"):
+        split_records(read_table(src), 2.0)

@@ -185,7 +185,7 @@ def spool_table(
         for block in blocks:
             start = table.rows.append(block)
             if resets is None:
-                cycle_ids = _cycle_ids(block, names, start, path)
+                cycle_ids = _cycle_ids(block, names, start, path, 1 + skipped)
             else:
                 cycle_ids = resets.ids(block[:, names.index("time_s")])
             table.add_cycles(start, cycle_ids)
@@ -244,14 +244,16 @@ def _in_units(block: list[list[float]], columns: list[Column]) -> np.ndarray:
     return data
 
 
-def _cycle_ids(block: np.ndarray, names: tuple[str, ...], start: int, path: Path) -> np.ndarray:
+def _cycle_ids(
+    block: np.ndarray, names: tuple[str, ...], start: int, path: Path, header_line: int = 1
+) -> np.ndarray:
     """The ``cycle`` of every row of a block (0 without the column); a non-integer is named."""
     if "cycle" not in names:
         return np.zeros(len(block), dtype=np.int64)
     cycle = block[:, names.index("cycle")]
     bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
     if bad.any():
-        line = start + int(np.flatnonzero(bad)[0]) + 2
+        line = start + int(np.flatnonzero(bad)[0]) + header_line + 1
         raise FileFormatError(f"input {path}, line {line}: column cycle must be an integer")
     return cycle.astype(np.int64)
 

@@ -46,6 +46,8 @@ class MeasurementTable:
 
     path: str
     columns: dict[str, np.ndarray]
+    #: The header's line in the file (after comment lines), for errors that name a data row's line.
+    header_line: int = 1
 
     @property
     def n_rows(self) -> int:
@@ -99,7 +101,7 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
     values = {c.name: to_project_units(data[:, j], c) for j, c in enumerate(columns)}
     if not rows:
         raise FileFormatError(f"input {path}: no data rows")
-    return MeasurementTable(str(path), values)
+    return MeasurementTable(str(path), values, header_line=1 + skipped)
 
 
 class TimeResets:
@@ -159,7 +161,7 @@ def _cycle_ids(table: MeasurementTable) -> np.ndarray:
     cycle = table.columns["cycle"]
     bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
     if bad.any():
-        line = int(np.flatnonzero(bad)[0]) + 2
+        line = int(np.flatnonzero(bad)[0]) + table.header_line + 1
         raise FileFormatError(f"input {table.path}, line {line}: column cycle must be an integer")
     return cycle.astype(np.int64)
 
