@@ -92,9 +92,10 @@ FALLBACK_ENCODING = "cp1252"
 
 def text_encoding(head: bytes) -> str | None:
     """The encoding of a text file by its first bytes: UTF-16 by its byte-order mark, UTF-8 where
-    they decode as it, else :data:`FALLBACK_ENCODING` where they are nearly all ASCII (a CSV of
-    numbers with a degree sign in its header); None where they look binary (a NUL byte, a known
-    binary format's signature, or mostly bytes beyond ASCII)."""
+    they decode as it (NUL bytes included: UTF-16 without its mark reads as UTF-8), else
+    :data:`FALLBACK_ENCODING` where they are nearly all ASCII (a CSV of numbers with a degree sign
+    in its header); None where they look binary (a NUL byte, a known binary format's signature, or
+    mostly bytes beyond ASCII)."""
     if head.startswith(_UTF16_BOMS):
         return "utf-16"
     try:

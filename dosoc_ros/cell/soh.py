@@ -39,20 +39,19 @@ def causal_soh(previous_capacity_ah: float | None, capacity_ah: float) -> float:
     return previous_capacity_ah / capacity_ah
 
 
+def _delivered(previous_capacity_ah: float | None) -> bool:
+    """Whether there was a previous record and it delivered charge."""
+    return previous_capacity_ah is not None and previous_capacity_ah > 0.0
+
+
 def soh_was_measured(previous_capacity_ah: float | None, capacity_ah: float) -> bool:
     """Whether :func:`causal_soh` measures an SOH (the previous record delivered a plausible
     capacity) or gives 1.0."""
-    if previous_capacity_ah is None or not previous_capacity_ah > 0.0:
-        return False
     low, high = PLAUSIBLE_SOH
-    return low <= previous_capacity_ah / capacity_ah <= high
+    return _delivered(previous_capacity_ah) and low <= previous_capacity_ah / capacity_ah <= high
 
 
 def soh_refused(previous_capacity_ah: float | None, capacity_ah: float) -> bool:
     """Whether the previous record delivered charge that is no plausible capacity (outside
     :data:`PLAUSIBLE_SOH`): the record then takes the placeholder, and a tool should say so."""
-    return (
-        previous_capacity_ah is not None
-        and previous_capacity_ah > 0.0
-        and not soh_was_measured(previous_capacity_ah, capacity_ah)
-    )
+    return _delivered(previous_capacity_ah) and not soh_was_measured(previous_capacity_ah, capacity_ah)

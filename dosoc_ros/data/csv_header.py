@@ -18,6 +18,8 @@ import math
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from dosoc_ros.files import FileFormatError
 
 #: Field texts read as a missing value (NaN), compared in lower case.
@@ -121,7 +123,7 @@ def _match(
     cell: str, wanted: tuple[str, ...], header: list[str], path
 ) -> tuple[str, float, float, float] | None:
     """Which wanted name a header cell is, with its unit's conversion; None if it is none of them."""
-    if cell in wanted or cell.lower() in wanted:
+    if cell.lower() in wanted:  # the project's names are lower case
         return cell.lower(), 1.0, 1.0, 0.0
     base, unit = _split_unit(cell)
     for name, aliases in ALIASES.items():
@@ -177,8 +179,20 @@ def parse_row(
     return values
 
 
-def to_project_units(values, column: Column):
-    """``values`` of ``column`` (an array) in the project's unit."""
-    if column.multiplier == 1.0 and column.divisor == 1.0 and column.offset == 0.0:
-        return values
-    return values * column.multiplier / column.divisor + column.offset
+def in_project_units(rows: list[list[float]], columns: list[Column]) -> np.ndarray:
+    """Parsed rows ``(n, len(columns))`` of :func:`parse_row` as an array in the project's units."""
+    data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(columns))
+    for j, column in enumerate(columns):
+        if column.multiplier != 1.0 or column.divisor != 1.0 or column.offset != 0.0:
+            data[:, j] = data[:, j] * column.multiplier / column.divisor + column.offset
+    return data
+
+
+def integer_cycles(cycle: np.ndarray, first_line: int, path) -> np.ndarray:
+    """A ``cycle`` column as integers; the first value that is none stops with its line in the file
+    (``first_line``: the line of ``cycle[0]``)."""
+    bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
+    if bad.any():
+        line = first_line + int(np.flatnonzero(bad)[0])
+        raise FileFormatError(f"input {path}, line {line}: column cycle must be an integer")
+    return cycle.astype(np.int64)

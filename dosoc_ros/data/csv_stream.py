@@ -27,7 +27,7 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import soh_refused
-from dosoc_ros.data.csv_header import Column, parse_row, resolve_columns, to_project_units
+from dosoc_ros.data.csv_header import Column, in_project_units, integer_cycles, parse_row, resolve_columns
 from dosoc_ros.data.csv_table import (
     OPTIONAL_COLUMNS,
     OUTPUT_COLUMNS,
@@ -231,17 +231,10 @@ def _parsed_blocks(
             continue
         block.append(parse_row(row, columns, header, line_no, path, decimal_comma))
         if len(block) == BLOCK_ROWS:
-            yield _in_units(block, columns)
+            yield in_project_units(block, columns)
             block = []
     if block:
-        yield _in_units(block, columns)
-
-
-def _in_units(block: list[list[float]], columns: list[Column]) -> np.ndarray:
-    data = np.asarray(block, dtype=np.float64)
-    for j, column in enumerate(columns):
-        data[:, j] = to_project_units(data[:, j], column)
-    return data
+        yield in_project_units(block, columns)
 
 
 def _cycle_ids(
@@ -250,12 +243,7 @@ def _cycle_ids(
     """The ``cycle`` of every row of a block (0 without the column); a non-integer is named."""
     if "cycle" not in names:
         return np.zeros(len(block), dtype=np.int64)
-    cycle = block[:, names.index("cycle")]
-    bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
-    if bad.any():
-        line = start + int(np.flatnonzero(bad)[0]) + header_line + 1
-        raise FileFormatError(f"input {path}, line {line}: column cycle must be an integer")
-    return cycle.astype(np.int64)
+    return integer_cycles(block[:, names.index("cycle")], start + header_line + 1, path)
 
 
 # --- records ---------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
-from dosoc_ros.data.csv_header import parse_row, resolve_columns, to_project_units
+from dosoc_ros.data.csv_header import in_project_units, integer_cycles, parse_row, resolve_columns
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
@@ -97,10 +97,10 @@ def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -
     for line_no, row in enumerate(reader, start=2 + skipped):
         if row and any(f.strip() for f in row):
             rows.append(parse_row(row, columns, header, line_no, path, decimal_comma=delimiter != ","))
-    data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(columns))
-    values = {c.name: to_project_units(data[:, j], c) for j, c in enumerate(columns)}
     if not rows:
         raise FileFormatError(f"input {path}: no data rows")
+    data = in_project_units(rows, columns)
+    values = {c.name: data[:, j] for j, c in enumerate(columns)}
     return MeasurementTable(str(path), values, header_line=1 + skipped)
 
 
@@ -158,12 +158,7 @@ def record_suffix(has_cycle: bool, cycle: int, n_records: int) -> str:
 def _cycle_ids(table: MeasurementTable) -> np.ndarray:
     if not table.has("cycle"):
         return TimeResets().ids(table.columns["time_s"])
-    cycle = table.columns["cycle"]
-    bad = ~np.isfinite(cycle) | (cycle != np.round(cycle))
-    if bad.any():
-        line = int(np.flatnonzero(bad)[0]) + table.header_line + 1
-        raise FileFormatError(f"input {table.path}, line {line}: column cycle must be an integer")
-    return cycle.astype(np.int64)
+    return integer_cycles(table.columns["cycle"], table.header_line + 1, table.path)
 
 
 def split_records(
