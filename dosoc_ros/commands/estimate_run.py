@@ -203,19 +203,9 @@ class GroupRun:
         return dt
 
     def _filter(self, current_a, voltage_v, temperature_c, dt_s, mask) -> EkfOutput:
-        """The estimator over the chunk, step by step as ``estimator.iterate`` steps it."""
-        full = bool(np.all(self.lengths == self.n_steps))
-        soh = self.soh
-        outputs = []
-        for k in range(current_a.shape[1]):
-            active = None if full else mask[:, k]
-            sample = (current_a[:, k], voltage_v[:, k], temperature_c[:, k], dt_s[:, k])
-            if self.tracker is not None:
-                soh = np.where(self.tracker.estimated, self.tracker.soh, self.soh)
-            outputs.append(self.estimator.step(*sample, soh, active))
-            if self.tracker is not None and self.tracker.step(*sample, active).any():
-                est.use_ocv_correction(self.estimator, self.tracker)
-        return est.stack(outputs)
+        """The estimator over the chunk, by the loop of ``estimator.iterate`` (:func:`~est.steps`)."""
+        samples = (current_a, voltage_v, temperature_c, dt_s)
+        return est.stack(list(est.steps(self.estimator, samples, mask, self.soh, self.tracker)))
 
     def _features(self, current_a, voltage_v, temperature_c, dt_s, mask, ekf: EkfOutput) -> np.ndarray:
         """The causal features of the chunk, as ``compute_features`` steps them."""

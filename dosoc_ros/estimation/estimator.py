@@ -262,15 +262,32 @@ def iterate(
         estimator.start(batch_initial_soc(estimator, batch), known, batch.soh, rested=rested)
     else:
         estimator.start(soc0, False, batch.soh, rested=rested)
-    dt = batch.dt_s
-    mask = batch.mask
+    samples = (batch.current_a, batch.voltage_v, batch.temperature_c, batch.dt_s)
+    yield from steps(estimator, samples, batch.mask, batch.soh, capacity)
+
+
+def steps(
+    estimator: Estimator,
+    samples: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    mask: np.ndarray,
+    soh: np.ndarray,
+    capacity: SohTracker | None = None,
+) -> Iterator[EkfOutput]:
+    """Step a started ``estimator`` over the time steps of ``samples`` (current, voltage,
+    temperature, interval, each ``(n, steps)``), yielding each step's outputs: the one loop of
+    :func:`iterate` and of ``dosoc estimate``'s chunks.
+
+    ``mask`` marks the real samples; ``soh`` is each record's, replaced by ``capacity``'s where it
+    holds an estimate, and after each of its anchors the estimator gets its OCV correction.
+    """
     full = bool(mask.all())
-    soh = batch.soh
-    for k in range(batch.n_steps):
+    record_soh = soh
+    current_a, voltage_v, temperature_c, dt_s = samples
+    for k in range(mask.shape[1]):
         active = None if full else mask[:, k]
-        sample = (batch.current_a[:, k], batch.voltage_v[:, k], batch.temperature_c[:, k], dt[:, k])
+        sample = (current_a[:, k], voltage_v[:, k], temperature_c[:, k], dt_s[:, k])
         if capacity is not None:
-            soh = np.where(capacity.estimated, capacity.soh, batch.soh)
+            soh = np.where(capacity.estimated, capacity.soh, record_soh)
         yield estimator.step(*sample, soh, active)
         if capacity is not None and capacity.step(*sample, active).any():
             use_ocv_correction(estimator, capacity)
