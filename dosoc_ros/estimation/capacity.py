@@ -59,6 +59,8 @@ from dosoc_ros.units import S_PER_H
 
 #: The filter's covariance entries of ``s``, ``theta`` and ``rate`` (symmetric 3 x 3), per cell.
 COV_FIELDS = ("p_ss", "p_st", "p_sr", "p_tt", "p_tr", "p_rr")
+#: Where each of :data:`COV_FIELDS` sits in the covariance.
+_COV_INDEX = dict(zip(COV_FIELDS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True))
 #: SOCs at which the OCV curve's error is a state (linear interpolation between them).
 OCV_ERROR_KNOTS = np.linspace(0.0, 1.0, 11)
 #: Where the covariance's OCV-error block starts (after ``s``, ``theta``, ``rate``).
@@ -131,6 +133,9 @@ class RestCapacityEstimator:
             )
         self.profile = profile
         self.settings = settings or CapacitySettings()
+        t_ref = np.full(OCV_ERROR_KNOTS.shape, profile.t_ref_c)
+        #: The profile's OCV slope at the knots (V per unit SOC, reference temperature).
+        self.knot_slope = profile.ocv_surface.value_and_slope(OCV_ERROR_KNOTS, t_ref)[1]
         prior_soh = np.asarray(prior_soh, dtype=np.float64)
         shape = prior_soh.shape
         ratio = 1.0 - profile.k_q_age * (1.0 - prior_soh)
@@ -153,19 +158,14 @@ class RestCapacityEstimator:
     def _curve_error_prior(self) -> np.ndarray:
         """Prior covariance of the OCV curve's SOC error at the knots: ``ocv_curve_error_v`` through the
         curve's slope at the reference temperature, correlated over ``ocv_curve_error_length``."""
-        t_ref = np.full(OCV_ERROR_KNOTS.shape, self.profile.t_ref_c)
-        _, slope = self.profile.ocv_surface.value_and_slope(OCV_ERROR_KNOTS, t_ref)
-        std = self.settings.ocv_curve_error_v / np.maximum(np.abs(slope), MIN_OCV_SLOPE_V)
+        std = self.settings.ocv_curve_error_v / np.maximum(np.abs(self.knot_slope), MIN_OCV_SLOPE_V)
         gap = OCV_ERROR_KNOTS[:, None] - OCV_ERROR_KNOTS[None, :]
         return np.outer(std, std) * np.exp(-0.5 * (gap / self.settings.ocv_curve_error_length) ** 2)
 
     # The 3 x 3 block of s, theta and rate, by the names a state file keeps.
-    p_ss = property(lambda self: self.cov[..., 0, 0])
-    p_st = property(lambda self: self.cov[..., 0, 1])
-    p_sr = property(lambda self: self.cov[..., 0, 2])
-    p_tt = property(lambda self: self.cov[..., 1, 1])
-    p_tr = property(lambda self: self.cov[..., 1, 2])
-    p_rr = property(lambda self: self.cov[..., 2, 2])
+    p_ss, p_st, p_sr, p_tt, p_tr, p_rr = (
+        property(lambda self, at=_COV_INDEX[name]: self.cov[..., at[0], at[1]]) for name in COV_FIELDS
+    )
 
     @property
     def theta_now(self) -> np.ndarray:
@@ -191,9 +191,7 @@ class RestCapacityEstimator:
     def ocv_correction(self) -> OcvCorrection:
         """What the cells' rests taught of the profile's OCV curve, for the filter to take back out
         (:mod:`.ocv_correction`): zeros until an anchor has moved it."""
-        t_ref = np.full(OCV_ERROR_KNOTS.shape, self.profile.t_ref_c)
-        _, slope = self.profile.ocv_surface.value_and_slope(OCV_ERROR_KNOTS, t_ref)
-        return OcvCorrection(self.ocv_soc_error.copy(), self.ocv_soc_error * slope)
+        return OcvCorrection(self.ocv_soc_error.copy(), self.ocv_soc_error * self.knot_slope)
 
     @property
     def fade_per_efc(self) -> np.ndarray:
@@ -329,7 +327,7 @@ class RestCapacityEstimator:
             raise ValueError("capacity state: capacity ratios and their variances must be positive")
         cov = np.zeros(self.cov.shape)
         cov[..., _E:, _E:] = self._curve_error_prior()
-        for name, (i, j) in zip(COV_FIELDS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
+        for name, (i, j) in _COV_INDEX.items():
             cov[..., i, j] = cov[..., j, i] = values.pop(name)
         error = np.zeros(self.ocv_soc_error.shape)
         if "cov" in data or "ocv_soc_error" in data:
