@@ -81,6 +81,12 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
             f"--capacity-ah {AUTO} measures the capacity of CSV training files; the built-in data sets' "
             f"cells are rated {DEFAULT_CAPACITY_AH:g} Ah"
         )
+    if args.reference_soc0 is not None:
+        raise FileFormatError(
+            f"--capacity-ah {AUTO} reads the capacity from the files' reference SOC, and one counted "
+            "with --reference-soc0 holds none (it is counted against the capacity): give the capacity in "
+            "Ah, e.g. the charge a full discharge from full to the cut-off delivers"
+        )
     # The first records' capacity does not depend on the capacity they are read with.
     probe = training_data(args, capacity_ah=DEFAULT_CAPACITY_AH, val_required=False)
     measure = measure_capacity(probe.train)

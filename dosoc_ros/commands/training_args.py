@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.commands.arg_types import soc
 from dosoc_ros.data import nasa
 from dosoc_ros.training.datasets import TrainingData, load_training_data
 
@@ -12,9 +14,22 @@ from dosoc_ros.training.datasets import TrainingData, load_training_data
 def add_data_arguments(p: argparse.ArgumentParser, cell_required: bool = True) -> None:
     p.add_argument("--dataset", choices=("synthetic", "nasa"), help="built-in data set")
     p.add_argument("--test-cell", choices=nasa.CELLS, help="NASA LOBO fold: the held-out cell")
-    p.add_argument("--train", nargs="+", metavar="CSV", help="training CSV files or folders (need soc_true)")
-    p.add_argument("--val", nargs="+", metavar="CSV", help="validation CSV files or folders (need soc_true)")
+    p.add_argument(
+        "--train",
+        nargs="+",
+        metavar="CSV",
+        help="training CSV files or folders (with soc_true, or see --reference-soc0)",
+    )
+    p.add_argument("--val", nargs="+", metavar="CSV", help="validation CSV files or folders (as --train)")
     p.add_argument("--cell", required=cell_required, help="cell profile YAML the filter uses")
+    p.add_argument(
+        "--reference-soc0",
+        type=soc,
+        metavar="SOC",
+        help="files without soc_true: count their reference SOC from this SOC at each record's start "
+        "(1 for tests that start from a full charge; a soc0 column sets it per record), against the "
+        "capacity (times a soh column), as a tester's amp-hour counter does",
+    )
 
 
 def training_data(
@@ -24,4 +39,15 @@ def training_data(
     the ``--cell`` profile's); ``val_required=False`` lets CSV data come without ``--val``."""
     if capacity_ah is None and getattr(args, "cell", None):
         capacity_ah = CellProfile.load(args.cell).capacity_ah
-    return load_training_data(args.dataset, args.test_cell, args.train, args.val, capacity_ah, val_required)
+    data = load_training_data(
+        args.dataset, args.test_cell, args.train, args.val, capacity_ah, val_required, args.reference_soc0
+    )
+    counted = data.description.get("reference_soc")
+    if counted:
+        print(
+            f"dosoc: note: no soc_true in {len(counted['files'])} file(s) ({', '.join(counted['files'][:3])}"
+            f"{', ...' if len(counted['files']) > 3 else ''}): reference SOC counted from "
+            f"{args.reference_soc0:g} (or the record's soc0) against {capacity_ah:g} Ah (times a soh column)",
+            file=sys.stderr,
+        )
+    return data

@@ -1,7 +1,10 @@
 """Training data for the offline tools: the synthetic split, a NASA LOBO fold, or CSV files.
 
 CSV files (or folders of ``*.csv`` and ``*.csv.gz``) follow the ``dosoc estimate`` schema plus
-a ``soc_true`` column; each file (or each ``cycle`` of it) is one record.
+a ``soc_true`` column; each file (or each ``cycle`` of it) is one record. A file without
+``soc_true`` (a lab's test file) gets one counted from a known start SOC when the caller gives it
+(``reference_soc0``, e.g. 1 for tests that start from a full charge;
+:func:`~dosoc_ros.data.reference_soc.counted_reference`), and is refused by name otherwise.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from pathlib import Path
 from dosoc_ros.data import nasa, synthetic
 from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, read_table, split_records
 from dosoc_ros.data.records import Record
+from dosoc_ros.data.reference_soc import counted_reference
 from dosoc_ros.files import FileFormatError
 
 
@@ -45,14 +49,35 @@ def csv_paths(items: list[str]) -> list[Path]:
     return paths
 
 
-def records_from_csv(items: list[str], capacity_ah: float) -> list[Record]:
-    """Records with ``soc_true`` from CSV files; a file without it is refused by name."""
+def records_from_csv(
+    items: list[str],
+    capacity_ah: float,
+    reference_soc0: float | None = None,
+    counted: list[str] | None = None,
+) -> list[Record]:
+    """Records with ``soc_true`` from CSV files: the file's column, or counted from
+    ``reference_soc0`` (a record's own ``soc0`` first) against the capacity (times the file's
+    ``soh`` where it has one) where the file has none; the files counted so are appended to
+    ``counted``."""
     records: list[Record] = []
     for path in csv_paths(items):
-        table = read_table(path, required=(*REQUIRED_COLUMNS, "soc_true"))
+        table = read_table(path, required=REQUIRED_COLUMNS)
         recs = split_records(table, capacity_ah).records
         if not recs:
             raise FileFormatError(f"input {path}: no usable rows")
+        if not table.has("soc_true"):
+            if reference_soc0 is None:
+                raise FileFormatError(
+                    f"input {path}: no soc_true column (the reference SOC training fits to); add one, or "
+                    "give --reference-soc0 1 if each record starts from a full charge, to count it from there"
+                )
+            given_soh = table.has("soh")
+            recs = [
+                counted_reference(r, reference_soc0, capacity_ah * (r.soh if given_soh else 1.0))
+                for r in recs
+            ]
+            if counted is not None:
+                counted.append(str(path))
         records += recs
     return records
 
@@ -64,11 +89,13 @@ def load_training_data(
     val_files: list[str] | None = None,
     capacity_ah: float | None = None,
     val_required: bool = True,
+    reference_soc0: float | None = None,
 ) -> TrainingData:
     """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands.
 
     With ``val_required=False`` CSV training files may come without validation files (``val``
     is then empty): ``dosoc identify`` scores on them when given but does not select with them.
+    ``reference_soc0`` counts the reference SOC of CSV files without one (:func:`records_from_csv`).
     """
     if dataset == "synthetic":
         split = synthetic.make_split()
@@ -91,12 +118,18 @@ def load_training_data(
     if capacity_ah is None:
         raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
     val_files = val_files or []
-    return TrainingData(
-        records_from_csv(train_files, capacity_ah),
-        records_from_csv(val_files, capacity_ah) if val_files else [],
-        {
-            "dataset": "csv",
-            "train": [str(p) for p in csv_paths(train_files)],
-            "val": [str(p) for p in csv_paths(val_files)],
-        },
-    )
+    counted: list[str] = []
+    train = records_from_csv(train_files, capacity_ah, reference_soc0, counted)
+    val = records_from_csv(val_files, capacity_ah, reference_soc0, counted) if val_files else []
+    description = {
+        "dataset": "csv",
+        "train": [str(p) for p in csv_paths(train_files)],
+        "val": [str(p) for p in csv_paths(val_files)],
+    }
+    if counted:
+        description["reference_soc"] = {
+            "counted_from": reference_soc0,
+            "capacity_ah": capacity_ah,
+            "files": counted,
+        }
+    return TrainingData(train, val, description)
