@@ -12,7 +12,13 @@ import pytest
 from test_estimate_bad_data import estimate, nasa_cycles, one_line_error
 from test_estimate_cli import read_csv, scenario_columns, write_csv
 
-from dosoc_ros.cell.soh import PLAUSIBLE_SOH, causal_soh, soh_refused, soh_was_measured
+from dosoc_ros.cell.soh import (
+    PLAUSIBLE_SOH,
+    SOH_TEMPERATURE_WINDOW_C,
+    causal_soh,
+    soh_refused,
+    soh_was_measured,
+)
 from dosoc_ros.data.csv_header import parse_field
 from dosoc_ros.data.csv_table import TimeResets, read_table, split_records
 from dosoc_ros.files import FileFormatError
@@ -127,6 +133,9 @@ def test_the_causal_soh_takes_only_a_plausible_capacity():
         assert causal_soh(delivered, 2.0) == 1.0
         assert not soh_was_measured(delivered, 2.0) and soh_refused(delivered, 2.0)
     assert not soh_refused(None, 2.0) and not soh_refused(0.0, 2.0)  # a first record: nothing to refuse
+    window = SOH_TEMPERATURE_WINDOW_C
+    assert soh_was_measured(1.8, 2.0, window) and soh_was_measured(1.8, 2.0, float("nan"))  # unknown: kept
+    assert causal_soh(1.8, 2.0, -1.01 * window) == 1.0 and soh_refused(1.8, 2.0, 1.01 * window)
 
 
 def test_a_cycle_after_a_partial_one_takes_the_prior_with_a_warning(tmp_path, capsys):
@@ -137,6 +146,23 @@ def test_a_cycle_after_a_partial_one_takes_the_prior_with_a_warning(tmp_path, ca
     assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
     err = capsys.readouterr().err
     assert "1 record(s) (in_c2) took the profile's SOH prior" in err and "give an soh column" in err
+
+
+def test_a_cycle_after_one_at_another_temperature_takes_the_prior(tmp_path, capsys):
+    """Tests at several temperatures in one file: the cold one's delivered charge is no SOH of the
+    next, nor the warm one's of the cold one; a room's drift (within 5 degC) still measures one."""
+    cols = nasa_cycles(3)
+    for shift_c, expected in ((4.0, [False, True, True]), (-20.0, [False, False, False])):
+        shifted = dict(cols, temperature_c=cols["temperature_c"] + np.where(cols["cycle"] == 2, shift_c, 0.0))
+        src = write_csv(tmp_path / "in.csv", shifted)
+        records = split_records(read_table(src), 2.0).records
+        assert [r.soh_measured for r in records] == expected
+        assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
+        err = capsys.readouterr().err
+        warned = "2 record(s) (in_c2, in_c3) took the profile's SOH prior" in err
+        assert warned == (shift_c < -5.0) and ("ran more than 5 degC away" in err) == warned
+        # what the rule took instead is said where it is far from 1 (B0005's 0.93)
+        assert ("note: 2 record(s) (in_c2, in_c3) took an SOH of 0.9" in err) == (not warned)
 
 
 def _with_header(tmp_path, cols: dict, names: dict[str, str], scale: dict[str, float] | None = None):

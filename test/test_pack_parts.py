@@ -205,6 +205,34 @@ def test_feature_window_ring_keeps_the_last_samples_in_order():
     np.testing.assert_array_equal(win.window[:, :, 0], [[3, 4, 5], [3, 4, 5]])
 
 
+def test_a_record_that_begins_at_another_temperature_takes_the_prior_and_the_state_keeps_it():
+    """The previous record's lowest temperature travels in the state file, so a node restarted
+    between two tests at different temperatures still refuses the warm one's charge as an SOH."""
+    profile = CellProfile.load("params/nasa/cell.yaml").replace(soh_prior=0.93)
+    limits = ScreenLimits.around_ocv(profile.ocv.v_min, profile.ocv.v_max, 1.6, 10.0)
+    config = FilterConfig.load("params/nasa/qr.yaml")
+    stream = EkfStream(Pipeline(profile, config), 1, limits, 600.0)
+    first, second = nasa.load_cell("B0005")[88:90]
+    offset_s = first.time_s[-1] + 3600.0
+    for record, start_s, shift_c in ((first, 0.0, 0.0), (second, offset_s, -15.0)):
+        if record is second:
+            restored = EkfStream(Pipeline(profile, config), 1, limits, 600.0)
+            restored.load_state_dict(yaml.safe_load(yaml.safe_dump(stream.state_dict())))
+            assert restored.record_low_temperature_c[0] == np.min(first.temperature_c)
+            stream = restored
+        for k in range(len(record)):
+            step = stream.step(
+                round((start_s + record.time_s[k]) * 1e9),
+                record.current_a[k : k + 1],
+                record.voltage_v[k : k + 1],
+                record.temperature_c[k : k + 1] + shift_c,
+            )
+    rest_s = np.array([offset_s + second.time_s[0] - first.time_s[-1]])
+    prior = profile.forecast_soh(np.ones(1), rest_s, np.zeros(1, dtype=bool))  # the prior over the rest
+    assert step.record_index[0] == 1 and stream.soh_refused == 1
+    assert step.soh[0] == pytest.approx(prior[0], rel=1e-12) and abs(prior[0] - 0.93) < 0.01
+
+
 def test_a_record_after_a_long_rest_gets_the_forecast_soh():
     """The stamp gap that starts a record is the rest the profile's SOH forecast uses."""
     base = CellProfile.load("params/nasa/cell.yaml")

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
-from dosoc_ros.cell.soh import PLAUSIBLE_SOH
+from dosoc_ros.cell.soh import PLAUSIBLE_SOH, SOH_TEMPERATURE_WINDOW_C
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
 from dosoc_ros.data.csv_stream import CutRecords, EstimateSpool, cut_records, spool_table, write_output_csv
@@ -263,13 +263,19 @@ def gap_note(cut: CutRecords) -> str:
     return note
 
 
+def _records(names: list[str]) -> str:
+    """``n record(s) (a, b, c and k more)``."""
+    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+    return f"{len(names)} record(s) ({shown})"
+
+
 def soh_note(names: list[str]) -> str:
     """The records whose previous cycle delivered no plausible capacity, so took the SOH prior."""
     low, high = PLAUSIBLE_SOH
-    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
     return (
-        f"{len(names)} record(s) ({shown}) took the profile's SOH prior: the charge the cycle before "
-        f"each delivered is no capacity (its SOH would lie outside {low:g}-{high:g}: a partial discharge); "
+        f"{_records(names)} took the profile's SOH prior: the charge the cycle before "
+        f"each delivered is no capacity (its SOH would lie outside {low:g}-{high:g}: a partial discharge; "
+        f"or it ran more than {SOH_TEMPERATURE_WINDOW_C:g} degC away: another test temperature); "
         "give an soh column"
     )
 
@@ -283,6 +289,24 @@ def _sink(estimates: EstimateSpool, tally: RunTally) -> Callable[[RecordChunk], 
         tally.add(chunk)
 
     return take
+
+
+#: Causal SOHs this far from 1 are worth a note: a cell that aged, or tests the rule does not fit.
+SOH_NOTE_DEVIATION = 0.05
+
+
+def causal_soh_note(records: list[tuple[str, float]]) -> str | None:
+    """Which records took an SOH far from 1 from the cycle before, and when that is right; None if none."""
+    far = [(name, soh) for name, soh in records if abs(soh - 1.0) > SOH_NOTE_DEVIATION]
+    if not far:
+        return None
+    values = [soh for _, soh in far]
+    return (
+        f"{_records([name for name, _ in far])} took an SOH of {min(values):.3f} to {max(values):.3f} from "
+        "the charge the cycle before delivered (the paper's causal rule: right for repeated full "
+        "discharges of an aging cell at one temperature and load; if the cell had not aged, e.g. tests "
+        "at one cold temperature or another load, give an soh column)"
+    )
 
 
 def warn(text: str) -> None:
@@ -302,6 +326,8 @@ def run(args: argparse.Namespace) -> int:
         warn(gap_note(cut))
     if cut.soh_refused:
         warn(soh_note(cut.soh_refused))
+    if note := causal_soh_note(cut.soh_causal):
+        print(f"dosoc estimate: note: {note}", file=sys.stderr)
     if note := tally.time_unit_note():
         warn(note)
     if note := tally.temperature_note():

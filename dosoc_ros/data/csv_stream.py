@@ -36,9 +36,11 @@ from dosoc_ros.data.csv_table import (
     csv_rows,
     first_finite,
     format_row,
+    lowest_c,
     record_soh,
     record_suffix,
     rest_before_s,
+    temperature_change_c,
 )
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
@@ -288,6 +290,8 @@ class CutRecords:
     #: Records whose previous cycle delivered no plausible capacity (:func:`~dosoc_ros.cell.soh.soh_refused`):
     #: they took the placeholder SOH (and the profile's prior) instead.
     soh_refused: list[str] = field(default_factory=list)
+    #: Records whose SOH the causal rule measured (the previous cycle's delivered charge), with it.
+    soh_causal: list[tuple[str, float]] = field(default_factory=list)
 
     @property
     def records(self) -> list[RecordPlan]:
@@ -305,6 +309,7 @@ def cut_records(
     )
     discharged_prev_ah: float | None = None
     previous_end_s: float | None = None
+    previous_low_c: float | None = None
     stem = Path(table.path).stem
     for cycle, runs in table.cycles.items():
         name = stem + record_suffix(table.has("cycle"), cycle, len(table.cycles))
@@ -312,9 +317,13 @@ def cut_records(
         if plan.length == 0:
             cut.plans.append(plan)
             continue
-        soh, measured = record_soh(firsts["soh"], discharged_prev_ah, capacity_ah, table.path)
-        if firsts["soh"] is None and soh_refused(discharged_prev_ah, capacity_ah):
+        change_c = temperature_change_c(firsts["temperature_c"], previous_low_c)
+        previous_low_c = firsts["low_temperature_c"]
+        soh, measured = record_soh(firsts["soh"], discharged_prev_ah, capacity_ah, table.path, change_c)
+        if firsts["soh"] is None and soh_refused(discharged_prev_ah, capacity_ah, change_c):
             cut.soh_refused.append(name)
+        elif firsts["soh"] is None and measured:
+            cut.soh_causal.append((name, soh))
         plan = _with_start(
             plan, soh, measured, firsts, rest_before_s(firsts["time_s"], previous_end_s), table.path
         )
@@ -328,11 +337,18 @@ def _cut_cycle(
     table: SpooledTable, cut: CutRecords, cycle: int, name: str, runs: list[tuple[int, int]]
 ) -> tuple[RecordPlan, dict]:
     """Screen one cycle's rows into the kept spool; the plan (without its start) and the first
-    accepted time and first finite ``soh`` and ``soc0`` among its accepted rows."""
+    accepted time, the first finite ``soh``, ``soc0`` and temperature among its accepted rows, and
+    their lowest temperature."""
     cut.screen.reset_time()
     offset = cut.kept.n_rows
     cols = [table.index(c) for c in KEPT_COLUMNS[:4]]
-    firsts: dict = {"time_s": None, "soh": None, "soc0": None}
+    firsts: dict = {
+        "time_s": None,
+        "soh": None,
+        "soc0": None,
+        "temperature_c": None,
+        "low_temperature_c": float("nan"),
+    }
     last_time: float | None = None
     local = 0
     for start, stop in runs:
@@ -354,10 +370,14 @@ def _cut_cycle(
 
 
 def _note_firsts(firsts: dict, table: SpooledTable, kept: np.ndarray) -> None:
-    """Keep the first accepted time and the first finite ``soh`` and ``soc0`` seen so far."""
+    """Keep the first accepted time, the first finite ``soh``, ``soc0`` and temperature, and the
+    lowest temperature seen so far."""
     if firsts["time_s"] is None:
         firsts["time_s"] = float(kept[0, table.index("time_s")])
-    for name in ("soh", "soc0"):
+    firsts["low_temperature_c"] = float(
+        np.fmin(firsts["low_temperature_c"], lowest_c(kept[:, table.index("temperature_c")]))
+    )
+    for name in ("soh", "soc0", "temperature_c"):
         if firsts[name] is None and table.has(name):
             firsts[name] = first_finite(kept[:, table.index(name)])
 

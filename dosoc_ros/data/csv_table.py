@@ -174,6 +174,7 @@ def split_records(
     records, rows = [], []
     discharged_prev_ah: float | None = None
     previous_end_s: float | None = None
+    previous_low_c: float | None = None
     gaps = 0
     for cycle in order:
         screen.reset_time()
@@ -192,7 +193,9 @@ def split_records(
         time_s = cols["time_s"][keep]
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
-        soh, measured = _record_soh(table, keep, discharged_prev_ah, capacity_ah)
+        change_c = temperature_change_c(first_finite(cols["temperature_c"][keep]), previous_low_c)
+        soh, measured = _record_soh(table, keep, discharged_prev_ah, capacity_ah, change_c)
+        previous_low_c = lowest_c(cols["temperature_c"][keep])
         rest_s = rest_before_s(time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
@@ -218,20 +221,30 @@ def split_records(
 
 
 def _record_soh(
-    table: MeasurementTable, keep: np.ndarray, discharged_prev_ah: float | None, capacity_ah: float
+    table: MeasurementTable,
+    keep: np.ndarray,
+    discharged_prev_ah: float | None,
+    capacity_ah: float,
+    temperature_change_c: float,
 ) -> tuple[float, bool]:
     """A record's SOH and whether it was measured, from its rows ``keep`` (:func:`record_soh`)."""
     value = first_finite(table.columns["soh"][keep]) if table.has("soh") else None
-    return record_soh(value, discharged_prev_ah, capacity_ah, table.path)
+    return record_soh(value, discharged_prev_ah, capacity_ah, table.path, temperature_change_c)
 
 
 def record_soh(
-    soh_value: float | None, discharged_prev_ah: float | None, capacity_ah: float, path: str
+    soh_value: float | None,
+    discharged_prev_ah: float | None,
+    capacity_ah: float,
+    path: str,
+    temperature_change_c: float = 0.0,
 ) -> tuple[float, bool]:
     """A record's SOH and whether it was measured: its first finite ``soh`` value, else the causal rule.
 
     A record whose ``soh`` fields are all empty (a cell's first cycle, whose capacity nobody
-    measured yet) takes the causal rule, which marks a first record as a placeholder.
+    measured yet) takes the causal rule, which marks a first record as a placeholder;
+    ``temperature_change_c`` is its first temperature minus the previous record's lowest
+    (:func:`temperature_change_c`).
     """
     if soh_value is not None:
         if not 0.0 < soh_value <= SOH_MAX:
@@ -241,7 +254,24 @@ def record_soh(
                 f"(0, {SOH_MAX:g}], got {soh_value:g}{hint}"
             )
         return soh_value, True
-    return causal_soh(discharged_prev_ah, capacity_ah), soh_was_measured(discharged_prev_ah, capacity_ah)
+    return (
+        causal_soh(discharged_prev_ah, capacity_ah, temperature_change_c),
+        soh_was_measured(discharged_prev_ah, capacity_ah, temperature_change_c),
+    )
+
+
+def temperature_change_c(first_c: float | None, previous_low_c: float | None) -> float:
+    """A record's first finite temperature minus the previous record's lowest (NaN where either is
+    unknown): what :func:`~dosoc_ros.cell.soh.soh_was_measured` compares."""
+    if first_c is None or previous_low_c is None or not math.isfinite(previous_low_c):
+        return math.nan
+    return first_c - previous_low_c
+
+
+def lowest_c(temperature_c: np.ndarray) -> float:
+    """The lowest finite temperature of a record (NaN if none)."""
+    finite = temperature_c[np.isfinite(temperature_c)]
+    return float(finite.min()) if len(finite) else math.nan
 
 
 def rest_before_s(start_s: float, previous_end_s: float | None) -> float | None:

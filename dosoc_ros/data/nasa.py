@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import gzip
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -96,11 +97,14 @@ def load_cell(cell: str) -> list[Record]:
     records = []
     previous_capacity = None
     previous_end_s = None
+    previous_low_c = math.nan
     for start, end in zip(starts, ends, strict=True):
         rows = table[start:end]
         capacity = float(rows[0, 5])
-        # the measured capacities of these cells (0.58 to 1.02 of nominal) lie within PLAUSIBLE_SOH
-        soh = causal_soh(previous_capacity, NOMINAL_CAPACITY_AH)
+        # the measured capacities of these cells (0.58 to 1.02 of nominal) lie within PLAUSIBLE_SOH,
+        # and their first temperatures within 5 degC of the previous record's lowest
+        soh = causal_soh(previous_capacity, NOMINAL_CAPACITY_AH, float(rows[0, 4]) - previous_low_c)
+        previous_low_c = float(rows[:, 4].min())
         start_s = starts_ns[int(rows[0, 0])] / NS_PER_S
         rest_s = None if previous_end_s is None else max(float(start_s + rows[0, 1] - previous_end_s), 0.0)
         current = -rows[:, 3]

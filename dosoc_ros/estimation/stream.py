@@ -25,6 +25,7 @@ mapping (:meth:`EkfStream.state_dict`), which the node saves as YAML.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,9 @@ class EkfStream:
         self.last_stamp_ns = np.full(n_cells, -1, dtype=np.int64)
         self.record_index = np.full(n_cells, -1, dtype=np.int64)
         self.record_discharged_ah = np.zeros(n_cells)
+        #: Each cell's lowest temperature in its record so far (NaN before one): the next record
+        #: takes no SOH from this one if it begins more than SOH_TEMPERATURE_WINDOW_C away.
+        self.record_low_temperature_c = np.full(n_cells, np.nan)
         self.soh = np.where(np.isnan(self.cell_soh), 1.0, self.cell_soh)
         #: Online capacity per profile group (:mod:`.capacity`), None when off.
         self.capacity = (
@@ -213,7 +217,7 @@ class EkfStream:
         step = StreamStep(
             accepted, reasons, new_record, self.record_index.copy(), dt_s, gap_clipped, self.soh.copy(), ekf
         )
-        return self._finish(stamp_ns, current_a, step)
+        return self._finish(stamp_ns, current_a, temperature_c, step)
 
     def _continues_one(self, stamp_ns: int, reasons: list[str | None]) -> bool:
         """Whether this is the usual sample of a single cell: accepted, in the record it continues
@@ -256,13 +260,21 @@ class EkfStream:
         )
         self.soc_std[0] = ekf.soc_std[0]
         self.record_discharged_ah[0] += max(float(current_a[0]), 0.0) * dt / S_PER_H
+        temperature, low = float(temperature_c[0]), float(self.record_low_temperature_c[0])
+        if temperature < low or low != low:  # a NaN low: the record's first finite temperature
+            self.record_low_temperature_c[0] = temperature
         self.last_stamp_ns[0] = stamp_ns
         return step
 
-    def _finish(self, stamp_ns: int, current_a: np.ndarray, step: StreamStep) -> StreamStep:
+    def _finish(
+        self, stamp_ns: int, current_a: np.ndarray, temperature_c: np.ndarray, step: StreamStep
+    ) -> StreamStep:
         """Keep what the accepted cells of ``step`` leave behind (SOC std, the record's discharged
-        charge, the last stamp); the others keep theirs. Returns ``step``."""
+        charge and lowest temperature, the last stamp); the others keep theirs. Returns ``step``."""
         accepted = step.accepted
+        self.record_low_temperature_c = np.where(
+            accepted, np.fmin(self.record_low_temperature_c, temperature_c), self.record_low_temperature_c
+        )
         self.soc_std = np.where(accepted, step.ekf.soc_std, self.soc_std)
         increment = discharged_ah(current_a[:, None], step.dt_s[:, None])
         self.record_discharged_ah = np.where(
@@ -354,10 +366,11 @@ class EkfStream:
                 float(p) if had else None
                 for p, had in zip(self.record_discharged_ah, had_record, strict=True)
             ]
-            pairs = list(zip(previous, self.capacity_ah.tolist(), strict=True))
-            soh = np.array([causal_soh(p, c) for p, c in pairs])
-            measured = np.array([soh_was_measured(p, c) for p, c in pairs])
-            refused = np.array([soh_refused(p, c) for p, c in pairs])
+            change_c = temperature_c - self.record_low_temperature_c
+            cases = list(zip(previous, self.capacity_ah.tolist(), change_c.tolist(), strict=True))
+            soh = np.array([causal_soh(*case) for case in cases])
+            measured = np.array([soh_was_measured(*case) for case in cases])
+            refused = np.array([soh_refused(*case) for case in cases])
             self.soh_refused += int(np.count_nonzero(which & causal & refused))
             rest = np.where(had_record, rest_s, np.nan)
             for idx, profile, _ in self.groups:
@@ -368,6 +381,7 @@ class EkfStream:
         first = self.record_index < 0
         self.record_index = np.where(which, self.record_index + 1, self.record_index)
         self.record_discharged_ah = np.where(which, 0.0, self.record_discharged_ah)
+        self.record_low_temperature_c = np.where(which, np.nan, self.record_low_temperature_c)
         given = first & np.isfinite(self.cell_soc0)
         known = given | full
         # After a stamp gap the cell rested; a stream that starts under load gives a rough guess.
@@ -431,6 +445,7 @@ class EkfStream:
             "soh": [float(x) for x in self.soh],
             "record_index": [int(x) for x in self.record_index],
             "record_discharged_ah": [float(x) for x in self.record_discharged_ah],
+            "record_low_temperature_c": [float(x) for x in self.record_low_temperature_c],
             "last_stamp_ns": [int(x) for x in self.last_stamp_ns],
             "origin_ns": self.origin_ns,
             **({} if self.capacity is None else {"capacity": [t.state_dict() for t in self.capacity]}),
@@ -461,6 +476,7 @@ class EkfStream:
             soh = self._cell_array(data["soh"], float)
             record_index = self._cell_array(data["record_index"], int)
             discharged = self._cell_array(data["record_discharged_ah"], float)
+            low_c = self._cell_array(data.get("record_low_temperature_c", [math.nan] * self.n_cells), float)
             last = self._cell_array(data["last_stamp_ns"], int)
             origin = None if data["origin_ns"] is None else int(data["origin_ns"])
         except (KeyError, TypeError, ValueError) as exc:
@@ -476,6 +492,7 @@ class EkfStream:
             last,
         )
         self.origin_ns = origin
+        self.record_low_temperature_c = low_c
         for screen, stamp in zip(self.screens, last, strict=True):
             screen.last_time_s = (stamp - origin) / NS_PER_S if stamp >= 0 and origin is not None else None
 
