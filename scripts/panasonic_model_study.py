@@ -26,16 +26,19 @@ from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.identify import (
     DEFAULT_KNOTS,
     DEFAULT_SMOOTHNESS,
-    MIN_RESISTANCE_OHM,
     _curvature,
     _empty_rest_floor,
     _hat_basis,
     _low_pass,
     fit_mask,
+    resistance_bounds_ohm,
+    rest_current_a,
 )
 from dosoc_ros.training.identify_rests import identify_from_rests
 from dosoc_ros.training.identify_temperature import group_by_temperature
 
+REST_A = rest_current_a(panasonic.NOMINAL_CAPACITY_AH)
+R_MIN_OHM, R_MAX_OHM = resistance_bounds_ohm(panasonic.NOMINAL_CAPACITY_AH)
 FAST_TAUS_S = (5.0, 10.0, 20.0, 40.0, 80.0)
 SLOW_TAUS_S = (150.0, 300.0, 600.0, 1200.0, 2400.0, 4800.0)
 #: Current scale of the asinh overpotential term, amperes.
@@ -62,7 +65,7 @@ def fit_free_ocv(train: SequenceBatch, val: SequenceBatch, columns: Columns) -> 
     cumulative = np.tril(np.ones((len(knots), len(knots))))
 
     def design(batch: SequenceBatch) -> tuple[np.ndarray, np.ndarray]:
-        mask = fit_mask(batch)
+        mask = fit_mask(batch, REST_A)
         ocv = _hat_basis(batch.soc_true[mask], knots) @ cumulative
         return np.column_stack([ocv, *columns(batch, mask)]), batch.voltage_v[mask]
 
@@ -74,8 +77,8 @@ def fit_free_ocv(train: SequenceBatch, val: SequenceBatch, columns: Columns) -> 
             np.zeros((len(knots) - 2, n_load)),
         ]
     )
-    lower = np.r_[_empty_rest_floor(train), np.zeros(len(knots) - 1), np.full(n_load, MIN_RESISTANCE_OHM)]
-    upper = np.r_[10.0, np.full(len(knots) - 1, 10.0), np.ones(n_load)]
+    lower = np.r_[_empty_rest_floor(train, REST_A), np.zeros(len(knots) - 1), np.full(n_load, R_MIN_OHM)]
+    upper = np.r_[10.0, np.full(len(knots) - 1, 10.0), np.full(n_load, R_MAX_OHM)]
     sol = lsq_linear(
         np.vstack([a, smooth]), np.r_[v, np.zeros(len(smooth))], bounds=(lower, upper), method="bvls"
     )
@@ -89,13 +92,13 @@ def fit_held_ocv(
     """Fit and validation RMSE (V) with the OCV surface of ``ocv`` held (rests of the HPPC tests)."""
 
     def design(batch: SequenceBatch) -> tuple[np.ndarray, np.ndarray]:
-        mask = fit_mask(batch)
+        mask = fit_mask(batch, REST_A)
         rest = ocv.ocv_surface.value(np.clip(batch.soc_true, 0.0, 1.0), batch.temperature_c)
         return np.column_stack(columns(batch, mask)), (batch.voltage_v - rest)[mask]
 
     a, y = design(train)
     sol = lsq_linear(
-        a, y, bounds=(np.full(a.shape[1], MIN_RESISTANCE_OHM), np.ones(a.shape[1])), method="bvls"
+        a, y, bounds=(np.full(a.shape[1], R_MIN_OHM), np.full(a.shape[1], R_MAX_OHM)), method="bvls"
     )
     a_val, y_val = design(val)
     return _rms(sol.fun), _rms(a_val @ sol.x - y_val)

@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from tiny_cells import write_cycles
+from tiny_cells import cycle_columns, write_cycles
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cli import main
@@ -130,3 +130,104 @@ def test_auto_capacity_is_refused_where_nothing_measures_it(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "do not measure a capacity (no record discharges over 80 % of SOC)" in err
+
+
+def _variant(tmp_path, name, drop=(), **change):
+    """The tiny 25 degC file with some columns changed (``change``: column -> function of columns)
+    and some left out (``drop``)."""
+    cols = cycle_columns(25.0, 2, 1)
+    cols = {k: v for k, v in {**cols, **{k: f(cols) for k, f in change.items()}}.items() if k not in drop}
+    lines = [",".join(cols)] + [",".join(f"{v:.9g}" for v in row) for row in zip(*cols.values(), strict=True)]
+    path = tmp_path / f"{name}.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        ({"soc_true": lambda c: 100.0 * c["soc_true"]}, "soc_true reaches 100; it must be a fraction"),
+        (
+            {"current_a": lambda c: 1000.0 * c["current_a"]},
+            "times the capacity (2 Ah): give the cell's capacity",
+        ),
+        ({"time_s": lambda c: 1000.0 * c["time_s"]}, "the columns' units are off (current_a in mA"),
+        (
+            {"voltage_v": lambda c: 1000.0 * c["voltage_v"]},
+            "one cell's voltage in volts (in mV? divide by 1000)",
+        ),
+        ({"current_a": lambda c: -c["current_a"]}, "current_a must be positive on discharge"),
+    ],
+)
+def test_a_unit_or_sign_slip_is_refused_naming_the_column(tmp_path, capsys, change, expected):
+    src = _variant(tmp_path, "slip", **change)
+    assert main(["identify", "--train", str(src), "-o", str(tmp_path / "c.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "slip.csv: record slip_c1" in err and expected in err
+    assert not (tmp_path / "c.yaml").exists()
+
+
+def test_what_the_data_leave_out_is_warned_about_and_too_little_is_refused(tmp_path, capsys):
+    keep = {k: v for k, v in cycle_columns(25.0, 1, 1).items()}
+    rows = (keep["soc_true"] > 0.4) & (keep["soc_true"] < 0.8)
+    mid = tmp_path / "band.csv"
+    mid.write_text(
+        "\n".join(
+            [",".join(keep)]
+            + [
+                ",".join(f"{v:.9g}" for v in row)
+                for row in zip(*(v[rows] for v in keep.values()), strict=True)
+            ]
+        )
+        + "\n"
+    )
+    assert main(["identify", "--train", str(mid), "-o", str(tmp_path / "c.yaml")]) == 0
+    err = capsys.readouterr().err
+    assert "cover reference SOC 0.40-0.80 only" in err and "reach full and empty" in err
+    assert "capacity_ah is the default 2 Ah" in err and "give the cell's capacity with --capacity-ah" in err
+    constant = _variant(tmp_path, "cc", current_a=lambda c: np.full(len(c["current_a"]), 0.2))
+    args = ["identify", "--train", str(constant), "--capacity-ah", "2", "-o", str(tmp_path / "c.yaml")]
+    assert main(args) == 2  # soc_true still falls as the 4 A pulses took it: 20 times faster
+    assert "times the capacity (2 Ah)" in capsys.readouterr().err
+    constant = _variant(
+        tmp_path, "cc", drop=("soc_true",), current_a=lambda c: np.full(len(c["current_a"]), 0.2)
+    )
+    assert main([*args, "--reference-soc0", "1"]) == 0
+    assert "never steps by 0.2 A (C/10)" in capsys.readouterr().err
+    short = _variant(tmp_path, "short", time_s=lambda c: c["time_s"])
+    short.write_text("\n".join(short.read_text().splitlines()[:40]) + "\n")
+    assert main(["identify", "--train", str(short), "-o", str(tmp_path / "c.yaml")]) == 2
+    assert "hold 39 samples to fit, fewer than the 100" in capsys.readouterr().err
+
+
+def test_hysteresis_from_records_that_never_charge_is_left_at_zero(files, tmp_path, capsys):
+    out = identify(files, ["hot"], [], tmp_path, "--hysteresis")
+    assert "the half-gap is not identifiable: it is left at 0" in capsys.readouterr().err
+    assert CellProfile.load(out).hysteresis_v == 0.0
+
+
+def test_a_large_cell_is_fitted_with_bounds_of_its_size(tmp_path):
+    """The 2 Ah file as a 200 Ah cell (100 times the current, the same voltages): the same fit, with
+    resistances a hundredth (the bounds go as one over the capacity; a fixed 1 mOhm floor held
+    R0 there)."""
+    small, large = tmp_path / "small.yaml", tmp_path / "large.yaml"
+    src = _variant(tmp_path, "cell", current_a=lambda c: c["current_a"])
+    big = _variant(tmp_path, "big", current_a=lambda c: 100.0 * c["current_a"])
+    assert main(["identify", "--train", str(src), "--capacity-ah", "2", "-o", str(small)]) == 0
+    assert main(["identify", "--train", str(big), "--capacity-ah", "200", "-o", str(large)]) == 0
+    a, b = CellProfile.load(small), CellProfile.load(large)
+    assert b.r0_ohm == pytest.approx(a.r0_ohm / 100.0, rel=0.02) and b.r0_ohm < 1e-3
+    assert b.r1_ohm == pytest.approx(a.r1_ohm / 100.0, rel=0.02)
+
+
+def test_a_file_logged_more_slowly_than_the_clip_is_warned_about(tmp_path, capsys):
+    # one row every 61 s, at a 61st of the current: the same charge per row, 1/61 of it clipped
+    src = _variant(
+        tmp_path, "slow", time_s=lambda c: 61.0 * c["time_s"], current_a=lambda c: c["current_a"] / 61.0
+    )
+    assert main(["identify", "--train", str(src), "--capacity-ah", "2", "-o", str(tmp_path / "c.yaml")]) == 0
+    err = capsys.readouterr().err
+    assert (
+        "gap(s) longer than 60 s in 1 file(s) (" in err
+        and "the charge beyond that in each is not counted" in err
+    )

@@ -259,7 +259,11 @@ def gap_note(cut: CutRecords) -> str:
     """The clipped gaps, with a unit hint where they are most of the sample intervals (time in ms)."""
     note = f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s"
     if cut.gaps_clipped > cut.screen.accepted / 2:
-        note += "; that is most sample intervals: time_s must be in seconds (a time in ms: divide by 1000)"
+        note += (
+            "; that is most sample intervals: time_s must be in seconds (a time in ms: divide by 1000), "
+            f"and a file logged more slowly than every {MAX_DT_S:.0f} s loses the charge beyond that in "
+            "each interval (log or resample it faster)"
+        )
     return note
 
 

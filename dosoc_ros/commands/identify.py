@@ -19,13 +19,20 @@ from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
 from dosoc_ros.training.datasets import TrainingData
-from dosoc_ros.training.fit_quality import VoltageFitTable, error_warnings, fit_warnings, voltage_fit_table
+from dosoc_ros.training.fit_quality import (
+    VoltageFitTable,
+    check_fit_samples,
+    data_warnings,
+    error_warnings,
+    fit_warnings,
+    voltage_fit_table,
+)
 from dosoc_ros.training.identify import (
     DEFAULT_HYSTERESIS_RATES,
-    REST_CURRENT_A,
     IdentifyResult,
     fit_hysteresis,
     identify_profile,
+    rest_current_a,
 )
 from dosoc_ros.training.identify_rests import RestIdentifyResult, identify_from_rests
 from dosoc_ros.training.identify_temperature import TemperatureIdentifyResult, identify_over_temperature
@@ -47,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--capacity-ah",
         type=capacity_or_auto,
-        default=DEFAULT_CAPACITY_AH,
+        default=None,
         metavar="AH|auto",
         help=f"nominal capacity of the cell (default {DEFAULT_CAPACITY_AH:g}); auto: what the training "
         "files' first records deliver",
@@ -75,7 +82,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
     """The records, read with the capacity they are fitted with (measured first for ``auto``)."""
     if args.capacity_ah != AUTO:
-        return training_data(args, capacity_ah=args.capacity_ah, val_required=False), args.capacity_ah
+        capacity_ah = DEFAULT_CAPACITY_AH if args.capacity_ah is None else args.capacity_ah
+        return training_data(args, capacity_ah=capacity_ah, val_required=False), capacity_ah
     if args.dataset is not None:
         raise FileFormatError(
             f"--capacity-ah {AUTO} measures the capacity of CSV training files; the built-in data sets' "
@@ -88,7 +96,7 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
             "Ah, e.g. the charge a full discharge from full to the cut-off delivers"
         )
     # The first records' capacity does not depend on the capacity they are read with.
-    probe = training_data(args, capacity_ah=DEFAULT_CAPACITY_AH, val_required=False)
+    probe = training_data(args, capacity_ah=DEFAULT_CAPACITY_AH, val_required=False, capacity_known=False)
     measure = measure_capacity(probe.train)
     if measure.capacity_ah is None:
         raise FileFormatError(
@@ -100,14 +108,18 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
 
 def run(args: argparse.Namespace) -> int:
     data, capacity_ah = load_data(args)
+    try:
+        check_fit_samples(data.train, capacity_ah)
+    except ValueError as exc:
+        raise FileFormatError(f"identify: {exc}") from exc
     if args.by_temperature:
         return run_tabulated(args, data, capacity_ah)
-    rates = DEFAULT_HYSTERESIS_RATES if args.hysteresis else None
+    rates = DEFAULT_HYSTERESIS_RATES if _fits_hysteresis(args, data, capacity_ah) else None
     result = identify_profile(
         data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name, hysteresis_rates=rates
     )
     table = voltage_fit_table(result.profile, data.train, data.val)
-    warnings = fit_warnings(result, table) + _hysteresis_warnings(args, data)
+    warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah)
     measure = measure_capacity(data.train)
     capacity = capacity_line(
         measure,
@@ -142,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
 def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> int:
     """``--by-temperature``: a profile with temperature tables, scored per file and temperature."""
     drive = args.by_temperature == "drive"
-    rates = DEFAULT_HYSTERESIS_RATES if args.hysteresis and drive else None
+    hysteresis_fitted = _fits_hysteresis(args, data, capacity_ah)
+    rates = DEFAULT_HYSTERESIS_RATES if hysteresis_fitted and drive else None
     try:
         if drive:
             result = identify_over_temperature(
@@ -153,9 +166,9 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
     except ValueError as exc:
         raise FileFormatError(f"identify --by-temperature {args.by_temperature}: {exc}") from exc
     profile, hysteresis = result.profile, []
-    if args.hysteresis and drive:
+    if hysteresis_fitted and drive:
         hysteresis = [_tabled_hysteresis(profile, result)]
-    elif args.hysteresis:
+    elif hysteresis_fitted:
         fit = fit_hysteresis(profile, data.train)
         profile = fit.profile
         hysteresis = [
@@ -165,7 +178,7 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
         ]
     table = voltage_fit_table(profile, data.train, data.val)
     warnings = list(dict.fromkeys(error_warnings(table) + _row_warnings(result, table)))
-    warnings += _hysteresis_warnings(args, data)
+    warnings += _data_warnings(args, data, capacity_ah)
     prov = provenance()
     rows = _table_rows(result) + hysteresis
     header = "\n".join(
@@ -223,13 +236,34 @@ def _row_warnings(result, table: VoltageFitTable) -> list[str]:
     return out
 
 
-def _hysteresis_warnings(args: argparse.Namespace, data: TrainingData) -> list[str]:
+def _data_warnings(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> list[str]:
+    """What the training data leave out (:func:`data_warnings`, hysteresis), and a default capacity
+    that nothing in them measured."""
+    out = data_warnings(data.train, capacity_ah) + _hysteresis_warnings(args, data, capacity_ah)
+    if args.capacity_ah is None and args.dataset is None and measure_capacity(data.train).capacity_ah is None:
+        out.append(
+            f"capacity_ah is the default {DEFAULT_CAPACITY_AH:g} Ah (the built-in cells' rating), and the "
+            "training files do not measure one (no first record discharges most of its SOC): give the "
+            "cell's capacity with --capacity-ah"
+        )
+    return out
+
+
+def _fits_hysteresis(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> bool:
+    """``--hysteresis``, on records of which one charges at least (else the branches cannot be told
+    apart, and a half-gap fitted anyway takes up other misfit: it is left at 0)."""
+    rest_a = rest_current_a(capacity_ah)
+    return args.hysteresis and any(np.any(r.current_a <= -rest_a) for r in data.train)
+
+
+def _hysteresis_warnings(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> list[str]:
     """Hysteresis asked for on records that never charge: the branches cannot be told apart."""
-    if not args.hysteresis or any(np.any(r.current_a <= -REST_CURRENT_A) for r in data.train):
+    if not args.hysteresis or _fits_hysteresis(args, data, capacity_ah):
         return []
     return [
         "--hysteresis: no training record charges (negative current), so the charge branch is not "
-        "seen and the half-gap is not identifiable; add a C/20 charge or a drive cycle with charging"
+        "seen and the half-gap is not identifiable: it is left at 0; add a C/20 charge or a drive cycle "
+        "with charging"
     ]
 
 

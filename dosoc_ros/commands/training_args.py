@@ -8,7 +8,8 @@ import sys
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.commands.arg_types import soc
 from dosoc_ros.data import nasa
-from dosoc_ros.training.datasets import TrainingData, load_training_data
+from dosoc_ros.data.records import MAX_DT_S
+from dosoc_ros.training.datasets import CsvNotes, TrainingData, load_training_data
 
 
 def add_data_arguments(p: argparse.ArgumentParser, cell_required: bool = True) -> None:
@@ -33,21 +34,50 @@ def add_data_arguments(p: argparse.ArgumentParser, cell_required: bool = True) -
 
 
 def training_data(
-    args: argparse.Namespace, capacity_ah: float | None = None, val_required: bool = True
+    args: argparse.Namespace,
+    capacity_ah: float | None = None,
+    val_required: bool = True,
+    capacity_known: bool = True,
 ) -> TrainingData:
     """The records of ``--dataset`` or ``--train``/``--val``, CSV SOH on ``capacity_ah`` (default:
-    the ``--cell`` profile's); ``val_required=False`` lets CSV data come without ``--val``."""
+    the ``--cell`` profile's); ``val_required=False`` lets CSV data come without ``--val``, and
+    ``capacity_known=False`` reads them to measure the capacity."""
     if capacity_ah is None and getattr(args, "cell", None):
         capacity_ah = CellProfile.load(args.cell).capacity_ah
     data = load_training_data(
-        args.dataset, args.test_cell, args.train, args.val, capacity_ah, val_required, args.reference_soc0
+        args.dataset,
+        args.test_cell,
+        args.train,
+        args.val,
+        capacity_ah,
+        val_required,
+        args.reference_soc0,
+        capacity_known,
     )
-    counted = data.description.get("reference_soc")
-    if counted:
+    if capacity_known:  # else a first read, to measure the capacity: the second says it all
+        _print_notes(data.notes, args.reference_soc0, capacity_ah)
+    return data
+
+
+def _print_notes(notes: CsvNotes, reference_soc0: float | None, capacity_ah: float | None) -> None:
+    """What reading the CSV files found, on stderr: counted references (a note), clipped gaps (a warning)."""
+    if notes.counted:
         print(
-            f"dosoc: note: no soc_true in {len(counted['files'])} file(s) ({', '.join(counted['files'][:3])}"
-            f"{', ...' if len(counted['files']) > 3 else ''}): reference SOC counted from "
-            f"{args.reference_soc0:g} (or the record's soc0) against {capacity_ah:g} Ah (times a soh column)",
+            f"dosoc: note: no soc_true in {_files(notes.counted)}: reference SOC counted from "
+            f"{reference_soc0:g} (or the record's soc0) against {capacity_ah:g} Ah (times a soh column)",
             file=sys.stderr,
         )
-    return data
+    if notes.gaps_clipped:
+        total = sum(notes.gaps_clipped.values())
+        print(
+            f"dosoc: warning: {total} gap(s) longer than {MAX_DT_S:.0f} s in "
+            f"{_files(list(notes.gaps_clipped))} were clipped to {MAX_DT_S:.0f} s, so the charge beyond that "
+            f"in each is not counted (a file logged more slowly than every {MAX_DT_S:.0f} s: log or resample "
+            "it faster)",
+            file=sys.stderr,
+        )
+
+
+def _files(paths: list[str]) -> str:
+    """``n file(s) (a, b, c, ...)``."""
+    return f"{len(paths)} file(s) ({', '.join(paths[:3])}{', ...' if len(paths) > 3 else ''})"

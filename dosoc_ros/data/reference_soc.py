@@ -48,6 +48,7 @@ def counted_reference(record: Record, soc0: float, capacity_ah: float) -> Record
             f"record {record.name}: the reference SOC counted from {start:g} against {capacity_ah:.4g} Ah "
             f"reaches {soc[worst]:.3f} at time_s {record.time_s[worst]:g} ({moved}): the record does not "
             f"start at SOC {start:g}, or the capacity is not the cell's (give the capacity in Ah, a soc0 "
-            "column, or a soc_true column)"
+            "column, or a soc_true column), or the units or sign of current_a are off (it must be in A, "
+            "positive on discharge)"
         )
     return replace(record, soc_true=soc)

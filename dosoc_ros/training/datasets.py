@@ -9,7 +9,7 @@ a ``soc_true`` column; each file (or each ``cycle`` of it) is one record. A file
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from dosoc_ros.data import nasa, synthetic
@@ -17,15 +17,27 @@ from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, read_table, split_records
 from dosoc_ros.data.records import Record
 from dosoc_ros.data.reference_soc import counted_reference
 from dosoc_ros.files import FileFormatError
+from dosoc_ros.training.record_checks import check_record
+
+
+@dataclass
+class CsvNotes:
+    """What reading CSV training files found that a user should hear of: the files whose reference
+    SOC was counted, and the gaps longer than ``MAX_DT_S`` clipped in each file (their charge
+    beyond it is not counted)."""
+
+    counted: list[str] = field(default_factory=list)
+    gaps_clipped: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class TrainingData:
-    """Fitting and validation records, and a description for provenance."""
+    """Fitting and validation records, a description for provenance, and what reading CSV files found."""
 
     train: list[Record]
     val: list[Record]
     description: dict
+    notes: CsvNotes = field(default_factory=CsvNotes)
 
 
 #: What a folder given as training or validation data contributes: plain and gzip-compressed CSV.
@@ -53,19 +65,28 @@ def records_from_csv(
     items: list[str],
     capacity_ah: float,
     reference_soc0: float | None = None,
-    counted: list[str] | None = None,
+    notes: CsvNotes | None = None,
+    capacity_known: bool = True,
 ) -> list[Record]:
-    """Records with ``soc_true`` from CSV files: the file's column, or counted from
-    ``reference_soc0`` (a record's own ``soc0`` first) against the capacity (times the file's
-    ``soh`` where it has one) where the file has none; the files counted so are appended to
-    ``counted``."""
+    """Records with ``soc_true`` from CSV files: the file's column, checked against the other
+    columns (:func:`~dosoc_ros.training.record_checks.check_record`; against ``capacity_ah``
+    only when ``capacity_known``), or counted from ``reference_soc0`` (a record's own ``soc0``
+    first) against the capacity (times the file's ``soh`` where it has one) where the file has
+    none; what ``notes`` should say of the files is added to it."""
+    notes = CsvNotes() if notes is None else notes
     records: list[Record] = []
     for path in csv_paths(items):
         table = read_table(path, required=REQUIRED_COLUMNS)
-        recs = split_records(table, capacity_ah).records
+        split = split_records(table, capacity_ah)
+        recs = split.records
+        if split.gaps_clipped:
+            notes.gaps_clipped[str(path)] = split.gaps_clipped
         if not recs:
             raise FileFormatError(f"input {path}: no usable rows")
-        if not table.has("soc_true"):
+        if table.has("soc_true"):
+            for record in recs:
+                check_record(record, capacity_ah if capacity_known else None, str(path))
+        else:
             if reference_soc0 is None:
                 raise FileFormatError(
                     f"input {path}: no soc_true column (the reference SOC training fits to); add one, or "
@@ -76,8 +97,7 @@ def records_from_csv(
                 counted_reference(r, reference_soc0, capacity_ah * (r.soh if given_soh else 1.0))
                 for r in recs
             ]
-            if counted is not None:
-                counted.append(str(path))
+            notes.counted.append(str(path))
         records += recs
     return records
 
@@ -90,12 +110,15 @@ def load_training_data(
     capacity_ah: float | None = None,
     val_required: bool = True,
     reference_soc0: float | None = None,
+    capacity_known: bool = True,
 ) -> TrainingData:
     """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands.
 
     With ``val_required=False`` CSV training files may come without validation files (``val``
     is then empty): ``dosoc identify`` scores on them when given but does not select with them.
-    ``reference_soc0`` counts the reference SOC of CSV files without one (:func:`records_from_csv`).
+    ``reference_soc0`` counts the reference SOC of CSV files without one, and ``capacity_known=False``
+    (the capacity is yet to be measured from them) skips the check of their charge per SOC
+    against it (:func:`records_from_csv`).
     """
     if dataset == "synthetic":
         split = synthetic.make_split()
@@ -118,18 +141,18 @@ def load_training_data(
     if capacity_ah is None:
         raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
     val_files = val_files or []
-    counted: list[str] = []
-    train = records_from_csv(train_files, capacity_ah, reference_soc0, counted)
-    val = records_from_csv(val_files, capacity_ah, reference_soc0, counted) if val_files else []
+    notes = CsvNotes()
+    train = records_from_csv(train_files, capacity_ah, reference_soc0, notes, capacity_known)
+    val = records_from_csv(val_files, capacity_ah, reference_soc0, notes, capacity_known) if val_files else []
     description = {
         "dataset": "csv",
         "train": [str(p) for p in csv_paths(train_files)],
         "val": [str(p) for p in csv_paths(val_files)],
     }
-    if counted:
+    if notes.counted:
         description["reference_soc"] = {
             "counted_from": reference_soc0,
             "capacity_ah": capacity_ah,
-            "files": counted,
+            "files": notes.counted,
         }
-    return TrainingData(train, val, description)
+    return TrainingData(train, val, description, notes)

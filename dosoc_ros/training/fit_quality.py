@@ -26,7 +26,7 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
-from dosoc_ros.training.identify import IdentifyResult, fit_mask, model_voltage
+from dosoc_ros.training.identify import IdentifyResult, fit_mask, model_voltage, rest_current_a
 
 #: Voltage fit RMSE (training or validation) above which the profile is called poor.
 MAX_FIT_RMSE_V = 0.040
@@ -72,7 +72,7 @@ def record_file(record: Record) -> str:
 def record_errors(profile: CellProfile, records: list[Record]) -> RecordErrors:
     """Voltage errors of the fit's model on the fit's samples of each record."""
     batch = SequenceBatch.from_records(records)
-    mask = fit_mask(batch)
+    mask = fit_mask(batch, rest_current_a(profile.capacity_ah))
     error = np.where(mask, batch.voltage_v - model_voltage(profile, batch), 0.0)
     temperature = np.where(mask, batch.temperature_c, np.nan)
     with np.errstate(all="ignore"):
@@ -208,3 +208,44 @@ def _flat_ocv_segments(profile: CellProfile) -> int:
     soc, ocv = np.asarray(profile.ocv_soc), np.asarray(profile.ocv_v)
     inside = (soc[:-1] >= 0.05) & (soc[1:] <= 0.95)
     return int(np.sum(inside & (np.diff(ocv) <= 1e-6)))
+
+
+#: Reference SOC range the training records should span; outside what they cover the OCV is extrapolated.
+SOC_COVERAGE = (0.1, 0.9)
+#: A current step this large (in C) between two samples separates R0 from the OCV.
+STEP_C_RATE = 0.1
+#: Fewest samples a fit takes: below this the OCV knots and resistances outnumber the data.
+MIN_FIT_SAMPLES = 100
+
+
+def data_warnings(records: list[Record], capacity_ah: float) -> list[str]:
+    """What the training records leave out, one line each: the SOC range they do not reach, and a
+    current that never steps (one constant current cannot tell R0 and R1 from an OCV offset)."""
+    warnings = []
+    soc = np.concatenate([r.soc_true for r in records])
+    low, high = float(np.nanmin(soc)), float(np.nanmax(soc))
+    missing = [
+        end for end, lacks in (("full", high < SOC_COVERAGE[1]), ("empty", low > SOC_COVERAGE[0])) if lacks
+    ]
+    if missing:
+        warnings.append(
+            f"the training records cover reference SOC {low:.2f}-{high:.2f} only, so the OCV beyond it is "
+            f"extrapolated; add records that reach {' and '.join(missing)} (e.g. {_OCV_TEST})"
+        )
+    step_a = STEP_C_RATE * capacity_ah
+    if not any(np.any(np.abs(np.diff(r.current_a)) >= step_a) for r in records):
+        warnings.append(
+            f"the training current never steps by {step_a:g} A (C/{1 / STEP_C_RATE:g}) or more, so R0, R1 "
+            f"and an offset of the OCV are not told apart; add {_HPPC} or a drive cycle"
+        )
+    return warnings
+
+
+def check_fit_samples(records: list[Record], capacity_ah: float) -> None:
+    """Raise ``ValueError`` when the records hold fewer than :data:`MIN_FIT_SAMPLES` samples to fit."""
+    n = int(fit_mask(SequenceBatch.from_records(records), rest_current_a(capacity_ah)).sum())
+    if n < MIN_FIT_SAMPLES:
+        raise ValueError(
+            f"the training records hold {n} samples to fit, fewer than the {MIN_FIT_SAMPLES} a profile "
+            "needs (its OCV knots and resistances would outnumber them)"
+        )

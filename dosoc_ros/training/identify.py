@@ -54,10 +54,26 @@ DEFAULT_HYSTERESIS_RATES = np.geomspace(10.0, 300.0, 9)
 EMPTY_SOC = 1e-6
 #: Loaded samples at or below this reference SOC (the knee under load) are not fitted.
 KNEE_SOC = 0.02
-#: |I| below this (A) counts as rest.
-REST_CURRENT_A = 0.05
-#: Lowest R0 and R1 (ohm) the fit may return, so that k_r*_age stays a finite ratio.
-MIN_RESISTANCE_OHM = 1e-3
+#: |I| below this C-rate counts as rest: 0.05 A for a 2 Ah cell (:func:`rest_current_a`).
+REST_C_RATE = 0.025
+#: What the resistance fit may return, as resistance times capacity (ohm Ah): a cell's resistance
+#: goes as one over its capacity (parallel electrode area), so the bounds do too; 1 mOhm to 1 Ohm
+#: for a 2 Ah cell, 10 uOhm to 10 mOhm for a 200 Ah one (:func:`resistance_bounds_ohm`). The
+#: lowest is above 0 so that k_r*_age stays a finite ratio.
+RESISTANCE_OHM_AH = (2e-3, 2.0)
+
+
+def rest_current_a(capacity_ah: float) -> float:
+    """The current (A) below which a cell of ``capacity_ah`` counts as resting."""
+    return REST_C_RATE * capacity_ah
+
+
+def resistance_bounds_ohm(capacity_ah: float) -> tuple[float, float]:
+    """Lowest and highest R0 and R1 (ohm) the fit may return for a cell of ``capacity_ah``."""
+    low, high = RESISTANCE_OHM_AH
+    return low / capacity_ah, high / capacity_ah
+
+
 #: Weight of the OCV curvature penalty, per sqrt(sample). Constant-current data cannot
 #: tell an OCV offset from a resistance except through rests and current steps; a smooth
 #: OCV carries the rest voltage at full charge into the loaded part of the curve.
@@ -149,13 +165,13 @@ def hysteresis_states(batch: SequenceBatch, rate: float | np.ndarray, q_eff_ah: 
     return out
 
 
-def _empty_rest_floor(batch: SequenceBatch) -> float:
+def _empty_rest_floor(batch: SequenceBatch, rest_a: float) -> float:
     """Median over records of the last rest voltage at empty reference SOC (0 if none).
 
     After a discharge the voltage relaxes upwards towards the OCV, so the last rest sample
     at empty is a lower bound on OCV(0); the median keeps one odd record from setting it.
     """
-    rest_empty = batch.mask & (batch.soc_true <= EMPTY_SOC) & (np.abs(batch.current_a) < REST_CURRENT_A)
+    rest_empty = batch.mask & (batch.soc_true <= EMPTY_SOC) & (np.abs(batch.current_a) < rest_a)
     has = rest_empty.any(axis=1)
     if not has.any():
         return 0.0
@@ -163,9 +179,10 @@ def _empty_rest_floor(batch: SequenceBatch) -> float:
     return float(np.median(batch.voltage_v[np.flatnonzero(has), last[has]]))
 
 
-def fit_mask(batch: SequenceBatch) -> np.ndarray:
-    """The samples the voltage fit uses: real, above empty, and not under load in the knee."""
-    loaded = np.abs(batch.current_a) >= REST_CURRENT_A
+def fit_mask(batch: SequenceBatch, rest_a: float) -> np.ndarray:
+    """The samples the voltage fit uses: real, above empty, and not under load (``rest_a`` or
+    more) in the knee."""
+    loaded = np.abs(batch.current_a) >= rest_a
     return batch.mask & (batch.soc_true > EMPTY_SOC) & ~(loaded & (batch.soc_true <= KNEE_SOC))
 
 
@@ -229,8 +246,9 @@ def identify_profile(
         missing = [r.name for r in records if r.soc_true is None][:5]
         raise ValueError(f"identify needs a reference SOC (soc_true) in every record; missing in {missing}")
     batch = SequenceBatch.from_records(records)
-    mask = fit_mask(batch)
-    ocv_floor = _empty_rest_floor(batch)
+    rest_a = rest_current_a(nominal_capacity_ah)
+    mask = fit_mask(batch, rest_a)
+    ocv_floor = _empty_rest_floor(batch, rest_a)
     soc = batch.soc_true[mask]
     current = batch.current_a[mask]
     d = np.broadcast_to(1.0 - batch.soh[:, None], mask.shape)[mask]
@@ -266,12 +284,12 @@ def identify_profile(
         design = np.vstack([np.hstack(columns), smooth_rows])
         # v_0 >= the rest floor at empty; resistances and their (non-negative) aging terms
         # have a floor so that k_r*_age = aging term / resistance stays a finite ratio.
-        r_min = MIN_RESISTANCE_OHM
+        r_min, r_max = resistance_bounds_ohm(nominal_capacity_ah)
         extra_lower = [*([-0.01] if fit_kt else []), *([0.0] if hysteresis is not None else [])]
         extra_upper = [*([0.01] if fit_kt else []), *([MAX_HYSTERESIS_V] if hysteresis is not None else [])]
         lower = np.r_[ocv_floor, np.zeros(n_knots - 1), r_min, 0.0, r_min, 0.0, *extra_lower]
         upper = np.r_[
-            max(10.0, ocv_floor + 1.0), np.full(n_knots - 1, 10.0), 1.0, np.inf, 1.0, np.inf, *extra_upper
+            max(10.0, ocv_floor + 1.0), np.full(n_knots - 1, 10.0), r_max, np.inf, r_max, np.inf, *extra_upper
         ]
         sol = lsq_linear(
             design, np.r_[volt, np.zeros(len(smooth_rows))], bounds=(lower, upper), method="bvls"
@@ -364,7 +382,7 @@ def fit_hysteresis(
     """
     plain = profile.replace(hysteresis_v=0.0, hysteresis_rate=0.0, hysteresis_v_at_t=())
     batch = SequenceBatch.from_records(records)
-    mask = fit_mask(batch)
+    mask = fit_mask(batch, rest_current_a(profile.capacity_ah))
     residual = (batch.voltage_v - model_voltage(plain, batch))[mask]
     q_eff = plain.effective(batch.temperature_c, batch.soh[:, None]).q_eff_ah
     before = float(np.sqrt(np.mean(residual**2)))

@@ -1,6 +1,6 @@
 """Identify a temperature-dependent profile the way a lab does: OCV from rests, resistances from load.
 
-The OCV surface comes from the ends of long rests (``|I|`` below :data:`REST_CURRENT_A` for
+The OCV surface comes from the ends of long rests (``|I|`` below C/40, :func:`rest_current_a`, for
 at least ``min_rest_s``), where the terminal voltage has relaxed to the OCV: an HPPC test
 rests at every tenth of SOC, a C/20 or C/30 test is itself nearly at rest. Rest points are
 grouped by temperature (closer than ``gap_c`` join) and each group gives one monotonic,
@@ -25,12 +25,12 @@ from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.identify import (
     DEFAULT_KNOTS,
     DEFAULT_TAUS_S,
-    MIN_RESISTANCE_OHM,
-    REST_CURRENT_A,
     _curvature,
     _hat_basis,
     _low_pass,
     fit_mask,
+    resistance_bounds_ohm,
+    rest_current_a,
 )
 from dosoc_ros.training.identify_temperature import (
     DEFAULT_GAP_C,
@@ -84,11 +84,11 @@ class RestIdentifyResult:
         return max(self.row_rmse_v)
 
 
-def rest_points(record: Record, min_rest_s: float = DEFAULT_MIN_REST_S) -> list[RestPoint]:
-    """The last sample of every rest of at least ``min_rest_s`` in ``record``."""
+def rest_points(record: Record, rest_a: float, min_rest_s: float = DEFAULT_MIN_REST_S) -> list[RestPoint]:
+    """The last sample of every rest (``|I|`` below ``rest_a``) of at least ``min_rest_s`` in ``record``."""
     if record.soc_true is None:
         return []
-    rest = np.abs(record.current_a) < REST_CURRENT_A
+    rest = np.abs(record.current_a) < rest_a
     edges = np.flatnonzero(np.diff(np.r_[0, rest.astype(np.int8), 0]))
     points = []
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
@@ -124,7 +124,7 @@ def _fit_resistances(
 ) -> tuple[float, float, float, float]:
     """R0, R1, tau and the RMSE of ``V - OCV(SOC, T) = -R0 I - R1 i_tau`` on loaded records."""
     batch = SequenceBatch.from_records(records)
-    mask = fit_mask(batch)
+    mask = fit_mask(batch, rest_current_a(profile.capacity_ah))
     residual = batch.voltage_v - profile.ocv_surface.value(
         np.clip(batch.soc_true, 0.0, 1.0), batch.temperature_c
     )
@@ -133,7 +133,8 @@ def _fit_resistances(
     for tau in taus_s:
         i_tau = _low_pass(batch, float(tau))[mask]
         design = np.column_stack([-current, -i_tau])
-        sol = lsq_linear(design, target, bounds=([0.0, MIN_RESISTANCE_OHM], [1.0, 1.0]), method="bvls")
+        r_min, r_max = resistance_bounds_ohm(profile.capacity_ah)
+        sol = lsq_linear(design, target, bounds=([0.0, r_min], [r_max, r_max]), method="bvls")
         rmse = float(np.sqrt(np.mean(sol.fun**2)))
         if best is None or rmse < best[3]:
             best = (float(sol.x[0]), float(sol.x[1]), float(tau), rmse)
@@ -155,7 +156,8 @@ def identify_from_rests(
     Raises ``ValueError`` naming what is missing: rests at two or more temperatures, or at a
     temperature too few of them to draw an OCV row (fewer than five).
     """
-    points = [p for r in records for p in rest_points(r, min_rest_s)]
+    rest_a = rest_current_a(nominal_capacity_ah)
+    points = [p for r in records for p in rest_points(r, rest_a, min_rest_s)]
     groups = [g for g in group_by_gap(points, lambda p: p.temperature_c, gap_c) if len(g) >= 5]
     if len(groups) < 2:
         temps = sorted({round(p.temperature_c) for p in points})
@@ -180,9 +182,7 @@ def identify_from_rests(
         table_temperature_c=tuple(round(float(t), 2) for t in temps),
         ocv_v_at_t=rows,
     )
-    loaded = [
-        r for r in records if r.soc_true is not None and np.mean(np.abs(r.current_a) >= REST_CURRENT_A) > 0.2
-    ]
+    loaded = [r for r in records if r.soc_true is not None and np.mean(np.abs(r.current_a) >= rest_a) > 0.2]
     by_temperature = group_by_temperature(loaded, gap_c)
     fits = [
         (float(np.median(np.concatenate([r.temperature_c for r in g]))), g, _fit_resistances(base, g, taus_s))

@@ -63,15 +63,18 @@ class SohForecastFit:
 
 
 def reference_capacity_ah(record: Record) -> float | None:
-    """The capacity the reference SOC of a record implies: charge over SOC, up to where it bottoms out.
+    """The capacity the reference SOC of a record implies: charge over SOC, up to where it bottoms out
+    (its lowest point above empty, the last sample there: a test that discharges and then charges
+    again is judged on its discharge).
 
     None when the record spans less than :data:`MIN_SOC_SPAN` of reference SOC.
     """
     charge_ah = np.cumsum(record.current_a * sample_intervals(record.time_s)) / 3600.0
-    above = np.flatnonzero(record.soc_true > EMPTY_SOC)
-    if len(above) == 0:
+    above = record.soc_true > EMPTY_SOC
+    if not above.any():
         return None
-    last = int(above[-1])
+    lowest = np.min(record.soc_true[above])
+    last = int(np.flatnonzero(above & (record.soc_true == lowest))[-1])
     span = float(record.soc_true[0] - record.soc_true[last])
     if span < MIN_SOC_SPAN or charge_ah[last] <= 0.0:
         return None
