@@ -21,7 +21,10 @@ doi:10.17632/wykht8y7tg.1 (CC BY 4.0). The project ships its development part in
   and NN, 10 degC HWFET and NN) begin with one or two hours at rest logged every 60 s,
   while the chamber cools the charged cell. Their time stamps are kept as they are: the
   rest is part of the record, at ``soc_true = 1``, and a filter integrates each 60 s step
-  (longer gaps, as between the HPPC pulse trains, are clipped to 60 s by the core).
+  (longer gaps, as between the HPPC pulse trains, are clipped to 60 s by the core). The
+  HPPC files' SOC-step discharges fall inside those gaps, so their ``current_a`` counts only
+  part of the charge ``soc_true`` moves (SOURCE.md): use them for OCV rests and pulses,
+  not for a capacity.
 - Rows whose time stamp does not increase (one or two in nine files, left by the
   binning) are dropped, the rule ``dosoc estimate``'s screen applies, so a record and the
   CSV export of it hold the same samples.
