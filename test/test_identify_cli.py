@@ -13,7 +13,13 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cli import main
 from dosoc_ros.data.csv_table import read_table, split_records
 from dosoc_ros.training.capacity_check import measure_capacity
-from dosoc_ros.training.fit_quality import FitRow, VoltageFitTable, fit_warnings, voltage_fit_table
+from dosoc_ros.training.fit_quality import (
+    FitRow,
+    VoltageFitTable,
+    error_warnings,
+    fit_warnings,
+    voltage_fit_table,
+)
 from dosoc_ros.training.identify import identify_profile
 
 
@@ -231,3 +237,16 @@ def test_a_file_logged_more_slowly_than_the_clip_is_warned_about(tmp_path, capsy
         "gap(s) longer than 60 s in 1 file(s) (" in err
         and "the charge beyond that in each is not counted" in err
     )
+
+
+def test_a_poor_validation_fit_is_named_for_what_it_is(tmp_path, capsys):
+    worse = error_warnings(VoltageFitTable([], [], FitRow("all records", 0.020, 0.045)))
+    assert any("45.0 mV against 20.0 mV on training: the profile does not carry over" in w for w in worse)
+    both = error_warnings(VoltageFitTable([], [], FitRow("all records", 0.060, 0.045)))
+    assert any(
+        "45.0 mV against 60.0 mV on training: the profile fits the validation files no better" in w
+        for w in both
+    )
+    src = _variant(tmp_path, "notemp", temperature_c=lambda c: np.full(len(c["temperature_c"]), np.nan))
+    assert main(["identify", "--train", str(src), "-o", str(tmp_path / "c.yaml")]) == 2
+    assert "temperature_c is empty in every row" in capsys.readouterr().err

@@ -25,10 +25,12 @@ from dosoc_ros.training.fit_quality import (
     data_warnings,
     error_warnings,
     fit_warnings,
+    table_bound_warnings,
     voltage_fit_table,
 )
 from dosoc_ros.training.identify import (
     DEFAULT_HYSTERESIS_RATES,
+    DEFAULT_TAUS_S,
     IdentifyResult,
     fit_hysteresis,
     identify_profile,
@@ -177,7 +179,8 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
             f"{1000 * fit.rmse_before_v:.1f} -> {1000 * fit.rmse_after_v:.1f} mV"
         ]
     table = voltage_fit_table(profile, data.train, data.val)
-    warnings = list(dict.fromkeys(error_warnings(table) + _row_warnings(result, table)))
+    per_row = _row_warnings(result, table) if drive else table_bound_warnings(profile, DEFAULT_TAUS_S)
+    warnings = list(dict.fromkeys(error_warnings(table) + per_row))
     warnings += _data_warnings(args, data, capacity_ah)
     prov = provenance()
     rows = _table_rows(result) + hysteresis

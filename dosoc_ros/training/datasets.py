@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from dosoc_ros.data import nasa, synthetic
 from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, read_table, split_records
 from dosoc_ros.data.records import Record
@@ -77,12 +79,17 @@ def records_from_csv(
     records: list[Record] = []
     for path in csv_paths(items):
         table = read_table(path, required=REQUIRED_COLUMNS)
+        if not np.isfinite(table.columns["temperature_c"]).any():
+            raise FileFormatError(
+                f"input {path}: temperature_c is empty in every row; without a temperature sensor, give the "
+                "ambient temperature as a constant column"
+            )
         split = split_records(table, capacity_ah)
         recs = split.records
         if split.gaps_clipped:
             notes.gaps_clipped[str(path)] = split.gaps_clipped
         if not recs:
-            raise FileFormatError(f"input {path}: no usable rows")
+            raise FileFormatError(f"input {path}: no usable rows ({split.screen.summary()})")
         if table.has("soc_true"):
             for record in recs:
                 check_record(record, capacity_ah if capacity_known else None, str(path))

@@ -26,7 +26,13 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
-from dosoc_ros.training.identify import IdentifyResult, fit_mask, model_voltage, rest_current_a
+from dosoc_ros.training.identify import (
+    IdentifyResult,
+    fit_mask,
+    model_voltage,
+    resistance_bounds_ohm,
+    rest_current_a,
+)
 
 #: Voltage fit RMSE (training or validation) above which the profile is called poor.
 MAX_FIT_RMSE_V = 0.040
@@ -195,10 +201,14 @@ def error_warnings(table: VoltageFitTable) -> list[str]:
         and val > MIN_FLAGGED_RMSE_V
         and (val > MAX_VALIDATION_RATIO * train or val > MAX_FIT_RMSE_V)
     ):
+        carry = (
+            "the profile does not carry over to the validation files"
+            if val > MAX_VALIDATION_RATIO * train
+            else f"the profile fits the validation files no better than {1000 * MAX_FIT_RMSE_V:g} mV either"
+        )
         out.append(
             f"validation voltage RMSE {1000 * val:.1f} mV against {1000 * train:.1f} mV on training: "
-            "the profile does not carry over to the validation files; add training records like them "
-            "(their temperatures and loads)"
+            f"{carry}; add training records like them (their temperatures and loads)"
         )
     return out
 
@@ -249,3 +259,24 @@ def check_fit_samples(records: list[Record], capacity_ah: float) -> None:
             f"the training records hold {n} samples to fit, fewer than the {MIN_FIT_SAMPLES} a profile "
             "needs (its OCV knots and resistances would outnumber them)"
         )
+
+
+def table_bound_warnings(profile: CellProfile, taus_s: np.ndarray) -> list[str]:
+    """Per table temperature, a resistance at a bound of the fit's search or a time constant at the
+    edge of ``taus_s``: the lines :func:`fit_warnings` gives a one-temperature fit."""
+    low, high = resistance_bounds_ohm(profile.capacity_ah)
+    out = []
+    for k, t in enumerate(profile.table_temperature_c):
+        for what, value in (("R0", profile.r0_ohm_at_t[k]), ("R1", profile.r1_ohm_at_t[k])):
+            if min(abs(value - low), abs(high - value)) <= 1e-6 * max(value, 1e-9):
+                out.append(
+                    f"at {t:g} degC: {what} = {1000 * value:.4g} mOhm is at a bound of its search: the "
+                    f"records do not separate it from the OCV; add {_HPPC}"
+                )
+        tau = profile.r1_ohm_at_t[k] * profile.c1_farad_at_t[k]
+        if np.isclose(tau, np.min(taus_s), rtol=1e-6) or np.isclose(tau, np.max(taus_s), rtol=1e-6):
+            out.append(
+                f"at {t:g} degC: RC time constant {tau:.4g} s is at the edge of the searched range: the "
+                f"records do not show the relaxation; add {_HPPC}"
+            )
+    return out

@@ -141,6 +141,18 @@ def _fit_resistances(
     return best
 
 
+#: What makes a record one to fit the resistances on: this share of its samples under load (a
+#: drive cycle), or this many load steps from rest (an HPPC test, mostly rests).
+LOADED_SHARE = 0.2
+MIN_PULSES = 5
+
+
+def _loaded(record: Record, rest_a: float) -> bool:
+    """Whether ``record`` is a drive cycle or a pulse test (see :data:`LOADED_SHARE`)."""
+    loaded = np.abs(record.current_a) >= rest_a
+    return bool(np.mean(loaded) > LOADED_SHARE or np.count_nonzero(loaded[1:] & ~loaded[:-1]) >= MIN_PULSES)
+
+
 def identify_from_rests(
     records: list[Record],
     nominal_capacity_ah: float,
@@ -182,7 +194,7 @@ def identify_from_rests(
         table_temperature_c=tuple(round(float(t), 2) for t in temps),
         ocv_v_at_t=rows,
     )
-    loaded = [r for r in records if r.soc_true is not None and np.mean(np.abs(r.current_a) >= rest_a) > 0.2]
+    loaded = [r for r in records if r.soc_true is not None and _loaded(r, rest_a)]
     by_temperature = group_by_temperature(loaded, gap_c)
     fits = [
         (float(np.median(np.concatenate([r.temperature_c for r in g]))), g, _fit_resistances(base, g, taus_s))
