@@ -250,3 +250,10 @@ def test_a_poor_validation_fit_is_named_for_what_it_is(tmp_path, capsys):
     src = _variant(tmp_path, "notemp", temperature_c=lambda c: np.full(len(c["temperature_c"]), np.nan))
     assert main(["identify", "--train", str(src), "-o", str(tmp_path / "c.yaml")]) == 2
     assert "temperature_c is empty in every row" in capsys.readouterr().err
+
+
+def test_the_temperature_coefficient_needs_a_spread_of_temperatures(files):
+    """One ambient (the cell heats by a few degrees under load) measures no k_T; two do."""
+    one = identify_profile(records(files["hot"]), 2.0)
+    assert not one.fitted_temp_coeff and one.profile.temp_coeff_v_per_c == 0.0
+    assert identify_profile(records(files["hot"]) + records(files["cold"]), 2.0).fitted_temp_coeff

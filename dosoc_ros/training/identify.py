@@ -80,6 +80,11 @@ def resistance_bounds_ohm(capacity_ah: float) -> tuple[float, float]:
 DEFAULT_SMOOTHNESS = 0.01
 #: R^2 of temperature on the OCV basis above which k_T is not identifiable.
 TEMPERATURE_COLLINEARITY = 0.9
+#: Least spread (5th to 95th percentile, degC) of the fitted samples' temperature for a k_T fit:
+#: within a few degrees (a drive cycle heats a cell by about 5) the coefficient is not measured
+#: but takes up whatever else differs between the records (a C/20 test beside a drive cycle drove
+#: it to its -10 mV/degC bound).
+MIN_TEMPERATURE_SPREAD_C = 10.0
 
 
 @dataclass(frozen=True)
@@ -260,7 +265,8 @@ def identify_profile(
 
     temp_fit = np.linalg.lstsq(basis, temp, rcond=None)[0]
     r2 = 1.0 - np.var(temp - basis @ temp_fit) / max(np.var(temp), 1e-12)
-    fit_kt = temp_coeff and r2 < TEMPERATURE_COLLINEARITY
+    spread_c = float(np.subtract(*np.percentile(temp, [95, 5]))) if len(temp) else 0.0
+    fit_kt = temp_coeff and r2 < TEMPERATURE_COLLINEARITY and spread_c >= MIN_TEMPERATURE_SPREAD_C
 
     n_knots = len(knots)
     n_fixed = 4 + int(fit_kt)
