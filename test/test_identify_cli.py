@@ -257,3 +257,23 @@ def test_the_temperature_coefficient_needs_a_spread_of_temperatures(files):
     one = identify_profile(records(files["hot"]), 2.0)
     assert not one.fitted_temp_coeff and one.profile.temp_coeff_v_per_c == 0.0
     assert identify_profile(records(files["hot"]) + records(files["cold"]), 2.0).fitted_temp_coeff
+
+
+def test_auto_capacity_with_a_soh_column_is_the_capacity_its_values_are_fractions_of(tmp_path, capsys):
+    """Records an aged cell delivered, with their SOH given (as a NASA export gives it): auto takes
+    the capacity those SOHs refer to, not what the first record delivers."""
+    cols = cycle_columns(25.0, 2, 1, soh=0.8)
+    cols["soh"] = np.full(len(cols["time_s"]), 0.8)
+    src = tmp_path / "aged.csv"
+    src.write_text(
+        "\n".join(
+            [",".join(cols), *(",".join(f"{v:.9g}" for v in row) for row in zip(*cols.values(), strict=True))]
+        )
+        + "\n"
+    )
+    out = tmp_path / "c.yaml"
+    assert main(["identify", "--train", str(src), "--capacity-ah", "auto", "-o", str(out)]) == 0
+    assert "whose soh the files give" in capsys.readouterr().err
+    delivered = measure_capacity(records(src, 2.0)).capacity_ah
+    assert CellProfile.load(out).capacity_ah == pytest.approx(delivered, rel=1e-6)
+    assert delivered == pytest.approx(1.92, abs=0.05)  # 0.8 of it delivered, over SOH 0.8

@@ -210,7 +210,7 @@ def split_records(
                 temperature_c=cols["temperature_c"][keep],
                 soh=soh,
                 soc_true=soc_true,
-                meta={"cycle": int(cycle), "source": table.path},
+                meta={"cycle": int(cycle), "source": table.path, "soh_given": _soh_given(table, keep)},
                 soc0=first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
                 rest_before_s=rest_s,
                 soh_measured=measured,
@@ -218,6 +218,11 @@ def split_records(
         )
         rows.append(keep)
     return RecordSet(records, rows, screen, gaps)
+
+
+def _soh_given(table: MeasurementTable, keep: np.ndarray) -> bool:
+    """Whether the file gives the record's SOH (a finite ``soh`` among its rows ``keep``)."""
+    return table.has("soh") and first_finite(table.columns["soh"][keep]) is not None
 
 
 def _record_soh(

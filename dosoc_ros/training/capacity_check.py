@@ -7,9 +7,12 @@ not at all). :func:`measure_capacity` reads the capacity from the records themse
 rule the prior uses (charge over reference SOC,
 :func:`~dosoc_ros.training.soh_forecast.reference_capacity_ah`):
 
-- from the records whose SOH is a placeholder (a cell's first record, no capacity known yet),
-  the median of what they deliver: what a new cell holds;
-- without such records (the SOH is given in the data), the median of capacity over SOH.
+- where the files give records' SOH (an ``soh`` column), the median of capacity over SOH of
+  those: the capacity their SOH values are fractions of (a NASA export's SOH is of the rated
+  2.0 Ah, while its first cycle delivers 1.86);
+- else, from the records whose SOH is a placeholder (a cell's first record, no capacity known
+  yet), the median of what they deliver: what a new cell holds;
+- else (the SOH is given by the built-in data), the median of capacity over SOH.
 
 Records whose SOH follows the causal rule are not used: their SOH is the previous record's
 capacity over ``capacity_ah``, so capacity over SOH gives back ``capacity_ah`` whatever it is.
@@ -47,6 +50,12 @@ class CapacityMeasure:
 
 def measure_capacity(records: list[Record]) -> CapacityMeasure:
     """The capacity the records deliver (see the module docstring for which records count)."""
+    given = _per_soh_capacities([r for r in records if r.meta.get("soh_given")])
+    if given:
+        return CapacityMeasure(
+            float(np.median(given)),
+            f"median capacity / SOH of {len(given)} record(s) whose soh the files give",
+        )
     n_first, firsts = first_record_capacities_ah(records)
     if firsts:
         return CapacityMeasure(float(np.median(firsts)), f"median of {len(firsts)} first record(s)")
@@ -54,11 +63,16 @@ def measure_capacity(records: list[Record]) -> CapacityMeasure:
         return CapacityMeasure(
             None, f"none of the {n_first} first record(s) discharges over {100 * MIN_SOC_SPAN:.0f} % of SOC"
         )
-    given = [(reference_capacity_ah(r), r.soh) for r in records if r.soc_true is not None]
-    given = [c / soh for c, soh in given if c is not None]
+    given = _per_soh_capacities(records)
     if not given:
         return CapacityMeasure(None, f"no record discharges over {100 * MIN_SOC_SPAN:.0f} % of SOC")
     return CapacityMeasure(float(np.median(given)), f"median capacity / SOH of {len(given)} record(s)")
+
+
+def _per_soh_capacities(records: list[Record]) -> list[float]:
+    """Capacity over SOH of each record that measures a capacity."""
+    pairs = [(reference_capacity_ah(r), r.soh) for r in records if r.soc_true is not None]
+    return [c / soh for c, soh in pairs if c is not None]
 
 
 def capacity_line(
