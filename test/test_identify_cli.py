@@ -277,3 +277,17 @@ def test_auto_capacity_with_a_soh_column_is_the_capacity_its_values_are_fraction
     delivered = measure_capacity(records(src, 2.0)).capacity_ah
     assert CellProfile.load(out).capacity_ah == pytest.approx(delivered, rel=1e-6)
     assert delivered == pytest.approx(1.92, abs=0.05)  # 0.8 of it delivered, over SOH 0.8
+
+
+def test_the_checks_read_past_empty_reference_rows(tmp_path, capsys):
+    """Empty soc_true fields (a logger's gap) are skipped by the checks, as by the fit; a record
+    with none at all is refused by name."""
+    gappy = _variant(
+        tmp_path,
+        "gappy",
+        soc_true=lambda c: np.where(np.arange(len(c["soc_true"])) % 7 == 0, np.nan, c["soc_true"]),
+    )
+    assert main(["identify", "--train", str(gappy), "-o", str(tmp_path / "c.yaml")]) == 0
+    empty = _variant(tmp_path, "empty", soc_true=lambda c: np.full(len(c["soc_true"]), np.nan))
+    assert main(["identify", "--train", str(empty), "-o", str(tmp_path / "c.yaml")]) == 2
+    assert "record empty_c1: soc_true is empty in every row" in capsys.readouterr().err

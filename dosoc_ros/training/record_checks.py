@@ -33,10 +33,13 @@ def check_record(record: Record, capacity_ah: float | None, path: str) -> None:
     slip where the record's columns contradict its ``soc_true`` (see the module docstring);
     ``capacity_ah=None`` (not known yet) skips the charge-per-SOC test."""
     where = f"input {path}: record {record.name}"
-    soc = record.soc_true
-    if np.nanmax(soc) > SOC_TRUE_MAX:
+    known = np.isfinite(record.soc_true)
+    if not known.any():
+        raise FileFormatError(f"{where}: soc_true is empty in every row (the reference SOC training fits to)")
+    soc = record.soc_true[known]
+    if soc.max() > SOC_TRUE_MAX:
         raise FileFormatError(
-            f"{where}: soc_true reaches {np.nanmax(soc):g}; it must be a fraction in [0, 1] (a percentage? "
+            f"{where}: soc_true reaches {soc.max():g}; it must be a fraction in [0, 1] (a percentage? "
             "divide by 100)"
         )
     if np.nanmedian(record.voltage_v) > CELL_VOLTAGE_MAX_V:
@@ -44,12 +47,11 @@ def check_record(record: Record, capacity_ah: float | None, path: str) -> None:
             f"{where}: voltage_v has a median of {np.nanmedian(record.voltage_v):g}; it must be one cell's "
             "voltage in volts (in mV? divide by 1000)"
         )
-    charge_ah = np.cumsum(record.current_a * sample_intervals(record.time_s)) / S_PER_H
-    fall = soc[0] - soc
-    span = float(np.nanmax(np.abs(fall)))
-    if span < MIN_SPAN:
+    charge_ah = (np.cumsum(record.current_a * sample_intervals(record.time_s)) / S_PER_H)[known]
+    charge_ah, fall = charge_ah - charge_ah[0], soc[0] - soc
+    end = int(np.argmax(np.abs(fall)))
+    if abs(fall[end]) < MIN_SPAN:
         return
-    end = int(np.nanargmax(np.abs(fall)))
     per_soc_ah = charge_ah[end] / fall[end]
     if per_soc_ah < 0.0:
         raise FileFormatError(
