@@ -86,6 +86,8 @@ class EkfWork:
         )
         self.profile_name = profile.name
         self.counters = diagnostics.StreamCounters()
+        #: Cell samples whose unmeasured temperature was taken as ``assumed_temperature_c``.
+        self.temperature_assumed = 0
         self.state_note = "fresh start"
         self.last_period_ns = self.get_clock().now().nanoseconds
         if p["state_file"]:
@@ -180,7 +182,7 @@ class EkfWork:
         if stamp_ns := messages.stamp_to_ns(msg.header.stamp):  # an unstamped one is refused below
             self.gaps[0].add(stamp_ns)
         try:
-            meas = messages.measurement_from_msg(msg)
+            meas = self._measurement(msg)
         except ValueError as exc:
             self._reject_all(f"malformed message ({exc})")
             return
@@ -194,7 +196,7 @@ class EkfWork:
         if stamp_ns := messages.stamp_to_ns(msg.header.stamp):
             self.gaps[cell].add(stamp_ns)
         try:
-            meas = messages.measurement_from_msg(msg)
+            meas = self._measurement(msg)
         except ValueError as exc:
             self.counters.count(False, f"malformed message ({exc})")
             return
@@ -214,6 +216,20 @@ class EkfWork:
             return
         for sample in released:
             self._process(ekf_outputs.pack_measurement(sample), sample.present, msg.header.frame_id)
+
+    def _measurement(self, msg: BatteryState) -> messages.Measurement:
+        """``msg`` read as a measurement, an unmeasured (NaN) temperature as ``assumed_temperature_c``:
+        counted, and said once in the log (a BMS without a sensor sends NaN with every sample)."""
+        meas = messages.measurement_from_msg(msg, self.params["assumed_temperature_c"])
+        if meas.assumed_temperatures:
+            if not self.temperature_assumed:
+                self.get_logger().warning(
+                    "battery/measurement leaves the temperature unmeasured (NaN): the filter assumes "
+                    f"assumed_temperature_c = {self.params['assumed_temperature_c']:g} degC (counted in "
+                    "/diagnostics as temperature_assumed)"
+                )
+            self.temperature_assumed += meas.assumed_temperatures
+        return meas
 
     def _process(self, meas: messages.Measurement, present: np.ndarray | None, frame_id: str) -> None:
         step = self.stream.step(
@@ -253,6 +269,7 @@ class EkfWork:
         now = self.get_clock().now()
         values = self.counters.period_values(max((now.nanoseconds - self.last_period_ns) * 1e-9, 1e-9))
         values.update(ekf_outputs.diagnostic_values(self.stream, self.files, self.state_note, self.sync))
+        values["temperature_assumed"] = self.temperature_assumed
         state = self.stream.ekf_state
         nis_warn = self.get_parameter("nis_warn").value
         level, message = ekf_outputs.filter_verdict(self.counters, nis_warn, bool(state.is_valid().all()))

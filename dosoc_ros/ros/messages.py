@@ -88,6 +88,8 @@ class Measurement:
     ``full`` marks cells whose source reports POWER_SUPPLY_STATUS_FULL (known full: the
     charger terminated). ``pack_voltage_v`` and ``pack_temperature_c`` are the message's
     own ``voltage`` and ``temperature`` (for a pack: the string voltage and its sensor).
+    ``assumed_temperatures`` counts the cells whose temperature the message left unmeasured
+    (NaN) and the reader assumed.
     """
 
     stamp_ns: int
@@ -97,6 +99,7 @@ class Measurement:
     full: np.ndarray
     pack_voltage_v: float
     pack_temperature_c: float
+    assumed_temperatures: int = 0
 
     @property
     def n_cells(self) -> int:
@@ -107,8 +110,12 @@ class Measurement:
 UNSTAMPED = "header.stamp is zero: stamp each measurement with its sample time (e.g. node.get_clock().now())"
 
 
-def measurement_from_msg(msg: BatteryState) -> Measurement:
+def measurement_from_msg(msg: BatteryState, assumed_temperature_c: float | None = None) -> Measurement:
     """Read a BatteryState; a pack message (``cell_voltage`` set) gives one entry per cell.
+
+    A temperature the message leaves unmeasured (NaN, as BatteryState allows: a BMS without a
+    sensor) reads as ``assumed_temperature_c`` when one is given, and is counted in
+    ``assumed_temperatures``; without one it stays NaN (and the screen refuses the sample).
 
     Raises ``ValueError`` naming the problem when ``cell_temperature`` and ``cell_voltage``
     disagree in length, or when ``header.stamp`` is zero (a publisher that does not stamp its
@@ -121,8 +128,10 @@ def measurement_from_msg(msg: BatteryState) -> Measurement:
         raise ValueError(UNSTAMPED)
     pack_v, pack_t = float(msg.voltage), float(msg.temperature)
     if len(msg.cell_voltage) == 0:  # one cell: one-element arrays, built directly (np.full is slower)
-        one = (np.array([current]), np.array([pack_v]), np.array([pack_t]), np.array([full]))
-        return Measurement(stamp_ns, *one, pack_v, pack_t)
+        assumed = int(pack_t != pack_t and assumed_temperature_c is not None)  # NaN, on floats
+        cell_t = assumed_temperature_c if assumed else pack_t
+        one = (np.array([current]), np.array([pack_v]), np.array([cell_t]), np.array([full]))
+        return Measurement(stamp_ns, *one, pack_v, pack_t, assumed)
     voltage = np.asarray(msg.cell_voltage, dtype=np.float64)
     if len(msg.cell_temperature) == 0:
         temperature = np.full(len(voltage), pack_t)
@@ -133,7 +142,20 @@ def measurement_from_msg(msg: BatteryState) -> Measurement:
             f"cell_temperature has {len(msg.cell_temperature)} entries, cell_voltage {len(voltage)}"
         )
     n = len(voltage)
-    return Measurement(stamp_ns, np.full(n, current), voltage, temperature, np.full(n, full), pack_v, pack_t)
+    unmeasured = np.isnan(temperature) if assumed_temperature_c is not None else np.zeros(n, dtype=bool)
+    temperature = (
+        np.where(unmeasured, assumed_temperature_c, temperature) if unmeasured.any() else temperature
+    )
+    return Measurement(
+        stamp_ns,
+        np.full(n, current),
+        voltage,
+        temperature,
+        np.full(n, full),
+        pack_v,
+        pack_t,
+        int(np.count_nonzero(unmeasured)),
+    )
 
 
 def measurement_to_msg(

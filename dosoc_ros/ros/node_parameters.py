@@ -202,6 +202,14 @@ EKF_NODE = [
         high=2.0,
     ),
     ParamSpec(
+        "assumed_temperature_c",
+        25.0,
+        "temperature of a cell whose measurement leaves it unmeasured (NaN, as BatteryState allows), "
+        "degC; counted in /diagnostics (temperature_assumed)",
+        low=-60.0,
+        high=100.0,
+    ),
+    ParamSpec(
         "voltage_margin_v",
         1.6,
         "samples outside the OCV table's voltage range by more than this are dropped, V",

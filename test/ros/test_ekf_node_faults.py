@@ -262,3 +262,36 @@ def test_unstamped_measurements_are_refused_saying_why(ros_context):
     assert rig.ekf.counters.rejected == {f"malformed message ({messages.UNSTAMPED})": 5}
     assert rig.got.count(topics.EKF_OUTPUT) == 0
     rig.close()
+
+
+def test_an_unmeasured_temperature_is_assumed_counted_and_said(ros_context):
+    """A BMS without a temperature sensor sends NaN (as BatteryState allows): the filter runs at
+    ``assumed_temperature_c``, exactly as on the same samples carrying that temperature."""
+    plain = nasa_msgs(20)
+    unmeasured = [with_fields(m, temperature=math.nan) for m in plain]
+    at_assumed = [with_fields(m, temperature=18.0) for m in plain]
+    rig = Rig(ros_context, assumed_temperature_c=18.0)
+    got = rig.feed(unmeasured, 20)
+    assert rig.ekf.counters.rejected == {} and rig.ekf.temperature_assumed == 20
+    assert spin_until(
+        rig.executor,
+        lambda: any(
+            kv.key == "temperature_assumed" and kv.value == "20" for s in rig.diags for kv in s.values
+        ),
+    )
+    rig.close()
+    ref = Rig(ros_context)
+    want = ref.feed(at_assumed, 20)
+    np.testing.assert_array_equal([o["soc"][0] for o in got], [o["soc"][0] for o in want])
+    assert ref.ekf.temperature_assumed == 0
+    ref.close()
+
+
+def test_a_pack_message_with_unmeasured_cells_assumes_only_those():
+    msg = messages.pack_measurement_to_msg(
+        T0_NS, 1.0, np.array([3.7, 3.8, 3.9]), np.array([20.0, math.nan, 22.0])
+    )
+    meas = messages.measurement_from_msg(msg, 25.0)
+    np.testing.assert_array_equal(meas.temperature_c, [20.0, 25.0, 22.0])
+    assert meas.assumed_temperatures == 1
+    assert np.isnan(messages.measurement_from_msg(msg).temperature_c[1])  # no assumption: left NaN
