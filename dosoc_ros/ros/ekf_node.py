@@ -101,6 +101,9 @@ class EkfWork:
         if p["measurement_mode"] == "cell_topics":
             self.sync = StampSync(pack.n_cells, p["cell_sync_queue"])
         n_inputs = pack.n_cells if self.sync is not None else 1
+        #: Per input, what an unmeasured temperature reads as: the last measured (one value, or
+        #: one per cell of a pack message), ``assumed_temperature_c`` before any.
+        self.temperature_fallback: list[float | np.ndarray] = [p["assumed_temperature_c"]] * n_inputs
         self.gaps = [
             StampGapMonitor(
                 messages.seconds_to_ns(p["expected_period_s"]), messages.seconds_to_ns(p["reinit_gap_s"])
@@ -182,7 +185,7 @@ class EkfWork:
         if stamp_ns := messages.stamp_to_ns(msg.header.stamp):  # an unstamped one is refused below
             self.gaps[0].add(stamp_ns)
         try:
-            meas = self._measurement(msg)
+            meas = self._measurement(msg, 0)
         except ValueError as exc:
             self._reject_all(f"malformed message ({exc})")
             return
@@ -196,7 +199,7 @@ class EkfWork:
         if stamp_ns := messages.stamp_to_ns(msg.header.stamp):
             self.gaps[cell].add(stamp_ns)
         try:
-            meas = self._measurement(msg)
+            meas = self._measurement(msg, cell)
         except ValueError as exc:
             self.counters.count(False, f"malformed message ({exc})")
             return
@@ -217,18 +220,27 @@ class EkfWork:
         for sample in released:
             self._process(ekf_outputs.pack_measurement(sample), sample.present, msg.header.frame_id)
 
-    def _measurement(self, msg: BatteryState) -> messages.Measurement:
-        """``msg`` read as a measurement, an unmeasured (NaN) temperature as ``assumed_temperature_c``:
-        counted, and said once in the log (a BMS without a sensor sends NaN with every sample)."""
-        meas = messages.measurement_from_msg(msg, self.params["assumed_temperature_c"])
+    def _measurement(self, msg: BatteryState, source: int) -> messages.Measurement:
+        """``msg`` (from input ``source``: the pack topic, or a cell's topic) read as a measurement.
+
+        An unmeasured (NaN) temperature reads as the cell's last measured one, or before any as
+        ``assumed_temperature_c``: counted, and said once in the log (a BMS without a sensor
+        sends NaN with every sample).
+        """
+        meas = messages.measurement_from_msg(msg, self.temperature_fallback[source])
         if meas.assumed_temperatures:
             if not self.temperature_assumed:
                 self.get_logger().warning(
-                    "battery/measurement leaves the temperature unmeasured (NaN): the filter assumes "
-                    f"assumed_temperature_c = {self.params['assumed_temperature_c']:g} degC (counted in "
-                    "/diagnostics as temperature_assumed)"
+                    "battery/measurement leaves the temperature unmeasured (NaN): the filter takes the "
+                    "last measured one, or before any assumed_temperature_c = "
+                    f"{self.params['assumed_temperature_c']:g} degC (counted in /diagnostics as "
+                    "temperature_assumed)"
                 )
             self.temperature_assumed += meas.assumed_temperatures
+        if meas.n_cells > 1:
+            self.temperature_fallback[source] = meas.temperature_c
+        elif meas.pack_temperature_c == meas.pack_temperature_c:  # measured (not NaN), on floats
+            self.temperature_fallback[source] = meas.pack_temperature_c
         return meas
 
     def _process(self, meas: messages.Measurement, present: np.ndarray | None, frame_id: str) -> None:

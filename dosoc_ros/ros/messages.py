@@ -110,12 +110,15 @@ class Measurement:
 UNSTAMPED = "header.stamp is zero: stamp each measurement with its sample time (e.g. node.get_clock().now())"
 
 
-def measurement_from_msg(msg: BatteryState, assumed_temperature_c: float | None = None) -> Measurement:
+def measurement_from_msg(
+    msg: BatteryState, fallback_temperature_c: float | np.ndarray | None = None
+) -> Measurement:
     """Read a BatteryState; a pack message (``cell_voltage`` set) gives one entry per cell.
 
     A temperature the message leaves unmeasured (NaN, as BatteryState allows: a BMS without a
-    sensor) reads as ``assumed_temperature_c`` when one is given, and is counted in
-    ``assumed_temperatures``; without one it stays NaN (and the screen refuses the sample).
+    sensor, or a sensor's dropout) reads as ``fallback_temperature_c`` (one value, or one per
+    cell) when one is given, and is counted in ``assumed_temperatures``; without one it stays
+    NaN (and the screen refuses the sample).
 
     Raises ``ValueError`` naming the problem when ``cell_temperature`` and ``cell_voltage``
     disagree in length, or when ``header.stamp`` is zero (a publisher that does not stamp its
@@ -128,8 +131,8 @@ def measurement_from_msg(msg: BatteryState, assumed_temperature_c: float | None 
         raise ValueError(UNSTAMPED)
     pack_v, pack_t = float(msg.voltage), float(msg.temperature)
     if len(msg.cell_voltage) == 0:  # one cell: one-element arrays, built directly (np.full is slower)
-        assumed = int(pack_t != pack_t and assumed_temperature_c is not None)  # NaN, on floats
-        cell_t = assumed_temperature_c if assumed else pack_t
+        assumed = int(pack_t != pack_t and fallback_temperature_c is not None)  # NaN, on floats
+        cell_t = fallback_temperature_c if assumed else pack_t
         one = (np.array([current]), np.array([pack_v]), np.array([cell_t]), np.array([full]))
         return Measurement(stamp_ns, *one, pack_v, pack_t, assumed)
     voltage = np.asarray(msg.cell_voltage, dtype=np.float64)
@@ -142,10 +145,9 @@ def measurement_from_msg(msg: BatteryState, assumed_temperature_c: float | None 
             f"cell_temperature has {len(msg.cell_temperature)} entries, cell_voltage {len(voltage)}"
         )
     n = len(voltage)
-    unmeasured = np.isnan(temperature) if assumed_temperature_c is not None else np.zeros(n, dtype=bool)
-    temperature = (
-        np.where(unmeasured, assumed_temperature_c, temperature) if unmeasured.any() else temperature
-    )
+    unmeasured = np.isnan(temperature) if fallback_temperature_c is not None else np.zeros(n, dtype=bool)
+    if unmeasured.any():
+        temperature = np.where(unmeasured, fallback_temperature_c, temperature)
     return Measurement(
         stamp_ns,
         np.full(n, current),

@@ -204,8 +204,9 @@ EKF_NODE = [
     ParamSpec(
         "assumed_temperature_c",
         25.0,
-        "temperature of a cell whose measurement leaves it unmeasured (NaN, as BatteryState allows), "
-        "degC; counted in /diagnostics (temperature_assumed)",
+        "temperature of a cell whose measurements leave it unmeasured (NaN, as BatteryState allows) "
+        "before any was measured (after one: the last measured), degC; counted in /diagnostics "
+        "(temperature_assumed)",
         low=-60.0,
         high=100.0,
     ),

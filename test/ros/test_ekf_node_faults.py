@@ -295,3 +295,18 @@ def test_a_pack_message_with_unmeasured_cells_assumes_only_those():
     np.testing.assert_array_equal(meas.temperature_c, [20.0, 25.0, 22.0])
     assert meas.assumed_temperatures == 1
     assert np.isnan(messages.measurement_from_msg(msg).temperature_c[1])  # no assumption: left NaN
+
+
+def test_a_temperature_dropout_holds_the_last_measured_one(ros_context):
+    plain = nasa_msgs(20)
+    dropout = [with_fields(m, temperature=math.nan) if 10 <= k < 15 else m for k, m in enumerate(plain)]
+    held = [
+        with_fields(m, temperature=plain[9].temperature) if 10 <= k < 15 else m for k, m in enumerate(plain)
+    ]
+    rig = Rig(ros_context)
+    got = rig.feed(dropout, 20)
+    assert rig.ekf.temperature_assumed == 5 and rig.ekf.counters.rejected == {}
+    rig.close()
+    ref = Rig(ros_context)
+    np.testing.assert_array_equal([o["soc"][0] for o in got], [o["soc"][0] for o in ref.feed(held, 20)])
+    ref.close()
