@@ -282,3 +282,11 @@ def test_a_bad_cycle_after_comment_lines_names_its_line_in_the_file(tmp_path, ca
     assert "line 7: column cycle must be an integer" in one_line_error(capsys)
     with pytest.raises(FileFormatError, match="line 7: column cycle"):
         split_records(read_table(src), 2.0)
+
+
+def test_a_column_empty_in_every_row_is_named(tmp_path, capsys):
+    _, cols = scenario_columns()
+    src = write_csv(tmp_path / "in.csv", dict(cols, temperature_c=np.full(len(cols["time_s"]), np.nan)))
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    line = one_line_error(capsys)
+    assert "no usable rows: temperature_c empty in every row" in line and "as a constant column" in line

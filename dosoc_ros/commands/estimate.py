@@ -24,7 +24,15 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cell.soh import PLAUSIBLE_SOH, SOH_TEMPERATURE_WINDOW_C
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
-from dosoc_ros.data.csv_stream import CutRecords, EstimateSpool, cut_records, spool_table, write_output_csv
+from dosoc_ros.data.csv_stream import (
+    CutRecords,
+    EstimateSpool,
+    SpooledTable,
+    cut_records,
+    spool_table,
+    write_output_csv,
+)
+from dosoc_ros.data.csv_table import NO_TEMPERATURE_HINT, REQUIRED_COLUMNS
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import CURRENT_MAX_C, CURRENT_OUT_OF_RANGE, ScreenLimits, current_limit_a
@@ -223,7 +231,7 @@ def estimate_file(
         table = spool_table(input_path, Path(tmp))
         cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
         if not cut.records:
-            raise FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
+            raise no_rows_error(table, cut, input_path)
         check_current_unit(cut, table.n_rows, limits, input_path)
         estimates = EstimateSpool(Path(tmp), table.n_rows)
         tally = RunTally(pipeline.profile, pipeline.config.soc_bounds)
@@ -241,6 +249,15 @@ def estimate_file(
         for spool in (table.rows, cut.kept, estimates.rows):
             spool.close()
     return cut, tally, table.n_rows
+
+
+def no_rows_error(table: SpooledTable, cut: CutRecords, input_path: str) -> FileFormatError:
+    """Why no row was usable: the columns empty in every row by name, else the screen's counts."""
+    empty = table.empty_columns(REQUIRED_COLUMNS)
+    if not empty:
+        return FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
+    hint = f" ({NO_TEMPERATURE_HINT})" if "temperature_c" in empty else ""
+    return FileFormatError(f"input {input_path}: no usable rows: {', '.join(empty)} empty in every row{hint}")
 
 
 def check_current_unit(cut: CutRecords, n_rows: int, limits: ScreenLimits, input_path: str) -> None:

@@ -156,6 +156,16 @@ class SpooledTable:
     def index(self, name: str) -> int:
         return self.names.index(name)
 
+    def empty_columns(self, names: tuple[str, ...]) -> list[str]:
+        """Those of ``names`` with no finite value in any row (read a block at a time)."""
+        cols = [self.index(n) for n in names]
+        seen = np.zeros(len(cols), dtype=bool)
+        for lo in range(0, self.n_rows, BLOCK_ROWS):
+            seen |= np.isfinite(self.rows.read(lo, min(lo + BLOCK_ROWS, self.n_rows))[:, cols]).any(axis=0)
+            if seen.all():
+                break
+        return [n for n, s in zip(names, seen, strict=True) if not s]
+
     def add_cycles(self, start: int, cycle_ids: np.ndarray) -> None:
         """Record the cycles of rows ``start ...``, extending the last run where a cycle goes on."""
         edges = np.flatnonzero(np.diff(cycle_ids)) + 1

@@ -238,7 +238,8 @@ class EkfWork:
                 )
             self.temperature_assumed += meas.assumed_temperatures
         if meas.n_cells > 1:
-            self.temperature_fallback[source] = meas.temperature_c
+            if meas.n_cells == self.stream.n_cells:  # a message of another size is refused anyway
+                self.temperature_fallback[source] = meas.temperature_c
         elif meas.pack_temperature_c == meas.pack_temperature_c:  # measured (not NaN), on floats
             self.temperature_fallback[source] = meas.pack_temperature_c
         return meas

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.data import nasa, synthetic
-from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, read_table, split_records
+from dosoc_ros.data.csv_table import NO_TEMPERATURE_HINT, REQUIRED_COLUMNS, read_table, split_records
 from dosoc_ros.data.records import Record
 from dosoc_ros.data.reference_soc import counted_reference
 from dosoc_ros.files import FileFormatError
@@ -80,10 +80,7 @@ def records_from_csv(
     for path in csv_paths(items):
         table = read_table(path, required=REQUIRED_COLUMNS)
         if not np.isfinite(table.columns["temperature_c"]).any():
-            raise FileFormatError(
-                f"input {path}: temperature_c is empty in every row; without a temperature sensor, give the "
-                "ambient temperature as a constant column"
-            )
+            raise FileFormatError(f"input {path}: temperature_c is empty in every row; {NO_TEMPERATURE_HINT}")
         split = split_records(table, capacity_ah)
         recs = split.records
         if split.gaps_clipped:
