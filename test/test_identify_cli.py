@@ -291,3 +291,14 @@ def test_the_checks_read_past_empty_reference_rows(tmp_path, capsys):
     empty = _variant(tmp_path, "empty", soc_true=lambda c: np.full(len(c["soc_true"]), np.nan))
     assert main(["identify", "--train", str(empty), "-o", str(tmp_path / "c.yaml")]) == 2
     assert "record empty_c1: soc_true is empty in every row" in capsys.readouterr().err
+
+
+def test_auto_capacity_is_refused_over_gaps_whose_charge_is_not_counted(tmp_path, capsys):
+    src = _variant(
+        tmp_path, "slow", time_s=lambda c: 61.0 * c["time_s"], current_a=lambda c: c["current_a"] / 61.0
+    )
+    assert (
+        main(["identify", "--train", str(src), "--capacity-ah", "auto", "-o", str(tmp_path / "c.yaml")]) == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "gap(s) longer than 60 s in" in err and "would come out short" in err

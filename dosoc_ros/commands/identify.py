@@ -15,6 +15,7 @@ import numpy as np
 
 from dosoc_ros.commands.arg_types import AUTO, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
+from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
@@ -99,6 +100,12 @@ def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
         )
     # The first records' capacity does not depend on the capacity they are read with.
     probe = training_data(args, capacity_ah=DEFAULT_CAPACITY_AH, val_required=False, capacity_known=False)
+    if gaps := probe.notes.gaps_clipped:
+        raise FileFormatError(
+            f"--capacity-ah {AUTO}: {sum(gaps.values())} gap(s) longer than {MAX_DT_S:.0f} s in "
+            f"{', '.join(gaps)} hide charge the current does not count, so the capacity the files deliver "
+            "would come out short; give it in Ah (or log the tests faster)"
+        )
     measure = measure_capacity(probe.train)
     if measure.capacity_ah is None:
         raise FileFormatError(
