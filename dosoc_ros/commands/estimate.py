@@ -24,6 +24,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cell.soh import PLAUSIBLE_SOH, SOH_TEMPERATURE_WINDOW_C
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
+from dosoc_ros.commands.listing import counted, first_names
 from dosoc_ros.data.csv_stream import (
     CutRecords,
     EstimateSpool,
@@ -205,9 +206,9 @@ class RunTally:
         if not findings:
             return None
         names = list(findings)
-        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
         return (
-            f"the current sign looks inverted in {len(names)} of {len(self.sign)} record(s) ({shown}): in "
+            f"the current sign looks inverted in {len(names)} of {len(self.sign)} record(s) "
+            f"({first_names(names)}): in "
             f"{names[0]}, {findings[names[0]].describe()}; current_a must be positive on discharge "
             "(negate the column if the logger counts discharge negative, as BatteryState does)"
         )
@@ -284,17 +285,11 @@ def gap_note(cut: CutRecords) -> str:
     return note
 
 
-def _records(names: list[str]) -> str:
-    """``n record(s) (a, b, c and k more)``."""
-    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
-    return f"{len(names)} record(s) ({shown})"
-
-
 def soh_note(names: list[str]) -> str:
     """The records whose previous cycle delivered no plausible capacity, so took the SOH prior."""
     low, high = PLAUSIBLE_SOH
     return (
-        f"{_records(names)} took the profile's SOH prior: the charge the cycle before "
+        f"{counted(names, 'record')} took the profile's SOH prior: the charge the cycle before "
         f"each delivered is no capacity (its SOH would lie outside {low:g}-{high:g}: a partial discharge; "
         f"or it ran more than {SOH_TEMPERATURE_WINDOW_C:g} degC away: another test temperature); "
         "give an soh column"
@@ -322,11 +317,12 @@ def causal_soh_note(records: list[tuple[str, float]]) -> str | None:
     if not far:
         return None
     values = [soh for _, soh in far]
+    records = counted([name for name, _ in far], "record")
     return (
-        f"{_records([name for name, _ in far])} took an SOH of {min(values):.3f} to {max(values):.3f} from "
-        "the charge the cycle before delivered (the paper's causal rule: right for repeated full "
-        "discharges of an aging cell at one temperature and load; if the cell had not aged, e.g. tests "
-        "at one cold temperature or another load, give an soh column)"
+        f"{records} took an SOH of {min(values):.3f} to {max(values):.3f} from the charge the cycle before "
+        "delivered (the paper's causal rule: right for repeated full discharges of an aging cell at one "
+        "temperature and load; if the cell had not aged, e.g. tests at one cold temperature or another "
+        "load, give an soh column)"
     )
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dosoc_ros.commands.listing import first_names
 from dosoc_ros.data.csv_stream import CutRecords, RecordPlan, Spool
 from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
 from dosoc_ros.estimation import estimator as est
@@ -240,5 +241,4 @@ class GroupRun:
         return correction[:, correction.shape[1] - steps :]
 
     def _names_at(self, s0: int) -> str:
-        names = [p.name for p in self.plans if p.length > s0]
-        return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        return first_names([p.name for p in self.plans if p.length > s0])

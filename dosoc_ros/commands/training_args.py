@@ -7,6 +7,7 @@ import sys
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.commands.arg_types import soc
+from dosoc_ros.commands.listing import counted
 from dosoc_ros.data import nasa
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.training.datasets import CsvNotes, TrainingData, load_training_data
@@ -63,21 +64,15 @@ def _print_notes(notes: CsvNotes, reference_soc0: float | None, capacity_ah: flo
     """What reading the CSV files found, on stderr: counted references (a note), clipped gaps (a warning)."""
     if notes.counted:
         print(
-            f"dosoc: note: no soc_true in {_files(notes.counted)}: reference SOC counted from "
+            f"dosoc: note: no soc_true in {counted(notes.counted, 'file')}: reference SOC counted from "
             f"{reference_soc0:g} (or the record's soc0) against {capacity_ah:g} Ah (times a soh column)",
             file=sys.stderr,
         )
     if notes.gaps_clipped:
-        total = sum(notes.gaps_clipped.values())
+        total, files = sum(notes.gaps_clipped.values()), counted(list(notes.gaps_clipped), "file")
         print(
-            f"dosoc: warning: {total} gap(s) longer than {MAX_DT_S:.0f} s in "
-            f"{_files(list(notes.gaps_clipped))} were clipped to {MAX_DT_S:.0f} s, so the charge beyond that "
-            f"in each is not counted (a file logged more slowly than every {MAX_DT_S:.0f} s: log or resample "
-            "it faster)",
+            f"dosoc: warning: {total} gap(s) longer than {MAX_DT_S:.0f} s in {files} were clipped to "
+            f"{MAX_DT_S:.0f} s, so the charge beyond that in each is not counted (a file logged more slowly "
+            f"than every {MAX_DT_S:.0f} s: log or resample it faster)",
             file=sys.stderr,
         )
-
-
-def _files(paths: list[str]) -> str:
-    """``n file(s) (a, b, c, ...)``."""
-    return f"{len(paths)} file(s) ({', '.join(paths[:3])}{', ...' if len(paths) > 3 else ''})"
