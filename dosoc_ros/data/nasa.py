@@ -36,7 +36,7 @@ from importlib import resources
 import numpy as np
 
 from dosoc_ros.cell.soh import causal_soh
-from dosoc_ros.data.records import Record, sample_intervals
+from dosoc_ros.data.records import Record, counted_charge_ah
 from dosoc_ros.units import NS_PER_S
 
 CELLS = ("B0005", "B0006", "B0007", "B0018")
@@ -66,8 +66,7 @@ def _read_table(cell: str) -> np.ndarray:
 
 def reference_soc(time_s: np.ndarray, current_a: np.ndarray, capacity_ah: float) -> np.ndarray:
     """Appendix D: ``clip(1 - sum_j I_j dt_j / (3600 Q_c), 0, 1)`` (current positive on discharge)."""
-    charge_ah = np.cumsum(current_a * sample_intervals(time_s)) / 3600.0
-    return np.clip(1.0 - charge_ah / capacity_ah, 0.0, 1.0)
+    return np.clip(1.0 - counted_charge_ah(time_s, current_a) / capacity_ah, 0.0, 1.0)
 
 
 def cycle_start_ns(cell: str) -> dict[int, int]:

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from dosoc_ros.units import S_PER_H
+
 #: The measured channels every record carries, in this order.
 CHANNELS = ("time_s", "current_a", "voltage_v", "temperature_c")
 
@@ -26,6 +28,12 @@ def sample_intervals(time_s: np.ndarray) -> np.ndarray:
     dt = np.zeros_like(time_s)
     dt[..., 1:] = np.clip(np.diff(time_s, axis=-1), 0.0, MAX_DT_S)
     return dt
+
+
+def counted_charge_ah(time_s: np.ndarray, current_a: np.ndarray) -> np.ndarray:
+    """The charge counted from the first sample (Ah, positive discharged): ``cumsum(I_k dt_k)``
+    over the intervals the filter integrates (:func:`sample_intervals`)."""
+    return np.cumsum(current_a * sample_intervals(time_s)) / S_PER_H
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from dosoc_ros.data.records import Record, sample_intervals
+from dosoc_ros.data.records import Record, counted_charge_ah
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.units import S_PER_H
 
 #: How far a counted reference may leave [0, 1]: a real cell delivers a few per cent more or less
 #: than its rating, and a charge may end a little above the rated full.
@@ -28,8 +27,7 @@ COUNT_TOLERANCE = 0.05
 
 def counted_soc(record: Record, soc0: float, capacity_ah: float) -> np.ndarray:
     """The SOC counted from ``soc0`` at the record's first sample against ``capacity_ah``."""
-    charge_ah = np.cumsum(record.current_a * sample_intervals(record.time_s)) / S_PER_H
-    return soc0 - charge_ah / capacity_ah
+    return soc0 - counted_charge_ah(record.time_s, record.current_a) / capacity_ah
 
 
 def counted_reference(record: Record, soc0: float, capacity_ah: float) -> Record:

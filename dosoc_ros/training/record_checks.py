@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dosoc_ros.data.records import Record, sample_intervals
+from dosoc_ros.data.records import Record, counted_charge_ah
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.units import S_PER_H
 
 #: Highest reference SOC a fraction may reach (a charge a little above the rated full).
 SOC_TRUE_MAX = 1.5
@@ -47,7 +46,7 @@ def check_record(record: Record, capacity_ah: float | None, path: str) -> None:
             f"{where}: voltage_v has a median of {np.nanmedian(record.voltage_v):g}; it must be one cell's "
             "voltage in volts (in mV? divide by 1000)"
         )
-    charge_ah = (np.cumsum(record.current_a * sample_intervals(record.time_s)) / S_PER_H)[known]
+    charge_ah = counted_charge_ah(record.time_s, record.current_a)[known]
     charge_ah, fall = charge_ah - charge_ah[0], soc[0] - soc
     end = int(np.argmax(np.abs(fall)))
     if abs(fall[end]) < MIN_SPAN:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dosoc_ros.data.records import Record, sample_intervals
+from dosoc_ros.data.records import Record, counted_charge_ah
 
 #: Records needed (with a known rest and a complete discharge) before a forecast is fitted.
 MIN_RECORDS = 10
@@ -69,7 +69,7 @@ def reference_capacity_ah(record: Record) -> float | None:
 
     None when the record spans less than :data:`MIN_SOC_SPAN` of reference SOC.
     """
-    charge_ah = np.cumsum(record.current_a * sample_intervals(record.time_s)) / 3600.0
+    charge_ah = counted_charge_ah(record.time_s, record.current_a)
     above = record.soc_true > EMPTY_SOC
     if not above.any():
         return None
