@@ -28,6 +28,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.identify import (
     IdentifyResult,
+    bounds_hit,
     fit_mask,
     model_voltage,
     resistance_bounds_ohm,
@@ -162,17 +163,7 @@ def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
             "changes with temperature, which the fit does not model, or for SOC or load confounded with "
             f"temperature in these records; add {_TEMPERATURES}, or fit one profile per temperature"
         )
-    for name, what in (("r0_ohm", "R0"), ("r1_ohm", "R1")):
-        if name in result.at_bounds:
-            out.append(
-                f"{what} = {1000 * getattr(profile, name):.4g} mOhm is at a bound of its search: the records "
-                f"do not separate it from the OCV; add {_HPPC}"
-            )
-    if "rc_time_constant_s" in result.at_bounds:
-        out.append(
-            f"RC time constant {result.tau_s:.4g} s is at the edge of the searched range: the records do "
-            f"not show the relaxation; add {_HPPC}"
-        )
+    out += _bound_lines(result.at_bounds, profile.r0_ohm, profile.r1_ohm, result.tau_s)
     flat = _flat_ocv_segments(profile)
     if flat > MAX_FLAT_OCV_SEGMENTS:
         out.append(
@@ -265,18 +256,31 @@ def table_bound_warnings(profile: CellProfile, taus_s: np.ndarray) -> list[str]:
     """Per table temperature, a resistance at a bound of the fit's search or a time constant at the
     edge of ``taus_s``: the lines :func:`fit_warnings` gives a one-temperature fit."""
     low, high = resistance_bounds_ohm(profile.capacity_ah)
+    lower, upper = np.array([low, low, np.min(taus_s)]), np.array([high, high, np.max(taus_s)])
     out = []
     for k, t in enumerate(profile.table_temperature_c):
-        for what, value in (("R0", profile.r0_ohm_at_t[k]), ("R1", profile.r1_ohm_at_t[k])):
-            if min(abs(value - low), abs(high - value)) <= 1e-6 * max(value, 1e-9):
-                out.append(
-                    f"at {t:g} degC: {what} = {1000 * value:.4g} mOhm is at a bound of its search: the "
-                    f"records do not separate it from the OCV; add {_HPPC}"
-                )
-        tau = profile.r1_ohm_at_t[k] * profile.c1_farad_at_t[k]
-        if np.isclose(tau, np.min(taus_s), rtol=1e-6) or np.isclose(tau, np.max(taus_s), rtol=1e-6):
-            out.append(
-                f"at {t:g} degC: RC time constant {tau:.4g} s is at the edge of the searched range: the "
-                f"records do not show the relaxation; add {_HPPC}"
-            )
+        r0, r1 = profile.r0_ohm_at_t[k], profile.r1_ohm_at_t[k]
+        tau = r1 * profile.c1_farad_at_t[k]
+        hit = bounds_hit(np.array([r0, r1, tau]), lower, upper, list(_BOUNDED))
+        out += [f"at {t:g} degC: {line}" for line in _bound_lines(hit, r0, r1, tau)]
+    return out
+
+
+#: The fitted values whose place on a bound of their search :func:`_bound_lines` words.
+_BOUNDED = ("r0_ohm", "r1_ohm", "rc_time_constant_s")
+
+
+def _bound_lines(at_bounds, r0_ohm: float, r1_ohm: float, tau_s: float) -> list[str]:
+    """One line for R0, R1 and the RC time constant each where ``at_bounds`` names it."""
+    out = [
+        f"{what} = {1000 * value:.4g} mOhm is at a bound of its search: the records do not separate it "
+        f"from the OCV; add {_HPPC}"
+        for name, what, value in (("r0_ohm", "R0", r0_ohm), ("r1_ohm", "R1", r1_ohm))
+        if name in at_bounds
+    ]
+    if "rc_time_constant_s" in at_bounds:
+        out.append(
+            f"RC time constant {tau_s:.4g} s is at the edge of the searched range: the records do not "
+            f"show the relaxation; add {_HPPC}"
+        )
     return out

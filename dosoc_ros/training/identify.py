@@ -221,7 +221,7 @@ def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.n
     )
 
 
-def _bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:
+def bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:
     """Names of the parameters within a relative 1e-6 of a bound of their search."""
     scale = np.maximum(np.abs(x), 1e-9)
     hit = (np.abs(x - lower) <= 1e-6 * scale) | (np.abs(upper - x) <= 1e-6 * scale)
@@ -320,7 +320,7 @@ def identify_profile(
         best = best_tau(columns[rate], taus_s[max(i - 3, 0) : i + 4])
     rmse, tau, x, lower_rest, upper_rest = best
     names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
-    at_bounds = _bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
+    at_bounds = bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
     at_bounds = [n for n in at_bounds if not n.startswith("k_r")]  # no aging is a valid answer
     if len(taus_s) > 1 and tau in (float(taus_s[0]), float(taus_s[-1])):
         at_bounds.append("rc_time_constant_s")
