@@ -196,7 +196,8 @@ def split_records(
         current = cols["current_a"][keep]
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
         change_c = temperature_change_c(first_finite(cols["temperature_c"][keep]), previous_low_c)
-        soh, measured = _record_soh(table, keep, discharged_prev_ah, capacity_ah, change_c)
+        given_soh = first_finite(cols["soh"][keep]) if table.has("soh") else None
+        soh, measured = record_soh(given_soh, discharged_prev_ah, capacity_ah, table.path, change_c)
         previous_low_c = lowest_c(cols["temperature_c"][keep])
         rest_s = rest_before_s(time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
@@ -212,7 +213,7 @@ def split_records(
                 temperature_c=cols["temperature_c"][keep],
                 soh=soh,
                 soc_true=soc_true,
-                meta={"cycle": int(cycle), "source": table.path, "soh_given": _soh_given(table, keep)},
+                meta={"cycle": int(cycle), "source": table.path, "soh_given": given_soh is not None},
                 soc0=first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
                 rest_before_s=rest_s,
                 soh_measured=measured,
@@ -220,23 +221,6 @@ def split_records(
         )
         rows.append(keep)
     return RecordSet(records, rows, screen, gaps)
-
-
-def _soh_given(table: MeasurementTable, keep: np.ndarray) -> bool:
-    """Whether the file gives the record's SOH (a finite ``soh`` among its rows ``keep``)."""
-    return table.has("soh") and first_finite(table.columns["soh"][keep]) is not None
-
-
-def _record_soh(
-    table: MeasurementTable,
-    keep: np.ndarray,
-    discharged_prev_ah: float | None,
-    capacity_ah: float,
-    temperature_change_c: float,
-) -> tuple[float, bool]:
-    """A record's SOH and whether it was measured, from its rows ``keep`` (:func:`record_soh`)."""
-    value = first_finite(table.columns["soh"][keep]) if table.has("soh") else None
-    return record_soh(value, discharged_prev_ah, capacity_ah, table.path, temperature_change_c)
 
 
 def record_soh(
