@@ -18,7 +18,7 @@ from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
-from dosoc_ros.training.capacity_check import capacity_line, measure_capacity
+from dosoc_ros.training.capacity_check import CapacityMeasure, capacity_line, measure_capacity
 from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import (
     VoltageFitTable,
@@ -128,8 +128,8 @@ def run(args: argparse.Namespace) -> int:
         data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name, hysteresis_rates=rates
     )
     table = voltage_fit_table(result.profile, data.train, data.val)
-    warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah)
     measure = measure_capacity(data.train)
+    warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah, measure)
     capacity = capacity_line(
         measure,
         capacity_ah,
@@ -188,7 +188,7 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
     table = voltage_fit_table(profile, data.train, data.val)
     per_row = _row_warnings(result, table) if drive else table_bound_warnings(profile, DEFAULT_TAUS_S)
     warnings = list(dict.fromkeys(error_warnings(table) + per_row))
-    warnings += _data_warnings(args, data, capacity_ah)
+    warnings += _data_warnings(args, data, capacity_ah, measure_capacity(data.train))
     prov = provenance()
     rows = _table_rows(result) + hysteresis
     header = "\n".join(
@@ -246,11 +246,13 @@ def _row_warnings(result, table: VoltageFitTable) -> list[str]:
     return out
 
 
-def _data_warnings(args: argparse.Namespace, data: TrainingData, capacity_ah: float) -> list[str]:
+def _data_warnings(
+    args: argparse.Namespace, data: TrainingData, capacity_ah: float, measure: CapacityMeasure
+) -> list[str]:
     """What the training data leave out (:func:`data_warnings`, hysteresis), and a default capacity
     that nothing in them measured."""
     out = data_warnings(data.train, capacity_ah) + _hysteresis_warnings(args, data, capacity_ah)
-    if args.capacity_ah is None and args.dataset is None and measure_capacity(data.train).capacity_ah is None:
+    if args.capacity_ah is None and args.dataset is None and measure.capacity_ah is None:
         out.append(
             f"capacity_ah is the default {DEFAULT_CAPACITY_AH:g} Ah (the built-in cells' rating), and the "
             "training files do not measure one (no first record discharges most of its SOC): give the "
