@@ -135,7 +135,8 @@ def test_the_stride_grows_with_the_data_only_where_the_user_chose_neither_stride
 
     def settings(**given):
         args = {"stride": None, "val_stride": None, "batch_size": None, "epochs": 60, "lr": 1e-4, "seed": 0}
-        args |= {"threads": 1, "voltage_offset": 0.0, "features": [], "min_val_gain": 0.01, "max_val_p": 0.05}
+        args |= {"threads": 1, "voltage_offset": 0.0, "clip": 0.03, "features": [], "min_val_gain": 0.01}
+        args |= {"max_val_p": 0.05}
         args |= {"arch": "bilstm", "hidden": None}
         data = SimpleNamespace(train=[range(25_099)] * 10, val=[range(20_099)] * 2)
         return residual_settings(

@@ -160,12 +160,13 @@ def test_cli_trains_a_streaming_network_on_whole_records(tmp_path, tiny_records,
     out = tmp_path / "gru.pt"
     args = ["train", "residual", "--arch", "gru", "--hidden", "8", "--train", str(tmp_path / "train")]
     args += ["--val", str(val_csv), "--cell", CELL, "--qr", str(qr_file(tmp_path)), "-o", str(out)]
-    assert main([*args, "--epochs", "2", "--max-val-p", "1", "--quiet"]) == 0
+    assert main([*args, "--epochs", "2", "--max-val-p", "1", "--clip", "0.06", "--quiet"]) == 0
     captured = capsys.readouterr()
     assert "gru, 2 records (402 target samples) per epoch" in captured.err
     assert "val SOC RMSE DO-EKF" in captured.out
     model = load_residual(out)
     assert model.arch == "gru" and model.window == 100 and model.state_size == 2 * 8
+    assert model.clip == pytest.approx(0.06)
     training = model.metadata["training"]
     assert training["settings"]["arch"] == "gru" and training["epochs_run"] == 2
     assert training["val_windows"] == 201  # every sample from the 100th of the 300-sample record

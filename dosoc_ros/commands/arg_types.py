@@ -40,6 +40,13 @@ def fraction(text: str) -> float:
     return value
 
 
+def open_fraction(text: str) -> float:
+    value = float(text)
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {value}")
+    return value
+
+
 def soc(text: str) -> float:
     value = float(text)
     if not 0.0 <= value <= 1.0:

@@ -18,6 +18,7 @@ from dosoc_ros.commands.arg_types import (
     fraction,
     non_negative_float,
     non_negative_int,
+    open_fraction,
     positive_float,
     positive_int,
     probability,
@@ -321,6 +322,14 @@ def add_residual_parser(which: argparse._SubParsersAction) -> None:
         "--threads", type=positive_int, default=d.threads, help=f"torch threads (default {d.threads})"
     )
     res.add_argument(
+        "--clip",
+        type=open_fraction,
+        default=d.clip,
+        metavar="FRACTION",
+        help="bound of the network's SOC correction, and of its training target (default "
+        f"{d.clip:g}, the paper's): how far it may move the filter's SOC",
+    )
+    res.add_argument(
         "--voltage-offset",
         type=non_negative_float,
         default=d.voltage_offset_v,
@@ -405,6 +414,7 @@ def residual_settings(args: argparse.Namespace, data: TrainingData) -> tuple[Res
         seed=args.seed,
         threads=args.threads,
         voltage_offset_v=args.voltage_offset,
+        clip=args.clip,
         features=tuple(args.features),
         min_val_gain=args.min_val_gain,
         max_val_p=args.max_val_p,
