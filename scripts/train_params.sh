@@ -48,10 +48,15 @@ synthetic() {
     -o params/synthetic/residual.pt
 }
 
+# The NASA cells' temperature follows their SOC (R^2 0.92-0.96: they heat as they discharge), so no
+# temperature law of the resistances can be measured on them. The assumed one (3000 K) made every
+# fold's voltage fit worse (27.9 -> 33.3 mV on B0005's; 500 K: 29.1, 1000 K: 30.0) and left LOBO at
+# 0.266 %: the shipped NASA profiles hold their resistances constant (--activation-k 0).
 nasa_folds() {
   for cell in "${CELLS[@]}"; do
     local dir="params/nasa/folds/$cell"
-    "${DOSOC[@]}" identify --dataset nasa --test-cell "$cell" --name "nasa-lobo-$cell" -o "$dir/cell.yaml"
+    "${DOSOC[@]}" identify --dataset nasa --test-cell "$cell" --activation-k 0 --name "nasa-lobo-$cell" \
+      -o "$dir/cell.yaml"
     "${DOSOC[@]}" train qr --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --soc-bounds 0 1 --init grid \
       -o "$dir/qr.yaml"
     residual --dataset nasa --test-cell "$cell" --cell "$dir/cell.yaml" --qr "$dir/qr.yaml" \
@@ -60,7 +65,7 @@ nasa_folds() {
 }
 
 nasa() {
-  "${DOSOC[@]}" identify --dataset nasa --name nasa-18650 -o params/nasa/cell.yaml
+  "${DOSOC[@]}" identify --dataset nasa --activation-k 0 --name nasa-18650 -o params/nasa/cell.yaml
   "${DOSOC[@]}" train qr --dataset nasa --cell params/nasa/cell.yaml --soc-bounds 0 1 --init grid -o params/nasa/qr.yaml
   residual --dataset nasa --cell params/nasa/cell.yaml --qr params/nasa/qr.yaml --features "${NASA_FEATURES[@]}" \
     -o params/nasa/residual.pt

@@ -68,10 +68,44 @@ def test_a_profile_that_does_not_carry_over_is_warned_about(files, tmp_path, cap
     identify(files, ["hot"], ["valcold"], tmp_path)
     err = capsys.readouterr().err
     assert "warning: validation voltage RMSE" in err and "does not carry over" in err
-    identify(files, ["hot", "cold"], [], tmp_path)
+    identify(files, ["hot", "cold"], [], tmp_path, "--activation-k", "0")
     err = capsys.readouterr().err
     assert "temperature coefficient +2.5" in err and "more temperatures" in err
     assert "no --val files" in err
+
+
+def test_records_at_two_temperatures_fit_the_resistances_arrhenius_law(files, tmp_path, capsys):
+    """The tiny cell's resistances rise 3 % per degC below 25 (R0 x1.75 at 0 degC): held constant,
+    the fit puts that in an implausible +2.5 mV/degC OCV coefficient and misses by 9.8 mV; with the
+    law it finds B 2000 K (x1.85 at 0 degC) and fits to 2.6 mV."""
+    out = identify(files, ["hot", "cold"], [], tmp_path)
+    captured = capsys.readouterr()
+    assert "Arrhenius with B 2000 K (E_a 17 kJ/mol, fitted)" in captured.out
+    assert "mV/degC" not in captured.err and "not measured" not in captured.err
+    profile = CellProfile.load(out)
+    assert profile.resistance_activation_k == 2000.0 and abs(profile.temp_coeff_v_per_c) < 2e-4
+    assert profile.fit_temperature_c[0] < 5.0 and profile.fit_temperature_c[1] > 25.0
+    held = identify_profile(records(files["hot"]) + records(files["cold"]), 2.0, activation_k=0.0)
+    law = identify_profile(records(files["hot"]) + records(files["cold"]), 2.0)
+    assert law.rmse_v < 0.3 * held.rmse_v
+
+
+def test_records_at_one_temperature_assume_a_typical_law_and_say_so(files, tmp_path, capsys):
+    out = identify(files, ["hot"], [], tmp_path)
+    err = capsys.readouterr().err
+    assert "warning: the records lie at" in err and "spread over" in err
+    assert "assumed an Arrhenius law with B 3000 K" in err and "--activation-k sets it" in err
+    assert CellProfile.load(out).resistance_activation_k == 3000.0
+    out = identify(files, ["hot"], [], tmp_path, "--activation-k", "0")
+    assert "assumed" not in capsys.readouterr().err
+    assert CellProfile.load(out).resistance_activation_k == 0.0
+    assert "resistance_activation_k" not in out.read_text()
+    with pytest.raises(SystemExit):
+        main(["identify", "--train", str(files["hot"]), "-o", str(out), "--activation-k", "-1"])
+    assert "must be auto or 0 to 10000 K" in capsys.readouterr().err
+    args = ["identify", "--train", str(files["hot"]), str(files["cold"]), "-o", str(out)]
+    assert main([*args, "--by-temperature", "drive", "--activation-k", "2000"]) == 2
+    assert "the tables carry" in capsys.readouterr().err
 
 
 def test_each_implausible_fit_gets_a_line_naming_the_data_that_would_fix_it(files):

@@ -134,3 +134,18 @@ def test_estimate_says_where_the_data_lie_beyond_the_temperature_tables(tmp_path
     assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(fitted_hot)]) == 0
     assert "beyond" not in capsys.readouterr().err
     assert CellProfile.load(fitted_hot).fit_temperature_c == (-22.0, 60.0)  # round trip
+    # a profile without tables: its Arrhenius law, or its resistances held, is said
+    plain = synthetic.estimator_profile()
+    law = plain.replace(**dict.fromkeys(("k_r0_low_t", "k_r0_high_t", "k_r1_low_t", "k_r1_high_t"), 0.0))
+    law = law.replace(resistance_activation_k=3000.0, fit_temperature_c=(20.0, 30.0))
+    for profile, says in ((law, "Arrhenius law (B 3000 K)"), (plain, None)):
+        path = profile.save(tmp_path / "plain.yaml")
+        assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(path)]) == 0
+        err = capsys.readouterr().err
+        if says is None:  # no fit temperatures known (a hand-written profile): nothing to say
+            assert "beyond" not in err
+        else:
+            assert "fitted on (20 to 30 degC)" in err and says in err
+    held = plain.replace(fit_temperature_c=(20.0, 30.0)).save(tmp_path / "held.yaml")
+    assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(held)]) == 0
+    assert "held as fitted" in capsys.readouterr().err

@@ -26,6 +26,7 @@ exponential needs the namespace ``xp`` (numpy, torch, or :data:`~dosoc_ros.scala
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -37,6 +38,8 @@ from dosoc_ros.units import S_PER_H
 
 #: Limits of a temperature correction factor (the paper's "predefined physical ranges").
 TEMP_FACTOR_RANGE = (0.25, 4.0)
+#: 0 degC in kelvin, for the Arrhenius law's absolute temperatures.
+ZERO_C_K = 273.15
 #: The temperature tables of R0, R1, C1 and Q_eff, in the order of :class:`EffectiveParams`.
 _TABLE_KEYS = ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t")
 
@@ -81,12 +84,14 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
 
     With ``d = 1 - SOH``, ``cold = max(T_ref - T, 0)`` and ``hot = max(T - T_ref, 0)``::
 
-        R0    = r0_ohm      (1 + k_r0_age d) clip(1 + k_r0_low_t cold - k_r0_high_t hot)
-        R1    = r1_ohm      (1 + k_r1_age d) clip(1 + k_r1_low_t cold - k_r1_high_t hot)
+        R0    = r0_ohm      (1 + k_r0_age d) clip(1 + k_r0_low_t cold - k_r0_high_t hot) A
+        R1    = r1_ohm      (1 + k_r1_age d) clip(1 + k_r1_low_t cold - k_r1_high_t hot) A
         C1    = c1_farad    max(1 - k_c1_age d, 0.1)
         Q_eff = capacity_ah max(1 - k_q_age d, 0.05) max(1 - k_q_low_t cold, 0.5)
 
-    ``clip`` keeps a temperature factor within :data:`TEMP_FACTOR_RANGE`. A profile with
+    ``clip`` keeps a temperature factor within :data:`TEMP_FACTOR_RANGE`. ``A`` is the Arrhenius
+    factor ``exp(B (1 / T - 1 / T_ref))`` of ``B = resistance_activation_k`` (1 where it is 0;
+    a profile has either it or the linear coefficients). A profile with
     temperature tables (``r0_ohm_at_t`` and the like over ``table_temperature_c``) takes that
     parameter's temperature dependence from its table instead, interpolated linearly and held
     beyond the table's ends; the aging factor still applies. The hysteresis half-gap
@@ -103,6 +108,10 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     low, high = TEMP_FACTOR_RANGE
     g_r0 = clip(1.0 + cell.k_r0_low_t * cold - cell.k_r0_high_t * hot, low, high, xp)
     g_r1 = clip(1.0 + cell.k_r1_low_t * cold - cell.k_r1_high_t * hot, low, high, xp)
+    activation = getattr(cell, "resistance_activation_k", 0.0)
+    if np.any(activation):
+        law = xp.exp(activation * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (cell.t_ref_c + ZERO_C_K)))
+        g_r0, g_r1 = g_r0 * law, g_r1 * law
     f_r0, f_r1, f_c1, f_q = aging = _aging(cell, d, xp)
     params = EffectiveParams(
         r0_ohm=cell.r0_ohm * f_r0 * g_r0,
@@ -175,7 +184,9 @@ class OneCell:
     The one-cell EKF's path (:meth:`at` per sample): its SOH changes per record and its
     temperature every sample, so the aging factors are worked out once here and a sample pays
     only the temperature part, a microsecond less than :func:`effective` on floats. Same
-    formulas, same order of operations: :func:`effective`'s values to the bit.
+    formulas, same order of operations: :func:`effective`'s values to the bit, but for the
+    Arrhenius factor of a profile with one, whose exponential libm and numpy may round one unit
+    in the last place apart.
     """
 
     def __init__(self, cell: EcmCoefficients, soh: float) -> None:
@@ -184,6 +195,8 @@ class OneCell:
         self._aged = (cell.r0_ohm * f_r0, cell.r1_ohm * f_r1, cell.c1_farad * f_c1, cell.capacity_ah * f_q)
         self._coeffs = (cell.t_ref_c, cell.k_r0_low_t, cell.k_r0_high_t, cell.k_r1_low_t, cell.k_r1_high_t)
         self._k_q_low_t = cell.k_q_low_t
+        self._activation_k = float(getattr(cell, "resistance_activation_k", 0.0))
+        self._inverse_ref_k = 1.0 / (cell.t_ref_c + ZERO_C_K)
         self._hysteresis_v = getattr(cell, "hysteresis_v", 0.0)
         self._grid = tuple(getattr(cell, "table_temperature_c", ()))
         self._tables = _one_cell_tables(cell, aging) if self._grid else ()
@@ -196,11 +209,16 @@ class OneCell:
         low, high = TEMP_FACTOR_RANGE
         g_r0 = 1.0 + k_r0_low * cold - k_r0_high * hot
         g_r1 = 1.0 + k_r1_low * cold - k_r1_high * hot
+        g_r0 = low if g_r0 < low else (high if g_r0 > high else g_r0)
+        g_r1 = low if g_r1 < low else (high if g_r1 > high else g_r1)
+        if self._activation_k:
+            law = math.exp(self._activation_k * (1.0 / (temperature_c + ZERO_C_K) - self._inverse_ref_k))
+            g_r0, g_r1 = g_r0 * law, g_r1 * law
         g_q = 1.0 - self._k_q_low_t * cold
         r0, r1, c1, q = self._aged
         values = [
-            r0 * (low if g_r0 < low else (high if g_r0 > high else g_r0)),
-            r1 * (low if g_r1 < low else (high if g_r1 > high else g_r1)),
+            r0 * g_r0,
+            r1 * g_r1,
             c1,
             q * (0.5 if g_q < 0.5 else g_q),
             self._hysteresis_v,

@@ -19,6 +19,13 @@ file without absolute time) the SOH is used as it is. A record whose SOH was nev
 (a cell's first record: Appendix B.2 puts 1.0 there) uses ``soh_prior`` instead, what cells
 of this type hold when new (default 1.0; the NASA cells delivered 1.86 of their 2.0 Ah).
 
+Arrhenius temperature law (absent: none). ``resistance_activation_k`` is ``B = E_a / R`` in
+kelvin: R0 and R1 scale by ``exp(B (1 / T - 1 / T_ref))`` (absolute temperatures), the law of
+a thermally activated conduction and charge transfer, for a profile fitted at one temperature
+and used at others (``dosoc identify`` fits ``B`` where the records span temperatures, else
+assumes a typical one). It replaces the paper's linear ``k_r*_low_t`` / ``k_r*_high_t`` and
+the R0 and R1 tables: two laws for one parameter would be ambiguous.
+
 Hysteresis (absent: none). ``hysteresis_v`` is half the gap between the OCV after charge and
 after discharge, ``hysteresis_rate`` how fast the voltage crosses between them per unit of SOC
 moved (:mod:`dosoc_ros.cell.ecm`); the OCV table is then the middle of the two branches.
@@ -73,6 +80,16 @@ _TABLE_REPLACES = {
 }
 
 
+#: How far (degC) a temperature may lie beyond the ones a profile was fitted at before it is said.
+FIT_TEMPERATURE_MARGIN_C = 2.0
+#: Largest ``resistance_activation_k`` a profile may hold (E_a / R, kelvin; about 83 kJ/mol).
+MAX_ACTIVATION_K = 10_000.0
+#: Molar gas constant, J / (mol K): E_a = R B.
+GAS_CONSTANT_J_PER_MOL_K = 8.314462618
+#: The linear temperature coefficients the Arrhenius law replaces.
+_ACTIVATION_REPLACES = ("k_r0_low_t", "k_r0_high_t", "k_r1_low_t", "k_r1_high_t")
+
+
 class ProfileError(FileFormatError):
     """A cell profile is missing a field or holds a value no cell can have."""
 
@@ -98,6 +115,7 @@ class CellProfile:
     k_r1_low_t: float = 0.0
     k_r1_high_t: float = 0.0
     k_q_low_t: float = 0.0
+    resistance_activation_k: float = 0.0
     soh_fade_per_record: float = 0.0
     soh_recovery_per_log_rest: float = 0.0
     soh_rest_ref_s: float = 14400.0
@@ -111,8 +129,9 @@ class CellProfile:
     capacity_ah_at_t: tuple[float, ...] = ()
     ocv_v_at_t: tuple[tuple[float, ...], ...] = ()
     hysteresis_v_at_t: tuple[float, ...] = ()
-    #: ``(low, high)``: the cell temperatures of the samples the tables were fitted on (each table
-    #: temperature is its group's median, the group spans more); empty: the table temperatures.
+    #: ``(low, high)``: the cell temperatures of the samples the profile was fitted on (each table
+    #: temperature is its group's median, the group spans more); empty: the table temperatures,
+    #: or unknown without tables.
     fit_temperature_c: tuple[float, ...] = ()
     name: str = "cell"
     description: str = ""
@@ -133,6 +152,7 @@ class CellProfile:
                 f"{self.soh_recovery_per_log_rest}"
             )
         self._check_hysteresis()
+        self._check_activation()
         for key in _COEFFICIENTS:
             if key.endswith("_t") and getattr(self, key) < 0.0:
                 raise ProfileError(f"cell profile field {key} must be >= 0, got {getattr(self, key)}")
@@ -189,6 +209,29 @@ class CellProfile:
                 f"(got {self.hysteresis_rate}); typical values are 10 to 300 per unit SOC"
             )
 
+    def _check_activation(self) -> None:
+        """An Arrhenius law within physical reach, the only temperature law of R0 and R1."""
+        b = self.resistance_activation_k
+        _require_finite("resistance_activation_k", b)
+        if not 0.0 <= b <= MAX_ACTIVATION_K:
+            raise ProfileError(
+                f"cell profile field resistance_activation_k is E_a / R in kelvin, 0 to {MAX_ACTIVATION_K:g} "
+                f"(0 to {MAX_ACTIVATION_K * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol); got {b}"
+            )
+        if b == 0.0:
+            return
+        clash = [k for k in (*_ACTIVATION_REPLACES, "r0_ohm_at_t", "r1_ohm_at_t") if getattr(self, k)]
+        if clash:
+            raise ProfileError(
+                f"cell profile fields resistance_activation_k and {', '.join(clash)} both set the "
+                "temperature dependence of the resistances; keep one"
+            )
+
+    @property
+    def has_temperature_law(self) -> bool:
+        """Whether R0 and R1 follow the Arrhenius law of ``resistance_activation_k``."""
+        return self.resistance_activation_k > 0.0
+
     @property
     def has_hysteresis(self) -> bool:
         return self.hysteresis_v > 0.0 or any(x > 0.0 for x in self.hysteresis_v_at_t)
@@ -203,12 +246,42 @@ class CellProfile:
 
     @property
     def covered_temperature_c(self) -> tuple[float, float] | None:
-        """The temperatures the profile's tables hold for, fitted: ``fit_temperature_c`` where given,
-        else the table temperatures; None without tables."""
+        """The temperatures the profile was fitted at: ``fit_temperature_c`` widened to the table
+        temperatures where it has tables; None where neither is known (a hand-written profile)."""
         if not self.has_temperature_tables:
-            return None
+            return tuple(self.fit_temperature_c) or None
         low, high = self.fit_temperature_c or (self.table_temperature_c[0], self.table_temperature_c[-1])
         return min(low, self.table_temperature_c[0]), max(high, self.table_temperature_c[-1])
+
+    def beyond_fit(self, temperature_c: np.ndarray) -> np.ndarray:
+        """Where a temperature lies more than :data:`FIT_TEMPERATURE_MARGIN_C` beyond
+        :attr:`covered_temperature_c` (False everywhere where that is unknown)."""
+        temperature_c = np.asarray(temperature_c, dtype=np.float64)
+        covered = self.covered_temperature_c
+        if covered is None:
+            return np.zeros(temperature_c.shape, dtype=bool)
+        low, high = covered
+        return (temperature_c < low - FIT_TEMPERATURE_MARGIN_C) | (
+            temperature_c > high + FIT_TEMPERATURE_MARGIN_C
+        )
+
+    def extrapolation(self) -> str:
+        """What the parameters are at temperatures beyond those the profile was fitted at."""
+        if self.has_temperature_tables:
+            table = self.table_temperature_c
+            return (
+                f"beyond its tables ({table[0]:g} to {table[-1]:g} degC) the parameters of the nearest "
+                "table temperature were used"
+            )
+        if self.has_temperature_law:
+            return (
+                f"there its resistances follow its Arrhenius law (B {self.resistance_activation_k:.0f} K) "
+                "and its OCV its temperature coefficient"
+            )
+        return (
+            "it has no temperature law for its resistances (resistance_activation_k), so they were held "
+            "as fitted"
+        )
 
     def _check_temperature_tables(self) -> None:
         """Tables over ``table_temperature_c`` replace the temperature coefficients of their parameter."""
@@ -347,6 +420,8 @@ class CellProfile:
         if not self.has_hysteresis and not self.hysteresis_rate:
             for key in _HYSTERESIS:
                 del data[key]
+        if not self.has_temperature_law:
+            del data["resistance_activation_k"]
         return data
 
     def save(self, path: str | Path, header: str = "") -> Path:

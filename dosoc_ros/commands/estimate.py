@@ -140,8 +140,6 @@ def load_estimate_pipeline(args: argparse.Namespace) -> Pipeline:
 # --- what the run saw, for the warnings ------------------------------------------------------
 
 
-#: How far (degC) a measured temperature may lie beyond a profile's table before it is said.
-TABLE_MARGIN_C = 2.0
 #: Sample intervals shorter than this (s) are no cell log's: a time in hours.
 TINY_DT_S = 1e-3
 
@@ -172,23 +170,17 @@ class RunTally:
     def _add_temperatures(self, temperature_c: np.ndarray) -> None:
         self.n += len(temperature_c)
         self.t_min, self.t_max = min(self.t_min, temperature_c.min()), max(self.t_max, temperature_c.max())
-        covered = self.profile.covered_temperature_c
-        if covered is not None:
-            low, high = covered
-            beyond = (temperature_c < low - TABLE_MARGIN_C) | (temperature_c > high + TABLE_MARGIN_C)
-            self.outside += int(beyond.sum())
+        self.outside += int(self.profile.beyond_fit(temperature_c).sum())
 
     def temperature_note(self) -> str | None:
         """What was assumed where the data lie beyond the temperatures the profile was fitted on, or None."""
         covered = self.profile.covered_temperature_c
         if covered is None or not self.outside:
             return None
-        table = self.profile.table_temperature_c
         return (
             f"{100 * self.outside / self.n:.1f} % of the samples ({self.t_min:.1f} to {self.t_max:.1f} degC) "
             f"lie beyond the temperatures the profile was fitted on ({covered[0]:g} to {covered[1]:g} degC); "
-            f"beyond its tables ({table[0]:g} to {table[-1]:g} degC) the parameters of the nearest table "
-            "temperature were used"
+            f"{self.profile.extrapolation()}"
         )
 
     def time_unit_note(self) -> str | None:

@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 
+from dosoc_ros.cell.profile import MAX_ACTIVATION_K
 from dosoc_ros.commands.arg_types import AUTO, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.data.records import MAX_DT_S
@@ -22,16 +23,20 @@ from dosoc_ros.training.capacity_check import CapacityMeasure, capacity_line, me
 from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import (
     VoltageFitTable,
+    assumed_law_warning,
     check_fit_samples,
     data_warnings,
     error_warnings,
     fit_warnings,
+    law_line,
     table_bound_warnings,
     voltage_fit_table,
 )
 from dosoc_ros.training.identify import (
+    DEFAULT_ACTIVATION_K,
     DEFAULT_HYSTERESIS_RATES,
     DEFAULT_TAUS_S,
+    MIN_TEMPERATURE_SPREAD_C,
     IdentifyResult,
     fit_hysteresis,
     identify_profile,
@@ -77,9 +82,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "flat-OCV cells such as LFP; needs records that charge as well as discharge (with "
         "--by-temperature: fitted after the tables, which it then holds)",
     )
+    p.add_argument(
+        "--activation-k",
+        type=activation_or_auto,
+        default=AUTO,
+        metavar="K|auto",
+        help="the resistances' Arrhenius law, B = E_a / R in kelvin (R0 and R1 scale by exp(B (1/T - "
+        f"1/T_ref))); auto (default): fitted where the records' temperatures spread over "
+        f"{MIN_TEMPERATURE_SPREAD_C:g} degC and are not tied to SOC, else {DEFAULT_ACTIVATION_K:g} K "
+        "assumed (a warning says so); 0: resistances held constant. Not with --by-temperature, whose "
+        "tables carry the temperature",
+    )
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
     p.set_defaults(func=run)
+
+
+def activation_or_auto(text: str) -> float | str:
+    """``--activation-k``: ``auto`` or a B from 0 to the most a profile holds."""
+    if text == AUTO:
+        return AUTO
+    value = float(text)
+    if not 0.0 <= value <= MAX_ACTIVATION_K:
+        raise argparse.ArgumentTypeError(f"must be {AUTO} or 0 to {MAX_ACTIVATION_K:g} K, got {value:g}")
+    return value
 
 
 def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:
@@ -122,14 +148,25 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise FileFormatError(f"identify: {exc}") from exc
     if args.by_temperature:
+        if args.activation_k != AUTO:
+            raise FileFormatError(
+                f"identify: --activation-k with --by-temperature {args.by_temperature}: the tables carry "
+                "the resistances' temperature dependence; give one or the other"
+            )
         return run_tabulated(args, data, capacity_ah)
     rates = DEFAULT_HYSTERESIS_RATES if _fits_hysteresis(args, data, capacity_ah) else None
     result = identify_profile(
-        data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name, hysteresis_rates=rates
+        data.train,
+        capacity_ah,
+        t_ref_c=args.t_ref_c,
+        name=args.name,
+        hysteresis_rates=rates,
+        activation_k=None if args.activation_k == AUTO else args.activation_k,
     )
     table = voltage_fit_table(result.profile, data.train, data.val)
     measure = measure_capacity(data.train)
     warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah, measure)
+    warnings += [line] if (line := assumed_law_warning(result)) else []
     capacity = capacity_line(
         measure,
         capacity_ah,
@@ -290,8 +327,8 @@ def _parameters(result: IdentifyResult) -> str:
             f"per unit SOC (fit RMSE {1000 * result.hysteresis_rmse_v:.1f} mV without it)"
         )
     return (
-        f"R0 {1000 * p.r0_ohm:.1f} mOhm, R1 {1000 * p.r1_ohm:.1f} mOhm, "
-        f"RC time constant {result.tau_s:.1f} s, temperature coefficient {kt}, "
+        f"R0 {1000 * p.r0_ohm:.1f} mOhm, R1 {1000 * p.r1_ohm:.1f} mOhm at {p.t_ref_c:g} degC, "
+        f"RC time constant {result.tau_s:.1f} s, temperature coefficient {kt}, {law_line(result)}, "
         f"OCV {p.ocv_v[0]:.3f}-{p.ocv_v[-1]:.3f} V, capacity_ah {p.capacity_ah:.3f}{hysteresis}"
     )
 
@@ -313,7 +350,7 @@ def _header(
         f"Revision: {prov['git_revision']}  ({prov['created_utc']})",
         f"Fitted on: {data.description}",
         f"Voltage fit RMSE: {1000 * result.rmse_v:.1f} mV, RC time constant {result.tau_s:.1f} s, "
-        f"temperature coefficient {kt_note}",
+        f"temperature coefficient {kt_note}, {law_line(result)}",
     ]
     if data.val:
         lines.append(f"Validation voltage RMSE: {1000 * val:.1f} mV over {len(data.val)} records")

@@ -44,5 +44,19 @@ def check(args: argparse.Namespace) -> int:
             if profile.has_hysteresis
             else ""
         )
+        + temperature_summary(profile)
     )
     return 0
+
+
+def temperature_summary(profile: CellProfile) -> str:
+    """How the profile carries temperature, and where it was fitted, as a tail of the check line."""
+    parts = []
+    if profile.has_temperature_tables:
+        parts.append(f"tables at {', '.join(f'{t:g}' for t in profile.table_temperature_c)} degC")
+    if profile.has_temperature_law:
+        parts.append(f"resistances Arrhenius with B {profile.resistance_activation_k:g} K")
+    if profile.fit_temperature_c:
+        low, high = profile.fit_temperature_c
+        parts.append(f"fitted at {low:g} to {high:g} degC")
+    return "".join(f", {p}" for p in parts)

@@ -90,6 +90,7 @@ def _fold_profile(
             nasa.NOMINAL_CAPACITY_AH,
             taus_s=taus,
             name=f"lobo-{fold.test_cell}",
+            activation_k=0.0,  # as the shipped recipe: temperature follows SOC on these cells
         )
     )
     return result.profile, "identified by the benchmark (not shipped)", seconds

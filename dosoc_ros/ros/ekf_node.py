@@ -35,6 +35,7 @@ from dosoc_ros.paths import resolve
 from dosoc_ros.ros import diagnostics, ekf_outputs, messages, node_parameters, qos, topics, wait_set
 from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
+from dosoc_ros.ros.temperature_range import TemperatureRangeMonitor
 
 CELL_COUNT_MISMATCH = "cell count mismatch"
 LATE_SAMPLE = "late for its stamp (already filtered without it)"
@@ -86,6 +87,7 @@ class EkfWork:
         )
         self.profile_name = profile.name
         self.counters = diagnostics.StreamCounters()
+        self.temperature_range = TemperatureRangeMonitor(profile)
         #: Cell samples whose unmeasured temperature was taken as ``assumed_temperature_c``.
         self.temperature_assumed = 0
         self.state_note = "fresh start"
@@ -245,6 +247,7 @@ class EkfWork:
         return meas
 
     def _process(self, meas: messages.Measurement, present: np.ndarray | None, frame_id: str) -> None:
+        self.temperature_range.add(meas.temperature_c)
         step = self.stream.step(
             meas.stamp_ns, meas.current_a, meas.voltage_v, meas.temperature_c, meas.full, present
         )
@@ -283,6 +286,7 @@ class EkfWork:
         values = self.counters.period_values(max((now.nanoseconds - self.last_period_ns) * 1e-9, 1e-9))
         values.update(ekf_outputs.diagnostic_values(self.stream, self.files, self.state_note, self.sync))
         values["temperature_assumed"] = self.temperature_assumed
+        values.update(self.temperature_range.values())
         state = self.stream.ekf_state
         nis_warn = self.get_parameter("nis_warn").value
         level, message = ekf_outputs.filter_verdict(self.counters, nis_warn, bool(state.is_valid().all()))
@@ -291,10 +295,12 @@ class EkfWork:
         level, message = diagnostics.with_warning(level, message, warning)
         misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)
         level, message = diagnostics.with_warning(level, message, misfit)
+        level, message = diagnostics.with_warning(level, message, self.temperature_range.warning())
         name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
         status = diagnostics.make_status(name, level, message, values, self.params["hardware_id"])
         self.diag_pub.publish(diagnostics.make_array(now.to_msg(), [status]))
         self.counters.next_period()
+        self.temperature_range.next_period()
         diagnostics.next_loss_period(self.gaps)
         self.last_period_ns = self.get_clock().now().nanoseconds
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dosoc_ros.cell.profile import CellProfile
+from dosoc_ros.cell.profile import GAS_CONSTANT_J_PER_MOL_K, CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.identify import (
     IdentifyResult,
@@ -171,6 +171,34 @@ def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
             f"with SOC): the records do not pin the OCV down; add {_OCV_TEST}"
         )
     return out
+
+
+def law_line(result: IdentifyResult) -> str:
+    """The resistances' temperature law and where its B came from, in a few words."""
+    b = result.profile.resistance_activation_k
+    if not b:
+        return "resistances constant with temperature"
+    how = {"fitted": "fitted", "assumed": "assumed", "given": "given"}[result.activation_source]
+    return (
+        f"resistances Arrhenius with B {b:.0f} K (E_a {b * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol, {how})"
+    )
+
+
+def assumed_law_warning(result: IdentifyResult) -> str | None:
+    """What was assumed for the resistances' temperature law where the records do not measure it."""
+    profile = result.profile
+    if result.activation_source != "assumed" or not profile.fit_temperature_c:
+        return None
+    low, high = profile.fit_temperature_c
+    cold = profile.effective(0.0, 1.0).r0_ohm / profile.effective(25.0, 1.0).r0_ohm
+    return (
+        f"the records lie at {low:g} to {high:g} degC and {result.activation_reason}: how the "
+        "resistances change with temperature is not measured; assumed an Arrhenius law with B "
+        f"{profile.resistance_activation_k:.0f} K (E_a "
+        f"{profile.resistance_activation_k * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol, typical of "
+        f"lithium-ion cells: R0 and R1 at 0 degC {cold:.2f} times their 25 degC value); add "
+        f"{_TEMPERATURES} to fit it (--activation-k sets it, 0 holds the resistances constant)"
+    )
 
 
 def error_warnings(table: VoltageFitTable) -> list[str]:

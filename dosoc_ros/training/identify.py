@@ -85,6 +85,14 @@ TEMPERATURE_COLLINEARITY = 0.9
 #: but takes up whatever else differs between the records (a C/20 test beside a drive cycle drove
 #: it to its -10 mV/degC bound).
 MIN_TEMPERATURE_SPREAD_C = 10.0
+#: ``B = E_a / R`` (kelvin) of the resistances' Arrhenius law assumed where the records cannot
+#: measure it (one temperature, or temperature tied to SOC): 3000 K, E_a = 25 kJ/mol, what one
+#: profile fitted on the shared Panasonic cell's fit files at five temperatures finds. Holding the
+#: resistances constant (B = 0) is an assumption too, and a worse one (docs/training.md:
+#: ``scripts/one_temperature_study.py``).
+DEFAULT_ACTIVATION_K = 3000.0
+#: The ``B`` searched where the records measure it (kelvin).
+ACTIVATION_GRID_K = np.arange(0.0, 8001.0, 500.0)
 
 
 @dataclass(frozen=True)
@@ -106,6 +114,11 @@ class IdentifyResult:
     prior_reason: str = ""
     at_bounds: tuple[str, ...] = ()
     hysteresis_rmse_v: float | None = None
+    #: How ``resistance_activation_k`` was set: "fitted", "assumed" (the records cannot measure
+    #: it) or "given" (by the caller; 0 for a fit at one temperature of a table).
+    activation_source: str = "given"
+    #: Why the records cannot measure the law, where it was assumed.
+    activation_reason: str = ""
 
     def forecast_note(self) -> str:
         """One line on the SOH forecast, for the profile's header."""
@@ -195,13 +208,14 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     """The fit's voltage model at the reference SOC of ``batch``, from the fitted ``profile``:
     what :func:`identify_profile` minimised, so held-out records can be scored the same way.
 
-    A profile with temperature tables is scored with each sample's own R0, R1, C1 and OCV."""
+    A profile with temperature tables or an Arrhenius law is scored with each sample's own R0,
+    R1, C1 and OCV."""
     hysteresis = 0.0
     if profile.has_hysteresis:
         params = profile.effective(batch.temperature_c, batch.soh[:, None])
         hysteresis = params.hysteresis_v * hysteresis_states(batch, profile.hysteresis_rate, params.q_eff_ah)
-    if profile.has_temperature_tables:
-        return _tabulated_model_voltage(profile, batch) + hysteresis
+    if profile.has_temperature_tables or profile.has_temperature_law:
+        return _per_sample_model_voltage(profile, batch) + hysteresis
     d = 1.0 - batch.soh[:, None]
     tau_s = profile.r1_ohm * profile.c1_farad
     ocv = np.interp(batch.soc_true, profile.ocv_soc, profile.ocv_v)
@@ -211,7 +225,7 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term + hysteresis
 
 
-def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
+def _per_sample_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     """:func:`model_voltage` with the parameters of every sample's temperature."""
     params = profile.effective(batch.temperature_c, batch.soh[:, None])
     i_tau = _low_pass(batch, params.r1_ohm * params.c1_farad)
@@ -219,6 +233,25 @@ def _tabulated_model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.n
     return profile.terminal_voltage(
         soc, params.r1_ohm * i_tau, batch.current_a, batch.temperature_c, params.r0_ohm
     )
+
+
+def sample_temperature_range(records: list[Record]) -> tuple[float, ...]:
+    """The lowest and highest cell temperature of the records' samples (a profile's
+    ``fit_temperature_c``); empty where no sample has one."""
+    temperatures = np.concatenate([r.temperature_c for r in records])
+    temperatures = temperatures[np.isfinite(temperatures)]
+    if not len(temperatures):
+        return ()
+    return round(float(temperatures.min()), 2), round(float(temperatures.max()), 2)
+
+
+def arrhenius_factor(temperature_c: np.ndarray, t_ref_c: float, activation_k: float) -> np.ndarray:
+    """``exp(B (1 / T - 1 / T_ref))`` per sample, 1 where the temperature is not finite
+    (:func:`dosoc_ros.cell.ecm.effective`'s law of R0 and R1)."""
+    if not activation_k:
+        return np.ones_like(temperature_c)
+    inverse = 1.0 / (temperature_c + ecm.ZERO_C_K) - 1.0 / (t_ref_c + ecm.ZERO_C_K)
+    return np.where(np.isfinite(inverse), np.exp(activation_k * np.nan_to_num(inverse)), 1.0)
 
 
 def bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:
@@ -238,12 +271,17 @@ def identify_profile(
     name: str = "identified",
     temp_coeff: bool = True,
     hysteresis_rates: np.ndarray | None = None,
+    activation_k: float | None = None,
 ) -> IdentifyResult:
-    """Fit OCV table, R0, R1, C1 (with SOH dependence), k_T where identifiable, and the SOH
-    forecast where the records carry their rests (:mod:`dosoc_ros.training.soh_forecast`).
+    """Fit OCV table, R0, R1, C1 (with SOH dependence), k_T and the resistances' Arrhenius law
+    where identifiable, and the SOH forecast where the records carry their rests
+    (:mod:`dosoc_ros.training.soh_forecast`).
 
     ``temp_coeff=False`` never fits k_T (a fit at one temperature, whose tables carry it);
-    ``hysteresis_rates`` fits a hysteresis half-gap and picks its rate from them.
+    ``hysteresis_rates`` fits a hysteresis half-gap and picks its rate from them;
+    ``activation_k`` sets the law's ``B`` (kelvin, 0: none) instead of fitting it where the
+    temperatures spread and are not tied to SOC (the test of k_T) and assuming
+    :data:`DEFAULT_ACTIVATION_K` elsewhere. With the law, R0 and R1 are their values at ``t_ref_c``.
     """
     if not records:
         raise ValueError("identify needs at least one record")
@@ -266,14 +304,33 @@ def identify_profile(
     temp_fit = np.linalg.lstsq(basis, temp, rcond=None)[0]
     r2 = 1.0 - np.var(temp - basis @ temp_fit) / max(np.var(temp), 1e-12)
     spread_c = float(np.subtract(*np.percentile(temp, [95, 5]))) if len(temp) else 0.0
-    fit_kt = temp_coeff and r2 < TEMPERATURE_COLLINEARITY and spread_c >= MIN_TEMPERATURE_SPREAD_C
+    measured = r2 < TEMPERATURE_COLLINEARITY and spread_c >= MIN_TEMPERATURE_SPREAD_C
+    fit_kt = temp_coeff and measured
+    if activation_k is None:
+        activation, source = DEFAULT_ACTIVATION_K, "fitted" if measured else "assumed"
+    else:
+        activation, source = float(activation_k), "given"
+    reason = ""
+    if source == "assumed":
+        reason = (
+            f"their temperatures spread over {spread_c:.1f} degC only"
+            if spread_c < MIN_TEMPERATURE_SPREAD_C
+            else f"their temperature follows SOC (R^2 {r2:.2f})"
+        )
+    laws: dict[float, np.ndarray] = {}
+
+    def law(b: float) -> np.ndarray:
+        if b not in laws:
+            laws[b] = arrhenius_factor(batch.temperature_c, t_ref_c, b)
+        return laws[b]
 
     n_knots = len(knots)
     n_fixed = 4 + int(fit_kt)
     q_eff = nominal_capacity_ah * batch.soh[:, None]
 
-    def solve(tau: float, hysteresis: np.ndarray | None) -> tuple:
-        """Bounded least squares at one time constant (and hysteresis column): (rmse, tau, x, bounds)."""
+    def solve(tau: float, hysteresis: np.ndarray | None, b: float) -> tuple:
+        """Bounded least squares at one time constant, hysteresis column and Arrhenius ``b``:
+        (rmse, tau, x, bounds). With C1 held, R1's law moves the time constant with it."""
         n_extra = n_fixed + int(hysteresis is not None)
         smooth_rows = np.hstack(
             [
@@ -281,8 +338,11 @@ def identify_profile(
                 np.zeros((n_knots - 2, n_extra)),
             ]
         )
-        i_tau = _low_pass(batch, float(tau))[mask]
-        columns = [basis, -current[:, None], -(current * d)[:, None], -i_tau[:, None], -(i_tau * d)[:, None]]
+        f_all = law(b)
+        f = f_all[mask]
+        i_tau = (_low_pass(batch, tau * f_all) if b else _low_pass(batch, float(tau)))[mask] * f
+        i0 = current * f
+        columns = [basis, -i0[:, None], -(i0 * d)[:, None], -i_tau[:, None], -(i_tau * d)[:, None]]
         if fit_kt:
             columns.append(temp[:, None])
         if hysteresis is not None:
@@ -304,9 +364,18 @@ def identify_profile(
         return rmse, float(tau), sol.x, lower[n_knots:], upper[n_knots:]
 
     def best_tau(hysteresis: np.ndarray | None, taus: np.ndarray) -> tuple:
-        return min((solve(tau, hysteresis) for tau in taus), key=lambda fit: fit[0])
+        return min((solve(tau, hysteresis, activation) for tau in taus), key=lambda fit: fit[0])
+
+    def near(tau: float) -> np.ndarray:
+        i = int(np.argmin(np.abs(np.asarray(taus_s) - tau)))
+        return taus_s[max(i - 3, 0) : i + 4]
 
     best = best_tau(None, taus_s)
+    if source == "fitted":
+        # The law at the best time constant, then the time constant near it (the law moves it).
+        activation = min(ACTIVATION_GRID_K, key=lambda b: solve(best[1], None, float(b))[0])
+        activation = float(activation)
+        best = best_tau(None, near(best[1]))
     rate, plain_rmse = 0.0, None
     if hysteresis_rates is not None and len(hysteresis_rates):
         # Without hysteresis the RC branch stands in for it (a longer time constant), so the time
@@ -315,9 +384,8 @@ def identify_profile(
         columns = {float(g): hysteresis_states(batch, float(g), q_eff)[mask] for g in hysteresis_rates}
         rates = sorted(columns)
         plain_rmse, best = best[0], best_tau(columns[rates[len(rates) // 2]], taus_s)
-        rate = min(rates, key=lambda g: solve(best[1], columns[g])[0])
-        i = int(np.argmin(np.abs(np.asarray(taus_s) - best[1])))
-        best = best_tau(columns[rate], taus_s[max(i - 3, 0) : i + 4])
+        rate = min(rates, key=lambda g: solve(best[1], columns[g], activation)[0])
+        best = best_tau(columns[rate], near(best[1]))
     rmse, tau, x, lower_rest, upper_rest = best
     names = ["r0_ohm", "k_r0_age", "r1_ohm", "k_r1_age", *(["temp_coeff_v_per_c"] if fit_kt else [])]
     at_bounds = bounds_hit(x[n_knots : n_knots + n_fixed], lower_rest[:n_fixed], upper_rest[:n_fixed], names)
@@ -346,6 +414,8 @@ def identify_profile(
         k_r1_age=float(r1_age / r1),
         hysteresis_v=hysteresis_v,
         hysteresis_rate=rate if hysteresis_v > 0.0 else 0.0,
+        resistance_activation_k=activation,
+        fit_temperature_c=sample_temperature_range(records),
     )
     forecast, forecast_reason = soh_forecast_fit(records, nominal_capacity_ah)
     if forecast is not None:
@@ -364,6 +434,8 @@ def identify_profile(
         prior_reason,
         tuple(at_bounds),
         plain_rmse,
+        source,
+        reason,
     )
 
 

@@ -31,13 +31,9 @@ from dosoc_ros.training.identify import (
     fit_mask,
     resistance_bounds_ohm,
     rest_current_a,
-)
-from dosoc_ros.training.identify_temperature import (
-    DEFAULT_GAP_C,
-    group_by_gap,
-    group_by_temperature,
     sample_temperature_range,
 )
+from dosoc_ros.training.identify_temperature import DEFAULT_GAP_C, group_by_gap, group_by_temperature
 
 #: Shortest rest whose last sample is taken as an OCV point, seconds.
 DEFAULT_MIN_REST_S = 600.0

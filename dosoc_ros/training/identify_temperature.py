@@ -24,7 +24,12 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import Record
-from dosoc_ros.training.identify import DEFAULT_KNOTS, IdentifyResult, identify_profile
+from dosoc_ros.training.identify import (
+    DEFAULT_KNOTS,
+    IdentifyResult,
+    identify_profile,
+    sample_temperature_range,
+)
 
 T = TypeVar("T")
 #: Record temperatures (median, degC) closer than this form one group.
@@ -113,13 +118,6 @@ def identify_over_temperature(
     return TemperatureIdentifyResult(profile, fits)
 
 
-def sample_temperature_range(records: list[Record]) -> tuple[float, float]:
-    """The lowest and highest cell temperature of the records' samples (a profile's ``fit_temperature_c``)."""
-    temperatures = np.concatenate([r.temperature_c for r in records])
-    temperatures = temperatures[np.isfinite(temperatures)]
-    return round(float(temperatures.min()), 2), round(float(temperatures.max()), 2)
-
-
 def _fit_group(
     group: list[Record],
     nominal_capacity_ah: float,
@@ -136,6 +134,7 @@ def _fit_group(
         name=name,
         temp_coeff=False,
         hysteresis_rates=hysteresis_rates,
+        activation_k=0.0,
     )
     return TemperatureFit(round(temperature, 2), tuple(r.name for r in group), result)
 

@@ -1,8 +1,10 @@
-# Written by: dosoc identify --dataset nasa --name nasa-18650 -o params/nasa/cell.yaml
-# Revision: cc516198080cd181626e5a6d0b5e89fc7ef11051+dirty  (2026-12-13T11:53:44+00:00)
+# Written by: dosoc identify --dataset nasa --activation-k 0 --name nasa-18650 -o params/nasa/cell.yaml
+# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:35:24+00:00)
 # Fitted on: {'dataset': 'nasa', 'cells': ['B0005', 'B0006', 'B0007', 'B0018']}
-# Voltage fit RMSE: 27.2 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0)
+# Voltage fit RMSE: 27.2 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Validation voltage RMSE: 37.5 mV over 128 records
 # SOH prior 0.9369; SOH forecast: fade -0.498 % per record, recovery 1.542 % per ln(rest / 4 h); record capacity error RMS 1.20 % -> 0.78 % over 504 records
+# Note: capacity: given 2.000 Ah, the data deliver 1.874 Ah (median of 4 first record(s), -6.3 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9369, so a cell's first record counts 1.874 Ah; --capacity-ah 1.874 takes the data's
 capacity_ah: 2.0
 r0_ohm: 0.07863486809
 r1_ohm: 0.1347349575
@@ -27,5 +29,6 @@ soh_fade_per_record: -0.00497987908
 soh_recovery_per_log_rest: 0.01541577208
 soh_rest_ref_s: 14400.0
 soh_prior: 0.936884929
+fit_temperature_c: [22.46, 42.33]
 name: nasa-18650
 description: Identified from 508 records by dosoc identify (fit RMSE 27.2 mV).

@@ -16,6 +16,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
+from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data import nasa
 from dosoc_ros.data.screening import (
     CURRENT_OUT_OF_RANGE,
@@ -24,6 +25,7 @@ from dosoc_ros.data.screening import (
     VOLTAGE_OUT_OF_RANGE,
 )
 from dosoc_ros.files import FileFormatError
+from dosoc_ros.paths import params_dir
 from dosoc_ros.ros import ekf_outputs, messages, qos, topics
 from dosoc_ros.ros.ekf_node import EkfNode
 
@@ -284,6 +286,31 @@ def test_an_unmeasured_temperature_is_assumed_counted_and_said(ros_context):
     want = ref.feed(at_assumed, 20)
     np.testing.assert_array_equal([o["soc"][0] for o in got], [o["soc"][0] for o in want])
     assert ref.ekf.temperature_assumed == 0
+    ref.close()
+
+
+def test_temperatures_beyond_the_profiles_fit_are_counted_and_warned(ros_context, tmp_path):
+    """A profile fitted at 22 to 40 degC read at 0 degC: /diagnostics counts the samples and warns
+    with what the parameters are there (held as fitted: this profile has no temperature law)."""
+    cell = CellProfile.load(params_dir() / "nasa" / "cell.yaml").replace(fit_temperature_c=(22.0, 40.0))
+    path = cell.save(tmp_path / "cell.yaml")
+    plain = nasa_msgs(20)
+    rig = Rig(ros_context, cell_file=str(path))
+    rig.feed([with_fields(m, temperature=0.0) if k >= 12 else m for k, m in enumerate(plain)], 20)
+    assert rig.ekf.temperature_range.total == 8
+
+    def warned(status) -> bool:
+        return "beyond the temperatures the cell profile was fitted at (22 to 40 degC)" in status.message
+
+    assert spin_until(rig.executor, lambda: any(warned(s) for s in rig.diags))
+    status = next(s for s in rig.diags if warned(s))
+    assert status.level == DiagnosticStatus.WARN and "held as fitted" in status.message
+    assert {kv.key: kv.value for kv in status.values}["temperature_beyond_fit"] == "8"
+    rig.close()
+    ref = Rig(ros_context, cell_file=str(path))
+    ref.feed(plain, 20)
+    spin_until(ref.executor, lambda: False, timeout_s=0.2)
+    assert ref.ekf.temperature_range.total == 0 and not any(warned(s) for s in ref.diags)
     ref.close()
 
 

@@ -1,8 +1,10 @@
-# Written by: dosoc identify --dataset nasa --test-cell B0005 --name nasa-lobo-B0005 -o params/nasa/folds/B0005/cell.yaml
-# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:45:35+00:00)
+# Written by: dosoc identify --dataset nasa --test-cell B0005 --activation-k 0 --name nasa-lobo-B0005 -o params/nasa/folds/B0005/cell.yaml
+# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:33:02+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0005', 'cells': ['B0006', 'B0007', 'B0018']}
-# Voltage fit RMSE: 27.9 mV, RC time constant 447.2 s, temperature coefficient not identifiable (fixed to 0)
+# Voltage fit RMSE: 27.9 mV, RC time constant 447.2 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Validation voltage RMSE: 38.2 mV over 94 records
 # SOH prior 0.9455; SOH forecast: fade -0.532 % per record, recovery 1.681 % per ln(rest / 4 h); record capacity error RMS 1.31 % -> 0.82 % over 371 records
+# Note: capacity: given 2.000 Ah, the data deliver 1.891 Ah (median of 3 first record(s), -5.4 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9455, so a cell's first record counts 1.891 Ah; --capacity-ah 1.891 takes the data's
 capacity_ah: 2.0
 r0_ohm: 0.08422211698
 r1_ohm: 0.1294061599
@@ -27,5 +29,6 @@ soh_fade_per_record: -0.005320604905
 soh_recovery_per_log_rest: 0.01681476596
 soh_rest_ref_s: 14400.0
 soh_prior: 0.9455261477
+fit_temperature_c: [22.46, 42.33]
 name: nasa-lobo-B0005
 description: Identified from 374 records by dosoc identify (fit RMSE 27.9 mV).

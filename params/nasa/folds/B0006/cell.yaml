@@ -1,8 +1,11 @@
-# Written by: dosoc identify --dataset nasa --test-cell B0006 --name nasa-lobo-B0006 -o params/nasa/folds/B0006/cell.yaml
-# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:47:55+00:00)
+# Written by: dosoc identify --dataset nasa --test-cell B0006 --activation-k 0 --name nasa-lobo-B0006 -o params/nasa/folds/B0006/cell.yaml
+# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:33:35+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0006', 'cells': ['B0005', 'B0007', 'B0018']}
-# Voltage fit RMSE: 12.4 mV, RC time constant 2000.0 s, temperature coefficient not identifiable (fixed to 0)
+# Voltage fit RMSE: 12.4 mV, RC time constant 2000.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Validation voltage RMSE: 18.9 mV over 94 records
 # SOH prior 0.9282; SOH forecast: fade -0.443 % per record, recovery 1.359 % per ln(rest / 4 h); record capacity error RMS 1.06 % -> 0.66 % over 371 records
+# Note: capacity: given 2.000 Ah, the data deliver 1.856 Ah (median of 3 first record(s), -7.2 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9282, so a cell's first record counts 1.856 Ah; --capacity-ah 1.856 takes the data's
+# Warning: RC time constant 2000 s is at the edge of the searched range: the records do not show the relaxation; add HPPC pulses (current steps with rests after them)
 capacity_ah: 2.0
 r0_ohm: 0.09057530617
 r1_ohm: 0.0352425031
@@ -27,5 +30,6 @@ soh_fade_per_record: -0.004433913781
 soh_recovery_per_log_rest: 0.01359377489
 soh_rest_ref_s: 14400.0
 soh_prior: 0.9282437104
+fit_temperature_c: [22.46, 42.33]
 name: nasa-lobo-B0006
 description: Identified from 374 records by dosoc identify (fit RMSE 12.4 mV).

@@ -1,8 +1,11 @@
-# Written by: dosoc identify --dataset nasa --test-cell B0007 --name nasa-lobo-B0007 -o params/nasa/folds/B0007/cell.yaml
-# Revision: 9af78b3803349363ce9eb69546a063186e656340+dirty  (2026-12-13T11:45:33+00:00)
+# Written by: dosoc identify --dataset nasa --test-cell B0007 --activation-k 0 --name nasa-lobo-B0007 -o params/nasa/folds/B0007/cell.yaml
+# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:34:08+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0007', 'cells': ['B0005', 'B0006', 'B0018']}
-# Voltage fit RMSE: 29.6 mV, RC time constant 736.8 s, temperature coefficient not identifiable (fixed to 0)
+# Voltage fit RMSE: 29.6 mV, RC time constant 736.8 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Validation voltage RMSE: 40.7 mV over 94 records
 # SOH prior 0.9282; SOH forecast: fade -0.563 % per record, recovery 1.769 % per ln(rest / 4 h); record capacity error RMS 1.32 % -> 0.78 % over 371 records
+# Note: capacity: given 2.000 Ah, the data deliver 1.856 Ah (median of 3 first record(s), -7.2 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9282, so a cell's first record counts 1.856 Ah; --capacity-ah 1.856 takes the data's
+# Warning: validation voltage RMSE 40.7 mV against 29.6 mV on training: the profile fits the validation files no better than 40 mV either; add training records like them (their temperatures and loads)
 capacity_ah: 2.0
 r0_ohm: 0.07897371792
 r1_ohm: 0.0904401212
@@ -27,5 +30,6 @@ soh_fade_per_record: -0.005632395949
 soh_recovery_per_log_rest: 0.01768531046
 soh_rest_ref_s: 14400.0
 soh_prior: 0.9282437104
+fit_temperature_c: [22.46, 42.01]
 name: nasa-lobo-B0007
 description: Identified from 374 records by dosoc identify (fit RMSE 29.6 mV).
