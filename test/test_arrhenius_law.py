@@ -9,21 +9,11 @@ import math
 import numpy as np
 import pytest
 import yaml
+from test_profile import MINIMAL
 
 from dosoc_ros.cell import ecm
 from dosoc_ros.cell.profile import CellProfile, ProfileError
 from dosoc_ros.scalars import SCALARS
-
-MINIMAL = {
-    "capacity_ah": 2.5,
-    "r0_ohm": 0.02,
-    "r1_ohm": 0.01,
-    "c1_farad": 3000.0,
-    "temp_coeff_v_per_c": 0.0,
-    "t_ref_c": 25.0,
-    "ocv_soc": [0.0, 0.5, 1.0],
-    "ocv_v": [3.0, 3.7, 4.2],
-}
 
 
 def law_profile(b: float = 3000.0) -> CellProfile:
