@@ -279,8 +279,9 @@ class CellProfile:
                 "and its OCV its temperature coefficient"
             )
         return (
-            "it has no temperature law for its resistances (resistance_activation_k), so they were held "
-            "as fitted"
+            "it has no temperature law for its resistances, so they were held as fitted "
+            "(resistance_activation_k gives them an Arrhenius law; dosoc identify assumes 3000 K where "
+            "its records cannot measure one)"
         )
 
     def _check_temperature_tables(self) -> None:
