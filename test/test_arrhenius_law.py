@@ -102,3 +102,14 @@ def test_profile_check_says_how_the_profile_carries_temperature(tmp_path, capsys
         .out.rstrip()
         .endswith("resistances Arrhenius with B 3000 K, fitted at 20 to 30 degC")
     )
+
+
+def test_the_fits_factor_is_the_models_law_and_one_where_a_temperature_is_missing():
+    from dosoc_ros.training.identify import arrhenius_factor
+
+    temps = np.array([[-10.0, 0.0, np.nan], [25.0, 40.0, np.inf]])
+    factor = arrhenius_factor(temps, 25.0, 3000.0)
+    profile = law_profile()
+    np.testing.assert_allclose(factor[:, :2], profile.effective(temps[:, :2], 1.0).r0_ohm / 0.02, rtol=1e-14)
+    assert factor[0, 2] == 1.0 and factor[1, 2] == pytest.approx(np.exp(-3000.0 / 298.15))
+    np.testing.assert_array_equal(arrhenius_factor(temps, 25.0, 0.0), np.ones_like(temps))
