@@ -1,4 +1,5 @@
-"""The one-cell EKF's ECM parameters on Python floats equal the array path's, bit for bit.
+"""The one-cell EKF's ECM parameters on Python floats equal the array path's, bit for bit (but
+for an Arrhenius law's exponential, to an ulp).
 
 :class:`~dosoc_ros.cell.ecm.OneCell` works out a cell's aging factors once per SOH and the
 temperature part per sample; it must give exactly what :func:`~dosoc_ros.cell.ecm.effective`
@@ -60,9 +61,16 @@ def temperatures(profile: CellProfile) -> list[float]:
     return fixed + between + [float(t) for t in rng.uniform(-50.0, 70.0, 40)]
 
 
-def assert_bitwise(got: ecm.EffectiveParams, want: ecm.EffectiveParams, where: str) -> None:
+def assert_bitwise(
+    got: ecm.EffectiveParams, want: ecm.EffectiveParams, where: str, law: bool = False
+) -> None:
+    """Equal to the bit; R0 and R1 of a profile with an Arrhenius law to an ulp or so, since libm's
+    and numpy's exponentials may round apart (``test_arrhenius_law.py``)."""
     for name in FIELDS:
         a, b = float(getattr(got, name)), float(np.asarray(getattr(want, name)).reshape(-1)[0])
+        if law and name in ("r0_ohm", "r1_ohm") and math.isfinite(b):
+            assert a == pytest.approx(b, rel=4e-16), f"{name} at {where}: {a!r} != {b!r}"
+            continue
         assert a == b or (math.isnan(a) and math.isnan(b)), f"{name} at {where}: {a!r} != {b!r}"
 
 
@@ -73,8 +81,9 @@ def test_one_cell_parameters_equal_the_array_path_bit_for_bit(name):
         one = ecm.OneCell(profile, soh)
         for t in temperatures(profile):
             want = profile.effective(np.array([t]), np.array([soh]))
-            assert_bitwise(one.at(t), want, f"T={t}, SOH={soh}")
-            assert_bitwise(profile.effective(t, soh, SCALARS), want, f"T={t}, SOH={soh} (effective)")
+            law = profile.has_temperature_law
+            assert_bitwise(one.at(t), want, f"T={t}, SOH={soh}", law)
+            assert_bitwise(profile.effective(t, soh, SCALARS), want, f"T={t}, SOH={soh} (effective)", law)
 
 
 def test_the_float_interpolation_is_numpys_to_the_bit():
