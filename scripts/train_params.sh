@@ -96,12 +96,24 @@ panasonic() {
     "${DOSOC[@]}" data panasonic --profile "$profile" --start mid -o "$fit/train_mid/$profile.csv.gz"
   done
   "${DOSOC[@]}" data panasonic --profile NN --start mid -o "$fit/val_mid/NN.csv.gz"
+  # More starts for the network: the training cycles also cut at 10, 35 and 50 % of their rows.
+  local fractions=(0.1 0.35 0.5) more=()
+  for fraction in "${fractions[@]}"; do
+    mkdir -p "$fit/train_mid_f$fraction"
+    for profile in Cycle_1 Cycle_2 Cycle_3 Cycle_4; do
+      "${DOSOC[@]}" data panasonic --profile "$profile" --start mid --mid-fraction "$fraction" \
+        -o "$fit/train_mid_f$fraction/$profile.csv.gz"
+    done
+    more+=("$fit/train_mid_f$fraction")
+  done
   if [[ "$SKIP_RESIDUAL" == 1 ]]; then
     echo "skipping (DOSOC_SKIP_RESIDUAL=1): the Panasonic residual network" >&2
   else
-    "${DOSOC[@]}" train residual --arch gru --train "$fit"/train_*.csv.gz "$fit/train_mid" \
+    # --clip 0.06: the filter's cold mid-run error is 4-7 points, beyond the paper's 3-point bound.
+    "${DOSOC[@]}" train residual --arch gru --train "$fit"/train_*.csv.gz "$fit/train_mid" "${more[@]}" \
       --val "$fit/val_NN.csv.gz" "$fit/val_mid" --cell params/panasonic_18650pf/cell.yaml \
-      --qr params/panasonic_18650pf/qr.yaml --min-filter-soc-std 0.001 -o params/panasonic_18650pf/residual.pt
+      --qr params/panasonic_18650pf/qr.yaml --min-filter-soc-std 0.001 --clip 0.06 \
+      -o params/panasonic_18650pf/residual.pt
   fi
 }
 
