@@ -178,10 +178,8 @@ def law_line(result: IdentifyResult) -> str:
     b = result.profile.resistance_activation_k
     if not b:
         return "resistances constant with temperature"
-    how = {"fitted": "fitted", "assumed": "assumed", "given": "given"}[result.activation_source]
-    return (
-        f"resistances Arrhenius with B {b:.0f} K (E_a {b * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol, {how})"
-    )
+    source = result.activation_source
+    return f"resistances Arrhenius with B {b:.0f} K (E_a {_kj_per_mol(b):.0f} kJ/mol, {source})"
 
 
 def assumed_law_warning(result: IdentifyResult) -> str | None:
@@ -190,15 +188,20 @@ def assumed_law_warning(result: IdentifyResult) -> str | None:
     if result.activation_source != "assumed" or not profile.fit_temperature_c:
         return None
     low, high = profile.fit_temperature_c
+    b = profile.resistance_activation_k
     cold = profile.effective(0.0, 1.0).r0_ohm / profile.effective(25.0, 1.0).r0_ohm
     return (
         f"the records lie at {low:g} to {high:g} degC and {result.activation_reason}: how the "
-        "resistances change with temperature is not measured; assumed an Arrhenius law with B "
-        f"{profile.resistance_activation_k:.0f} K (E_a "
-        f"{profile.resistance_activation_k * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol, typical of "
-        f"lithium-ion cells: R0 and R1 at 0 degC {cold:.2f} times their 25 degC value); add "
-        f"{_TEMPERATURES} to fit it (--activation-k sets it, 0 holds the resistances constant)"
+        f"resistances change with temperature is not measured; assumed an Arrhenius law with B {b:.0f} K "
+        f"(E_a {_kj_per_mol(b):.0f} kJ/mol, what a fit over five temperatures of the shared Panasonic "
+        f"cell finds: R0 and R1 at 0 degC {cold:.2f} times their 25 degC value); add {_TEMPERATURES} "
+        "to fit it (--activation-k sets it, 0 holds the resistances constant)"
     )
+
+
+def _kj_per_mol(activation_k: float) -> float:
+    """An Arrhenius ``B`` (kelvin) as the activation energy it stands for."""
+    return activation_k * GAS_CONSTANT_J_PER_MOL_K / 1e3
 
 
 def error_warnings(table: VoltageFitTable) -> list[str]:
