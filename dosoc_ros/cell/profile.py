@@ -23,7 +23,7 @@ Arrhenius temperature law (absent: none). ``resistance_activation_k`` is ``B = E
 kelvin: R0 and R1 scale by ``exp(B (1 / T - 1 / T_ref))`` (absolute temperatures), the law of
 a thermally activated conduction and charge transfer, for a profile fitted at one temperature
 and used at others (``dosoc identify`` fits ``B`` where the records span temperatures, else
-assumes a typical one). It replaces the paper's linear ``k_r*_low_t`` / ``k_r*_high_t`` and
+assumes 3000 K). It replaces the paper's linear ``k_r*_low_t`` / ``k_r*_high_t`` and
 the R0 and R1 tables: two laws for one parameter would be ambiguous.
 
 Hysteresis (absent: none). ``hysteresis_v`` is half the gap between the OCV after charge and
