@@ -23,8 +23,8 @@ Arrhenius temperature law (absent: none). ``resistance_activation_k`` is ``B = E
 kelvin: R0 and R1 scale by ``exp(B (1 / T - 1 / T_ref))`` (absolute temperatures), the law of
 a thermally activated conduction and charge transfer, for a profile fitted at one temperature
 and used at others (``dosoc identify`` fits ``B`` where the records span temperatures, else
-assumes 3000 K). It replaces the paper's linear ``k_r*_low_t`` / ``k_r*_high_t`` and
-the R0 and R1 tables: two laws for one parameter would be ambiguous.
+assumes :data:`DEFAULT_ACTIVATION_K`). It replaces the paper's linear ``k_r*_low_t`` /
+``k_r*_high_t`` and the R0 and R1 tables: two laws for one parameter would be ambiguous.
 
 Hysteresis (absent: none). ``hysteresis_v`` is half the gap between the OCV after charge and
 after discharge, ``hysteresis_rate`` how fast the voltage crosses between them per unit of SOC
@@ -84,6 +84,12 @@ _TABLE_REPLACES = {
 FIT_TEMPERATURE_MARGIN_C = 2.0
 #: Largest ``resistance_activation_k`` a profile may hold (E_a / R, kelvin; about 83 kJ/mol).
 MAX_ACTIVATION_K = 10_000.0
+#: ``B = E_a / R`` (kelvin) of the resistances' Arrhenius law ``dosoc identify`` assumes where the
+#: records cannot measure it (one temperature, or temperature tied to SOC): 3000 K, E_a = 25 kJ/mol,
+#: what one profile fitted on the shared Panasonic cell's fit files at five temperatures finds.
+#: Holding the resistances constant (B = 0) is an assumption too, and a worse one
+#: (docs/training.md: ``scripts/one_temperature_study.py``).
+DEFAULT_ACTIVATION_K = 3000.0
 #: Molar gas constant, J / (mol K): E_a = R B.
 GAS_CONSTANT_J_PER_MOL_K = 8.314462618
 #: The linear temperature coefficients the Arrhenius law replaces.
@@ -280,8 +286,8 @@ class CellProfile:
             )
         return (
             "it has no temperature law for its resistances, so they were held as fitted "
-            "(resistance_activation_k gives them an Arrhenius law; dosoc identify assumes 3000 K where "
-            "its records cannot measure one)"
+            "(resistance_activation_k gives them an Arrhenius law; dosoc identify assumes "
+            f"{DEFAULT_ACTIVATION_K:g} K where its records cannot measure one)"
         )
 
     def _check_temperature_tables(self) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from dosoc_ros.cell.profile import MAX_ACTIVATION_K
+
 
 def positive_int(text: str) -> int:
     value = int(text)
@@ -73,3 +75,13 @@ def capacity_or_auto(text: str) -> float | str:
         return positive_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a capacity in Ah or {AUTO}, got {text!r}") from None
+
+
+def activation_or_auto(text: str) -> float | str:
+    """``--activation-k``: ``auto`` or a B from 0 to the most a profile holds."""
+    if text == AUTO:
+        return AUTO
+    value = float(text)
+    if not 0.0 <= value <= MAX_ACTIVATION_K:
+        raise argparse.ArgumentTypeError(f"must be {AUTO} or 0 to {MAX_ACTIVATION_K:g} K, got {value:g}")
+    return value

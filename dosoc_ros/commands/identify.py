@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
-from dosoc_ros.cell.profile import MAX_ACTIVATION_K
-from dosoc_ros.commands.arg_types import AUTO, capacity_or_auto
+from dosoc_ros.cell.profile import DEFAULT_ACTIVATION_K
+from dosoc_ros.commands.arg_types import AUTO, activation_or_auto, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.files import FileFormatError
@@ -33,7 +33,6 @@ from dosoc_ros.training.fit_quality import (
     voltage_fit_table,
 )
 from dosoc_ros.training.identify import (
-    DEFAULT_ACTIVATION_K,
     DEFAULT_HYSTERESIS_RATES,
     DEFAULT_TAUS_S,
     MIN_TEMPERATURE_SPREAD_C,
@@ -96,16 +95,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
     p.set_defaults(func=run)
-
-
-def activation_or_auto(text: str) -> float | str:
-    """``--activation-k``: ``auto`` or a B from 0 to the most a profile holds."""
-    if text == AUTO:
-        return AUTO
-    value = float(text)
-    if not 0.0 <= value <= MAX_ACTIVATION_K:
-        raise argparse.ArgumentTypeError(f"must be {AUTO} or 0 to {MAX_ACTIVATION_K:g} K, got {value:g}")
-    return value
 
 
 def load_data(args: argparse.Namespace) -> tuple[TrainingData, float]:

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from dosoc_ros.cell import ecm
-from dosoc_ros.cell.profile import MAX_HYSTERESIS_V, CellProfile
+from dosoc_ros.cell.profile import DEFAULT_ACTIVATION_K, MAX_HYSTERESIS_V, CellProfile
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, soh_forecast_fit, soh_prior_fit
 
@@ -85,12 +85,6 @@ TEMPERATURE_COLLINEARITY = 0.9
 #: but takes up whatever else differs between the records (a C/20 test beside a drive cycle drove
 #: it to its -10 mV/degC bound).
 MIN_TEMPERATURE_SPREAD_C = 10.0
-#: ``B = E_a / R`` (kelvin) of the resistances' Arrhenius law assumed where the records cannot
-#: measure it (one temperature, or temperature tied to SOC): 3000 K, E_a = 25 kJ/mol, what one
-#: profile fitted on the shared Panasonic cell's fit files at five temperatures finds. Holding the
-#: resistances constant (B = 0) is an assumption too, and a worse one (docs/training.md:
-#: ``scripts/one_temperature_study.py``).
-DEFAULT_ACTIVATION_K = 3000.0
 #: The ``B`` searched where the records measure it (kelvin).
 ACTIVATION_GRID_K = np.arange(0.0, 8001.0, 500.0)
 
@@ -373,8 +367,7 @@ def identify_profile(
     best = best_tau(None, taus_s)
     if source == "fitted":
         # The law at the best time constant, then the time constant near it (the law moves it).
-        activation = min(ACTIVATION_GRID_K, key=lambda b: solve(best[1], None, float(b))[0])
-        activation = float(activation)
+        activation = float(min(ACTIVATION_GRID_K, key=lambda b: solve(best[1], None, float(b))[0]))
         best = best_tau(None, near(best[1]))
     rate, plain_rmse = 0.0, None
     if hysteresis_rates is not None and len(hysteresis_rates):
