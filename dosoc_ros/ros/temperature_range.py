@@ -19,8 +19,7 @@ class TemperatureRangeMonitor:
 
     def __init__(self, profile: CellProfile) -> None:
         self.profile = profile
-        covered = profile.covered_temperature_c
-        self.bounds_c = None if covered is None else (covered[0], covered[1])
+        self.bounds_c = profile.covered_temperature_c
         #: Cell samples beyond the fitted temperatures since the node started, and this period.
         self.total = self.period = 0
         self.last_c = math.nan
