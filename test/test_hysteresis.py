@@ -139,6 +139,19 @@ def test_an_unknown_hysteresis_state_widens_the_ocv_guess_on_the_plateau():
     assert ekf.state.p22[0] == pytest.approx(1.0 / 3.0) and ekf.state.p02[0] < 0.0 == ekf.state.p02[1]
 
 
+def test_a_half_gap_given_per_temperature_widens_the_guess_as_its_widest_entry():
+    tabled = _ekf(
+        CELL.replace(
+            hysteresis_v=0.0, table_temperature_c=(0.0, 40.0), hysteresis_v_at_t=(0.006, CELL.hysteresis_v)
+        )
+    )
+    tabled.reset(np.array([0.6]))
+    scalar = _ekf(CELL)
+    scalar.reset(np.array([0.6]))
+    assert tabled.state.p00[0] == pytest.approx(scalar.state.p00[0])
+    assert tabled.state.p02[0] == pytest.approx(scalar.state.p02[0]) and tabled.state.p02[0] < 0.0
+
+
 def _stream() -> EkfStream:
     limits = ScreenLimits.around_ocv(CELL.ocv.v_min, CELL.ocv.v_max, 1.0, 10.0)
     return EkfStream(Pipeline(CELL, FilterConfig()), 1, limits, 600.0)

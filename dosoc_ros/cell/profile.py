@@ -240,7 +240,12 @@ class CellProfile:
 
     @property
     def has_hysteresis(self) -> bool:
-        return self.hysteresis_v > 0.0 or any(x > 0.0 for x in self.hysteresis_v_at_t)
+        return self.largest_hysteresis_v > 0.0
+
+    @property
+    def largest_hysteresis_v(self) -> float:
+        """The widest half-gap the profile holds, at any temperature (0: no hysteresis)."""
+        return max((self.hysteresis_v, *self.hysteresis_v_at_t))
 
     def _check_fit_temperatures(self) -> None:
         span = tuple(float(x) for x in self.fit_temperature_c)

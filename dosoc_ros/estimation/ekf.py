@@ -208,10 +208,11 @@ class BatchEkf:
         A guess read from the middle OCV branch is off by ``-M dh / slope`` when the cell sits
         ``dh`` off the middle, so its error gains that spread, tied to the hysteresis error, on
         top of the guess's own; on a flat plateau that is most of the range. A known SOC is not a
-        guess: it keeps ``p00``.
+        guess: it keeps ``p00``. A half-gap that follows temperature counts at its widest (the
+        start does not know the temperature, and too wide a guess only costs convergence time).
         """
         slope = np.maximum(np.abs(self.profile.ocv.slope(soc0)), 1e-6)
-        m = np.asarray(self.profile.hysteresis_v)
+        m = np.asarray(self.profile.largest_hysteresis_v)
         spread = np.minimum(m**2 * HYSTERESIS_PRIOR_VAR / slope**2, MAX_GUESS_SOC_VAR)
         tied = np.sqrt(spread / HYSTERESIS_PRIOR_VAR) * HYSTERESIS_PRIOR_VAR
         return np.where(known, p00, p00 + spread), np.where(known, 0.0, -tied)
