@@ -1,14 +1,17 @@
 """A profile fitted at one temperature, read at others: what the resistances' Arrhenius law buys.
 
-    .venv/bin/python scripts/one_temperature_study.py      # about 6 minutes on 2 cores
+    .venv/bin/python scripts/one_temperature_study.py      # about 9 minutes on 2 cores
 
 A user with tests at 25 degC only runs ``dosoc identify`` and ``dosoc train qr`` on them and
 then meets a cold cell. On the shared Panasonic 18650PF set: the fit files (Cycle 1-4, NN for
-validation) at 25 degC only, fitted twice, with the resistances held constant
-(``--activation-k 0``) and with the law ``dosoc identify`` assumes where one temperature cannot
-measure it (3000 K); each gets its own Q/R (the shipped Panasonic recipe's options). Both are
-scored on the held-out test drives (US06, HWFET) at all five temperatures, from the file's start
-with soc0 = 1 (FULL) and from 20 % of the rows with no SOC hint (MID), through the DO-EKF.
+validation) at 25 degC only, fitted three ways: with the resistances held constant at every
+temperature (``--activation-k 0 --extrapolation-k 0``), held within the fit's temperatures and
+continued by the law beyond them (``--activation-k 0``, what ``dosoc identify`` writes for a
+profile without a law of its own), and with the law ``dosoc identify`` assumes over all
+temperatures where one temperature cannot measure it (3000 K); each gets its own Q/R (the
+shipped Panasonic recipe's options). All are scored on the held-out test drives (US06, HWFET)
+at all five temperatures, from the file's start with soc0 = 1 (FULL) and from 20 % of the rows
+with no SOC hint (MID), through the DO-EKF.
 Printed: mean SOC RMSE (%) per temperature. Last, the B that ``dosoc identify`` fits on the fit
 files of all five temperatures in one profile (no tables).
 """
@@ -51,13 +54,13 @@ def dosoc(*args: str) -> None:
     subprocess.run([*DOSOC, *args], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def fit_at_25c(folder: Path, activation: str) -> tuple[CellProfile, FilterConfig]:
-    """``dosoc identify`` and ``dosoc train qr`` on the 25 degC fit files."""
+def fit_at_25c(folder: Path, name: str, *law: str) -> tuple[CellProfile, FilterConfig]:
+    """``dosoc identify`` (with the ``law`` options) and ``dosoc train qr`` on the 25 degC fit files."""
     train = [folder / f"Cycle_{k}.csv.gz" for k in range(1, 5)]
     val = folder / "NN.csv.gz"
-    cell, qr = folder / f"cell_{activation}.yaml", folder / f"qr_{activation}.yaml"
+    cell, qr = folder / f"cell_{name}.yaml", folder / f"qr_{name}.yaml"
     files = ["--train", *map(str, train), "--val", str(val)]
-    dosoc("identify", *files, "--capacity-ah", "2.9", "--activation-k", activation, "-o", str(cell))
+    dosoc("identify", *files, "--capacity-ah", "2.9", *law, "-o", str(cell))
     dosoc("train", "qr", *files, "--cell", str(cell), *QR_OPTIONS, "-o", str(qr))
     return CellProfile.load(cell), FilterConfig.load(qr)
 
@@ -85,10 +88,12 @@ def main() -> int:
                 "-o",
                 str(folder / f"{profile}.csv.gz"),
             )
-        fits = {
-            label: fit_at_25c(folder, b)
-            for label, b in (("held constant", "0"), ("Arrhenius 3000 K", "auto"))
+        laws = {
+            "held constant": ("--activation-k", "0", "--extrapolation-k", "0"),
+            "held within the fit, Arrhenius 3000 K beyond": ("--activation-k", "0"),
+            "Arrhenius 3000 K": ("--activation-k", "auto"),
         }
+        fits = {label: fit_at_25c(folder, str(k), *law) for k, (label, law) in enumerate(laws.items())}
     records = [panasonic.load_file(f) for f in panasonic.evaluation_files()]
     temps = np.array([r.meta["ambient_c"] for r in records])
     columns = [f"{t:g} degC" for t in panasonic.TEMPERATURES_C] + ["mean"]

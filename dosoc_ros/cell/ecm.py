@@ -95,7 +95,10 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     temperature tables (``r0_ohm_at_t`` and the like over ``table_temperature_c``) takes that
     parameter's temperature dependence from its table instead, interpolated linearly and held
     beyond the table's ends; the aging factor still applies. The hysteresis half-gap
-    (``hysteresis_v``, or its table ``hysteresis_v_at_t``) rides along, with no aging.
+    (``hysteresis_v``, or its table ``hysteresis_v_at_t``) rides along, with no aging. Beyond
+    the profile's fitted temperatures ``[low, high]`` (``fit_temperature_c``), R0 and R1 then
+    gain ``exp(B_x (1 / T - 1 / T_end))`` with ``T_end = clip(T, low, high)`` and ``B_x =
+    extrapolation_activation_k`` (1 within the range, and where ``B_x`` is 0).
     """
     if xp is np:
         temperature_c = np.asarray(temperature_c, dtype=np.float64)
@@ -120,9 +123,24 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
         q_eff_ah=cell.capacity_ah * f_q * xp.maximum(1.0 - cell.k_q_low_t * cold, 0.5),
         hysteresis_v=getattr(cell, "hysteresis_v", 0.0),
     )
-    if not getattr(cell, "table_temperature_c", ()):
-        return params
-    return _from_tables(cell, params, temperature_c, aging, xp)
+    if getattr(cell, "table_temperature_c", ()):
+        params = _from_tables(cell, params, temperature_c, aging, xp)
+    if np.any(getattr(cell, "extrapolation_activation_k", 0.0)):
+        law = extrapolation_factor(cell, temperature_c, xp)
+        params = EffectiveParams(
+            params.r0_ohm * law, params.r1_ohm * law, params.c1_farad, params.q_eff_ah, params.hysteresis_v
+        )
+    return params
+
+
+def extrapolation_factor(cell: EcmCoefficients, temperature_c, xp=np):
+    """``exp(B_x (1 / T - 1 / T_end))``, ``T_end = clip(T, low, high)``: what R0 and R1 gain beyond
+    the fitted temperatures ``fit_temperature_c`` (1 within them) by ``extrapolation_activation_k``."""
+    low, high = cell.fit_temperature_c
+    end = clip(temperature_c, low, high, xp)
+    return xp.exp(
+        cell.extrapolation_activation_k * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (end + ZERO_C_K))
+    )
 
 
 def _aging(cell: EcmCoefficients, d, xp) -> tuple:
@@ -200,6 +218,8 @@ class OneCell:
         self._hysteresis_v = getattr(cell, "hysteresis_v", 0.0)
         self._grid = tuple(getattr(cell, "table_temperature_c", ()))
         self._tables = _one_cell_tables(cell, aging) if self._grid else ()
+        self._beyond_k = float(getattr(cell, "extrapolation_activation_k", 0.0))
+        self._fit_range = tuple(getattr(cell, "fit_temperature_c", ())) if self._beyond_k else ()
 
     def at(self, temperature_c: float) -> EffectiveParams:
         """R0, R1, C1, Q_eff and the hysteresis half-gap at ``temperature_c``."""
@@ -228,6 +248,11 @@ class OneCell:
             for index, table, slopes, aging in self._tables:
                 value = table[j] if dx == 0.0 else slopes[j] * dx + table[j]
                 values[index] = value if aging is None else value * aging
+        if self._beyond_k:
+            low, high = self._fit_range
+            end = low if temperature_c < low else (high if temperature_c > high else temperature_c)
+            law = math.exp(self._beyond_k * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (end + ZERO_C_K)))
+            values[0], values[1] = values[0] * law, values[1] * law
         return EffectiveParams(*values)
 
 

@@ -92,8 +92,8 @@ MAX_ACTIVATION_K = 10_000.0
 DEFAULT_ACTIVATION_K = 3000.0
 #: Molar gas constant, J / (mol K): E_a = R B.
 GAS_CONSTANT_J_PER_MOL_K = 8.314462618
-#: The linear temperature coefficients the Arrhenius law replaces.
-_ACTIVATION_REPLACES = ("k_r0_low_t", "k_r0_high_t", "k_r1_low_t", "k_r1_high_t")
+#: The linear temperature coefficients of R0 and R1 (the paper's), which either Arrhenius law replaces.
+RESISTANCE_TEMPERATURE_KEYS = ("k_r0_low_t", "k_r0_high_t", "k_r1_low_t", "k_r1_high_t")
 
 
 class ProfileError(FileFormatError):
@@ -122,6 +122,7 @@ class CellProfile:
     k_r1_high_t: float = 0.0
     k_q_low_t: float = 0.0
     resistance_activation_k: float = 0.0
+    extrapolation_activation_k: float = 0.0
     soh_fade_per_record: float = 0.0
     soh_recovery_per_log_rest: float = 0.0
     soh_rest_ref_s: float = 14400.0
@@ -171,6 +172,7 @@ class CellProfile:
         object.__setattr__(self, "_ocv", table)
         self._check_temperature_tables()
         self._check_fit_temperatures()
+        self._check_extrapolation()
         rows, temps = (
             (self.ocv_v_at_t, self.table_temperature_c)
             if self.ocv_v_at_t
@@ -226,12 +228,41 @@ class CellProfile:
             )
         if b == 0.0:
             return
-        clash = [k for k in (*_ACTIVATION_REPLACES, "r0_ohm_at_t", "r1_ohm_at_t") if getattr(self, k)]
+        clash = [k for k in (*RESISTANCE_TEMPERATURE_KEYS, "r0_ohm_at_t", "r1_ohm_at_t") if getattr(self, k)]
         if clash:
             raise ProfileError(
                 f"cell profile fields resistance_activation_k and {', '.join(clash)} both set the "
                 "temperature dependence of the resistances; keep one"
             )
+
+    def _check_extrapolation(self) -> None:
+        """A law beyond the fitted temperatures needs those temperatures, and no law over all of them."""
+        b = self.extrapolation_activation_k
+        _require_finite("extrapolation_activation_k", b)
+        if not 0.0 <= b <= MAX_ACTIVATION_K:
+            raise ProfileError(
+                f"cell profile field extrapolation_activation_k is E_a / R in kelvin, 0 to "
+                f"{MAX_ACTIVATION_K:g}; got {b}"
+            )
+        if b == 0.0:
+            return
+        if not self.fit_temperature_c:
+            raise ProfileError(
+                "cell profile field extrapolation_activation_k continues the resistances beyond the "
+                "temperatures the profile was fitted at, and it has no fit_temperature_c [low, high] to say "
+                "where they end"
+            )
+        clash = [k for k in ("resistance_activation_k", *RESISTANCE_TEMPERATURE_KEYS) if getattr(self, k)]
+        if clash:
+            raise ProfileError(
+                f"cell profile fields extrapolation_activation_k and {', '.join(clash)} both set the "
+                "resistances beyond the fitted temperatures; keep one"
+            )
+
+    @property
+    def extrapolates_resistances(self) -> bool:
+        """Whether R0 and R1 follow ``extrapolation_activation_k`` beyond ``fit_temperature_c``."""
+        return self.extrapolation_activation_k > 0.0
 
     @property
     def has_temperature_law(self) -> bool:
@@ -278,6 +309,17 @@ class CellProfile:
 
     def extrapolation(self) -> str:
         """What the parameters are at temperatures beyond those the profile was fitted at."""
+        if self.extrapolates_resistances:
+            low, high = self.fit_temperature_c
+            rest = (
+                "the other parameters those of the nearest table temperature"
+                if self.has_temperature_tables
+                else "its OCV its temperature coefficient"
+            )
+            return (
+                f"there its resistances follow the Arrhenius law (B {self.extrapolation_activation_k:.0f} K) "
+                f"from the nearer end of its fitted {low:g} to {high:g} degC, {rest}"
+            )
         if self.has_temperature_tables:
             table = self.table_temperature_c
             return (
@@ -434,6 +476,8 @@ class CellProfile:
                 del data[key]
         if not self.has_temperature_law:
             del data["resistance_activation_k"]
+        if not self.extrapolates_resistances:
+            del data["extrapolation_activation_k"]
         return data
 
     def save(self, path: str | Path, header: str = "") -> Path:

@@ -77,11 +77,21 @@ def capacity_or_auto(text: str) -> float | str:
         raise argparse.ArgumentTypeError(f"must be a capacity in Ah or {AUTO}, got {text!r}") from None
 
 
-def activation_or_auto(text: str) -> float | str:
-    """``--activation-k``: ``auto`` or a B from 0 to the most a profile holds."""
-    if text == AUTO:
-        return AUTO
+def activation_k(text: str) -> float:
+    """An Arrhenius B in kelvin, from 0 to the most a profile holds."""
     value = float(text)
     if not 0.0 <= value <= MAX_ACTIVATION_K:
-        raise argparse.ArgumentTypeError(f"must be {AUTO} or 0 to {MAX_ACTIVATION_K:g} K, got {value:g}")
+        raise argparse.ArgumentTypeError(f"must be 0 to {MAX_ACTIVATION_K:g} K, got {value:g}")
     return value
+
+
+def activation_or_auto(text: str) -> float | str:
+    """``--activation-k``: ``auto`` or a B (:func:`activation_k`)."""
+    if text == AUTO:
+        return AUTO
+    try:
+        return activation_k(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"must be {AUTO} or 0 to {MAX_ACTIVATION_K:g} K, got {text}"
+        ) from None

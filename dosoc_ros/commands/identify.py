@@ -9,12 +9,13 @@ data contradict is reported in one line; ``--capacity-ah auto`` takes the data's
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
 
 from dosoc_ros.cell.profile import DEFAULT_ACTIVATION_K
-from dosoc_ros.commands.arg_types import AUTO, activation_or_auto, capacity_or_auto
+from dosoc_ros.commands.arg_types import AUTO, activation_k, activation_or_auto, capacity_or_auto
 from dosoc_ros.commands.training_args import add_data_arguments, training_data
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.files import FileFormatError
@@ -24,6 +25,7 @@ from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import (
     VoltageFitTable,
     assumed_law_warning,
+    beyond_fit_words,
     check_fit_samples,
     data_warnings,
     error_warnings,
@@ -37,6 +39,7 @@ from dosoc_ros.training.identify import (
     DEFAULT_TAUS_S,
     MIN_TEMPERATURE_SPREAD_C,
     IdentifyResult,
+    extrapolated,
     fit_hysteresis,
     identify_profile,
     rest_current_a,
@@ -91,6 +94,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         f"{MIN_TEMPERATURE_SPREAD_C:g} degC and are not tied to SOC, else {DEFAULT_ACTIVATION_K:g} K "
         "assumed (a warning says so); 0: resistances held constant. Not with --by-temperature, whose "
         "tables carry the temperature",
+    )
+    p.add_argument(
+        "--extrapolation-k",
+        type=activation_k,
+        default=DEFAULT_ACTIVATION_K,
+        metavar="K",
+        help="for a profile without a temperature law of its resistances (--activation-k 0, or "
+        "--by-temperature tables): the B they follow beyond the training records' temperatures, "
+        "exp(B (1/T - 1/T_end)) from the nearer end of that range, instead of holding that end's values "
+        f"(default {DEFAULT_ACTIVATION_K:g} K; 0: held)",
     )
     p.add_argument("--name", default="identified")
     p.add_argument("-o", "--output", required=True, help="cell profile YAML to write")
@@ -152,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         hysteresis_rates=rates,
         activation_k=None if args.activation_k == AUTO else args.activation_k,
     )
+    result = dataclasses.replace(result, profile=extrapolated(result.profile, args.extrapolation_k))
     table = voltage_fit_table(result.profile, data.train, data.val)
     measure = measure_capacity(data.train)
     warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah, measure)
@@ -200,7 +214,7 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
             result = identify_from_rests(data.train, capacity_ah, t_ref_c=args.t_ref_c, name=args.name)
     except ValueError as exc:
         raise FileFormatError(f"identify --by-temperature {args.by_temperature}: {exc}") from exc
-    profile, hysteresis = result.profile, []
+    profile, hysteresis = extrapolated(result.profile, args.extrapolation_k), []
     if hysteresis_fitted and drive:
         hysteresis = [_tabled_hysteresis(profile, result)]
     elif hysteresis_fitted:
@@ -217,6 +231,8 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
     warnings += _data_warnings(args, data, capacity_ah, measure_capacity(data.train))
     prov = provenance()
     rows = _table_rows(result) + hysteresis
+    if profile.extrapolates_resistances:
+        rows.append(f"Resistances: the tables{beyond_fit_words(profile)}")
     header = "\n".join(
         [
             f"Written by: {prov['command']}",

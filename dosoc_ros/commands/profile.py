@@ -59,4 +59,6 @@ def temperature_summary(profile: CellProfile) -> str:
     if profile.fit_temperature_c:
         low, high = profile.fit_temperature_c
         parts.append(f"fitted at {low:g} to {high:g} degC")
+    if profile.extrapolates_resistances:
+        parts.append(f"resistances Arrhenius with B {profile.extrapolation_activation_k:g} K beyond")
     return "".join(f", {p}" for p in parts)

@@ -177,9 +177,18 @@ def law_line(result: IdentifyResult) -> str:
     """The resistances' temperature law and where its B came from, in a few words."""
     b = result.profile.resistance_activation_k
     if not b:
-        return "resistances constant with temperature"
+        return "resistances constant with temperature" + beyond_fit_words(result.profile)
     source = result.activation_source
     return f"resistances Arrhenius with B {b:.0f} K (E_a {_kj_per_mol(b):.0f} kJ/mol, {source})"
+
+
+def beyond_fit_words(profile: CellProfile) -> str:
+    """``, beyond ...`` where the profile continues its resistances past its fitted temperatures."""
+    if not profile.extrapolates_resistances:
+        return ""
+    low, high = profile.fit_temperature_c
+    b = profile.extrapolation_activation_k
+    return f" within the fitted {low:g} to {high:g} degC, Arrhenius with B {b:.0f} K beyond"
 
 
 def assumed_law_warning(result: IdentifyResult) -> str | None:

@@ -41,7 +41,12 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from dosoc_ros.cell import ecm
-from dosoc_ros.cell.profile import DEFAULT_ACTIVATION_K, MAX_HYSTERESIS_V, CellProfile
+from dosoc_ros.cell.profile import (
+    DEFAULT_ACTIVATION_K,
+    MAX_HYSTERESIS_V,
+    RESISTANCE_TEMPERATURE_KEYS,
+    CellProfile,
+)
 from dosoc_ros.data.records import Record, SequenceBatch
 from dosoc_ros.training.soh_forecast import MIN_RECORDS, SohForecastFit, soh_forecast_fit, soh_prior_fit
 
@@ -203,7 +208,8 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     what :func:`identify_profile` minimised, so held-out records can be scored the same way.
 
     A profile with temperature tables or an Arrhenius law is scored with each sample's own R0,
-    R1, C1 and OCV."""
+    R1, C1 and OCV; one whose resistances are continued beyond its fitted temperatures, with
+    them continued there (and, as the fit had them, unchanged within)."""
     hysteresis = 0.0
     if profile.has_hysteresis:
         params = profile.effective(batch.temperature_c, batch.soh[:, None])
@@ -211,10 +217,13 @@ def model_voltage(profile: CellProfile, batch: SequenceBatch) -> np.ndarray:
     if profile.has_temperature_tables or profile.has_temperature_law:
         return _per_sample_model_voltage(profile, batch) + hysteresis
     d = 1.0 - batch.soh[:, None]
-    tau_s = profile.r1_ohm * profile.c1_farad
+    beyond = (
+        ecm.extrapolation_factor(profile, batch.temperature_c) if profile.extrapolates_resistances else 1.0
+    )
+    tau_s = profile.r1_ohm * profile.c1_farad * beyond
     ocv = np.interp(batch.soc_true, profile.ocv_soc, profile.ocv_v)
-    r0 = profile.r0_ohm * (1.0 + profile.k_r0_age * d)
-    r1 = profile.r1_ohm * (1.0 + profile.k_r1_age * d)
+    r0 = profile.r0_ohm * (1.0 + profile.k_r0_age * d) * beyond
+    r1 = profile.r1_ohm * (1.0 + profile.k_r1_age * d) * beyond
     temperature_term = profile.temp_coeff_v_per_c * (batch.temperature_c - profile.t_ref_c)
     return ocv - r0 * batch.current_a - r1 * _low_pass(batch, tau_s) + temperature_term + hysteresis
 
@@ -246,6 +255,16 @@ def arrhenius_factor(temperature_c: np.ndarray, t_ref_c: float, activation_k: fl
         return np.ones_like(temperature_c)
     inverse = 1.0 / (temperature_c + ecm.ZERO_C_K) - 1.0 / (t_ref_c + ecm.ZERO_C_K)
     return np.where(np.isfinite(inverse), np.exp(activation_k * np.nan_to_num(inverse)), 1.0)
+
+
+def extrapolated(profile: CellProfile, activation_k: float) -> CellProfile:
+    """``profile`` with its resistances continued by the Arrhenius law of ``activation_k`` beyond
+    the temperatures it was fitted at (``extrapolation_activation_k``), where it has no temperature
+    law of its own and knows those temperatures; else ``profile`` itself."""
+    own_law = profile.has_temperature_law or any(getattr(profile, k) for k in RESISTANCE_TEMPERATURE_KEYS)
+    if not activation_k or own_law or not profile.fit_temperature_c:
+        return profile
+    return profile.replace(extrapolation_activation_k=float(activation_k))
 
 
 def bounds_hit(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: list[str]) -> list[str]:

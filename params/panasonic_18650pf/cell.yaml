@@ -1,14 +1,15 @@
 # Written by: dosoc identify --train out/panasonic_fit/train_Cycle_1.csv.gz out/panasonic_fit/train_Cycle_2.csv.gz out/panasonic_fit/train_Cycle_3.csv.gz out/panasonic_fit/train_Cycle_4.csv.gz --val out/panasonic_fit/val_NN.csv.gz --capacity-ah 2.9 --by-temperature drive --name panasonic-18650pf -o params/panasonic_18650pf/cell.yaml
-# Revision: 0f43d13f73bcb01ecbc0667348a008d0a96e2554  (2026-12-16T22:37:46+00:00)
+# Revision: 01639abda6e84b28628a28af4027fd489983495f+dirty  (2026-12-17T04:44:39+00:00)
 # Fitted on: {'dataset': 'csv', 'train': ['out/panasonic_fit/train_Cycle_1.csv.gz', 'out/panasonic_fit/train_Cycle_2.csv.gz', 'out/panasonic_fit/train_Cycle_3.csv.gz', 'out/panasonic_fit/train_Cycle_4.csv.gz'], 'val': ['out/panasonic_fit/val_NN.csv.gz']}
 #  -14.99 degC: R0 102.2 mOhm, R1 68.6 mOhm, RC time constant 13.6 s, OCV 3.389-3.877 V, fit RMSE 73.8 mV
 #   -6.25 degC: R0 79.7 mOhm, R1 55.7 mOhm, RC time constant 22.4 s, OCV 3.388-4.015 V, fit RMSE 39.6 mV
 #    2.83 degC: R0 59.9 mOhm, R1 47.9 mOhm, RC time constant 13.6 s, OCV 1.992-4.103 V, fit RMSE 79.8 mV
 #   12.06 degC: R0 41.0 mOhm, R1 35.7 mOhm, RC time constant 36.8 s, OCV 3.253-4.120 V, fit RMSE 27.5 mV
 #   26.49 degC: R0 32.2 mOhm, R1 26.4 mOhm, RC time constant 28.7 s, OCV 2.767-4.163 V, fit RMSE 30.6 mV
+# Resistances: the tables within the fitted -20.4 to 30.02 degC, Arrhenius with B 3000 K beyond
 # Validation voltage RMSE: 46.3 mV
 # Warning: voltage fit RMSE 54.7 mV (84.6 mV at 5 degC) is above 40 mV: the one-RC model does not explain these records; add an OCV test (a C/20 discharge, or rests of an hour at SOC steps) and HPPC pulses (current steps with rests after them), or fit one profile per temperature
-# Warning: validation voltage RMSE 46.3 mV against 54.7 mV on training: the profile does not carry over to the validation files; add training records like them (their temperatures and loads)
+# Warning: validation voltage RMSE 46.3 mV against 54.7 mV on training: the profile fits the validation files no better than 40 mV either; add training records like them (their temperatures and loads)
 # Warning: at -14.99 degC: the OCV is flat over 10 segments between 5 % and 95 % SOC (the fit wanted it to fall with SOC): the records do not pin the OCV down; add an OCV test (a C/20 discharge, or rests of an hour at SOC steps)
 # Warning: at -6.25 degC: the OCV is flat over 6 segments between 5 % and 95 % SOC (the fit wanted it to fall with SOC): the records do not pin the OCV down; add an OCV test (a C/20 discharge, or rests of an hour at SOC steps)
 capacity_ah: 2.9
@@ -31,6 +32,7 @@ k_r0_high_t: 0.0
 k_r1_low_t: 0.0
 k_r1_high_t: 0.0
 k_q_low_t: 0.0
+extrapolation_activation_k: 3000.0
 soh_fade_per_record: 0.0
 soh_recovery_per_log_rest: 0.0
 soh_rest_ref_s: 14400.0

@@ -1,7 +1,7 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0006 --activation-k 0 --name nasa-lobo-B0006 -o params/nasa/folds/B0006/cell.yaml
-# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:33:35+00:00)
+# Revision: 01639abda6e84b28628a28af4027fd489983495f+dirty  (2026-12-17T04:44:07+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0006', 'cells': ['B0005', 'B0007', 'B0018']}
-# Voltage fit RMSE: 12.4 mV, RC time constant 2000.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Voltage fit RMSE: 12.4 mV, RC time constant 2000.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature within the fitted 22.46 to 42.33 degC, Arrhenius with B 3000 K beyond
 # Validation voltage RMSE: 18.9 mV over 94 records
 # SOH prior 0.9282; SOH forecast: fade -0.443 % per record, recovery 1.359 % per ln(rest / 4 h); record capacity error RMS 1.06 % -> 0.66 % over 371 records
 # Note: capacity: given 2.000 Ah, the data deliver 1.856 Ah (median of 3 first record(s), -7.2 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9282, so a cell's first record counts 1.856 Ah; --capacity-ah 1.856 takes the data's
@@ -26,6 +26,7 @@ k_r0_high_t: 0.0
 k_r1_low_t: 0.0
 k_r1_high_t: 0.0
 k_q_low_t: 0.0
+extrapolation_activation_k: 3000.0
 soh_fade_per_record: -0.004433913781
 soh_recovery_per_log_rest: 0.01359377489
 soh_rest_ref_s: 14400.0

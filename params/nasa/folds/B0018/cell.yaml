@@ -1,7 +1,7 @@
 # Written by: dosoc identify --dataset nasa --test-cell B0018 --activation-k 0 --name nasa-lobo-B0018 -o params/nasa/folds/B0018/cell.yaml
-# Revision: 4d2ca78d52df74d42253959edb36ba27577c37e7+dirty  (2026-12-17T02:34:42+00:00)
+# Revision: 01639abda6e84b28628a28af4027fd489983495f+dirty  (2026-12-17T04:44:21+00:00)
 # Fitted on: {'dataset': 'nasa', 'test_cell': 'B0018', 'cells': ['B0005', 'B0006', 'B0007']}
-# Voltage fit RMSE: 28.5 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature
+# Voltage fit RMSE: 28.5 mV, RC time constant 574.0 s, temperature coefficient not identifiable (fixed to 0), resistances constant with temperature within the fitted 22.97 to 42.33 degC, Arrhenius with B 3000 K beyond
 # Validation voltage RMSE: 38.5 mV over 102 records
 # SOH prior 0.9455; SOH forecast: fade -0.455 % per record, recovery 1.350 % per ln(rest / 4 h); record capacity error RMS 1.12 % -> 0.79 % over 399 records
 # Note: capacity: given 2.000 Ah, the data deliver 1.891 Ah (median of 3 first record(s), -5.4 %); the profile uses capacity_ah 2.000 Ah and SOH prior 0.9455, so a cell's first record counts 1.891 Ah; --capacity-ah 1.891 takes the data's
@@ -25,6 +25,7 @@ k_r0_high_t: 0.0
 k_r1_low_t: 0.0
 k_r1_high_t: 0.0
 k_q_low_t: 0.0
+extrapolation_activation_k: 3000.0
 soh_fade_per_record: -0.00455076008
 soh_recovery_per_log_rest: 0.01349609548
 soh_rest_ref_s: 14400.0
