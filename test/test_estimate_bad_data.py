@@ -54,7 +54,7 @@ def test_implausible_rows_are_dropped_counted_by_reason_and_held(tmp_path, capsy
     err = capsys.readouterr().err
     assert (
         "skipped 3 row(s): 1 current out of range, 1 temperature out of range, 1 voltage out of range "
-        "(plausible: voltage 1 to 6.19 V, |current| up to 20 A, temperature -50 to 100 degC)" in err
+        "(plausible: voltage 1.2 to 6.19 V, |current| up to 20 A, temperature -50 to 100 degC)" in err
     )
     out = read_csv(tmp_path / "out.csv")
     assert len(out["soc"]) == len(rec)
@@ -96,9 +96,20 @@ def test_a_negated_current_is_warned_about(tmp_path, capsys):
     assert "the voltage rises with the discharge current" in err
     assert "the SOC sat at a bound for" in err
     assert "current_a must be positive on discharge" in err
-    # one line on the sign; the other says the negated cycles delivered no capacity for the next one
+    assert "--current-positive charge reads a file that counts it the other way" in err
+    # one line on the sign, one on the model's misfit that follows from it; the other says the
+    # negated cycles delivered no capacity for the next one
     lines = err.strip().splitlines()
-    assert len(lines) == 2 and "2 record(s) (in_c2, in_c3) took the profile's SOH prior" in lines[0]
+    assert len(lines) == 3 and "2 record(s) (in_c2, in_c3) took the profile's SOH prior" in lines[0]
+    assert "the cell model misses the measured voltage by" in err
+    flipped = tmp_path / "flipped"
+    flipped.mkdir()
+    assert estimate(flipped, src, "--cell", NASA_CELL, "--current-positive", "charge") == 0
+    assert "inverted" not in capsys.readouterr().err
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    assert estimate(plain, write_csv(plain / "in.csv", nasa_cycles()), "--cell", NASA_CELL) == 0
+    np.testing.assert_array_equal(read_csv(flipped / "out.csv")["soc"], read_csv(plain / "out.csv")["soc"])
 
 
 @pytest.mark.parametrize("source", ["nasa", "synthetic"])

@@ -210,7 +210,7 @@ def test_a_cycler_header_and_its_units_are_read_as_the_project_columns(
 @pytest.mark.parametrize(
     ("names", "needle"),
     [
-        ({"current_a": "Current (uA)"}, "column 'Current (uA)' reads as current_a in a unit 'ua' not known"),
+        ({"current_a": "Current (kA)"}, "column 'Current (kA)' reads as current_a in a unit 'ka' not known"),
         (
             {"voltage_v": "Voltage", "extra": "Voltage(V)"},
             "columns ['Voltage', 'Voltage(V)'] are all voltage_v",
@@ -242,9 +242,10 @@ def test_missing_value_marks_and_decimal_commas_read_as_numbers(tmp_path, capsys
     src = tmp_path / "european.csv"
     src.write_text(semicolon + "\n")
     assert estimate(tmp_path, src, "--cell", CELL) == 0
-    assert "4 non-finite value" in capsys.readouterr().err
+    assert "4 row(s) gave no temperature and were read at the last measured one" in capsys.readouterr().err
     reference = read_csv(tmp_path / "blank.csv.out")
     np.testing.assert_array_equal(read_csv(tmp_path / "out.csv")["soc"], reference["soc"])
+    assert np.isfinite(reference["innovation_v"][10:14]).all()  # estimated, not skipped
 
 
 @pytest.mark.parametrize("encoding", ["utf-16", "cp1252"])

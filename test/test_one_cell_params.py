@@ -64,7 +64,8 @@ def temperatures(profile: CellProfile) -> list[float]:
 def assert_bitwise(
     got: ecm.EffectiveParams, want: ecm.EffectiveParams, where: str, law: bool = False
 ) -> None:
-    """Equal to the bit; R0 and R1 of a profile with an Arrhenius law to an ulp or so, since libm's
+    """Equal to the bit; R0 and R1 of a profile with an Arrhenius law (over all temperatures or
+    beyond its fitted ones) to an ulp or so, since libm's
     and numpy's exponentials may round apart (``test_arrhenius_law.py``)."""
     for name in FIELDS:
         a, b = float(getattr(got, name)), float(np.asarray(getattr(want, name)).reshape(-1)[0])
@@ -81,7 +82,7 @@ def test_one_cell_parameters_equal_the_array_path_bit_for_bit(name):
         one = ecm.OneCell(profile, soh)
         for t in temperatures(profile):
             want = profile.effective(np.array([t]), np.array([soh]))
-            law = profile.has_temperature_law
+            law = profile.has_temperature_law or profile.extrapolates_resistances
             assert_bitwise(one.at(t), want, f"T={t}, SOH={soh}", law)
             assert_bitwise(profile.effective(t, soh, SCALARS), want, f"T={t}, SOH={soh} (effective)", law)
 

@@ -5,6 +5,9 @@ increasing within a record, voltage, current or temperature outside the plausibl
 leave the filter untouched: their output repeats the last estimate of the record and has an
 empty ``innovation_v``; rows before the first accepted sample of a record are empty. Initial
 SOC: the record's ``soc0`` column if present, otherwise the OCV of its first accepted sample.
+A row without a temperature is read at the last measured one, as ``ekf_node`` reads a message
+without one (``--temperature-c`` gives it before any, and for a file with no temperature
+column); ``--current-positive charge`` reads a file that counts charging current positive.
 Files of any size run in bounded memory (spooled to disk beside the output, records filtered
 in chunks of time steps); the output is written to a temporary file and renamed into place.
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import tempfile
 from collections.abc import Callable
@@ -22,12 +26,16 @@ import numpy as np
 
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cell.soh import PLAUSIBLE_SOH, SOH_TEMPERATURE_WINDOW_C
+from dosoc_ros.commands.arg_types import finite_float, positive_float
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
 from dosoc_ros.commands.listing import counted, first_names
+from dosoc_ros.data.csv_header import MissingColumnsError
 from dosoc_ros.data.csv_stream import (
+    AS_WRITTEN,
     CutRecords,
     EstimateSpool,
+    ReadOptions,
     SpooledTable,
     cut_records,
     spool_table,
@@ -36,10 +44,17 @@ from dosoc_ros.data.csv_stream import (
 from dosoc_ros.data.csv_table import NO_TEMPERATURE_HINT, REQUIRED_COLUMNS
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
-from dosoc_ros.data.screening import CURRENT_MAX_C, CURRENT_OUT_OF_RANGE, ScreenLimits, current_limit_a
+from dosoc_ros.data.screening import (
+    CURRENT_MAX_C,
+    CURRENT_OUT_OF_RANGE,
+    VOLTAGE_FLOOR_OF_OCV_MIN,
+    ScreenLimits,
+    current_limit_a,
+)
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
+from dosoc_ros.estimation.std_calibration import MISFIT_WARN_V
 from dosoc_ros.files import FileFormatError
 
 #: Margin around the OCV table's voltage range, V: wider than ekf_node's ``voltage_margin_v``
@@ -83,19 +98,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--voltage-margin-v",
-        type=float,
+        type=positive_float,
         default=VOLTAGE_MARGIN_V,
-        help="rows whose voltage lies outside the profile's OCV range by more than this are skipped "
-        f"(default {VOLTAGE_MARGIN_V} V; ekf_node's voltage_margin_v, 1.6 V by default, is the same test)",
+        help="rows whose voltage lies outside the profile's OCV range by more than this, or below "
+        f"{VOLTAGE_FLOOR_OF_OCV_MIN:.0%} of its lowest OCV, are skipped (default {VOLTAGE_MARGIN_V} V; "
+        "ekf_node's voltage_margin_v, 1.6 V by default, is the same test)",
     )
     p.add_argument(
         "--current-max-abs-a",
-        type=float,
+        type=positive_float,
         help=f"rows with |current| above this are skipped (default {CURRENT_MAX_C:g} C of the profile)",
     )
     p.add_argument(
+        "--current-positive",
+        choices=("discharge", "charge"),
+        default="discharge",
+        help="which way the file's current counts positive (default discharge, the core's convention; "
+        "charge: as Arbin, Neware, BioLogic and BatteryState log it, negated on reading)",
+    )
+    p.add_argument(
+        "--temperature-c",
+        type=finite_float,
+        help="the cell temperature, degC, where the file gives none: no temperature column, or empty "
+        "fields before the first measured one (after it the last measured holds, as ekf_node's "
+        "assumed_temperature_c); without it a file with no temperature column is refused and the "
+        "rows before its first temperature are skipped",
+    )
+    p.add_argument(
         "--temperature-range-c",
-        type=float,
+        type=finite_float,
         nargs=2,
         metavar=("LOW", "HIGH"),
         default=TEMPERATURE_RANGE_C,
@@ -112,6 +143,8 @@ def screen_limits(profile: CellProfile, args: argparse.Namespace) -> ScreenLimit
         profile.ocv_surface.v_min, profile.ocv_surface.v_max, args.voltage_margin_v, current_max
     )
     low, high = args.temperature_range_c
+    if not low < high:
+        raise FileFormatError(f"--temperature-range-c: LOW must be below HIGH, got {low:g} {high:g}")
     return dataclasses.replace(limits, temperature_min_c=low, temperature_max_c=high)
 
 
@@ -140,6 +173,8 @@ def load_estimate_pipeline(args: argparse.Namespace) -> Pipeline:
 # --- what the run saw, for the warnings ------------------------------------------------------
 
 
+#: Share of a file's rows that, rejected, fail the run (exit 1; the output is still written).
+MOST_ROWS = 0.5
 #: Sample intervals shorter than this (s) are no cell log's: a time in hours.
 TINY_DT_S = 1e-3
 
@@ -155,6 +190,7 @@ class RunTally:
         self.t_min, self.t_max = np.inf, -np.inf
         self.sign: dict[str, SignEvidence] = {}
         self.n_dt = self.tiny_dt = 0
+        self.n_innovation, self.innovation_sq_v2 = 0, 0.0
 
     def add(self, chunk: RecordChunk) -> None:
         time_s, current_a, voltage_v, temperature_c = (chunk.samples[:, j] for j in range(4))
@@ -166,11 +202,30 @@ class RunTally:
         if name not in self.sign:
             self.sign[name] = SignEvidence(self.profile.capacity_ah, self.soc_bounds)
         self.sign[name].add(time_s, current_a, voltage_v, chunk.soc_ekf)
+        innovation = chunk.innovation_v[np.isfinite(chunk.innovation_v)]
+        self.n_innovation += len(innovation)
+        self.innovation_sq_v2 += float(np.sum(innovation**2))
 
     def _add_temperatures(self, temperature_c: np.ndarray) -> None:
         self.n += len(temperature_c)
         self.t_min, self.t_max = min(self.t_min, temperature_c.min()), max(self.t_max, temperature_c.max())
         self.outside += int(self.profile.beyond_fit(temperature_c).sum())
+
+    def misfit_note(self) -> str | None:
+        """Where the model misses the measured voltage by more than :data:`MISFIT_WARN_V` RMS over
+        the run (``ekf_node``'s misfit test), what that means; None otherwise."""
+        if not self.n_innovation:
+            return None
+        rms = math.sqrt(self.innovation_sq_v2 / self.n_innovation)
+        if not rms > MISFIT_WARN_V:
+            return None
+        return (
+            f"the cell model misses the measured voltage by {1000 * rms:.0f} mV RMS over the run (above "
+            f"{1000 * MISFIT_WARN_V:.0f} mV; a profile that fits its cell reads 10 to 30 mV): the profile "
+            "does not describe this run (another cell, or temperatures and loads its fit does not "
+            "follow), so the SOC leans on counting charge and its soc_std may be too narrow; dosoc "
+            "identify fits a profile from records like this run's"
+        )
 
     def temperature_note(self) -> str | None:
         """What was assumed where the data lie beyond the temperatures the profile was fitted on, or None."""
@@ -201,8 +256,9 @@ class RunTally:
         return (
             f"the current sign looks inverted in {len(names)} of {len(self.sign)} record(s) "
             f"({first_names(names)}): in "
-            f"{names[0]}, {findings[names[0]].describe()}; current_a must be positive on discharge "
-            "(negate the column if the logger counts discharge negative, as BatteryState does)"
+            f"{names[0]}, {findings[names[0]].describe()}; current_a must be positive on discharge: "
+            "--current-positive charge reads a file that counts it the other way (as Arbin, Neware, "
+            "BioLogic and BatteryState do)"
         )
 
 
@@ -210,10 +266,16 @@ class RunTally:
 
 
 def estimate_file(
-    pipeline: Pipeline, input_path: str, output_path: str, limits: ScreenLimits, residual_path: str | None
-) -> tuple[CutRecords, RunTally, int]:
-    """Estimate every row of ``input_path`` into ``output_path``; what was cut, the tallies and
-    the number of rows. Spools live beside the output until the output is in place."""
+    pipeline: Pipeline,
+    input_path: str,
+    output_path: str,
+    limits: ScreenLimits,
+    residual_path: str | None,
+    options: ReadOptions = AS_WRITTEN,
+) -> tuple[CutRecords, RunTally, int, int]:
+    """Estimate every row of ``input_path`` into ``output_path``; what was cut, the tallies, the
+    number of rows and of temperatures filled in (``options``). Spools live beside the output
+    until the output is in place."""
     directory = Path(output_path).parent
     try:
         directory.mkdir(parents=True, exist_ok=True)
@@ -221,7 +283,12 @@ def estimate_file(
     except OSError as exc:
         raise FileFormatError(f"output {output_path}: cannot write there ({exc.strerror or exc})") from exc
     with spool_dir as tmp:
-        table = spool_table(input_path, Path(tmp))
+        try:
+            table = spool_table(input_path, Path(tmp), options=options)
+        except MissingColumnsError as exc:
+            if "temperature_c" not in exc.missing:
+                raise
+            raise FileFormatError(f"{exc}; {NO_TEMPERATURE_HINT}, or --temperature-c") from None
         cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
         if not cut.records:
             raise no_rows_error(table, cut, input_path)
@@ -241,7 +308,7 @@ def estimate_file(
             raise FileFormatError(f"output {output_path}: cannot write ({exc.strerror or exc})") from exc
         for spool in (table.rows, cut.kept, estimates.rows):
             spool.close()
-    return cut, tally, table.n_rows
+    return cut, tally, table.n_rows, table.temperatures_filled
 
 
 def no_rows_error(table: SpooledTable, cut: CutRecords, input_path: str) -> FileFormatError:
@@ -249,7 +316,7 @@ def no_rows_error(table: SpooledTable, cut: CutRecords, input_path: str) -> File
     empty = table.empty_columns(REQUIRED_COLUMNS)
     if not empty:
         return FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
-    hint = f" ({NO_TEMPERATURE_HINT})" if "temperature_c" in empty else ""
+    hint = f" ({NO_TEMPERATURE_HINT}, or --temperature-c)" if "temperature_c" in empty else ""
     return FileFormatError(f"input {input_path}: no usable rows: {', '.join(empty)} empty in every row{hint}")
 
 
@@ -325,11 +392,25 @@ def warn(text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     pipeline = load_estimate_pipeline(args)
     limits = screen_limits(pipeline.profile, args)
-    cut, tally, n_rows = estimate_file(pipeline, args.input, args.output, limits, args.residual)
+    options = ReadOptions(-1.0 if args.current_positive == "charge" else 1.0, args.temperature_c)
+    cut, tally, n_rows, filled = estimate_file(
+        pipeline, args.input, args.output, limits, args.residual, options
+    )
     if cut.screen.n_rejected:
         warn(
             f"skipped {cut.screen.n_rejected} row(s): {cut.screen.summary()} "
             f"(plausible: {describe_limits(limits)})"
+        )
+    if filled:
+        source = (
+            ""
+            if args.temperature_c is None
+            else f", or --temperature-c {args.temperature_c:g} degC before any"
+        )
+        print(
+            f"dosoc estimate: note: {filled} row(s) gave no temperature and were read at the last measured "
+            f"one{source}",
+            file=sys.stderr,
         )
     if cut.gaps_clipped:
         warn(gap_note(cut))
@@ -341,6 +422,8 @@ def run(args: argparse.Namespace) -> int:
         warn(note)
     if note := tally.temperature_note():
         warn(note)
+    if note := tally.misfit_note():
+        warn(note)
     if note := tally.sign_note():
         warn(note)
     if fallbacks := getattr(pipeline.residual, "fallbacks", 0):
@@ -349,4 +432,13 @@ def run(args: argparse.Namespace) -> int:
             "carry the estimator's SOC"
         )
     print(f"dosoc estimate: {n_rows} rows, {len(cut.records)} record(s) -> {args.output}")
+    if cut.screen.n_rejected > n_rows * MOST_ROWS:
+        print(
+            f"dosoc estimate: error: {cut.screen.n_rejected} of {n_rows} rows were rejected "
+            f"({cut.screen.summary()}): most of the file does not read as one cell of this profile (a "
+            f"series voltage, another unit, a time that runs back); {args.output} holds estimates for the "
+            "rest only",
+            file=sys.stderr,
+        )
+        return 1
     return 0

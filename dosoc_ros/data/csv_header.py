@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -24,11 +25,25 @@ from dosoc_ros.files import FileFormatError
 
 #: Field texts read as a missing value (NaN), compared in lower case.
 MISSING_TOKENS = frozenset({"", "nan", "na", "n/a", "null", "none", "-", "--"})
-#: Names (lower case, words joined by ``_``) that mean each quantity, besides the project's own.
+#: Names (lower case, words joined by ``_``) that mean each quantity, besides the project's own:
+#: the long names cyclers and loggers write, Maccor's (``Test (Sec)``, ``Amps``, ``Volts``,
+#: ``Temp 1``), BioLogic's (``time/s``, ``Ewe/V``, ``<I>/mA``) and the symbols of a plot's axis.
 ALIASES = {
-    "time_s": ("time", "test_time", "elapsed_time", "total_time", "time_elapsed"),
-    "current_a": ("current", "cell_current", "battery_current"),
-    "voltage_v": ("voltage", "cell_voltage", "battery_voltage"),
+    "time_s": ("time", "test_time", "elapsed_time", "total_time", "time_elapsed", "test", "prog_time", "t"),
+    "current_a": ("current", "cell_current", "battery_current", "amps", "amp", "i", "<i>"),
+    "voltage_v": (
+        "voltage",
+        "cell_voltage",
+        "battery_voltage",
+        "terminal_voltage",
+        "volts",
+        "potential",
+        "ewe",
+        "ecell",
+        "u",
+        "v",
+        "e",
+    ),
     "temperature_c": (
         "temperature",
         "temp",
@@ -36,21 +51,46 @@ ALIASES = {
         "battery_temperature",
         "aux_temperature",
         "aux_temperature_1",
+        "temperature_1",
+        "temp_1",
+        "temp1",
+        "t1",
+        "t",
     ),
 }
+#: Names of one quantity taken only where the file has none of :data:`ALIASES` for it: an ambient
+#: temperature stands in for the cell's where the cell's is not logged.
+#: A clock column (``Date_Time``, ISO 8601 values) stands in for an elapsed time the same way.
+FALLBACK_ALIASES = {
+    "time_s": ("timestamp", "time_stamp", "date_time", "datetime", "realtime", "real_time", "absolute_time"),
+    "temperature_c": ("ambient_temperature", "ambient_temp", "chamber_temperature", "room_temperature"),
+}
+#: A time value written as a clock or a duration, ``[D-]H:MM:SS[.fff]`` (a day count may lead).
+_CLOCK = re.compile(
+    r"^(?:(?P<days>\d+)(?:\s*d\s*|[-\s]))?(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2}(?:[.,]\d*)?)$"
+)
+#: Names that mean two quantities (``T``: time or temperature) need a unit to tell which.
+_UNIT_REQUIRED = frozenset({"t"})
+#: Symbols and short names other quantities use too: with a unit not of this quantity, not it.
+_LOOSE = frozenset(
+    {"test", "prog_time", "t", "t1", "amps", "amp", "i", "<i>", "volts", "potential", "u", "v", "e"}
+)
 #: Units of each quantity as ``(multiplier, divisor, offset)`` to the project's unit
 #: (``value * multiplier / divisor + offset``: a division by 1000 is exact where a product by 1e-3 is not).
 UNITS = {
     "time_s": {
-        "s": (1.0, 1.0, 0.0),
-        "sec": (1.0, 1.0, 0.0),
+        **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), (1.0, 1.0, 0.0)),
         "ms": (1.0, 1000.0, 0.0),
-        "min": (60.0, 1.0, 0.0),
-        "h": (3600.0, 1.0, 0.0),
-        "hr": (3600.0, 1.0, 0.0),
+        **dict.fromkeys(("min", "mins", "minute", "minutes"), (60.0, 1.0, 0.0)),
+        **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), (3600.0, 1.0, 0.0)),
+        **dict.fromkeys(("d", "day", "days"), (86400.0, 1.0, 0.0)),
     },
-    "current_a": {"a": (1.0, 1.0, 0.0), "ma": (1.0, 1000.0, 0.0)},
-    "voltage_v": {"v": (1.0, 1.0, 0.0), "mv": (1.0, 1000.0, 0.0)},
+    "current_a": {
+        **dict.fromkeys(("a", "amp", "amps"), (1.0, 1.0, 0.0)),
+        "ma": (1.0, 1000.0, 0.0),
+        **dict.fromkeys(("ua", "µa", "μa"), (1.0, 1.0e6, 0.0)),
+    },
+    "voltage_v": {**dict.fromkeys(("v", "volt", "volts"), (1.0, 1.0, 0.0)), "mv": (1.0, 1000.0, 0.0)},
     "temperature_c": {
         "c": (1.0, 1.0, 0.0),
         "degc": (1.0, 1.0, 0.0),
@@ -59,9 +99,18 @@ UNITS = {
         "℃": (1.0, 1.0, 0.0),
         "celsius": (1.0, 1.0, 0.0),
         "k": (1.0, 1.0, -273.15),
+        **dict.fromkeys(("f", "degf", "deg f", "°f", "℉", "fahrenheit"), (5.0, 9.0, -160.0 / 9.0)),
     },
 }
 _UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]*)[\)\]]\s*$")
+
+
+class MissingColumnsError(FileFormatError):
+    """A file lacks a column a command needs; ``missing`` names them (the project's names)."""
+
+    def __init__(self, message: str, missing: list[str]) -> None:
+        super().__init__(message)
+        self.missing = missing
 
 
 @dataclass(frozen=True)
@@ -100,11 +149,14 @@ def resolve_columns(
     over other names of its quantity); a ``required`` one missing, two other header cells for one
     name, or an unknown unit raise ``FileFormatError`` naming the header."""
     found: dict[str, list[tuple[int, float, float, float]]] = {}
+    fallback: dict[str, list[tuple[int, float, float, float]]] = {}
     for index, cell in enumerate(header):
         match = _match(cell.strip(), wanted, header, path)
         if match is not None:
-            name, *conversion = match
-            found.setdefault(name, []).append((index, *conversion))
+            name, is_fallback, *conversion = match
+            (fallback if is_fallback else found).setdefault(name, []).append((index, *conversion))
+    for name, hits in fallback.items():
+        found.setdefault(name, hits)
     for name, hits in found.items():  # the project's own name, where the file has it, is the one
         exact = [hit for hit in hits if header[hit[0]].strip() == name]
         if exact:
@@ -115,47 +167,130 @@ def resolve_columns(
         raise FileFormatError(f"input {path}: columns {cells} are all {name}; keep one (header is {header})")
     missing = [c for c in required if c not in found]
     if missing:
-        raise FileFormatError(f"input {path}: missing column(s) {missing}; header is {header}")
+        names = "; ".join(f"{c}: {', '.join(ALIASES[c][:4])}, ..." for c in missing if c in ALIASES)
+        raise MissingColumnsError(
+            f"input {path}: missing column(s) {missing}; header is {header} (names taken besides the "
+            f"project's, any case, with the unit in brackets, after '/' or '_': {names})",
+            missing,
+        )
     return [Column(name, *found[name][0]) for name in wanted if name in found]
 
 
 def _match(
     cell: str, wanted: tuple[str, ...], header: list[str], path
-) -> tuple[str, float, float, float] | None:
-    """Which wanted name a header cell is, with its unit's conversion; None if it is none of them."""
+) -> tuple[str, bool, float, float, float] | None:
+    """Which wanted name a header cell is, whether by a fallback name, and its unit's conversion;
+    None if it is none of them. A name two quantities share (``T``) is the one its unit belongs to;
+    a unit not known stops with an error for a long name (``Current (kA)``), and means "another
+    quantity" for a symbol or a loose name (``E (Wh)``, ``Test (ID)``)."""
     if cell.lower() in wanted:  # the project's names are lower case
-        return cell.lower(), 1.0, 1.0, 0.0
+        return cell.lower(), False, 1.0, 1.0, 0.0
     base, unit = _split_unit(cell)
-    for name, aliases in ALIASES.items():
-        if name not in wanted:
-            continue
-        if base in aliases and unit is None:
-            return name, 1.0, 1.0, 0.0
-        stem = name.rsplit("_", 1)[0]
-        if base in (*aliases, stem, name) and unit is not None:
-            units = UNITS[name]
-            if unit not in units:
-                raise FileFormatError(
-                    f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
-                    f"(known: {', '.join(units)}); header is {header}"
-                )
-            return name, *units[unit]
-    return None
+    candidates = []
+    for name in (n for n in wanted if n in ALIASES):
+        primary = (*ALIASES[name], name.rsplit("_", 1)[0], name)
+        if base in primary or base in FALLBACK_ALIASES.get(name, ()):
+            candidates.append((name, base not in primary))
+    if not candidates:
+        return None
+    if unit is None:
+        return None if base in _UNIT_REQUIRED else (*candidates[0], 1.0, 1.0, 0.0)
+    known = [(c, conversion) for c in candidates if (conversion := _conversion(c[0], unit)) is not None]
+    if known:
+        return (*known[0][0], *known[0][1])
+    if base in _LOOSE:
+        return None
+    name = candidates[0][0]
+    raise FileFormatError(
+        f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
+        f"(known: {', '.join(UNITS[name])}); header is {header}"
+    )
 
 
 def _split_unit(cell: str) -> tuple[str, str | None]:
     """A header cell's name (lower case, words joined by ``_``) and its unit (lower case) if it says one:
-    in brackets (``Voltage (V)``), or as a last word after ``_`` that is a known unit (``time_ms``)."""
+    in brackets (``Voltage (V)``), after a ``/`` (``Ewe/V``), or as a last word after ``_`` or a
+    space that is a known unit (``time_ms``)."""
     unit = None
     bracketed = _UNIT_IN_BRACKETS.match(cell)
     if bracketed:
         cell, unit = bracketed["name"], bracketed["unit"].strip().lower()
+    elif "/" in cell:
+        head, _, last = cell.rpartition("/")
+        if head.strip() and _is_unit(last.strip().lower()):
+            cell, unit = head, last.strip().lower()
     base = re.sub(r"[\s\-]+", "_", cell.strip().lower()).strip("_")
     if unit is None and "_" in base:
         head, last = base.rsplit("_", 1)
-        if any(last in units for units in UNITS.values()) and head:
+        if _is_unit(last) and head:
             base, unit = head, last
     return base, unit
+
+
+def merge_units_row(header: list[str], row: list[str]) -> list[str] | None:
+    """The header with a units row under it (``s, A, V, °C``, as Digatron and many loggers write)
+    merged in as ``Name (unit)``; None where ``row`` is no units row (a field is a number, or no
+    field is a known unit). A header cell that already says its unit keeps it."""
+    fields = [f.strip() for f in row]
+    if not any(fields) or any(_is_number(f) for f in fields if f):
+        return None
+    units = [f.strip("()[] ") for f in fields]
+    if not any(_is_unit(u.lower()) for u in units if u):
+        return None
+    units += [""] * (len(header) - len(units))
+    return [
+        f"{cell} ({unit})" if unit and _split_unit(cell)[1] is None else cell
+        for cell, unit in zip(header, units, strict=False)
+    ]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text.replace(",", "."))
+    except ValueError:
+        return False
+    return True
+
+
+def _conversion(name: str, unit: str) -> tuple[float, float, float] | None:
+    """``unit``'s conversion to ``name``'s unit; a clock format (``h:m:s``) is seconds (the values
+    are read by :func:`parse_time_field`); None where it is not a unit of ``name``."""
+    if name == "time_s" and ":" in unit:
+        return 1.0, 1.0, 0.0
+    return UNITS[name].get(unit)
+
+
+def _is_unit(text: str) -> bool:
+    """Whether ``text`` is a unit of any quantity (:data:`UNITS`)."""
+    return any(text in units for units in UNITS.values())
+
+
+def parse_time_field(text: str, decimal_comma: bool = False) -> float:
+    """A time field in seconds: a number (:func:`parse_field`), a clock or duration
+    ``[D-]H:MM:SS[.fff]`` (seconds since 0:00:00), or an ISO 8601 date and time (seconds since the
+    epoch; UTC where it names no zone). Only differences of times count, so either origin does.
+
+    Raises ``ValueError`` for any other text.
+    """
+    try:
+        return parse_field(text, decimal_comma)
+    except ValueError:
+        pass
+    stripped = text.strip()
+    clock = _CLOCK.match(stripped)
+    if clock:
+        days = int(clock["days"] or 0)
+        return (
+            days * 86400.0
+            + int(clock["h"]) * 3600.0
+            + int(clock["m"]) * 60.0
+            + float(clock["s"].replace(",", "."))
+        )
+    try:
+        stamp = datetime.fromisoformat(stripped)
+    except ValueError:
+        raise ValueError(f"not a time: {text!r}") from None
+    return (stamp if stamp.tzinfo else stamp.replace(tzinfo=UTC)).timestamp()
 
 
 def parse_row(
@@ -169,8 +304,9 @@ def parse_row(
         if column.index >= len(row):
             values.append(math.nan)
             continue
+        parse = parse_time_field if column.name == "time_s" else parse_field
         try:
-            values.append(parse_field(row[column.index], decimal_comma))
+            values.append(parse(row[column.index], decimal_comma))
         except ValueError:
             raise FileFormatError(
                 f"input {path}, line {line_no}: column {header[column.index].strip()} is not a number: "

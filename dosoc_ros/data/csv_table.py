@@ -28,7 +28,13 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
-from dosoc_ros.data.csv_header import in_project_units, integer_cycles, parse_row, resolve_columns
+from dosoc_ros.data.csv_header import (
+    in_project_units,
+    integer_cycles,
+    merge_units_row,
+    parse_row,
+    resolve_columns,
+)
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
@@ -82,7 +88,25 @@ def csv_rows(text: TextIO) -> tuple[Iterator[list[str]], int, str]:
     delimiter = ","
     if "," not in line:
         delimiter = ";" if ";" in line else "\t" if "\t" in line else ","
-    return csv.reader(itertools.chain([line] if line else [], text), delimiter=delimiter), skipped, delimiter
+    head = [line] if line else []
+    if line:
+        head = _with_units_row(line, text.readline(), delimiter)
+    return csv.reader(itertools.chain(head, text), delimiter=delimiter), skipped, delimiter
+
+
+def _with_units_row(line: str, second: str, delimiter: str) -> list[str]:
+    """The header line and the line under it; a units row there is merged into the header
+    (:func:`~dosoc_ros.data.csv_header.merge_units_row`) and left as a blank line, so every
+    later line keeps its number."""
+    if not second:
+        return [line]
+    header, row = (next(csv.reader([text], delimiter=delimiter), []) for text in (line, second))
+    merged = merge_units_row([h.strip() for h in header], row)
+    if merged is None:
+        return [line, second]
+    out = io.StringIO()
+    csv.writer(out, delimiter=delimiter).writerow(merged)
+    return [out.getvalue(), "\n"]
 
 
 def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> MeasurementTable:

@@ -21,6 +21,10 @@ TEMPERATURE_OUT_OF_RANGE = "temperature out of range"
 #: Default current limit, in C of the cell's capacity (29 A for a 2.9 Ah cell): a drive cycle's
 #: peaks (US06 reaches 6 C) stay in, a unit error (mA) or a pack current is still far outside.
 CURRENT_MAX_C = 10.0
+#: Lowest plausible voltage as a share of the OCV table's lowest: below it a reading is a dropout
+#: to 0 V or a loose sense wire, whatever the margin (a margin of 2 V reaches 0 V on a cell whose
+#: table starts at 2 V). NASA B0007's deepest dip, 1.74 V, is 51 % of its table's 3.41 V.
+VOLTAGE_FLOOR_OF_OCV_MIN = 0.4
 
 
 def current_limit_a(given_a: float | None, capacity_ah: float) -> float:
@@ -46,8 +50,11 @@ class ScreenLimits:
     def around_ocv(
         cls, v_min: float, v_max: float, margin_v: float, current_max_abs_a: float | None
     ) -> ScreenLimits:
-        """Voltage window of the OCV table widened by ``margin_v`` (covers IR drop and rise)."""
-        return cls(v_min - margin_v, v_max + margin_v, current_max_abs_a)
+        """Voltage window of the OCV table widened by ``margin_v`` (covers IR drop and rise), its
+        low end never below :data:`VOLTAGE_FLOOR_OF_OCV_MIN` of the table's lowest voltage."""
+        return cls(
+            max(v_min - margin_v, VOLTAGE_FLOOR_OF_OCV_MIN * v_min), v_max + margin_v, current_max_abs_a
+        )
 
     def admit_all(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> bool:
         """Whether every value is finite and within the limits: each sample then passes the value

@@ -28,6 +28,10 @@ from dosoc_ros.files import FileFormatError
 
 #: Window of the innovation's running mean square (about one drive cycle's worth of loads).
 DEFAULT_INNOVATION_WINDOW_S = 300.0
+#: Innovation RMS above which the cell profile does not fit the cell (``ekf_node``'s
+#: ``misfit_warn_v``, ``dosoc estimate``'s warning): a profile fitted to its cell reads 10 to 30 mV
+#: (Panasonic 25 degC drives 24 mV; a NASA-fitted profile on them 105 to 122 mV).
+MISFIT_WARN_V = 0.04
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from dosoc_ros.data import nasa
 from dosoc_ros.data.simulation import CURRENT_SOURCES
 from dosoc_ros.data.simulation_setup import SOURCES
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
+from dosoc_ros.estimation.std_calibration import MISFIT_WARN_V
 from dosoc_ros.ros import qos, topics
 from dosoc_ros.ros.parameters import ParamSpec
 
@@ -249,7 +250,7 @@ EKF_NODE = [
     ),
     ParamSpec(
         "misfit_warn_v",
-        0.04,
+        MISFIT_WARN_V,
         "WARN when a cell's innovation RMS over the last innovation window exceeds this, V: the cell "
         "profile does not fit the cell (0: off)",
         read_only=False,

@@ -291,7 +291,7 @@ def test_an_unmeasured_temperature_is_assumed_counted_and_said(ros_context):
 
 def test_temperatures_beyond_the_profiles_fit_are_counted_and_warned(ros_context, tmp_path):
     """A profile fitted at 22 to 40 degC read at 0 degC: /diagnostics counts the samples and warns
-    with what the parameters are there (held as fitted: this profile has no temperature law)."""
+    with what the parameters are there (the resistances continued beyond the fit by the law)."""
     cell = CellProfile.load(params_dir() / "nasa" / "cell.yaml").replace(fit_temperature_c=(22.0, 40.0))
     path = cell.save(tmp_path / "cell.yaml")
     plain = nasa_msgs(20)
@@ -304,7 +304,9 @@ def test_temperatures_beyond_the_profiles_fit_are_counted_and_warned(ros_context
 
     assert spin_until(rig.executor, lambda: any(warned(s) for s in rig.diags))
     status = next(s for s in rig.diags if warned(s))
-    assert status.level == DiagnosticStatus.WARN and "held as fitted" in status.message
+    assert (
+        status.level == DiagnosticStatus.WARN and "follow the Arrhenius law (B 3000 K) from" in status.message
+    )
     assert {kv.key: kv.value for kv in status.values}["temperature_beyond_fit"] == "8"
     rig.close()
     ref = Rig(ros_context, cell_file=str(path))
