@@ -180,3 +180,32 @@ def test_option_values_no_run_can_use_are_refused(tmp_path, canonical, capsys, o
     assert message in capsys.readouterr().err
     assert estimate(tmp_path, src, "--cell", CELL, "--temperature-range-c", "100", "-50") == 2
     assert "LOW must be below HIGH" in capsys.readouterr().err
+
+
+def test_the_training_commands_read_such_files_the_same_way(tmp_path, capsys):
+    """``dosoc identify`` on a file counting charging current positive, with no temperature
+    column, fits with the options the profile it fits on the canonical file."""
+    from tiny_cells import write_cycles
+
+    from dosoc_ros.cell.profile import CellProfile
+    from dosoc_ros.cli import main
+
+    src = write_cycles(tmp_path / "hot.csv", 25.0, cycles=2, seed=1)
+    flat = _rewrite(src, tmp_path / "flat.csv", time=lambda s: repr(s))
+    with open(flat, newline="") as fh:
+        rows = list(csv.reader(fh))
+    t = rows[0].index("temperature_c")
+    for row in rows[1:]:
+        row[t] = "25.0"
+    with open(flat, "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    other = _rewrite(flat, tmp_path / "other.csv", sign=-1.0, drop=("temperature_c",))
+    for name, path, options in (
+        ("canonical", flat, ()),
+        ("other", other, ("--current-positive", "charge", "--temperature-c", "25")),
+    ):
+        args = ["identify", "--train", str(path), "--activation-k", "0", "-o", str(tmp_path / f"{name}.yaml")]
+        assert main([*args, *options]) == 0, name
+    capsys.readouterr()
+    want, got = (CellProfile.load(tmp_path / f"{n}.yaml") for n in ("canonical", "other"))
+    assert got.replace(name=want.name) == want

@@ -30,18 +30,17 @@ from dosoc_ros.commands.arg_types import finite_float, positive_float
 from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
 from dosoc_ros.commands.listing import counted, first_names
+from dosoc_ros.commands.read_args import add_read_arguments, read_options
 from dosoc_ros.data.csv_header import MissingColumnsError
 from dosoc_ros.data.csv_stream import (
-    AS_WRITTEN,
     CutRecords,
     EstimateSpool,
-    ReadOptions,
     SpooledTable,
     cut_records,
     spool_table,
     write_output_csv,
 )
-from dosoc_ros.data.csv_table import NO_TEMPERATURE_HINT, REQUIRED_COLUMNS
+from dosoc_ros.data.csv_table import AS_WRITTEN, NO_TEMPERATURE_HINT, REQUIRED_COLUMNS, ReadOptions
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import (
@@ -109,21 +108,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=positive_float,
         help=f"rows with |current| above this are skipped (default {CURRENT_MAX_C:g} C of the profile)",
     )
-    p.add_argument(
-        "--current-positive",
-        choices=("discharge", "charge"),
-        default="discharge",
-        help="which way the file's current counts positive (default discharge, the core's convention; "
-        "charge: as Arbin, Neware, BioLogic and BatteryState log it, negated on reading)",
-    )
-    p.add_argument(
-        "--temperature-c",
-        type=finite_float,
-        help="the cell temperature, degC, where the file gives none: no temperature column, or empty "
-        "fields before the first measured one (after it the last measured holds, as ekf_node's "
-        "assumed_temperature_c); without it a file with no temperature column is refused and the "
-        "rows before its first temperature are skipped",
-    )
+    add_read_arguments(p)
     p.add_argument(
         "--temperature-range-c",
         type=finite_float,
@@ -392,7 +377,7 @@ def warn(text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     pipeline = load_estimate_pipeline(args)
     limits = screen_limits(pipeline.profile, args)
-    options = ReadOptions(-1.0 if args.current_positive == "charge" else 1.0, args.temperature_c)
+    options = read_options(args)
     cut, tally, n_rows, filled = estimate_file(
         pipeline, args.input, args.output, limits, args.residual, options
     )

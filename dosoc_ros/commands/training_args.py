@@ -8,6 +8,7 @@ import sys
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.commands.arg_types import soc
 from dosoc_ros.commands.listing import counted
+from dosoc_ros.commands.read_args import add_read_arguments, read_options
 from dosoc_ros.data import nasa
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.training.datasets import CsvNotes, TrainingData, load_training_data
@@ -24,6 +25,7 @@ def add_data_arguments(p: argparse.ArgumentParser, cell_required: bool = True) -
     )
     p.add_argument("--val", nargs="+", metavar="CSV", help="validation CSV files or folders (as --train)")
     p.add_argument("--cell", required=cell_required, help="cell profile YAML the filter uses")
+    add_read_arguments(p)
     p.add_argument(
         "--reference-soc0",
         type=soc,
@@ -54,6 +56,7 @@ def training_data(
         val_required,
         args.reference_soc0,
         capacity_known,
+        read_options(args),
     )
     if capacity_known:  # else a first read, to measure the capacity: the second says it all
         _print_notes(data.notes, args.reference_soc0, capacity_ah)

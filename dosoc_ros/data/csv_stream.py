@@ -18,7 +18,6 @@ from __future__ import annotations
 import contextlib
 import gzip
 import io
-import math
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -30,9 +29,12 @@ import numpy as np
 from dosoc_ros.cell.soh import soh_refused
 from dosoc_ros.data.csv_header import Column, in_project_units, integer_cycles, parse_row, resolve_columns
 from dosoc_ros.data.csv_table import (
+    AS_WRITTEN,
     OPTIONAL_COLUMNS,
     OUTPUT_COLUMNS,
     REQUIRED_COLUMNS,
+    AsTold,
+    ReadOptions,
     TimeResets,
     csv_rows,
     first_finite,
@@ -180,21 +182,6 @@ class SpooledTable:
                 runs.append((start + lo, start + hi))
 
 
-@dataclass(frozen=True)
-class ReadOptions:
-    """What a user says about a file that its columns do not: the sign of its current
-    (``current_sign`` -1: positive on charge, as Arbin, Neware and BioLogic log it) and the cell
-    temperature where it gives none (``temperature_c``: no column, or an empty field before any
-    was measured; after one the last measured holds, as ``ekf_node`` does)."""
-
-    current_sign: float = 1.0
-    temperature_c: float | None = None
-
-
-#: A file read as it is written: its current positive on discharge, its temperatures its own.
-AS_WRITTEN = ReadOptions()
-
-
 def spool_table(
     path: str | Path,
     directory: Path,
@@ -205,23 +192,21 @@ def spool_table(
     convention (``options``); the errors are :func:`~dosoc_ros.data.csv_table.read_table`'s
     (missing column, non-number with its line)."""
     path = Path(path)
-    if options.temperature_c is not None:
-        required = tuple(c for c in required if c != "temperature_c")
     with open_csv_text(path) as text:
         reader, skipped, delimiter = csv_rows(text)
         try:
             header = [h.strip() for h in _next_row(reader, path)]
         except StopIteration:
             raise FileFormatError(f"input {path}: empty file (no header row)") from None
-        columns = resolve_columns(header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), required, path)
-        names = tuple(c.name for c in columns)
-        filled = options.temperature_c is not None and "temperature_c" not in names
-        names += ("temperature_c",) if filled else ()
+        wanted = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS)
+        columns = resolve_columns(header, wanted, options.required(required), path)
+        told = AsTold(tuple(c.name for c in columns), options)
+        names = told.names
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
         resets = None if "cycle" in names else TimeResets()
-        blocks = _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ",")
-        for block in _as_told(blocks, names, options, filled, table):
-            start = table.rows.append(block)
+        for block in _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ","):
+            start = table.rows.append(told(block))
+            table.temperatures_filled = told.filled
             if resets is None:
                 cycle_ids = _cycle_ids(block, names, start, path, 1 + skipped)
             else:
@@ -230,39 +215,6 @@ def spool_table(
     if table.n_rows == 0:
         raise FileFormatError(f"input {path}: no data rows")
     return table
-
-
-def _as_told(
-    blocks: Iterator[np.ndarray],
-    names: tuple[str, ...],
-    options: ReadOptions,
-    filled: bool,
-    table: SpooledTable,
-) -> Iterator[np.ndarray]:
-    """The parsed blocks with ``options`` applied: the current's sign; a temperature column of
-    ``options.temperature_c`` where the file has none (``filled``), else each empty temperature
-    field the last measured one (``options.temperature_c`` before any; left empty without it, so
-    the screen skips the row). The fields taken so are counted in ``table.temperatures_filled``."""
-    last = math.nan if options.temperature_c is None else options.temperature_c
-    for block in blocks:
-        if filled:
-            block = np.column_stack([block, np.full(len(block), last)])
-            table.temperatures_filled += len(block)
-        if options.current_sign != 1.0:
-            block[:, names.index("current_a")] *= options.current_sign
-        if not filled and "temperature_c" in names:
-            temperature = block[:, names.index("temperature_c")]
-            missing = np.isnan(temperature)
-            if missing.any():
-                measured = np.where(missing, -1, np.arange(len(temperature)))
-                latest = np.maximum.accumulate(measured)
-                held = np.where(latest >= 0, temperature[np.maximum(latest, 0)], last)
-                table.temperatures_filled += int(np.count_nonzero(missing & np.isfinite(held)))
-                block[:, names.index("temperature_c")] = held
-                temperature = held
-            if np.isfinite(temperature).any():
-                last = float(temperature[np.flatnonzero(np.isfinite(temperature))[-1]])
-        yield block
 
 
 def _next_row(reader, path: Path) -> list[str]:

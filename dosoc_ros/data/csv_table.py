@@ -109,24 +109,87 @@ def _with_units_row(line: str, second: str, delimiter: str) -> list[str]:
     return [out.getvalue(), "\n"]
 
 
-def read_table(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> MeasurementTable:
-    """Read a measurement CSV, plain or gzip-compressed (told by its bytes, so ``.csv.gz`` works);
-    a missing file, a binary file, a missing column or a non-number is named in the error."""
+@dataclass(frozen=True)
+class ReadOptions:
+    """What a user says about a file that its columns do not: the sign of its current
+    (``current_sign`` -1: positive on charge, as Arbin, Neware and BioLogic log it) and the cell
+    temperature where it gives none (``temperature_c``: no column, or an empty field before any
+    was measured; after one the last measured holds, as ``ekf_node`` does)."""
+
+    current_sign: float = 1.0
+    temperature_c: float | None = None
+
+    def required(self, columns: tuple[str, ...]) -> tuple[str, ...]:
+        """The columns a file must have when read so: no temperature where one is given."""
+        return columns if self.temperature_c is None else tuple(c for c in columns if c != "temperature_c")
+
+
+#: A file read as it is written: its current positive on discharge, its temperatures its own.
+AS_WRITTEN = ReadOptions()
+
+
+class AsTold:
+    """Parsed rows of a file, block by block in file order, in the core's convention: the current's
+    sign turned by ``options``; a temperature column of ``options.temperature_c`` where the file
+    has none, else each empty temperature field the last measured one (``options.temperature_c``
+    before any; left empty without it, so the screen skips the row). ``filled`` counts the fields
+    taken so; ``names`` are the columns of the blocks it returns."""
+
+    def __init__(self, names: tuple[str, ...], options: ReadOptions) -> None:
+        self.options = options
+        self.appended = options.temperature_c is not None and "temperature_c" not in names
+        self.names = names + (("temperature_c",) if self.appended else ())
+        self.last_c = math.nan if options.temperature_c is None else options.temperature_c
+        self.filled = 0
+
+    def __call__(self, block: np.ndarray) -> np.ndarray:
+        if self.appended:
+            block = np.column_stack([block, np.full(len(block), self.last_c)])
+            self.filled += len(block)
+        if self.options.current_sign != 1.0:
+            block[:, self.names.index("current_a")] *= self.options.current_sign
+        if not self.appended and "temperature_c" in self.names:
+            self._hold_temperatures(block[:, self.names.index("temperature_c")])
+        return block
+
+    def _hold_temperatures(self, temperature: np.ndarray) -> None:
+        """Each empty field of ``temperature`` (a column view) the last measured value, in place."""
+        missing = np.isnan(temperature)
+        if missing.any():
+            measured = np.where(missing, -1, np.arange(len(temperature)))
+            latest = np.maximum.accumulate(measured)
+            held = np.where(latest >= 0, temperature[np.maximum(latest, 0)], self.last_c)
+            self.filled += int(np.count_nonzero(missing & np.isfinite(held)))
+            temperature[:] = held
+        finite = np.flatnonzero(np.isfinite(temperature))
+        if len(finite):
+            self.last_c = float(temperature[finite[-1]])
+
+
+def read_table(
+    path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS, options: ReadOptions = AS_WRITTEN
+) -> MeasurementTable:
+    """Read a measurement CSV, plain or gzip-compressed (told by its bytes, so ``.csv.gz`` works),
+    in the core's convention (``options``); a missing file, a binary file, a missing column or a
+    non-number is named in the error."""
     path = Path(path)
     reader, skipped, delimiter = csv_rows(io.StringIO(read_text(path, "input")))
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise FileFormatError(f"input {path}: empty file (no header row)") from None
-    columns = resolve_columns(header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), required, path)
+    columns = resolve_columns(
+        header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), options.required(required), path
+    )
     rows: list[list[float]] = []
     for line_no, row in enumerate(reader, start=2 + skipped):
         if row and any(f.strip() for f in row):
             rows.append(parse_row(row, columns, header, line_no, path, decimal_comma=delimiter != ","))
     if not rows:
         raise FileFormatError(f"input {path}: no data rows")
-    data = in_project_units(rows, columns)
-    values = {c.name: data[:, j] for j, c in enumerate(columns)}
+    told = AsTold(tuple(c.name for c in columns), options)
+    data = told(in_project_units(rows, columns))
+    values = {name: data[:, j] for j, name in enumerate(told.names)}
     return MeasurementTable(str(path), values, header_line=1 + skipped)
 
 

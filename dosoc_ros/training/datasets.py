@@ -15,7 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.data import nasa, synthetic
-from dosoc_ros.data.csv_table import NO_TEMPERATURE_HINT, REQUIRED_COLUMNS, read_table, split_records
+from dosoc_ros.data.csv_table import (
+    AS_WRITTEN,
+    NO_TEMPERATURE_HINT,
+    REQUIRED_COLUMNS,
+    ReadOptions,
+    read_table,
+    split_records,
+)
 from dosoc_ros.data.records import Record
 from dosoc_ros.data.reference_soc import counted_reference
 from dosoc_ros.files import FileFormatError
@@ -69,6 +76,7 @@ def records_from_csv(
     reference_soc0: float | None = None,
     notes: CsvNotes | None = None,
     capacity_known: bool = True,
+    options: ReadOptions = AS_WRITTEN,
 ) -> list[Record]:
     """Records with ``soc_true`` from CSV files: the file's column, checked against the other
     columns (:func:`~dosoc_ros.training.record_checks.check_record`; against ``capacity_ah``
@@ -78,7 +86,7 @@ def records_from_csv(
     notes = CsvNotes() if notes is None else notes
     records: list[Record] = []
     for path in csv_paths(items):
-        table = read_table(path, required=REQUIRED_COLUMNS)
+        table = read_table(path, required=REQUIRED_COLUMNS, options=options)
         if not np.isfinite(table.columns["temperature_c"]).any():
             raise FileFormatError(f"input {path}: temperature_c is empty in every row; {NO_TEMPERATURE_HINT}")
         split = split_records(table, capacity_ah)
@@ -115,6 +123,7 @@ def load_training_data(
     val_required: bool = True,
     reference_soc0: float | None = None,
     capacity_known: bool = True,
+    options: ReadOptions = AS_WRITTEN,
 ) -> TrainingData:
     """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands.
 
@@ -146,8 +155,12 @@ def load_training_data(
         raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
     val_files = val_files or []
     notes = CsvNotes()
-    train = records_from_csv(train_files, capacity_ah, reference_soc0, notes, capacity_known)
-    val = records_from_csv(val_files, capacity_ah, reference_soc0, notes, capacity_known) if val_files else []
+    train = records_from_csv(train_files, capacity_ah, reference_soc0, notes, capacity_known, options)
+    val = (
+        records_from_csv(val_files, capacity_ah, reference_soc0, notes, capacity_known, options)
+        if val_files
+        else []
+    )
     description = {
         "dataset": "csv",
         "train": [str(p) for p in csv_paths(train_files)],
