@@ -214,7 +214,8 @@ EKF_NODE = [
     ParamSpec(
         "voltage_margin_v",
         1.6,
-        "samples outside the OCV table's voltage range by more than this are dropped, V",
+        "samples outside the OCV table's voltage range by more than this, or below 40 % of its lowest "
+        "voltage (a dropout), are dropped, V",
         low=0.0,
         high=100.0,
     ),
