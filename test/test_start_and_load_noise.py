@@ -114,3 +114,48 @@ def test_a_start_under_load_puts_its_steady_state_polarization_back():
     for name in ("do_ekf", "coulomb"):
         est = make_estimator(name, PROFILE, config)
         np.testing.assert_allclose(est.initial_soc(voltage, current, temperature, soh), soc, atol=1e-9)
+
+
+def test_a_rested_voltage_beyond_an_end_of_the_curve_starts_as_a_given_soc(tmp_path):
+    """A full cell at rest reads at or above the OCV curve's top (a CC-CV charge relaxing): its
+    start is taken as known, in the offline loop, ``dosoc estimate`` and the stream alike; under
+    load, or within the curve, it stays a guess."""
+    from test_estimate_cli import read_csv, write_csv
+
+    from dosoc_ros.cli import main
+    from dosoc_ros.paths import params_dir
+
+    ekf = BatchEkf.from_config(PROFILE, FilterConfig())
+    top, bottom = PROFILE.ocv.v_max, PROFILE.ocv.v_min
+    volts = np.array([top + 0.02, top + 0.02, bottom - 0.05, 0.5 * (top + bottom)])
+    guess = ekf.initial_soc(volts, np.array([0.0, 3.0, 0.0, 0.0]), np.full(4, 25.0), np.ones(4))
+    rested = np.array([True, False, True, True])
+    assert list(estimator.at_curve_end(ekf, guess, rested)) == [True, False, True, False]
+
+    rec = synthetic.make_scenarios([2])[0]
+    n = 600
+    cols = {
+        "time_s": rec.time_s[:n] - rec.time_s[0],
+        "current_a": np.r_[0.0, rec.current_a[1:n]],
+        "voltage_v": np.r_[top + 0.01, rec.voltage_v[1:n]],
+        "temperature_c": rec.temperature_c[:n],
+    }
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    for name, extra in (("given", {"soc0": np.ones(n)}), ("read", {})):
+        write_csv(tmp_path / f"{name}.csv", {**cols, **extra})
+        assert (
+            main(
+                [
+                    "estimate",
+                    str(tmp_path / f"{name}.csv"),
+                    "-o",
+                    str(tmp_path / f"{name}.out"),
+                    "--cell",
+                    cell,
+                ]
+            )
+            == 0
+        )
+    given, read = (read_csv(tmp_path / f"{k}.out") for k in ("given", "read"))
+    np.testing.assert_array_equal(read["soc"], given["soc"])
+    np.testing.assert_array_equal(read["soc_std"], given["soc_std"])

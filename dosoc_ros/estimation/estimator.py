@@ -227,6 +227,21 @@ def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
     return np.where(np.isfinite(known), np.clip(known, *estimator.soc_bounds), from_ocv)
 
 
+def at_curve_end(estimator: Estimator, soc_guess: np.ndarray, rested: np.ndarray) -> np.ndarray:
+    """Where a rested start's OCV guess is an end of the OCV curve: its voltage at or beyond the
+    curve's top (or bottom), so the cell is full (or empty) as the profile defines SOC. Such a
+    start is as good as a given SOC, and is taken as known: after a CC-CV charge the rested
+    voltage sits above the curve's top, and the wide variance of a guess would let the first
+    voltage corrections, where the model misfits, move a full cell's SOC (the Panasonic test
+    drives from their rested full starts without a soc0: DO-EKF 1.69 % mean RMSE, 4.78 % at -20
+    degC, against 0.016 % given soc0 = 1)."""
+    profile = estimator.profile
+    if profile is None:
+        return np.zeros(np.shape(soc_guess), dtype=bool)
+    low, high = profile.ocv_soc[0], profile.ocv_soc[-1]
+    return np.asarray(rested, dtype=bool) & ((soc_guess <= low) | (soc_guess >= high))
+
+
 def rested_at_start(estimator: Estimator, current_a: np.ndarray) -> np.ndarray:
     """Whether each cell's first sample is at rest (``|I|`` at most :data:`REST_C_RATE`), so that
     its voltage is near the OCV; a cell under load gives only a rough OCV guess."""
@@ -258,8 +273,9 @@ def iterate(
         use_ocv_correction(estimator, capacity)
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
-        known = np.isfinite(batch.known_soc0)
-        estimator.start(batch_initial_soc(estimator, batch), known, batch.soh, rested=rested)
+        soc0 = batch_initial_soc(estimator, batch)
+        given = np.isfinite(batch.known_soc0)
+        estimator.start(soc0, given | at_curve_end(estimator, soc0, rested), batch.soh, rested=rested)
     else:
         estimator.start(soc0, False, batch.soh, rested=rested)
     samples = (batch.current_a, batch.voltage_v, batch.temperature_c, batch.dt_s)

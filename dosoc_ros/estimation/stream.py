@@ -43,6 +43,7 @@ from dosoc_ros.estimation.estimator import (
     STATE_FIELDS,
     EkfOutput,
     EkfState,
+    at_curve_end,
     is_rested,
     use_ocv_correction,
 )
@@ -391,9 +392,10 @@ class EkfStream:
         _, upper = self.soc_bounds
         for idx, _, estimator in self.groups:
             soc0 = estimator.initial_soc(voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx])
+            read_known = at_curve_end(estimator, soc0, rested[idx])
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
-            estimator.start(soc0, known[idx], self.soh[idx], which[idx], rested[idx])
+            estimator.start(soc0, known[idx] | read_known, self.soh[idx], which[idx], rested[idx])
 
     def _apply_online_soh(self) -> None:
         """Where the online capacity holds an estimate, the SOH is its (over the record's rule)."""
