@@ -248,9 +248,9 @@ class OneCell:
             for index, table, slopes, aging in self._tables:
                 value = table[j] if dx == 0.0 else slopes[j] * dx + table[j]
                 values[index] = value if aging is None else value * aging
-        if self._beyond_k:
-            low, high = self._fit_range
-            end = low if temperature_c < low else (high if temperature_c > high else temperature_c)
+        if self._beyond_k and not self._fit_range[0] <= temperature_c <= self._fit_range[1]:
+            low, high = self._fit_range  # within them the factor is 1 exactly: skipped
+            end = low if temperature_c < low else high
             law = math.exp(self._beyond_k * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (end + ZERO_C_K)))
             values[0], values[1] = values[0] * law, values[1] * law
         return EffectiveParams(*values)
