@@ -336,3 +336,24 @@ def test_auto_capacity_is_refused_over_gaps_whose_charge_is_not_counted(tmp_path
     )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "gap(s) longer than 60 s in" in err and "would come out short" in err
+
+
+def test_a_capacity_far_too_large_is_told_by_the_ocv_slope_it_makes(files, tmp_path, capsys):
+    """Counted against 10 times the cell's capacity, the records move the reference SOC a tenth
+    as far, and the fitted OCV falls ten times too steeply over it: a warning says so, with the
+    charge the records delivered."""
+    import csv
+
+    with open(files["hot"], newline="") as fh:
+        rows = list(csv.reader(fh))
+    drop = rows[0].index("soc_true")
+    bare = tmp_path / "bare.csv"
+    with open(bare, "w", newline="") as fh:
+        csv.writer(fh).writerows([[c for j, c in enumerate(r) if j != drop] for r in rows])
+    out = str(tmp_path / "cell.yaml")
+    args = ["identify", "--train", str(bare), "--reference-soc0", "1", "-o", out, "--activation-k", "0"]
+    assert main([*args, "--capacity-ah", "20"]) == 0
+    err = capsys.readouterr().err
+    assert "capacity_ah 20 Ah is likely too large for this cell" in err and "it delivered about 1." in err
+    assert main([*args, "--capacity-ah", "2"]) == 0
+    assert "likely too large" not in capsys.readouterr().err

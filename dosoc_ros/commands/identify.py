@@ -26,6 +26,7 @@ from dosoc_ros.training.fit_quality import (
     VoltageFitTable,
     assumed_law_warning,
     beyond_fit_words,
+    capacity_slope_warning,
     check_fit_samples,
     data_warnings,
     error_warnings,
@@ -170,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
     measure = measure_capacity(data.train)
     warnings = fit_warnings(result, table) + _data_warnings(args, data, capacity_ah, measure)
     warnings += [line] if (line := assumed_law_warning(result)) else []
+    warnings += [line] if (line := capacity_slope_warning(result.profile, data.train)) else []
     capacity = capacity_line(
         measure,
         capacity_ah,
@@ -229,6 +231,7 @@ def run_tabulated(args: argparse.Namespace, data: TrainingData, capacity_ah: flo
     per_row = _row_warnings(result, table) if drive else table_bound_warnings(profile, DEFAULT_TAUS_S)
     warnings = list(dict.fromkeys(error_warnings(table) + per_row))
     warnings += _data_warnings(args, data, capacity_ah, measure_capacity(data.train))
+    warnings += [line] if (line := capacity_slope_warning(profile, data.train)) else []
     prov = provenance()
     rows = _table_rows(result) + hysteresis
     if profile.extrapolates_resistances:

@@ -173,6 +173,38 @@ def fit_warnings(result: IdentifyResult, table: VoltageFitTable) -> list[str]:
     return out
 
 
+#: Steepest mean OCV slope (V per unit SOC) over a partial SOC range outside the knee: a
+#: lithium-ion cell's OCV falls about 1 to 1.5 V from full to empty, its knee below 15 % SOC
+#: faster. A steeper one over what the records cover says their reference SOC moved too little:
+#: a capacity too large (or a current too small) for the cell.
+MAX_OCV_SLOPE_V_PER_SOC = 3.0
+#: The partial coverage that test looks at (a full one pins the capacity by itself).
+PARTIAL_COVERAGE = 0.5
+#: SOC above which a steep OCV is no knee.
+KNEE_TOP_SOC = 0.15
+
+
+def capacity_slope_warning(profile: CellProfile, records: list[Record]) -> str | None:
+    """Where the fitted OCV falls too steeply over the reference SOC the records cover, what that
+    says of the capacity and what the cell delivered; None otherwise."""
+    soc = np.concatenate([r.soc_true for r in records])
+    low, high = float(np.nanmin(soc)), float(np.nanmax(soc))
+    if not (0.0 < high - low < PARTIAL_COVERAGE) or low < KNEE_TOP_SOC:
+        return None
+    fall = float(profile.ocv.value(high) - profile.ocv.value(low))
+    slope = fall / (high - low)
+    if slope <= MAX_OCV_SLOPE_V_PER_SOC:
+        return None
+    delivered = (high - low) * profile.capacity_ah
+    return (
+        f"the OCV falls {fall:.2f} V over the reference SOC {low:.2f}-{high:.2f} the records cover "
+        f"({slope:.1f} V per unit SOC, where a lithium-ion cell's falls about 1 to 1.5 V from full to "
+        f"empty): capacity_ah {profile.capacity_ah:g} Ah is likely too large for this cell; if the "
+        f"records discharge it to its cut-off, it delivered about {delivered:.2f} Ah (--capacity-ah "
+        "auto measures it from such records)"
+    )
+
+
 def law_line(result: IdentifyResult) -> str:
     """The resistances' temperature law and where its B came from, in a few words."""
     b = result.profile.resistance_activation_k
