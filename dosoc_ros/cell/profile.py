@@ -219,32 +219,16 @@ class CellProfile:
 
     def _check_activation(self) -> None:
         """An Arrhenius law within physical reach, the only temperature law of R0 and R1."""
-        b = self.resistance_activation_k
-        _require_finite("resistance_activation_k", b)
-        if not 0.0 <= b <= MAX_ACTIVATION_K:
-            raise ProfileError(
-                f"cell profile field resistance_activation_k is E_a / R in kelvin, 0 to {MAX_ACTIVATION_K:g} "
-                f"(0 to {MAX_ACTIVATION_K * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol); got {b}"
-            )
-        if b == 0.0:
-            return
-        clash = [k for k in (*RESISTANCE_TEMPERATURE_KEYS, "r0_ohm_at_t", "r1_ohm_at_t") if getattr(self, k)]
-        if clash:
-            raise ProfileError(
-                f"cell profile fields resistance_activation_k and {', '.join(clash)} both set the "
-                "temperature dependence of the resistances; keep one"
+        if self._arrhenius_b("resistance_activation_k"):
+            self._refuse_beside(
+                "resistance_activation_k",
+                (*RESISTANCE_TEMPERATURE_KEYS, "r0_ohm_at_t", "r1_ohm_at_t"),
+                "the temperature dependence of the resistances",
             )
 
     def _check_extrapolation(self) -> None:
         """A law beyond the fitted temperatures needs those temperatures, and no law over all of them."""
-        b = self.extrapolation_activation_k
-        _require_finite("extrapolation_activation_k", b)
-        if not 0.0 <= b <= MAX_ACTIVATION_K:
-            raise ProfileError(
-                f"cell profile field extrapolation_activation_k is E_a / R in kelvin, 0 to "
-                f"{MAX_ACTIVATION_K:g}; got {b}"
-            )
-        if b == 0.0:
+        if not self._arrhenius_b("extrapolation_activation_k"):
             return
         if not self.fit_temperature_c:
             raise ProfileError(
@@ -252,12 +236,28 @@ class CellProfile:
                 "temperatures the profile was fitted at, and it has no fit_temperature_c [low, high] to say "
                 "where they end"
             )
-        clash = [k for k in ("resistance_activation_k", *RESISTANCE_TEMPERATURE_KEYS) if getattr(self, k)]
-        if clash:
+        self._refuse_beside(
+            "extrapolation_activation_k",
+            ("resistance_activation_k", *RESISTANCE_TEMPERATURE_KEYS),
+            "the resistances beyond the fitted temperatures",
+        )
+
+    def _arrhenius_b(self, key: str) -> float:
+        """The B of field ``key``, refused outside 0 to :data:`MAX_ACTIVATION_K` kelvin."""
+        b = getattr(self, key)
+        _require_finite(key, b)
+        if not 0.0 <= b <= MAX_ACTIVATION_K:
             raise ProfileError(
-                f"cell profile fields extrapolation_activation_k and {', '.join(clash)} both set the "
-                "resistances beyond the fitted temperatures; keep one"
+                f"cell profile field {key} is E_a / R in kelvin, 0 to {MAX_ACTIVATION_K:g} "
+                f"(0 to {MAX_ACTIVATION_K * GAS_CONSTANT_J_PER_MOL_K / 1e3:.0f} kJ/mol); got {b}"
             )
+        return b
+
+    def _refuse_beside(self, key: str, others: tuple[str, ...], what: str) -> None:
+        """Refuse ``key`` beside any of ``others`` set: two laws for one thing would be ambiguous."""
+        clash = [k for k in others if getattr(self, k)]
+        if clash:
+            raise ProfileError(f"cell profile fields {key} and {', '.join(clash)} both set {what}; keep one")
 
     @property
     def extrapolates_resistances(self) -> bool:
