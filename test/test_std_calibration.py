@@ -155,3 +155,20 @@ def test_the_worst_record_choice_covers_the_worst_record_best_within_the_toleran
     assert worst.to_dict()["after"]["worst_record_coverage_2sigma"] == worst.after.worst_coverage
     with pytest.raises(ValueError, match="calibration choice must be one of sharpest, worst-record"):
         fit_std_calibration(PROFILE, FilterConfig(), records, choice="widest")
+
+
+def test_no_published_std_says_less_than_an_soc_anywhere_from_empty_to_full():
+    """A filter that has lost the cell (a model off by volts, a variance grown without bound)
+    publishes at most sqrt(1/12), the std of an SOC uniform over 0 to 1, on every path."""
+    from dosoc_ros.estimation.ekf import MAX_SOC_VAR
+    from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfState
+
+    profile = synthetic.estimator_profile()
+    calibration = StdCalibration(white_scale=4.0, voltage_error_v=0.5, innovation_weight=50.0)
+    ekf = BatchEkf.from_config(profile, dataclasses.replace(FilterConfig(), std_calibration=calibration))
+    ekf.reset(np.array([0.5, 0.5]))
+    state = dataclasses.replace(ekf.state, p00=np.array([4.0, 1e-4]), gb0=np.array([50.0, 0.0]))
+    published = ekf.published_soc_std(state)
+    assert published[0] == pytest.approx(np.sqrt(MAX_SOC_VAR)) and published[1] < 0.1
+    one = EkfState(*(float(getattr(state, f)[0]) for f in STATE_FIELDS))
+    assert ekf.published_soc_std(one) == pytest.approx(np.sqrt(MAX_SOC_VAR))

@@ -55,8 +55,10 @@ from dosoc_ros.scalars import SCALARS
 
 #: Variance of a hysteresis state nobody knows at a start: uniform between the branches.
 HYSTERESIS_PRIOR_VAR = 1.0 / 3.0
-#: Largest SOC variance an OCV guess can mean (uniform over empty to full).
-MAX_GUESS_SOC_VAR = 1.0 / 12.0
+#: Largest SOC variance an OCV guess can mean, and the largest published: an SOC known to lie
+#: anywhere from empty to full (uniform). A filter whose model has lost the cell can carry more
+#: (a misfit's sensitivity grows without bound), and a soc_std of 7 would say nothing 0.29 does not.
+MAX_SOC_VAR = 1.0 / 12.0
 #: Variance the hysteresis state gains per unit of ``1 - b`` (the fraction of a crossing it moves).
 HYSTERESIS_DRIFT = 0.01
 
@@ -213,7 +215,7 @@ class BatchEkf:
         """
         slope = np.maximum(np.abs(self.profile.ocv.slope(soc0)), 1e-6)
         m = np.asarray(self.profile.largest_hysteresis_v)
-        spread = np.minimum(m**2 * HYSTERESIS_PRIOR_VAR / slope**2, MAX_GUESS_SOC_VAR)
+        spread = np.minimum(m**2 * HYSTERESIS_PRIOR_VAR / slope**2, MAX_SOC_VAR)
         tied = np.sqrt(spread / HYSTERESIS_PRIOR_VAR) * HYSTERESIS_PRIOR_VAR
         return np.where(known, p00, p00 + spread), np.where(known, 0.0, -tied)
 
@@ -526,12 +528,23 @@ class BatchEkf:
         return previous + weight * (innov * innov - previous)
 
     def published_soc_std(self, state: EkfState):
-        """The SOC standard deviation the estimator reports (:mod:`.std_calibration`)."""
+        """The SOC standard deviation the estimator reports (:mod:`.std_calibration`), at most
+        that of an SOC nobody knows (:data:`MAX_SOC_VAR`)."""
         if self._raw_std:
             return state.soc_std
         if self._identity_std:
-            return _sqrt(state.p00 + self._bias_var * state.gb0 * state.gb0)
-        return _sqrt(self.std_calibration.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2))
+            return _sqrt(_at_most(state.p00 + self._bias_var * state.gb0 * state.gb0, MAX_SOC_VAR))
+        variance = self.std_calibration.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2)
+        return _sqrt(_at_most(variance, MAX_SOC_VAR))
+
+
+def _at_most(x, high: float):
+    """``min(x, high)`` in the namespace of ``x`` (NaN stays NaN)."""
+    if isinstance(x, float):
+        return x if x != x or x <= high else high
+    if isinstance(x, np.ndarray):
+        return np.minimum(x, high)
+    return array_namespace(x).clip(x, max=high)
 
 
 def _namespace(*arrays):
