@@ -100,8 +100,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=positive_float,
         default=VOLTAGE_MARGIN_V,
         help="rows whose voltage lies outside the profile's OCV range by more than this, or below "
-        f"{VOLTAGE_FLOOR_OF_OCV_MIN:.0%} of its lowest OCV, are skipped (default {VOLTAGE_MARGIN_V} V; "
-        "ekf_node's voltage_margin_v, 1.6 V by default, is the same test)",
+        f"{100 * VOLTAGE_FLOOR_OF_OCV_MIN:.0f} %% of its lowest OCV, are skipped (default "
+        f"{VOLTAGE_MARGIN_V} V; ekf_node's voltage_margin_v, 1.6 V by default, is the same test)",
     )
     p.add_argument(
         "--current-max-abs-a",
