@@ -79,7 +79,12 @@ def test_a_file_in_millivolts_says_no_row_was_plausible(tmp_path, capsys):
     cols["voltage_v"] = cols["voltage_v"] * 1000.0
     src = write_csv(tmp_path / "in.csv", cols)
     assert estimate(tmp_path, src, "--cell", NASA_CELL) == 2
-    assert f"no usable rows ({len(cols['time_s'])} voltage out of range rejected)" in one_line_error(capsys)
+    line = one_line_error(capsys)
+    assert f"no usable rows ({len(cols['time_s'])} voltage out of range rejected; plausible: voltage" in line
+    assert "look like millivolts: voltage_v must be in volts" in line
+    cols["voltage_v"] = cols["voltage_v"] / 1000.0 * 14  # a 14-cell string's voltage
+    assert estimate(tmp_path, write_csv(tmp_path / "in.csv", cols), "--cell", NASA_CELL) == 2
+    assert "times one cell's: a series string's voltage?" in one_line_error(capsys)
 
 
 # --- a negated current -----------------------------------------------------------------------

@@ -276,7 +276,8 @@ def estimate_file(
             raise FileFormatError(f"{exc}; {NO_TEMPERATURE_HINT}, or --temperature-c") from None
         cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
         if not cut.records:
-            raise no_rows_error(table, cut, input_path)
+            cell_v = float(np.mean(pipeline.profile.ocv_v))
+            raise no_rows_error(table, cut, input_path, limits, cell_v)
         check_current_unit(cut, table.n_rows, limits, input_path)
         estimates = EstimateSpool(Path(tmp), table.n_rows)
         tally = RunTally(pipeline.profile, pipeline.config.soc_bounds)
@@ -296,13 +297,41 @@ def estimate_file(
     return cut, tally, table.n_rows, table.temperatures_filled
 
 
-def no_rows_error(table: SpooledTable, cut: CutRecords, input_path: str) -> FileFormatError:
-    """Why no row was usable: the columns empty in every row by name, else the screen's counts."""
+def no_rows_error(
+    table: SpooledTable, cut: CutRecords, input_path: str, limits: ScreenLimits, cell_v: float
+) -> FileFormatError:
+    """Why no row was usable: the columns empty in every row by name, else the screen's counts,
+    with what the voltages look like where they all lie outside the window."""
     empty = table.empty_columns(REQUIRED_COLUMNS)
     if not empty:
-        return FileFormatError(f"input {input_path}: no usable rows ({cut.screen.summary()} rejected)")
+        return FileFormatError(
+            f"input {input_path}: no usable rows ({cut.screen.summary()} rejected; plausible: "
+            f"{describe_limits(limits)}){voltage_hint(table, limits, cell_v)}"
+        )
     hint = f" ({NO_TEMPERATURE_HINT}, or --temperature-c)" if "temperature_c" in empty else ""
     return FileFormatError(f"input {input_path}: no usable rows: {', '.join(empty)} empty in every row{hint}")
+
+
+#: How many rows the voltage hint reads: the file's start tells a unit or a series voltage.
+HINT_ROWS = 10_000
+
+
+def voltage_hint(table: SpooledTable, limits: ScreenLimits, cell_v: float) -> str:
+    """What the file's voltages say where their median lies above the window: millivolts (about a
+    thousand times ``cell_v``, a cell's typical voltage), or cells in series (a few to a few
+    hundred times); else nothing."""
+    voltage = table.rows.read(0, min(table.n_rows, HINT_ROWS))[:, table.index("voltage_v")]
+    voltage = voltage[np.isfinite(voltage)]
+    if not len(voltage) or limits.voltage_max_v is None or not np.median(voltage) > limits.voltage_max_v:
+        return ""
+    median = float(np.median(voltage))
+    ratio = median / cell_v
+    if 300.0 < ratio < 3000.0:
+        return f"; the voltages (median {median:g}) look like millivolts: voltage_v must be in volts"
+    return (
+        f"; the voltages (median {median:.4g} V) are about {ratio:.0f} times one cell's: a series "
+        "string's voltage? dosoc estimate reads one cell's (the nodes take a pack's cells one by one)"
+    )
 
 
 def check_current_unit(cut: CutRecords, n_rows: int, limits: ScreenLimits, input_path: str) -> None:
