@@ -187,3 +187,25 @@ def test_the_finite_difference_pass_gives_the_plain_filter_s_figures_bit_for_bit
     t, soh = np.array([5.0, 30.0]), np.array([0.9, 1.0])
     assert remembered.effective(t, soh) is remembered.effective(t.copy(), soh.copy())
     np.testing.assert_array_equal(remembered.effective(t, soh).r0_ohm, profile.effective(t, soh).r0_ohm)
+
+
+def test_records_too_short_to_fit_noise_on_are_refused(tmp_path, capsys):
+    from test_estimate_cli import scenario_columns, write_csv
+
+    rec, cols = scenario_columns()
+    cols = {**cols, "soc_true": rec.soc_true}
+    write_csv(tmp_path / "long.csv", cols)
+    write_csv(tmp_path / "three.csv", {k: v[:3] for k, v in cols.items()})
+    cell = str(params_dir() / "synthetic" / "cell.yaml")
+    for train, val, kind in (("three", "long", "training"), ("long", "three", "validation")):
+        args = [
+            "train",
+            "qr",
+            "--train",
+            str(tmp_path / f"{train}.csv"),
+            "--val",
+            str(tmp_path / f"{val}.csv"),
+        ]
+        assert main([*args, "--cell", cell, "-o", str(tmp_path / "q.yaml")]) == 2
+        assert f"the {kind} records hold 3 samples, fewer than the 100" in capsys.readouterr().err
+    assert not (tmp_path / "q.yaml").exists()

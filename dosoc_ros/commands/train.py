@@ -41,6 +41,7 @@ from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
 from dosoc_ros.training.datasets import TrainingData
+from dosoc_ros.training.fit_quality import MIN_FIT_SAMPLES
 from dosoc_ros.training.innovation_noise import GAINS, select_innovation_noise_gain
 from dosoc_ros.training.mid_starts import mid_start_records
 from dosoc_ros.training.optimise_qr import (
@@ -191,9 +192,27 @@ def nothing_found_line(result: QrResult) -> str:
     )
 
 
+#: Fewest samples ``train qr`` fits on and scores with: fewer, and the noise it fits is the noise
+#: of a handful of samples (the fit of a profile needs as many: ``fit_quality.MIN_FIT_SAMPLES``).
+MIN_QR_SAMPLES = MIN_FIT_SAMPLES
+
+
+def check_qr_samples(data: TrainingData) -> None:
+    """Refuse training or validation records too short to fit noise covariances on."""
+    for kind, records in (("training", data.train), ("validation", data.val)):
+        n = sum(len(r.time_s) for r in records)
+        if n < MIN_QR_SAMPLES:
+            raise FileFormatError(
+                f"train qr: the {kind} records hold {n} samples, fewer than the {MIN_QR_SAMPLES} a Q/R fit "
+                "needs (its noise would be fitted to a handful of samples); give longer records"
+            )
+
+
 def run_qr(args: argparse.Namespace) -> int:
     profile = CellProfile.load(args.cell)
-    data = with_mid_starts(training_data(args), args.mid_starts, args.mid_start_seed)
+    data = training_data(args)
+    check_qr_samples(data)
+    data = with_mid_starts(data, args.mid_starts, args.mid_start_seed)
     try:
         config = FilterConfig(
             NoiseModel.paper_default(),
