@@ -159,3 +159,27 @@ def test_a_rested_voltage_beyond_an_end_of_the_curve_starts_as_a_given_soc(tmp_p
     given, read = (read_csv(tmp_path / f"{k}.out") for k in ("given", "read"))
     np.testing.assert_array_equal(read["soc"], given["soc"])
     np.testing.assert_array_equal(read["soc_std"], given["soc_std"])
+
+
+def test_the_stream_starts_a_rested_full_cell_as_known_and_a_loaded_one_as_a_guess():
+    """``ekf_node``'s stream takes the same rule: a rested first sample above the curve's top
+    starts with ``p0_known_soc``; the same voltage under a discharge current does not."""
+    from dosoc_ros.data.screening import ScreenLimits
+    from dosoc_ros.estimation.pipeline import Pipeline
+    from dosoc_ros.estimation.stream import EkfStream
+
+    config = FilterConfig()
+    top = PROFILE.ocv.v_max
+    limits = ScreenLimits.around_ocv(PROFILE.ocv.v_min, top, 1.6, 10.0)
+    middle = float(PROFILE.ocv.value(0.5))
+    p00 = {}
+    for case, current_a, voltage_v in (
+        ("full", 0.0, top + 0.02),
+        ("loaded", 3.0, top + 0.02),
+        ("mid", 0.0, middle),
+    ):
+        stream = EkfStream(Pipeline(PROFILE, config), 1, limits, 600.0)
+        stream.step(0, np.array([current_a]), np.array([voltage_v]), np.array([25.0]))
+        p00[case] = stream.ekf_state.p00[0]
+    assert p00["full"] < 20 * config.p0_known_soc
+    assert p00["loaded"] > 10 * p00["full"] and p00["mid"] > 10 * p00["full"]
