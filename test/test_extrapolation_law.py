@@ -133,3 +133,14 @@ def test_profile_check_says_the_law_beyond(tmp_path, capsys):
         .out.rstrip()
         .endswith("fitted at 10 to 30 degC, resistances Arrhenius with B 3000 K beyond")
     )
+
+
+@pytest.mark.parametrize("temperature_c", [-273.15, -273.0, -300.0, 1e30, -1e30])
+def test_a_temperature_no_cell_has_gives_finite_parameters_on_every_path(temperature_c):
+    """A rejected sample's temperature still passes through the filter's step (its output is
+    dropped): 0 K or 1e30 must not overflow or divide by zero there, on floats or arrays."""
+    for profile in (held_profile(), CellProfile(**{**MINIMAL, "resistance_activation_k": 3000.0})):
+        one = ecm.OneCell(profile, 1.0).at(temperature_c)
+        arrays = profile.effective(np.array([temperature_c]), np.ones(1))
+        assert np.isfinite([one.r0_ohm, one.r1_ohm, arrays.r0_ohm[0], arrays.r1_ohm[0]]).all()
+        assert one.r0_ohm == pytest.approx(float(arrays.r0_ohm[0]), rel=1e-12)

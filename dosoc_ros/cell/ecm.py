@@ -40,6 +40,11 @@ from dosoc_ros.units import S_PER_H
 TEMP_FACTOR_RANGE = (0.25, 4.0)
 #: 0 degC in kelvin, for the Arrhenius law's absolute temperatures.
 ZERO_C_K = 273.15
+#: Coldest temperature (kelvin) and largest exponent an Arrhenius factor is worked out at. No cell
+#: runs near them, but a sample the screen rejects (0 K from a BMS without a sensor, 1e30) still
+#: passes through the filter's step before its output is dropped, and must not overflow there.
+LAW_FLOOR_K = 1.0
+MAX_LAW_EXPONENT = 50.0
 #: The temperature tables of R0, R1, C1 and Q_eff, in the order of :class:`EffectiveParams`.
 _TABLE_KEYS = ("r0_ohm_at_t", "r1_ohm_at_t", "c1_farad_at_t", "capacity_ah_at_t")
 
@@ -113,7 +118,7 @@ def effective(cell: EcmCoefficients, temperature_c, soh, xp=np) -> EffectivePara
     g_r1 = clip(1.0 + cell.k_r1_low_t * cold - cell.k_r1_high_t * hot, low, high, xp)
     activation = getattr(cell, "resistance_activation_k", 0.0)
     if np.any(activation):
-        law = xp.exp(activation * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (cell.t_ref_c + ZERO_C_K)))
+        law = arrhenius(activation, temperature_c, cell.t_ref_c, xp)
         g_r0, g_r1 = g_r0 * law, g_r1 * law
     f_r0, f_r1, f_c1, f_q = aging = _aging(cell, d, xp)
     params = EffectiveParams(
@@ -137,10 +142,25 @@ def extrapolation_factor(cell: EcmCoefficients, temperature_c, xp=np):
     """``exp(B_x (1 / T - 1 / T_end))``, ``T_end = clip(T, low, high)``: what R0 and R1 gain beyond
     the fitted temperatures ``fit_temperature_c`` (1 within them) by ``extrapolation_activation_k``."""
     low, high = cell.fit_temperature_c
-    end = clip(temperature_c, low, high, xp)
+    return arrhenius(cell.extrapolation_activation_k, temperature_c, clip(temperature_c, low, high, xp), xp)
+
+
+def arrhenius(b, temperature_c, reference_c, xp=np):
+    """``exp(b (1 / T - 1 / T_ref))`` in kelvin (arrays or torch), ``T`` at least
+    :data:`LAW_FLOOR_K` and the exponent at most :data:`MAX_LAW_EXPONENT`; NaN stays NaN."""
+    kelvin = clip(temperature_c + ZERO_C_K, LAW_FLOOR_K, None, xp)
     return xp.exp(
-        cell.extrapolation_activation_k * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (end + ZERO_C_K))
+        clip(b * (1.0 / kelvin - 1.0 / (reference_c + ZERO_C_K)), -MAX_LAW_EXPONENT, MAX_LAW_EXPONENT, xp)
     )
+
+
+def arrhenius_one(b: float, temperature_c: float, inverse_reference_k: float) -> float:
+    """:func:`arrhenius` on floats (``inverse_reference_k`` = 1 / T_ref in kelvin), the same bounds."""
+    kelvin = temperature_c + ZERO_C_K
+    kelvin = LAW_FLOOR_K if kelvin < LAW_FLOOR_K else kelvin
+    x = b * (1.0 / kelvin - inverse_reference_k)
+    x = MAX_LAW_EXPONENT if x > MAX_LAW_EXPONENT else (-MAX_LAW_EXPONENT if x < -MAX_LAW_EXPONENT else x)
+    return math.exp(x)
 
 
 def _aging(cell: EcmCoefficients, d, xp) -> tuple:
@@ -232,7 +252,7 @@ class OneCell:
         g_r0 = low if g_r0 < low else (high if g_r0 > high else g_r0)
         g_r1 = low if g_r1 < low else (high if g_r1 > high else g_r1)
         if self._activation_k:
-            law = math.exp(self._activation_k * (1.0 / (temperature_c + ZERO_C_K) - self._inverse_ref_k))
+            law = arrhenius_one(self._activation_k, temperature_c, self._inverse_ref_k)
             g_r0, g_r1 = g_r0 * law, g_r1 * law
         g_q = 1.0 - self._k_q_low_t * cold
         r0, r1, c1, q = self._aged
@@ -251,7 +271,7 @@ class OneCell:
         if self._beyond_k and not self._fit_range[0] <= temperature_c <= self._fit_range[1]:
             low, high = self._fit_range  # within them the factor is 1 exactly: skipped
             end = low if temperature_c < low else high
-            law = math.exp(self._beyond_k * (1.0 / (temperature_c + ZERO_C_K) - 1.0 / (end + ZERO_C_K)))
+            law = arrhenius_one(self._beyond_k, temperature_c, 1.0 / (end + ZERO_C_K))
             values[0], values[1] = values[0] * law, values[1] * law
         return EffectiveParams(*values)
 

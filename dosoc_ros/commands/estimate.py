@@ -46,6 +46,7 @@ from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import (
     CURRENT_MAX_C,
     CURRENT_OUT_OF_RANGE,
+    TEMPERATURE_RANGE_C,
     VOLTAGE_FLOOR_OF_OCV_MIN,
     ScreenLimits,
     current_limit_a,
@@ -60,9 +61,6 @@ from dosoc_ros.files import FileFormatError
 #: default (1.6 V) so that a recorded file's deepest dips under load stay in (NASA B0007 reaches
 #: 1.74 V, 1.67 V below its OCV table); a unit error (mV) or a pack voltage is still far outside.
 VOLTAGE_MARGIN_V = 2.0
-#: Default plausible cell temperatures, degC: beyond them a reading is a sensor fault or a unit
-#: error (kelvin), not a temperature the cell runs at.
-TEMPERATURE_RANGE_C = (-50.0, 100.0)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -21,6 +21,10 @@ TEMPERATURE_OUT_OF_RANGE = "temperature out of range"
 #: Default current limit, in C of the cell's capacity (29 A for a 2.9 Ah cell): a drive cycle's
 #: peaks (US06 reaches 6 C) stay in, a unit error (mA) or a pack current is still far outside.
 CURRENT_MAX_C = 10.0
+#: Default plausible cell temperatures, degC: beyond them a reading is a sensor fault (a BMS that
+#: sends 0 K, -273.15, for "no sensor") or a unit error (kelvin), not a temperature a cell runs at;
+#: the same window for ``dosoc estimate`` and ``ekf_node``.
+TEMPERATURE_RANGE_C = (-50.0, 100.0)
 #: Lowest plausible voltage as a share of the OCV table's lowest: below it a reading is a dropout
 #: to 0 V or a loose sense wire, whatever the margin (a margin of 2 V reaches 0 V on a cell whose
 #: table starts at 2 V). NASA B0007's deepest dip, 1.74 V, is 51 % of its table's 3.41 V.

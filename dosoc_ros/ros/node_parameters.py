@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dosoc_ros import bag
 from dosoc_ros.data import nasa
+from dosoc_ros.data.screening import TEMPERATURE_RANGE_C
 from dosoc_ros.data.simulation import CURRENT_SOURCES
 from dosoc_ros.data.simulation_setup import SOURCES
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
@@ -225,6 +226,22 @@ EKF_NODE = [
         "samples with |current| above this are dropped, A (0: 10 C of the cell profile's capacity)",
         low=0.0,
         high=1e5,
+    ),
+    ParamSpec(
+        "temperature_min_c",
+        TEMPERATURE_RANGE_C[0],
+        "samples with a temperature below this are dropped, degC (a sensor fault: 0 K, a unit error), "
+        "as dosoc estimate's --temperature-range-c",
+        low=-273.15,
+        high=1000.0,
+    ),
+    ParamSpec(
+        "temperature_max_c",
+        TEMPERATURE_RANGE_C[1],
+        "samples with a temperature above this are dropped, degC (kelvin sent as degC), as dosoc "
+        "estimate's --temperature-range-c",
+        low=-273.15,
+        high=1000.0,
     ),
     ParamSpec(
         "measurement_qos",

@@ -21,6 +21,7 @@ from dosoc_ros.data import nasa
 from dosoc_ros.data.screening import (
     CURRENT_OUT_OF_RANGE,
     NON_FINITE,
+    TEMPERATURE_OUT_OF_RANGE,
     TIME_NOT_INCREASING,
     VOLTAGE_OUT_OF_RANGE,
 )
@@ -101,6 +102,9 @@ def test_bad_samples_are_dropped_counted_and_warned_without_touching_the_filter(
         with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 2, current=-math.inf),
         with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 3, voltage=9.0),
         with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 4, current=-50.0),
+        # 0 K (a BMS's "no sensor") and an absurd value: the Arrhenius law overflowed on both
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 5, temperature=-273.15),
+        with_fields(good[10], stamp_ns=messages.stamp_to_ns(good[9].header.stamp) + 6, temperature=1e30),
         good[9],  # duplicate stamp
         good[3],  # out of order
     ]
@@ -118,12 +122,13 @@ def test_bad_samples_are_dropped_counted_and_warned_without_touching_the_filter(
         NON_FINITE: 2,
         VOLTAGE_OUT_OF_RANGE: 1,
         CURRENT_OUT_OF_RANGE: 1,
+        TEMPERATURE_OUT_OF_RANGE: 2,
         TIME_NOT_INCREASING: 2,
     }
     warned = [s for s in rig.diags if s.level == DiagnosticStatus.WARN and "do_ekf" in s.name]
     assert warned, "no WARN diagnostic after rejected samples"
     values = {kv.key: kv.value for kv in warned[-1].values}
-    assert values["rejected"] == "6"
+    assert values["rejected"] == "8"
     assert values[f"rejected: {NON_FINITE}"] == "2"
     assert spin_until(rig.executor, lambda: rig.diags[-1].level == DiagnosticStatus.OK)  # clean period: OK
     rig.close()
@@ -229,6 +234,10 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context):
         EkfNode(context=ros_context, parameter_overrides=overrides(reinit_gap_s=-1.0))
     with pytest.raises(InvalidParameterValueException, match="must be one of"):
         EkfNode(context=ros_context, parameter_overrides=overrides(measurement_qos="fastest"))
+    with pytest.raises(ValueError, match=r"temperature_min_c .* must be below temperature_max_c"):
+        EkfNode(
+            context=ros_context, parameter_overrides=overrides(temperature_min_c=40.0, temperature_max_c=0.0)
+        )
     node = EkfNode(context=ros_context)
     result = node.set_parameters([rclpy.parameter.Parameter("reinit_gap_s", value=10.0)])[0]
     assert not result.successful and "read-only" in result.reason
