@@ -1000,6 +1000,22 @@ class _Salvage:
         return dict(sorted(lost.items())), exact
 
 
+def _metadata_counts(path: Path) -> dict[str, int]:
+    """The message count per topic the bag's ``metadata.yaml`` says it holds (written when the
+    recorder closed it); empty where it is missing or unreadable (a recorder killed mid-run)."""
+    try:
+        meta = yaml.safe_load((path / METADATA_FILE).read_text(encoding="utf-8"))
+        topics = meta["rosbag2_bagfile_information"]["topics_with_message_count"] or []
+        return {str(t["topic_metadata"]["name"]): int(t["message_count"]) for t in topics}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError):
+        return {}
+
+
+def _lost_against(expected: dict[str, int], kept: dict[str, int]) -> dict[str, int]:
+    """Messages per topic the metadata counts and the salvage did not keep."""
+    return {topic: n - kept.get(topic, 0) for topic, n in sorted(expected.items()) if n > kept.get(topic, 0)}
+
+
 def _original_custom_data(path: Path) -> dict[str, str]:
     try:
         meta = yaml.safe_load((path / METADATA_FILE).read_text(encoding="utf-8"))
@@ -1066,6 +1082,8 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
                 first = salvage.damaged[0].reason if salvage.damaged else "no chunk"
                 raise FileFormatError(f"{source}: no message could be recovered ({first})")
             lost, exact = salvage.lost()
+            if salvage.statistics is None and (expected := _metadata_counts(path)):
+                lost, exact = _lost_against(expected, out.stats.counts), True
             if not intact:
                 salvage.add_known_topics()
                 custom = _original_custom_data(path)

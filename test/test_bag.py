@@ -472,3 +472,20 @@ def test_any_flipped_byte_loses_at_most_its_chunk_and_never_invents_data(tmp_pat
             assert report.damaged or report.notes or not close, offset  # a closed bag's damage is named
             recovered = np.float32(_mcap_voltages(report.output / f"flip{n}_recovered_0.mcap")).tolist()
             assert set(recovered) <= expected and len(recovered) == report.messages, offset
+
+
+def test_a_closed_bag_cut_short_counts_its_losses_from_its_metadata(tmp_path):
+    """The MCAP summary at the file's end is gone, but the bag's metadata.yaml (written when the
+    recorder closed it) still says how many messages each topic held: the loss is exact."""
+    import shutil
+
+    from dosoc_ros.paths import bags_dir
+
+    path = tmp_path / "cut"
+    shutil.copytree(bags_dir() / "nasa_B0005", path)
+    (mcap_file,) = path.glob("*.mcap")
+    os.truncate(mcap_file, mcap_file.stat().st_size * 6 // 10)
+    expected = bag.bag_info(bags_dir() / "nasa_B0005").counts
+    report = bag.recover_bag(path)
+    assert report.lost_exact and report.lost
+    assert {t: report.counts[t] + report.lost[t] for t in expected} == expected
