@@ -8,9 +8,10 @@ them (:mod:`dosoc_ros.ros.bag_qos`). Chunks are flushed at least every ``flush_i
 so a SIGKILL loses at most about that much (``dosoc bag recover`` restores the rest); SIGINT
 or SIGTERM close the bag cleanly.
 
-Topics whose messages open with a ``std_msgs/Header`` are watched for holes in their stamps
-(:mod:`dosoc_ros.data.stamp_gaps`): the lost and late samples the recorder saw go to its
-``/diagnostics`` status and into the bag's ``metadata.yaml`` (``custom_data``).
+Topics whose messages open with a ``std_msgs/Header`` and that have one publisher are watched
+for holes in their stamps (:mod:`dosoc_ros.data.stamp_gaps`): the lost and late samples the
+recorder saw go to its ``/diagnostics`` status and into the bag's ``metadata.yaml``
+(``custom_data``). A topic with several publishers (``/diagnostics``) is recorded, not watched.
 """
 
 from __future__ import annotations
@@ -72,10 +73,22 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.path}")
 
     def discover(self) -> None:
-        """Subscribe to every wanted topic that now has a publisher."""
+        """Subscribe to every wanted topic that now has a publisher; stop counting lost samples
+        on a topic that has gained a second one (:meth:`_unwatch_shared`)."""
         for topic in self.wanted:
             if topic not in self.subscriptions_by_topic:
                 self._try_subscribe(topic)
+        for topic in list(self.gaps):
+            self._unwatch_shared(topic, self.count_publishers(topic))
+
+    def _unwatch_shared(self, topic: str, n_publishers: int) -> None:
+        """Several publishers' stamps interleave on one topic (``/diagnostics``: every node's), so
+        holes in them are no lost samples: such a topic is recorded but not watched."""
+        if n_publishers > 1 and self.gaps.pop(topic, None) is not None:
+            self.get_logger().info(
+                f"{topic}: {n_publishers} publishers, whose stamps interleave; lost samples are not "
+                "counted on it"
+            )
 
     def _try_subscribe(self, topic: str) -> None:
         infos = self.get_publishers_info_by_topic(topic)
@@ -96,6 +109,7 @@ class RecorderNode(Node):
             return
         if bag.starts_with_header(msgtype):
             self.gaps[topic] = StampGapMonitor(*self.gap_settings)
+            self._unwatch_shared(topic, len(infos))
         self.subscriptions_by_topic[topic] = self.create_subscription(
             cls,
             topic,

@@ -165,3 +165,32 @@ def test_sigkill_loses_at_most_about_a_second(ros_context, ros_domain, tmp_path)
     np.testing.assert_allclose(
         [m.voltage for m in recovered], 4.1 - 0.001 * np.arange(len(recovered)), rtol=1e-6
     )  # every recovered message, in order, none twice
+
+
+def test_a_topic_with_two_publishers_is_recorded_but_not_counted_for_losses(ros_context, tmp_path):
+    """Two sources on one topic interleave their stamps (every node's /diagnostics does): the
+    holes between one source's stamps are the other's, not lost samples."""
+    sources = [rclpy.create_node(f"source_{k}", context=ros_context) for k in range(2)]
+    pubs = [
+        node.create_publisher(BatteryState, "/battery/measurement", QoSProfile(depth=50)) for node in sources
+    ]
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("topics", value=["/battery/measurement"]),
+            Parameter("output", value=str(tmp_path / "run")),
+        ],
+    )
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (*sources, recorder):
+        executor.add_node(node)
+    assert spin_until(executor, lambda: all(p.get_subscription_count() for p in pubs))
+    recorder.discover()
+    for k in range(20):
+        pubs[k % 2].publish(sample(3 * k))
+    assert spin_until(executor, lambda: recorder.writer.stats.message_count == 20)
+    assert "/battery/measurement" not in recorder.gaps
+    recorder.destroy_node()
+    for node in sources:
+        node.destroy_node()
+    executor.shutdown()
