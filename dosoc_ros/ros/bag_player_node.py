@@ -7,7 +7,9 @@ Pacing (parameter ``pace``, schedules in :mod:`dosoc_ros.data.playback`):
   queue of ``max_in_flight``. With ``pace_topic`` (the bringup uses ``/battery/state``), at
   most ``max_in_flight`` messages of ``pace_source_topic`` are ahead of the answers on
   ``pace_topic``, so a subscriber whose queue holds that many loses none. Without it, each
-  batch of ``max_in_flight`` waits until every matched reliable subscription acknowledged it.
+  batch of ``max_in_flight`` waits until every matched reliable subscription acknowledged it,
+  which across processes takes Fast DDS's heartbeat (up to ``pace_timeout_s``): slow, so give
+  ``pace_topic`` where a node answers (docs/bags.md).
 
 Playing starts once ``pace_source_topic`` has ``wait_for_subscribers`` matched subscriptions
 and every other topic one (``wait_timeout_s`` at most). Header stamps stay as recorded.
@@ -147,7 +149,8 @@ class BagPlayerNode(Node):
         else:  # keep up on DDS acknowledgements, one batch per tick
             self._publish_up_to(min(len(self.messages), self.next_index + self.max_in_flight))
             for pub in self.publishers_by_topic.values():
-                pub.wait_for_all_acked(Duration(seconds=self.pace_timeout_s))
+                if pub.get_subscription_count():  # no reader: Fast DDS waits the whole timeout
+                    pub.wait_for_all_acked(Duration(seconds=self.pace_timeout_s))
         if self.done and (self.pacing is None or self.pacing.settled(now)):
             self._finish()
 
