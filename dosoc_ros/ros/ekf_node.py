@@ -303,8 +303,9 @@ class EkfWork:
         values.update(diagnostics.loss_values(self.gaps))
         warning = diagnostics.loss_warning(self.gaps, self.get_parameter("loss_warn_fraction").value)
         level, message = diagnostics.with_warning(level, message, warning)
-        misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)
-        level, message = diagnostics.with_warning(level, message, misfit)
+        if self.counters.received_in_period > self.counters.rejected_in_period:  # a stale RMS says nothing
+            misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)
+            level, message = diagnostics.with_warning(level, message, misfit)
         level, message = diagnostics.with_warning(level, message, self.temperature_range.warning())
         name = f"{self.get_fully_qualified_name()}: {self.params['estimator']}"
         status = diagnostics.make_status(name, level, message, values, self.params["hardware_id"])

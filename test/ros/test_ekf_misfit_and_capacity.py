@@ -47,6 +47,8 @@ def test_a_voltage_the_model_cannot_explain_raises_a_misfit_warning(ros_context)
     warned = [s for s in rig.diags if s.level == DiagnosticStatus.WARN and "model misfit" in s.message]
     assert warned, "no misfit WARN for a voltage 150 mV off the model"
     assert float(_values(warned[-1])["innovation_rms_v"]) > 0.04
+    # Once the data stop, the RMS of the last samples is no news: the WARN goes with them.
+    assert spin_until(rig.executor, lambda: "model misfit" not in rig.diags[-1].message)
     rig.close()
 
 
