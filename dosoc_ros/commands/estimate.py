@@ -206,8 +206,8 @@ class RunTally:
             f"the cell model misses the measured voltage by {1000 * rms:.0f} mV RMS over the run (above "
             f"{1000 * MISFIT_WARN_V:.0f} mV; a profile that fits its cell reads 10 to 30 mV): the profile "
             "does not describe this run (another cell, or temperatures and loads its fit does not "
-            "follow), so the SOC leans on counting charge and its soc_std may be too narrow; dosoc "
-            "identify fits a profile from records like this run's"
+            "follow): where its voltage corrections act they move the SOC by the model's error, and "
+            "soc_std may be too narrow; dosoc identify fits a profile from records like this run's"
         )
 
     def temperature_note(self) -> str | None:

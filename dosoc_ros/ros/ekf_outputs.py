@@ -129,7 +129,7 @@ def misfit_warning(stream, misfit_warn_v: float) -> str | None:
 
     The filter's voltage residual should stay near the sensor's noise; one that stays tens of
     millivolts wide for minutes says the cell profile is not this cell's (or not at this
-    temperature), and the SOC leans on counting alone.
+    temperature), and its voltage corrections move the SOC by the model's error.
     """
     if misfit_warn_v <= 0.0:
         return None
