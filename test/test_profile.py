@@ -125,3 +125,12 @@ def test_temperature_and_aging_move_parameters_the_right_way():
     assert cold > warm > hot
     new, old = ref.effective(np.array([25.0, 25.0]), np.array([1.0, 0.8])).q_eff_ah
     assert old == pytest.approx(new * (1 - 1.15 * 0.2))
+
+
+def test_a_qr_file_given_as_a_profile_is_named_as_one(capsys):
+    from dosoc_ros.cli import main
+    from dosoc_ros.paths import params_dir
+
+    assert main(["profile", "check", str(params_dir() / "nasa" / "qr.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "a Q/R file (theta, p0, ...), not a cell profile; give it as --qr" in err and "unknown" not in err

@@ -490,6 +490,8 @@ class CellProfile:
         """Build from a mapping; unknown or missing keys are named in the error."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
+        if unknown and {"theta", "p0"} <= set(data):
+            raise ProfileError(f"{source}: a Q/R file (theta, p0, ...), not a cell profile; give it as --qr")
         if unknown:
             raise ProfileError(f"{source}: unknown field(s) {unknown}; known: {sorted(known)}")
         missing = [key for key in _REQUIRED if key not in data]
