@@ -364,7 +364,11 @@ def _open_reader(path: str | Path) -> Reader:
     try:
         reader = Reader(path)
         reader.open()
-    except (ReaderError, OSError, McapError) as exc:
+    except (ReaderError, McapError) as exc:
+        raise FileFormatError(
+            f"bag {path}: cannot read ({exc}); a file cut short or damaged: `dosoc bag recover` salvages it"
+        ) from exc
+    except OSError as exc:
         raise FileFormatError(f"bag {path}: cannot read ({exc})") from exc
     return reader
 

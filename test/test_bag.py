@@ -486,6 +486,8 @@ def test_a_closed_bag_cut_short_counts_its_losses_from_its_metadata(tmp_path):
     (mcap_file,) = path.glob("*.mcap")
     os.truncate(mcap_file, mcap_file.stat().st_size * 6 // 10)
     expected = bag.bag_info(bags_dir() / "nasa_B0005").counts
+    with pytest.raises(FileFormatError, match="cut short or damaged: `dosoc bag recover` salvages it"):
+        bag.bag_info(path)
     report = bag.recover_bag(path)
     assert report.lost_exact and report.lost
     assert {t: report.counts[t] + report.lost[t] for t in expected} == expected
