@@ -15,6 +15,7 @@ import math
 import sys
 
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64
 
@@ -52,6 +53,9 @@ class CellSimNode(Node):
         self.published = 0
         self.published_in_period = 0
         self.finished = False
+        #: Done once the playback has published its last sample (what ``main`` waits on with
+        #: ``at_end: exit``).
+        self.played = Future()
         self.timer = self.create_timer(1.0 / p["timer_rate_hz"], self.on_tick)
         self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)
         self.get_logger().info(f"simulating a cell ({p['source']}) on {self.measurement_pub.topic_name}")
@@ -101,6 +105,7 @@ class CellSimNode(Node):
             self.finished = True
             self.timer.cancel()
             self.get_logger().info(f"playback finished: {self.published} samples published")
+            self.played.set_result(self.published)
 
     def publish_diagnostics(self) -> None:
         values: dict[str, object] = {
@@ -124,9 +129,13 @@ class CellSimNode(Node):
         self.diag_pub.publish(diagnostics.make_array(self.get_clock().now().to_msg(), [status]))
         self.published_in_period = 0
 
+    def exit_future(self) -> Future | None:
+        """What ``main`` spins until: the end of the playback with ``at_end: exit``, else nothing."""
+        return self.played if self.params["at_end"] == "exit" else None
+
 
 def main(args: list[str] | None = None) -> int:
-    return run_node("cell_sim_node", CellSimNode, args)
+    return run_node("cell_sim_node", CellSimNode, args, until=CellSimNode.exit_future, linger_s=0.2)
 
 
 if __name__ == "__main__":

@@ -67,6 +67,12 @@ TECHNOLOGIES = ("UNKNOWN", "NIMH", "LION", "LIPO", "LIFE", "NICD", "LIMN", "TERN
 CELL_SIM_NODE = [
     ParamSpec("source", "nasa", "nasa: replay NASA cycles; synthetic: step the ECM live", choices=SOURCES),
     ParamSpec(
+        "at_end",
+        "idle",
+        "exit or idle once a finite playback (NASA cycles, a synthetic scenario) published its last sample",
+        choices=("exit", "idle"),
+    ),
+    ParamSpec(
         "rate_factor", 1.0, "data seconds per node-clock second (100: 100x real time)", low=1e-3, high=1e6
     ),
     ParamSpec(

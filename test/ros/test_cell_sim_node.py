@@ -76,3 +76,24 @@ def test_bad_sim_parameters_are_refused(ros_context):
         CellSimNode(context=ros_context, parameter_overrides=overrides(rate_factor=0.0))
     with pytest.raises(ValueError, match="first_cycle=500"):
         CellSimNode(context=ros_context, parameter_overrides=overrides(first_cycle=500))
+
+
+def test_with_at_end_exit_the_executable_returns_once_its_playback_is_done(ros_domain):
+    """``cell_sim_node -p at_end:=exit`` ends (exit 0) after its last sample, as README's
+    foreground command expects; the default, ``idle``, keeps the node up for a launch file."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    args = ["-p", "last_cycle:=1", "-p", "rate_factor:=1000000.0", "-p", "wait_for_subscribers:=0"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "dosoc_ros.ros.cell_sim_node", "--ros-args", *args, "-p", "at_end:=exit"],
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "ROS_DOMAIN_ID": str(ros_domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "playback finished" in proc.stderr
