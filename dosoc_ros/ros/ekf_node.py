@@ -21,7 +21,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
@@ -100,6 +102,8 @@ class EkfWork:
         self.temperature_range = TemperatureRangeMonitor(profile)
         #: Cell samples whose unmeasured temperature was taken as ``assumed_temperature_c``.
         self.temperature_assumed = 0
+        #: Why a publisher of the measurements cannot reach this node (its QoS), once one tried.
+        self.incompatible_qos: str | None = None
         self.state_note = "fresh start"
         self.last_period_ns = self.get_clock().now().nanoseconds
         if p["state_file"]:
@@ -128,6 +132,7 @@ class EkfWork:
         p = self.params
         n_cells = self.stream.n_cells
         sub_qos = qos.measurement_subscription_qos(p["measurement_qos"])
+        events = SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible_qos)
         if self.sync is not None:
             self.inputs = [
                 self.create_subscription(
@@ -135,13 +140,16 @@ class EkfWork:
                     topics.cell_measurement(i),
                     lambda msg, cell=i: self.on_cell_measurement(cell, msg),
                     sub_qos,
+                    event_callbacks=events,
                 )
                 for i in range(n_cells)
             ]
             where = f"{n_cells} cell topics {self.inputs[0].topic_name} ..."
         else:
             self.inputs = [
-                self.create_subscription(BatteryState, topics.MEASUREMENT, self.on_measurements, sub_qos)
+                self.create_subscription(
+                    BatteryState, topics.MEASUREMENT, self.on_measurements, sub_qos, event_callbacks=events
+                )
             ]
             where = self.inputs[0].topic_name
         self.timers_up = [self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)]
@@ -286,6 +294,15 @@ class EkfWork:
             frame_id = self.params["frame_id"] or frame_id
             self.state_pub.publish(ekf_outputs.pack_state_msg(meas, step, capacity, design, frame_id))
 
+    def _on_incompatible_qos(self, event) -> None:
+        """A publisher whose QoS this subscription cannot match (a best-effort sensor stream against
+        the default reliable one): none of its messages arrive, so /diagnostics says why."""
+        self.incompatible_qos = (
+            f"a publisher of the measurements offers a QoS incompatible with measurement_qos "
+            f"'{self.params['measurement_qos']}' ({QoSPolicyKind(event.last_policy_kind).name.lower()}; "
+            f"{event.total_count} so far): its samples never arrive; set measurement_qos to match it"
+        )
+
     def _reject_all(self, reason: str) -> None:
         for _ in range(self.stream.n_cells):
             self.counters.count(False, reason)
@@ -303,6 +320,8 @@ class EkfWork:
         values.update(diagnostics.loss_values(self.gaps))
         warning = diagnostics.loss_warning(self.gaps, self.get_parameter("loss_warn_fraction").value)
         level, message = diagnostics.with_warning(level, message, warning)
+        if self.incompatible_qos and not self.counters.received_in_period:
+            level, message = diagnostics.with_warning(level, message, self.incompatible_qos)
         if self.counters.received_in_period > self.counters.rejected_in_period:  # a stale RMS says nothing
             misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)
             level, message = diagnostics.with_warning(level, message, misfit)

@@ -348,3 +348,24 @@ def test_a_temperature_dropout_holds_the_last_measured_one(ros_context):
     ref = Rig(ros_context)
     np.testing.assert_array_equal([o["soc"][0] for o in got], [o["soc"][0] for o in ref.feed(held, 20)])
     ref.close()
+
+
+def test_a_publisher_whose_qos_cannot_match_is_said_in_diagnostics(ros_context):
+    """A best-effort sensor stream against the default reliable subscription never arrives; the
+    node's /diagnostics says so, with what to set, instead of 'waiting for measurements'."""
+    from rclpy.qos import qos_profile_sensor_data
+
+    rig = Rig(ros_context)
+    loose = rclpy.create_node("loose", context=ros_context)
+    loose.create_publisher(BatteryState, topics.MEASUREMENT, qos_profile_sensor_data)
+    rig.executor.add_node(loose)
+
+    def said(status) -> bool:
+        return "offers a QoS incompatible with measurement_qos 'reliable' (reliability" in status.message
+
+    assert spin_until(rig.executor, lambda: any(said(s) for s in rig.diags))
+    status = next(s for s in rig.diags if said(s))
+    assert status.level == DiagnosticStatus.WARN and "set measurement_qos to match it" in status.message
+    rig.executor.remove_node(loose)
+    loose.destroy_node()
+    rig.close()
