@@ -126,10 +126,7 @@ class GroupRun:
             if pipeline.capacity is None
             else RestCapacityEstimator(pipeline.profile, first.soh, pipeline.capacity)
         )
-        rested = est.rested_at_start(self.estimator, first.current_a[:, 0])
-        soc0 = est.batch_initial_soc(self.estimator, first)
-        known = np.isfinite(first.known_soc0) | est.at_curve_end(self.estimator, soc0, rested)
-        self.estimator.start(soc0, known, first.soh, rested=rested)
+        est.start_records(self.estimator, first)
         self.features = FeatureState.zeros(len(plans)) if pipeline.residual is not None else None
         self.tail: tuple[np.ndarray, np.ndarray] | None = None
         self.prev_time_s: np.ndarray | None = None

@@ -256,6 +256,16 @@ def is_rested(current_a: np.ndarray, capacity_ah: np.ndarray | float) -> np.ndar
     return np.abs(current_a) <= REST_C_RATE * capacity_ah
 
 
+def start_records(estimator: Estimator, batch: SequenceBatch) -> None:
+    """Start every record of ``batch`` from its first sample: its known ``soc0``, else the OCV
+    of that sample, the guess taken as known where it lies at an end of the curve
+    (:func:`at_curve_end`) and as a start under load where the sample is not at rest."""
+    rested = rested_at_start(estimator, batch.current_a[:, 0])
+    soc0 = batch_initial_soc(estimator, batch)
+    known = np.isfinite(batch.known_soc0) | at_curve_end(estimator, soc0, rested)
+    estimator.start(soc0, known, batch.soh, rested=rested)
+
+
 def iterate(
     estimator: Estimator,
     batch: SequenceBatch,
@@ -271,13 +281,10 @@ def iterate(
     """
     if capacity is not None:
         use_ocv_correction(estimator, capacity)
-    rested = rested_at_start(estimator, batch.current_a[:, 0])
     if soc0 is None:
-        soc0 = batch_initial_soc(estimator, batch)
-        given = np.isfinite(batch.known_soc0)
-        estimator.start(soc0, given | at_curve_end(estimator, soc0, rested), batch.soh, rested=rested)
+        start_records(estimator, batch)
     else:
-        estimator.start(soc0, False, batch.soh, rested=rested)
+        estimator.start(soc0, False, batch.soh, rested=rested_at_start(estimator, batch.current_a[:, 0]))
     samples = (batch.current_a, batch.voltage_v, batch.temperature_c, batch.dt_s)
     yield from steps(estimator, samples, batch.mask, batch.soh, capacity)
 
