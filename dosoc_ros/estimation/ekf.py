@@ -533,18 +533,9 @@ class BatchEkf:
         if self._raw_std:
             return state.soc_std
         if self._identity_std:
-            return _sqrt(_at_most(state.p00 + self._bias_var * state.gb0 * state.gb0, MAX_SOC_VAR))
+            return _sqrt(state.p00 + self._bias_var * state.gb0 * state.gb0, MAX_SOC_VAR)
         variance = self.std_calibration.variance(state.p00, state.gb0, state.gq0, state.innov_ms_v2)
-        return _sqrt(_at_most(variance, MAX_SOC_VAR))
-
-
-def _at_most(x, high: float):
-    """``min(x, high)`` in the namespace of ``x`` (NaN stays NaN)."""
-    if isinstance(x, float):
-        return x if x != x or x <= high else high
-    if isinstance(x, np.ndarray):
-        return np.minimum(x, high)
-    return array_namespace(x).clip(x, max=high)
+        return _sqrt(variance, MAX_SOC_VAR)
 
 
 def _namespace(*arrays):

@@ -25,6 +25,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.ocv_correction import OcvCorrection
+from dosoc_ros.scalars import SCALARS
 
 
 @dataclass
@@ -337,13 +338,14 @@ def stack(outputs: list[EkfOutput]) -> EkfOutput:
     return EkfOutput(*(np.stack([np.asarray(getattr(o, f)) for o in outputs], axis=1) for f in OUTPUT_FIELDS))
 
 
-def _sqrt(variance):
-    """``sqrt(max(variance, 0))`` in the namespace of ``variance`` (numpy, torch or a float)."""
+def _sqrt(variance, high: float | None = None):
+    """``sqrt(clip(variance, 0, high))`` in the namespace of ``variance`` (numpy, torch or a float;
+    ``high`` None: no upper bound; NaN stays NaN)."""
     if isinstance(variance, float):
-        return math.sqrt(max(variance, 0.0))
+        return math.sqrt(SCALARS.clip(variance, 0.0, high))
     if isinstance(variance, np.ndarray):
-        return np.sqrt(clip(variance, 0.0, None))
+        return np.sqrt(clip(variance, 0.0, high))
     from array_api_compat import array_namespace
 
     xp = array_namespace(variance)
-    return xp.sqrt(clip(variance, 0.0, None, xp))
+    return xp.sqrt(clip(variance, 0.0, high, xp))
