@@ -31,7 +31,7 @@ from dosoc_ros.commands.estimate_model import last_line, load_model
 from dosoc_ros.commands.estimate_run import RecordChunk, ResidualError, run_records
 from dosoc_ros.commands.listing import counted, first_names
 from dosoc_ros.commands.read_args import add_read_arguments, read_options
-from dosoc_ros.data.csv_header import MissingColumnsError
+from dosoc_ros.data.csv_header import NO_TEMPERATURE_HINT
 from dosoc_ros.data.csv_stream import (
     CutRecords,
     EstimateSpool,
@@ -40,7 +40,7 @@ from dosoc_ros.data.csv_stream import (
     spool_table,
     write_output_csv,
 )
-from dosoc_ros.data.csv_table import AS_WRITTEN, NO_TEMPERATURE_HINT, REQUIRED_COLUMNS, ReadOptions
+from dosoc_ros.data.csv_table import AS_WRITTEN, REQUIRED_COLUMNS, ReadOptions
 from dosoc_ros.data.current_sign import SignEvidence
 from dosoc_ros.data.records import MAX_DT_S
 from dosoc_ros.data.screening import (
@@ -266,12 +266,7 @@ def estimate_file(
     except OSError as exc:
         raise FileFormatError(f"output {output_path}: cannot write there ({exc.strerror or exc})") from exc
     with spool_dir as tmp:
-        try:
-            table = spool_table(input_path, Path(tmp), options=options)
-        except MissingColumnsError as exc:
-            if "temperature_c" not in exc.missing:
-                raise
-            raise FileFormatError(f"{exc}; {NO_TEMPERATURE_HINT}, or --temperature-c") from None
+        table = spool_table(input_path, Path(tmp), options=options)
         cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
         if not cut.records:
             cell_v = float(np.mean(pipeline.profile.ocv_v))
@@ -306,7 +301,7 @@ def no_rows_error(
             f"input {input_path}: no usable rows ({cut.screen.summary()} rejected; plausible: "
             f"{describe_limits(limits)}){voltage_hint(table, limits, cell_v)}"
         )
-    hint = f" ({NO_TEMPERATURE_HINT}, or --temperature-c)" if "temperature_c" in empty else ""
+    hint = f" ({NO_TEMPERATURE_HINT})" if "temperature_c" in empty else ""
     return FileFormatError(f"input {input_path}: no usable rows: {', '.join(empty)} empty in every row{hint}")
 
 

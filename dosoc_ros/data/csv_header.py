@@ -23,6 +23,10 @@ import numpy as np
 
 from dosoc_ros.files import FileFormatError
 
+#: What a file without any cell temperature can do (every command that reads one takes the option).
+NO_TEMPERATURE_HINT = (
+    "without a temperature sensor, give the ambient temperature as a constant column, or --temperature-c"
+)
 #: Field texts read as a missing value (NaN), compared in lower case.
 MISSING_TOKENS = frozenset({"", "nan", "na", "n/a", "null", "none", "-", "--"})
 #: Names (lower case, words joined by ``_``) that mean each quantity, besides the project's own:
@@ -105,14 +109,6 @@ UNITS = {
 _UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]*)[\)\]]\s*$")
 
 
-class MissingColumnsError(FileFormatError):
-    """A file lacks a column a command needs; ``missing`` names them (the project's names)."""
-
-    def __init__(self, message: str, missing: list[str]) -> None:
-        super().__init__(message)
-        self.missing = missing
-
-
 @dataclass(frozen=True)
 class Column:
     """A column of the file taken as one of the project's: its position and the unit conversion."""
@@ -168,10 +164,10 @@ def resolve_columns(
     missing = [c for c in required if c not in found]
     if missing:
         names = "; ".join(f"{c}: {', '.join(ALIASES[c][:4])}, ..." for c in missing if c in ALIASES)
-        raise MissingColumnsError(
+        hint = f"; {NO_TEMPERATURE_HINT}" if "temperature_c" in missing else ""
+        raise FileFormatError(
             f"input {path}: missing column(s) {missing}; header is {header} (names taken besides the "
-            f"project's, any case, with the unit in brackets, after '/' or '_': {names})",
-            missing,
+            f"project's, any case, with the unit in brackets, after '/' or '_': {names}){hint}"
         )
     return [Column(name, *found[name][0]) for name in wanted if name in found]
 

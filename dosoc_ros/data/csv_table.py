@@ -41,8 +41,6 @@ from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
 
 REQUIRED_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c")
 OPTIONAL_COLUMNS = ("soh", "cycle", "soc0", "soc_true")
-#: What to give when a file's temperature column is empty in every row.
-NO_TEMPERATURE_HINT = "without a temperature sensor, give the ambient temperature as a constant column"
 OUTPUT_COLUMNS = ("time_s", "soc_ekf", "soc", "soc_std", "innovation_v")
 #: Largest ``soh`` a file may give (a fraction of the profile's capacity: 98 is a percentage).
 SOH_MAX = 1.5

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from dosoc_ros.data import nasa, synthetic
+from dosoc_ros.data.csv_header import NO_TEMPERATURE_HINT
 from dosoc_ros.data.csv_table import (
     AS_WRITTEN,
-    NO_TEMPERATURE_HINT,
     REQUIRED_COLUMNS,
     ReadOptions,
     read_table,
