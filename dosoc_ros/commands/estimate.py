@@ -15,7 +15,6 @@ in chunks of time steps); the output is written to a temporary file and renamed 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import tempfile
@@ -122,13 +121,13 @@ def screen_limits(profile: CellProfile, args: argparse.Namespace) -> ScreenLimit
     """The node's plausibility window (the OCV range widened by the margin, the current limit)
     and the temperature window, from the profile and the options."""
     current_max = current_limit_a(args.current_max_abs_a, profile.capacity_ah)
-    limits = ScreenLimits.around_ocv(
-        profile.ocv_surface.v_min, profile.ocv_surface.v_max, args.voltage_margin_v, current_max
-    )
     low, high = args.temperature_range_c
     if not low < high:
         raise FileFormatError(f"--temperature-range-c: LOW must be below HIGH, got {low:g} {high:g}")
-    return dataclasses.replace(limits, temperature_min_c=low, temperature_max_c=high)
+    surface = profile.ocv_surface
+    return ScreenLimits.around_ocv(
+        surface.v_min, surface.v_max, args.voltage_margin_v, current_max, (low, high)
+    )
 
 
 def describe_limits(limits: ScreenLimits) -> str:

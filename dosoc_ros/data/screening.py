@@ -52,12 +52,23 @@ class ScreenLimits:
 
     @classmethod
     def around_ocv(
-        cls, v_min: float, v_max: float, margin_v: float, current_max_abs_a: float | None
+        cls,
+        v_min: float,
+        v_max: float,
+        margin_v: float,
+        current_max_abs_a: float | None,
+        temperature_range_c: tuple[float, float] | None = None,
     ) -> ScreenLimits:
         """Voltage window of the OCV table widened by ``margin_v`` (covers IR drop and rise), its
-        low end never below :data:`VOLTAGE_FLOOR_OF_OCV_MIN` of the table's lowest voltage."""
+        low end never below :data:`VOLTAGE_FLOOR_OF_OCV_MIN` of the table's lowest voltage; the
+        temperature window ``(low, high)`` where one is given."""
+        low_c, high_c = temperature_range_c if temperature_range_c is not None else (None, None)
         return cls(
-            max(v_min - margin_v, VOLTAGE_FLOOR_OF_OCV_MIN * v_min), v_max + margin_v, current_max_abs_a
+            max(v_min - margin_v, VOLTAGE_FLOOR_OF_OCV_MIN * v_min),
+            v_max + margin_v,
+            current_max_abs_a,
+            low_c,
+            high_c,
         )
 
     def admit_all(self, current_a: np.ndarray, voltage_v: np.ndarray, temperature_c: np.ndarray) -> bool:

@@ -16,7 +16,6 @@ and restored at start.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
@@ -78,15 +77,12 @@ class EkfWork:
                 f"temperature_min_c ({p['temperature_min_c']:g}) must be below temperature_max_c "
                 f"({p['temperature_max_c']:g})"
             )
-        limits = dataclasses.replace(
-            ScreenLimits.around_ocv(
-                profile.ocv_surface.v_min,
-                profile.ocv_surface.v_max,
-                p["voltage_margin_v"],
-                current_limit_a(p["current_max_abs_a"], profile.capacity_ah),
-            ),
-            temperature_min_c=p["temperature_min_c"],
-            temperature_max_c=p["temperature_max_c"],
+        limits = ScreenLimits.around_ocv(
+            profile.ocv_surface.v_min,
+            profile.ocv_surface.v_max,
+            p["voltage_margin_v"],
+            current_limit_a(p["current_max_abs_a"], profile.capacity_ah),
+            (p["temperature_min_c"], p["temperature_max_c"]),
         )
         self.stream = EkfStream(
             pipeline,
