@@ -206,12 +206,12 @@ def spool_table(
         resets = None if "cycle" in names else TimeResets()
         for block in _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ","):
             start = table.rows.append(told(block))
-            table.temperatures_filled = told.filled
             if resets is None:
                 cycle_ids = _cycle_ids(block, names, start, path, 1 + skipped)
             else:
                 cycle_ids = resets.ids(block[:, names.index("time_s")])
             table.add_cycles(start, cycle_ids)
+        table.temperatures_filled = told.filled
     if table.n_rows == 0:
         raise FileFormatError(f"input {path}: no data rows")
     return table

@@ -215,7 +215,8 @@ def law_line(result: IdentifyResult) -> str:
 
 
 def beyond_fit_words(profile: CellProfile) -> str:
-    """``, beyond ...`` where the profile continues its resistances past its fitted temperatures."""
+    """`` within the fitted ... beyond`` where the profile continues its resistances past its
+    fitted temperatures (a tail of :func:`law_line`), else nothing."""
     if not profile.extrapolates_resistances:
         return ""
     low, high = profile.fit_temperature_c
