@@ -126,8 +126,11 @@ def test_gaps_are_clipped_with_a_warning(tmp_path, capsys):
         assert main(["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", CELL]) == 0
         outputs.append(read_csv(tmp_path / "out.csv"))
     assert "1 gap(s) longer than 60 s were clipped" in capsys.readouterr().err
-    # An hour-long gap integrates exactly like a 60 s one (59 s + the 1 s sample interval).
-    np.testing.assert_array_equal(outputs[0]["soc_ekf"], outputs[1]["soc_ekf"])
+    hour, minute = outputs
+    np.testing.assert_array_equal(hour["soc_ekf"][:400], minute["soc_ekf"][:400])
+    # The hour integrates 60 s of charge (as 59 s + the 1 s sample interval), and the SOC is
+    # then far less certain: what the other 3540 s may have moved is not known.
+    assert hour["soc_std"][400] > 3 * minute["soc_std"][400]
 
 
 def test_cycles_restart_the_filter_and_soh_comes_from_previous_cycle(tmp_path):

@@ -94,6 +94,15 @@ def bad_rows(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return cols
 
 
+def with_gaps(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Gaps longer than MAX_DT_S before row 53 (a tiny chunk's first step: the previous chunk's
+    last time and current carried over) and row 200."""
+    cols = {k: v.astype(float).copy() for k, v in cols.items()}
+    cols["time_s"][53:] += 300.0
+    cols["time_s"][200:] += 90.0
+    return cols
+
+
 CASES = {
     "synthetic, one record": (lambda: scenario_columns()[1], ["--cell", str(SYN / "cell.yaml")]),
     "synthetic, bad rows, Q/R": (
@@ -101,6 +110,7 @@ CASES = {
         ["--cell", str(SYN / "cell.yaml"), "--qr", str(SYN / "qr.yaml")],
     ),
     "NASA cycles, causal SOH": (lambda: bad_rows(nasa_columns()), ["--cell", NASA_CELL]),
+    "synthetic, gaps": (lambda: with_gaps(scenario_columns()[1]), ["--cell", str(SYN / "cell.yaml")]),
 }
 
 

@@ -340,7 +340,10 @@ def check_current_unit(cut: CutRecords, n_rows: int, limits: ScreenLimits, input
 
 def gap_note(cut: CutRecords) -> str:
     """The clipped gaps, with a unit hint where they are most of the sample intervals (time in ms)."""
-    note = f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s"
+    note = (
+        f"{cut.gaps_clipped} gap(s) longer than {MAX_DT_S:.0f} s were clipped to {MAX_DT_S:.0f} s "
+        "(the SOC uncertainty grows by the charge the rest of each may have moved)"
+    )
     if cut.gaps_clipped > cut.screen.accepted / 2:
         note += (
             "; that is most sample intervals: time_s must be in seconds (a time in ms: divide by 1000), "

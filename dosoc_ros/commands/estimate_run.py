@@ -22,7 +22,7 @@ import numpy as np
 
 from dosoc_ros.commands.listing import first_names
 from dosoc_ros.data.csv_stream import CutRecords, RecordPlan, Spool
-from dosoc_ros.data.records import MAX_DT_S, SequenceBatch
+from dosoc_ros.data.records import SequenceBatch, split_intervals, uncounted_charge_ah
 from dosoc_ros.estimation import estimator as est
 from dosoc_ros.estimation.capacity import RestCapacityEstimator
 from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, EkfOutput
@@ -129,7 +129,9 @@ class GroupRun:
         est.start_records(self.estimator, first)
         self.features = FeatureState.zeros(len(plans)) if pipeline.residual is not None else None
         self.tail: tuple[np.ndarray, np.ndarray] | None = None
+        #: Each record's last time and current of the previous chunk (None before the first).
         self.prev_time_s: np.ndarray | None = None
+        self.prev_current_a: np.ndarray | None = None
 
     def _first_samples(self) -> SequenceBatch:
         """Each record's first accepted sample and start values, as a one-step batch."""
@@ -161,9 +163,9 @@ class GroupRun:
         """Steps ``[s0, s1)`` of every record of the group."""
         samples, next_rows = self._load(s0, s1)
         time_s, current_a, voltage_v, temperature_c = (samples[..., j] for j in range(4))
-        dt_s = self._intervals(time_s, s0)
+        dt_s, uncounted_ah = self._intervals(time_s, current_a, s0)
         mask = (s0 + np.arange(s1 - s0))[None, :] < self.lengths[:, None]
-        ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, mask)
+        ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, mask, uncounted_ah)
         correction = np.zeros_like(ekf.soc)
         if self.features is not None:
             feats = self._features(current_a, voltage_v, temperature_c, dt_s, mask, ekf)
@@ -191,20 +193,24 @@ class GroupRun:
             next_rows.append(int(rows[b - a, 4]) if b < plan.length else plan.n_rows)
         return out, next_rows
 
-    def _intervals(self, time_s: np.ndarray, s0: int) -> np.ndarray:
-        """``sample_intervals`` of the whole batch, for steps from ``s0`` (the previous chunk's
-        last time carried over)."""
-        dt = np.zeros_like(time_s)
-        dt[:, 1:] = np.clip(np.diff(time_s, axis=-1), 0.0, MAX_DT_S)
+    def _intervals(self, time_s: np.ndarray, current_a: np.ndarray, s0: int) -> tuple[np.ndarray, np.ndarray]:
+        """``sample_intervals`` and ``SequenceBatch.uncounted_ah`` of the whole batch, for steps
+        from ``s0`` (the previous chunk's last time and current carried over)."""
+        raw = np.zeros_like(time_s)
+        raw[:, 1:] = np.diff(time_s, axis=-1)
+        previous = np.concatenate([current_a[:, :1], current_a[:, :-1]], axis=1)
         if s0 > 0:
-            dt[:, 0] = np.clip(time_s[:, 0] - self.prev_time_s, 0.0, MAX_DT_S)
-        self.prev_time_s = time_s[:, -1].copy()
-        return dt
+            raw[:, 0] = time_s[:, 0] - self.prev_time_s
+            previous[:, 0] = self.prev_current_a
+        self.prev_time_s, self.prev_current_a = time_s[:, -1].copy(), current_a[:, -1].copy()
+        dt, unobserved = split_intervals(raw)
+        return dt, uncounted_charge_ah(current_a, previous, unobserved)
 
-    def _filter(self, current_a, voltage_v, temperature_c, dt_s, mask) -> EkfOutput:
+    def _filter(self, current_a, voltage_v, temperature_c, dt_s, mask, uncounted_ah) -> EkfOutput:
         """The estimator over the chunk, by the loop of ``estimator.iterate`` (:func:`~est.steps`)."""
         samples = (current_a, voltage_v, temperature_c, dt_s)
-        return est.stack(list(est.steps(self.estimator, samples, mask, self.soh, self.tracker)))
+        steps = est.steps(self.estimator, samples, mask, self.soh, self.tracker, uncounted_ah)
+        return est.stack(list(steps))
 
     def _features(self, current_a, voltage_v, temperature_c, dt_s, mask, ekf: EkfOutput) -> np.ndarray:
         """The causal features of the chunk, as ``compute_features`` steps them."""

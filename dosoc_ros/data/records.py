@@ -24,10 +24,38 @@ MAX_DT_S = 60.0
 
 def sample_intervals(time_s: np.ndarray) -> np.ndarray:
     """Backward intervals along the last axis: 0 first, then ``clip(t[k] - t[k-1], 0, MAX_DT_S)``."""
+    return split_intervals(_raw_intervals(time_s))[0]
+
+
+def unobserved_intervals(time_s: np.ndarray) -> np.ndarray:
+    """The part of each backward interval beyond :data:`MAX_DT_S` (0 first): time in which the
+    charge moved is not counted, whose uncertainty the estimators add
+    (:func:`~dosoc_ros.estimation.estimator.widen_for_gaps`)."""
+    return split_intervals(_raw_intervals(time_s))[1]
+
+
+def split_intervals(raw_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Intervals between samples as the filters take them: the part integrated (``clip(raw, 0,
+    MAX_DT_S)``) and the part beyond :data:`MAX_DT_S`, unobserved (``max(raw - MAX_DT_S, 0)``)."""
+    raw_s = np.asarray(raw_s, dtype=np.float64)
+    return np.clip(raw_s, 0.0, MAX_DT_S), np.maximum(raw_s - MAX_DT_S, 0.0)
+
+
+def uncounted_charge_ah(
+    current_a: np.ndarray, previous_current_a: np.ndarray, unobserved_s: np.ndarray
+) -> np.ndarray:
+    """The most charge (Ah) a gap may have moved beyond what its clipped interval counts: the
+    larger current at its two ends over its unobserved time (0 where there is none). A cell
+    under load when the samples stopped may rest when they resume, and the other way round."""
+    rate_a = np.maximum(np.abs(current_a), np.abs(previous_current_a))
+    return np.where(unobserved_s > 0.0, rate_a * unobserved_s, 0.0) / S_PER_H
+
+
+def _raw_intervals(time_s: np.ndarray) -> np.ndarray:
     time_s = np.asarray(time_s, dtype=np.float64)
-    dt = np.zeros_like(time_s)
-    dt[..., 1:] = np.clip(np.diff(time_s, axis=-1), 0.0, MAX_DT_S)
-    return dt
+    raw = np.zeros_like(time_s)
+    raw[..., 1:] = np.diff(time_s, axis=-1)
+    return raw
 
 
 def counted_charge_ah(time_s: np.ndarray, current_a: np.ndarray) -> np.ndarray:
@@ -117,6 +145,17 @@ class SequenceBatch:
     def dt_s(self) -> np.ndarray:
         """Sample intervals, 0 at the first sample and clipped to [0, MAX_DT_S] (Appendix B.6)."""
         return sample_intervals(self.time_s)
+
+    @property
+    def unobserved_s(self) -> np.ndarray:
+        """The part of each interval beyond MAX_DT_S, whose charge is not counted (0 on padding)."""
+        return unobserved_intervals(self.time_s)
+
+    @property
+    def uncounted_ah(self) -> np.ndarray:
+        """Per sample, the charge a gap before it may have moved uncounted (:func:`uncounted_charge_ah`)."""
+        previous = np.concatenate([self.current_a[:, :1], self.current_a[:, :-1]], axis=1)
+        return uncounted_charge_ah(self.current_a, previous, self.unobserved_s)
 
     @property
     def known_soc0(self) -> np.ndarray:

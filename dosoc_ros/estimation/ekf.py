@@ -39,7 +39,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation import estimator
-from dosoc_ros.estimation.estimator import STATE_FIELDS, EkfOutput, EkfState, _sqrt
+from dosoc_ros.estimation.estimator import MAX_SOC_VAR, STATE_FIELDS, EkfOutput, EkfState, _sqrt
 from dosoc_ros.estimation.filter_config import (
     DEFAULT_P0,
     DEFAULT_P0_KNOWN_SOC,
@@ -55,10 +55,6 @@ from dosoc_ros.scalars import SCALARS
 
 #: Variance of a hysteresis state nobody knows at a start: uniform between the branches.
 HYSTERESIS_PRIOR_VAR = 1.0 / 3.0
-#: Largest SOC variance an OCV guess can mean, and the largest published: an SOC known to lie
-#: anywhere from empty to full (uniform). A filter whose model has lost the cell can carry more
-#: (a misfit's sensitivity grows without bound), and a soc_std of 7 would say nothing 0.29 does not.
-MAX_SOC_VAR = 1.0 / 12.0
 #: Variance the hysteresis state gains per unit of ``1 - b`` (the fraction of a crossing it moves).
 HYSTERESIS_DRIFT = 0.01
 

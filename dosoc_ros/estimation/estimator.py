@@ -9,14 +9,17 @@ estimator added once (:mod:`dosoc_ros.estimation.registry`) runs everywhere.
 
 :func:`iterate` and :func:`run` are the offline loop: each record of a padded
 :class:`~dosoc_ros.data.records.SequenceBatch` starts at its known ``soc0``, else at the OCV
-of its first sample, and padding steps leave a record's state untouched.
+of its first sample, and padding steps leave a record's state untouched. Where the samples
+have a gap longer than :data:`~dosoc_ros.data.records.MAX_DT_S`, the loop integrates that much
+of it and widens each estimator's SOC variance by what the rest may have moved
+(:func:`widen_for_gaps`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -121,6 +124,11 @@ OUTPUT_FIELDS = tuple(EkfOutput.__dataclass_fields__)
 
 #: A start counts as rested below this current, in units of the cell's capacity (C/20).
 REST_C_RATE = 0.05
+#: Largest SOC variance an OCV guess or a gap can mean, and the largest published: an SOC known
+#: to lie anywhere from empty to full (uniform). A filter whose model has lost the cell can carry
+#: more (a misfit's sensitivity grows without bound), and a soc_std of 7 would say nothing 0.29
+#: does not.
+MAX_SOC_VAR = 1.0 / 12.0
 
 
 class Estimator(Protocol):
@@ -287,7 +295,7 @@ def iterate(
     else:
         estimator.start(soc0, False, batch.soh, rested=rested_at_start(estimator, batch.current_a[:, 0]))
     samples = (batch.current_a, batch.voltage_v, batch.temperature_c, batch.dt_s)
-    yield from steps(estimator, samples, batch.mask, batch.soh, capacity)
+    yield from steps(estimator, samples, batch.mask, batch.soh, capacity, batch.uncounted_ah)
 
 
 def steps(
@@ -296,6 +304,7 @@ def steps(
     mask: np.ndarray,
     soh: np.ndarray,
     capacity: SohTracker | None = None,
+    uncounted_ah: np.ndarray | None = None,
 ) -> Iterator[EkfOutput]:
     """Step a started ``estimator`` over the time steps of ``samples`` (current, voltage,
     temperature, interval, each ``(n, steps)``), yielding each step's outputs: the one loop of
@@ -303,18 +312,50 @@ def steps(
 
     ``mask`` marks the real samples; ``soh`` is each record's, replaced by ``capacity``'s where it
     holds an estimate, and after each of its anchors the estimator gets its OCV correction.
+    ``uncounted_ah`` (same shape, default none) is the charge a gap before each sample may have
+    moved beyond what its clipped interval counts (:func:`~dosoc_ros.data.records.uncounted_charge_ah`).
     """
     full = bool(mask.all())
     record_soh = soh
     current_a, voltage_v, temperature_c, dt_s = samples
+    gaps = set() if uncounted_ah is None else set(np.flatnonzero((uncounted_ah > 0.0).any(axis=0)).tolist())
     for k in range(mask.shape[1]):
         active = None if full else mask[:, k]
         sample = (current_a[:, k], voltage_v[:, k], temperature_c[:, k], dt_s[:, k])
         if capacity is not None:
             soh = np.where(capacity.estimated, capacity.soh, record_soh)
+        if k in gaps:
+            widen_for_gaps(estimator, uncounted_ah[:, k], temperature_c[:, k], soh, active)
         yield estimator.step(*sample, soh, active)
         if capacity is not None and capacity.step(*sample, active).any():
             use_ocv_correction(estimator, capacity)
+
+
+def widen_for_gaps(
+    estimator: Estimator,
+    uncounted_ah: np.ndarray,
+    temperature_c: np.ndarray,
+    soh: np.ndarray,
+    active: np.ndarray | None = None,
+) -> None:
+    """Widen each cell's SOC variance by what a gap in its samples leaves unknown.
+
+    The filters integrate at most :data:`~dosoc_ros.data.records.MAX_DT_S` of a gap, as if no
+    charge moved in the rest; the charge that did lies anywhere between none and
+    ``uncounted_ah`` (the larger current at the gap's ends over its unobserved time), so the SOC
+    error of that assumption has mean square ``(uncounted_ah / Q_eff)^2 / 3``, which is added
+    (the sum at most :data:`MAX_SOC_VAR`). The voltage after the gap then moves the SOC as far
+    as it says. A data-driven estimator (no profile) is left as it is.
+    """
+    if estimator.profile is None:
+        return
+    q_eff_ah = estimator.profile.effective(temperature_c, soh).q_eff_ah
+    extra = (np.asarray(uncounted_ah) / q_eff_ah) ** 2 / 3.0
+    if active is not None:
+        extra = np.where(active, extra, 0.0)
+    state = estimator.state
+    p00 = np.maximum(state.p00, np.minimum(state.p00 + extra, MAX_SOC_VAR))
+    estimator.state = replace(state, p00=p00)
 
 
 def use_ocv_correction(estimator: Estimator, capacity: SohTracker) -> None:

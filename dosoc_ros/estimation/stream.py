@@ -10,7 +10,9 @@ terminated), else from the OCV of that sample. A new record's SOH is the cell's 
 the profile capacity (:func:`dosoc_ros.cell.soh.causal_soh`, the rule of ``dosoc
 estimate``), moved by the profile's SOH forecast over the rest (the stamp gap) since that
 record (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`). Intervals are clipped
-to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them.
+to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them, and the SOC variance
+widened by what the rest of such a gap may have moved, as the offline loop widens it
+(:func:`~dosoc_ros.estimation.estimator.widen_for_gaps`).
 
 The estimator is the pipeline's (any of :mod:`dosoc_ros.estimation.registry`); the stream
 runs it alone, without the residual features. Cells of a pack may have different profiles:
@@ -34,7 +36,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.pack import PackSpec
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_refused, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
-from dosoc_ros.data.records import MAX_DT_S
+from dosoc_ros.data.records import MAX_DT_S, uncounted_charge_ah
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.estimator import (
@@ -46,6 +48,7 @@ from dosoc_ros.estimation.estimator import (
     at_curve_end,
     is_rested,
     use_ocv_correction,
+    widen_for_gaps,
 )
 from dosoc_ros.estimation.pipeline import Pipeline
 from dosoc_ros.estimation.registry import make_estimator
@@ -130,6 +133,8 @@ class EkfStream:
         self.last_stamp_ns = np.full(n_cells, -1, dtype=np.int64)
         self.record_index = np.full(n_cells, -1, dtype=np.int64)
         self.record_discharged_ah = np.zeros(n_cells)
+        #: Each cell's current at its last accepted sample (a gap's charge is bounded by its ends').
+        self.last_current_a = np.zeros(n_cells)
         #: Each cell's lowest temperature in its record so far (NaN before one): the next record
         #: takes no SOH from this one if it begins more than SOH_TEMPERATURE_WINDOW_C away.
         self.record_low_temperature_c = np.full(n_cells, np.nan)
@@ -205,6 +210,8 @@ class EkfStream:
             self._start_records(new_record, current_a, voltage_v, temperature_c, full, gap_s)
         dt_s = np.where(new_record, 0.0, clip(gap_s, 0.0, MAX_DT_S))
         gap_clipped = accepted & ~new_record & (gap_s > MAX_DT_S)
+        if gap_clipped.any():
+            self._widen(gap_clipped, gap_s, current_a, temperature_c)
         self.gaps_clipped += np.count_nonzero(gap_clipped)
         ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, accepted)
         if self.capacity is not None:
@@ -253,6 +260,8 @@ class EkfStream:
         clipped = gap_s > MAX_DT_S
         dt = MAX_DT_S if clipped else max(gap_s, 0.0)
         dt_s = np.array([dt])
+        if clipped:
+            self._widen(_ONE_TRUE, np.array([gap_s]), current_a, temperature_c)
         self.gaps_clipped += int(clipped)
         ekf = self._filter(current_a, voltage_v, temperature_c, dt_s, _ONE_TRUE)
         flag = _ONE_TRUE if clipped else _ONE_FALSE
@@ -261,6 +270,7 @@ class EkfStream:
         )
         self.soc_std[0] = ekf.soc_std[0]
         self.record_discharged_ah[0] += max(float(current_a[0]), 0.0) * dt / S_PER_H
+        self.last_current_a[0] = current_a[0]
         temperature, low = float(temperature_c[0]), float(self.record_low_temperature_c[0])
         if temperature < low or low != low:  # a NaN low: the record's first finite temperature
             self.record_low_temperature_c[0] = temperature
@@ -282,7 +292,18 @@ class EkfStream:
             accepted, self.record_discharged_ah + increment, self.record_discharged_ah
         )
         self.last_stamp_ns = np.where(accepted, stamp_ns, self.last_stamp_ns)
+        self.last_current_a = np.where(accepted, current_a, self.last_current_a)
         return step
+
+    def _widen(
+        self, which: np.ndarray, gap_s: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray
+    ) -> None:
+        """Widen the SOC variance of the cells in ``which`` by what their gap of ``gap_s`` may have
+        moved beyond the clipped interval (:func:`~dosoc_ros.estimation.estimator.widen_for_gaps`)."""
+        unobserved_s = np.where(which, gap_s - MAX_DT_S, 0.0)
+        uncounted_ah = uncounted_charge_ah(current_a, self.last_current_a, unobserved_s)
+        for idx, _, estimator in self.groups:
+            widen_for_gaps(estimator, uncounted_ah[idx], temperature_c[idx], self.soh[idx], which[idx])
 
     def _screen(
         self,
@@ -449,6 +470,7 @@ class EkfStream:
             "record_discharged_ah": [float(x) for x in self.record_discharged_ah],
             "record_low_temperature_c": [float(x) for x in self.record_low_temperature_c],
             "last_stamp_ns": [int(x) for x in self.last_stamp_ns],
+            "last_current_a": [float(x) for x in self.last_current_a],
             "origin_ns": self.origin_ns,
             **({} if self.capacity is None else {"capacity": [t.state_dict() for t in self.capacity]}),
         }
@@ -480,6 +502,7 @@ class EkfStream:
             discharged = self._cell_array(data["record_discharged_ah"], float)
             low_c = self._cell_array(data.get("record_low_temperature_c", [math.nan] * self.n_cells), float)
             last = self._cell_array(data["last_stamp_ns"], int)
+            last_current = self._cell_array(data.get("last_current_a", [0.0] * self.n_cells), float)
             origin = None if data["origin_ns"] is None else int(data["origin_ns"])
         except (KeyError, TypeError, ValueError) as exc:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
@@ -495,6 +518,7 @@ class EkfStream:
         )
         self.origin_ns = origin
         self.record_low_temperature_c = low_c
+        self.last_current_a = last_current
         for screen, stamp in zip(self.screens, last, strict=True):
             screen.last_time_s = (stamp - origin) / NS_PER_S if stamp >= 0 and origin is not None else None
 
