@@ -4,6 +4,8 @@ the training commands): the sign of its current, and the temperature where it ha
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable
 
 from dosoc_ros.commands.arg_types import finite_float
 from dosoc_ros.data.csv_table import ReadOptions
@@ -28,5 +30,19 @@ def add_read_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def read_options(args: argparse.Namespace) -> ReadOptions:
-    """The :class:`~dosoc_ros.data.csv_table.ReadOptions` of :func:`add_read_arguments`."""
-    return ReadOptions(-1.0 if args.current_positive == "charge" else 1.0, args.temperature_c)
+    """The :class:`~dosoc_ros.data.csv_table.ReadOptions` of :func:`add_read_arguments`; what reading
+    a file tells (a cycler's steps joined, its current signed by its state) goes to stderr as the
+    command's notes and warnings do."""
+    sign = -1.0 if args.current_positive == "charge" else 1.0
+    return ReadOptions(
+        sign, args.temperature_c, tell=_on_stderr(f"dosoc {getattr(args, 'command', '')}".strip())
+    )
+
+
+def _on_stderr(prefix: str) -> Callable[[str, str], None]:
+    """``tell(kind, text)`` printing ``<prefix>: <kind>: <text>`` on stderr."""
+
+    def tell(kind: str, text: str) -> None:
+        print(f"{prefix}: {kind}: {text}", file=sys.stderr)
+
+    return tell

@@ -10,12 +10,21 @@ converted on reading (mA, mV, ms, min, h, K); a unit that is not known, two colu
 quantity, or a missing one stop with an error that names the header cells. A current is read
 as the file gives it: the sign is ``current_a``'s (positive on discharge), and a file counting
 discharge negative is told by the run's sign check, not by its header.
+
+Two cycler columns are taken besides (:mod:`.cycler_columns` reads them): a ``state`` (Maccor's
+``State`` or ``MD``, ``C``/``D``/``R``), which signs a current the file writes unsigned, and a
+step index (``Step``, ``Step Index``, ``Step_Index``; a ``Step`` with a time unit is Maccor's
+step time). Of several time columns the one that counts the whole test is taken
+(:data:`TIME_RANKS`): ``Total Time`` over a bare ``Time`` (a step's in some Neware exports),
+beside a step index a date-time (``Realtime``) over a bare ``Time`` too, and a step's own time
+(``Step Time``) only where nothing else gives one.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
@@ -61,6 +70,8 @@ ALIASES = {
         "t1",
         "t",
     ),
+    "state": ("state",),
+    "step": ("step", "step_index", "step_id", "step_no", "step_number", "steps"),
 }
 #: Names of one quantity taken only where the file has none of :data:`ALIASES` for it: an ambient
 #: temperature stands in for the cell's where the cell's is not logged.
@@ -68,7 +79,23 @@ ALIASES = {
 FALLBACK_ALIASES = {
     "time_s": ("timestamp", "time_stamp", "date_time", "datetime", "realtime", "real_time", "absolute_time"),
     "temperature_c": ("ambient_temperature", "ambient_temp", "chamber_temperature", "room_temperature"),
+    "state": ("md",),
 }
+#: Columns of which the first is taken where the header has two of one rank: any step index tells
+#: where the steps change.
+FIRST_TAKEN = frozenset({"step"})
+#: A step's own time, restarting at every step: time taken only where no other column gives one
+#: (``step`` only with a time unit: Maccor's ``Step (Sec)``; without one it is the step index).
+STEP_TIME_ALIASES = ("step_time", "relative_time", "step")
+#: Time names by rank, best first: a test's total time, a bare ``time`` (the test's in most files,
+#: a step's in some Neware exports), a clock (:data:`FALLBACK_ALIASES`), a step's own time. Beside
+#: a step index a clock ranks above a bare ``time``, which may restart at each step there.
+TIME_RANKS = (
+    ("time_s", "test_time", "total_time", "elapsed_time", "time_elapsed", "test", "prog_time"),
+    ("time", "t"),
+    FALLBACK_ALIASES["time_s"],
+    STEP_TIME_ALIASES,
+)
 #: A time value written as a clock or a duration, ``[D-]H:MM:SS[.fff]`` (a day count may lead).
 _CLOCK = re.compile(
     r"^(?:(?P<days>\d+)(?:\s*d\s*|[-\s]))?(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2}(?:[.,]\d*)?)$"
@@ -77,7 +104,7 @@ _CLOCK = re.compile(
 _UNIT_REQUIRED = frozenset({"t"})
 #: Symbols and short names other quantities use too: with a unit not of this quantity, not it.
 _LOOSE = frozenset(
-    {"test", "prog_time", "t", "t1", "amps", "amp", "i", "<i>", "volts", "potential", "u", "v", "e"}
+    {"test", "prog_time", "t", "t1", "amps", "amp", "i", "<i>", "volts", "potential", "u", "v", "e", "step"}
 )
 #: Units of each quantity as ``(multiplier, divisor, offset)`` to the project's unit
 #: (``value * multiplier / divisor + offset``: a division by 1000 is exact where a product by 1e-3 is not).
@@ -142,22 +169,24 @@ def resolve_columns(
     header: list[str], wanted: tuple[str, ...], required: tuple[str, ...], path
 ) -> list[Column]:
     """The columns of ``wanted`` the header has, in ``wanted`` order (a project name spelt exactly wins
-    over other names of its quantity); a ``required`` one missing, two other header cells for one
-    name, or an unknown unit raise ``FileFormatError`` naming the header."""
-    found: dict[str, list[tuple[int, float, float, float]]] = {}
-    fallback: dict[str, list[tuple[int, float, float, float]]] = {}
-    for index, cell in enumerate(header):
-        match = _match(cell.strip(), wanted, header, path)
+    over other names of its quantity, a name of better rank over one of worse: :func:`_rank`); a
+    ``required`` one missing, two other header cells of one rank for one name (but
+    :data:`FIRST_TAKEN`'s), or an unknown unit raise ``FileFormatError`` naming the header."""
+    matches = [(index, _match(cell.strip(), wanted, header, path)) for index, cell in enumerate(header)]
+    stepped = any(match is not None and match[0] == "step" for _, match in matches)
+    found: dict[str, list[tuple[int, int, float, float, float]]] = {}
+    for index, match in matches:
         if match is not None:
-            name, is_fallback, *conversion = match
-            (fallback if is_fallback else found).setdefault(name, []).append((index, *conversion))
-    for name, hits in fallback.items():
-        found.setdefault(name, hits)
-    for name, hits in found.items():  # the project's own name, where the file has it, is the one
-        exact = [hit for hit in hits if header[hit[0]].strip() == name]
-        if exact:
-            found[name] = exact
-    twice = {name: [header[hit[0]] for hit in hits] for name, hits in found.items() if len(hits) > 1}
+            name, base, *conversion = match
+            found.setdefault(name, []).append((index, _rank(name, base, header[index], stepped), *conversion))
+    for name, hits in found.items():
+        best = min(rank for _, rank, *_ in hits)
+        found[name] = [hit for hit in hits if hit[1] == best]
+    twice = {
+        name: [header[hit[0]] for hit in hits]
+        for name, hits in found.items()
+        if len(hits) > 1 and name not in FIRST_TAKEN
+    }
     if twice:
         name, cells = next(iter(twice.items()))
         raise FileFormatError(f"input {path}: columns {cells} are all {name}; keep one (header is {header})")
@@ -169,38 +198,67 @@ def resolve_columns(
             f"input {path}: missing column(s) {missing}; header is {header} (names taken besides the "
             f"project's, any case, with the unit in brackets, after '/' or '_': {names}){hint}"
         )
-    return [Column(name, *found[name][0]) for name in wanted if name in found]
+    return [Column(name, found[name][0][0], *found[name][0][2:]) for name in wanted if name in found]
+
+
+def _rank(name: str, base: str, cell: str, stepped: bool) -> int:
+    """How good a header cell is as column ``name``, lower is better: the project's name spelt
+    exactly, then one of :data:`ALIASES`, then one of :data:`FALLBACK_ALIASES`; a time by
+    :data:`TIME_RANKS`, a clock over a bare ``time`` where the file has a step index (``stepped``)."""
+    if cell.strip() == name:
+        return -1
+    if name != "time_s":
+        return 0 if base in (*ALIASES.get(name, ()), name.rsplit("_", 1)[0], name) else 1
+    rank = next(i for i, names in enumerate(TIME_RANKS) if base in names)
+    return 3 - rank if stepped and rank in (1, 2) else rank
+
+
+def restarts_per_step(cell: str) -> bool:
+    """Whether a time column of this header cell may restart at every step (where the file has a
+    step index): a bare ``Time`` or a step's own time, not a test's total time or a clock."""
+    base = _split_unit(cell.strip())[0]
+    return base in (*TIME_RANKS[1], *STEP_TIME_ALIASES)
 
 
 def _match(
     cell: str, wanted: tuple[str, ...], header: list[str], path
-) -> tuple[str, bool, float, float, float] | None:
-    """Which wanted name a header cell is, whether by a fallback name, and its unit's conversion;
-    None if it is none of them. A name two quantities share (``T``) is the one its unit belongs to;
-    a unit not known stops with an error for a long name (``Current (kA)``), and means "another
-    quantity" for a symbol or a loose name (``E (Wh)``, ``Test (ID)``)."""
+) -> tuple[str, str, float, float, float] | None:
+    """Which wanted name a header cell is, its name as :func:`_split_unit` reads it, and its unit's
+    conversion; None if it is none of them. A name two quantities share (``T``) is the one its unit
+    belongs to; a unit not known stops with an error for a long name (``Current (kA)``), and means
+    "another quantity" for a symbol, a loose name or a name without units (``E (Wh)``,
+    ``Test (ID)``, ``State (x)``)."""
     if cell.lower() in wanted:  # the project's names are lower case
-        return cell.lower(), False, 1.0, 1.0, 0.0
+        return cell.lower(), cell.lower(), 1.0, 1.0, 0.0
     base, unit = _split_unit(cell)
-    candidates = []
-    for name in (n for n in wanted if n in ALIASES):
-        primary = (*ALIASES[name], name.rsplit("_", 1)[0], name)
-        if base in primary or base in FALLBACK_ALIASES.get(name, ()):
-            candidates.append((name, base not in primary))
+    candidates = _candidates(base, unit, wanted)
     if not candidates:
         return None
     if unit is None:
-        return None if base in _UNIT_REQUIRED else (*candidates[0], 1.0, 1.0, 0.0)
-    known = [(c, conversion) for c in candidates if (conversion := _conversion(c[0], unit)) is not None]
+        return None if base in _UNIT_REQUIRED else (candidates[0], base, 1.0, 1.0, 0.0)
+    known = [(c, conversion) for c in candidates if (conversion := _conversion(c, unit)) is not None]
     if known:
-        return (*known[0][0], *known[0][1])
-    if base in _LOOSE:
+        return (known[0][0], base, *known[0][1])
+    name = candidates[0]
+    if base in _LOOSE or name not in UNITS:
         return None
-    name = candidates[0][0]
     raise FileFormatError(
         f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
         f"(known: {', '.join(UNITS[name])}); header is {header}"
     )
+
+
+def _candidates(base: str, unit: str | None, wanted: tuple[str, ...]) -> list[str]:
+    """The wanted names a header cell's name may be, in ``wanted`` order (a ``step`` is a time only
+    with a unit: without one it is the step index)."""
+    candidates = []
+    for name in (n for n in wanted if n in ALIASES):
+        names = (*ALIASES[name], name.rsplit("_", 1)[0], name, *FALLBACK_ALIASES.get(name, ()))
+        if name == "time_s":
+            names += STEP_TIME_ALIASES if unit is not None else STEP_TIME_ALIASES[:-1]
+        if base in names:
+            candidates.append(name)
+    return candidates
 
 
 def _split_unit(cell: str) -> tuple[str, str | None]:
@@ -253,7 +311,7 @@ def _conversion(name: str, unit: str) -> tuple[float, float, float] | None:
     are read by :func:`parse_time_field`); None where it is not a unit of ``name``."""
     if name == "time_s" and ":" in unit:
         return 1.0, 1.0, 0.0
-    return UNITS[name].get(unit)
+    return UNITS.get(name, {}).get(unit)
 
 
 def _is_unit(text: str) -> bool:
@@ -290,20 +348,34 @@ def parse_time_field(text: str, decimal_comma: bool = False) -> float:
 
 
 def parse_row(
-    row: list[str], columns: list[Column], header: list[str], line_no: int, path, decimal_comma: bool = False
+    row: list[str],
+    columns: list[Column],
+    header: list[str],
+    line_no: int,
+    path,
+    decimal_comma: bool = False,
+    read_state: Callable[[str], float] | None = None,
 ) -> list[float]:
     """The values of ``columns`` in one row, in the file's units (NaN where the row is short or the
     field is empty or marked missing; ``decimal_comma``: :func:`parse_field`'s); a field that is no
-    number stops with its line and column."""
+    number stops with its line and column. A ``state`` column's text is ``read_state``'s number
+    (:class:`~.cycler_columns.StateCodes`; NaN without it); a ``step`` that is no number (a step's
+    name) is NaN: that row tells no step change."""
     values = []
     for column in columns:
         if column.index >= len(row):
             values.append(math.nan)
             continue
+        if column.name == "state":
+            values.append(read_state(row[column.index]) if read_state is not None else math.nan)
+            continue
         parse = parse_time_field if column.name == "time_s" else parse_field
         try:
             values.append(parse(row[column.index], decimal_comma))
         except ValueError:
+            if column.name == "step":
+                values.append(math.nan)
+                continue
             raise FileFormatError(
                 f"input {path}, line {line_no}: column {header[column.index].strip()} is not a number: "
                 f"{row[column.index]!r}"

@@ -30,9 +30,9 @@ from dosoc_ros.cell.soh import soh_refused
 from dosoc_ros.data.csv_header import Column, in_project_units, integer_cycles, parse_row, resolve_columns
 from dosoc_ros.data.csv_table import (
     AS_WRITTEN,
-    OPTIONAL_COLUMNS,
     OUTPUT_COLUMNS,
     REQUIRED_COLUMNS,
+    WANTED_COLUMNS,
     AsTold,
     ReadOptions,
     TimeResets,
@@ -198,14 +198,15 @@ def spool_table(
             header = [h.strip() for h in _next_row(reader, path)]
         except StopIteration:
             raise FileFormatError(f"input {path}: empty file (no header row)") from None
-        wanted = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS)
-        columns = resolve_columns(header, wanted, options.required(required), path)
-        told = AsTold(tuple(c.name for c in columns), options)
+        columns = resolve_columns(header, WANTED_COLUMNS, options.required(required), path)
+        told = AsTold.of(columns, header, options, path)
         names = told.names
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
         resets = None if "cycle" in names else TimeResets()
-        for block in _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ","):
-            start = table.rows.append(told(block))
+        blocks = _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ",", told.codes)
+        for parsed in blocks:
+            block = told(parsed)
+            start = table.rows.append(block)
             if resets is None:
                 cycle_ids = _cycle_ids(block, names, start, path, 1 + skipped)
             else:
@@ -214,7 +215,15 @@ def spool_table(
         table.temperatures_filled = told.filled
     if table.n_rows == 0:
         raise FileFormatError(f"input {path}: no data rows")
+    if told.finish(0 if resets is None else resets.record):
+        _resign(table, told)
     return table
+
+
+def _resign(table: SpooledTable, told: AsTold) -> None:
+    """Sign the spooled current by its state (:meth:`~.csv_table.AsTold.resign`), a block at a time."""
+    for lo in range(0, table.n_rows, BLOCK_ROWS):
+        table.rows.write_at(lo, told.resign(table.rows.read(lo, min(lo + BLOCK_ROWS, table.n_rows))))
 
 
 def _next_row(reader, path: Path) -> list[str]:
@@ -237,11 +246,12 @@ def _parsed_blocks(
     path: Path,
     first_line: int = 1,
     decimal_comma: bool = False,
+    read_state: Callable[[str], float] | None = None,
 ) -> Iterator[np.ndarray]:
     """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(columns))`` in the project's units;
     blank lines are skipped, an empty, missing or marked-missing field is NaN, and a non-number
     stops with its line and column (``first_line``: the header's line in the file;
-    ``decimal_comma``: :func:`~dosoc_ros.data.csv_header.parse_field`'s)."""
+    ``decimal_comma`` and ``read_state``: :func:`~dosoc_ros.data.csv_header.parse_row`'s)."""
     block: list[list[float]] = []
     line_no = first_line
     while True:
@@ -252,7 +262,7 @@ def _parsed_blocks(
         line_no += 1
         if not row or all(not f.strip() for f in row):
             continue
-        block.append(parse_row(row, columns, header, line_no, path, decimal_comma))
+        block.append(parse_row(row, columns, header, line_no, path, decimal_comma, read_state))
         if len(block) == BLOCK_ROWS:
             yield in_project_units(block, columns)
             block = []

@@ -20,8 +20,8 @@ import csv
 import io
 import itertools
 import math
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -29,11 +29,23 @@ import numpy as np
 
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.csv_header import (
+    Column,
     in_project_units,
     integer_cycles,
     merge_units_row,
     parse_row,
     resolve_columns,
+    restarts_per_step,
+)
+from dosoc_ros.data.cycler_columns import (
+    StateCodes,
+    StateTally,
+    StepClock,
+    contradiction_note,
+    restart_note,
+    signed_by_state,
+    state_note,
+    states_sign,
 )
 from dosoc_ros.data.records import MAX_DT_S, Record
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
@@ -41,6 +53,10 @@ from dosoc_ros.files import FileFormatError, atomic_write_text, read_text
 
 REQUIRED_COLUMNS = ("time_s", "current_a", "voltage_v", "temperature_c")
 OPTIONAL_COLUMNS = ("soh", "cycle", "soc0", "soc_true")
+#: A cycler's columns that tell what its current and time do not (:mod:`.cycler_columns`).
+CYCLER_COLUMNS = ("state", "step")
+#: Every column a measurement file is read for.
+WANTED_COLUMNS = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS, *CYCLER_COLUMNS)
 OUTPUT_COLUMNS = ("time_s", "soc_ekf", "soc", "soc_std", "innovation_v")
 #: Largest ``soh`` a file may give (a fraction of the profile's capacity: 98 is a percentage).
 SOH_MAX = 1.5
@@ -107,15 +123,32 @@ def _with_units_row(line: str, second: str, delimiter: str) -> list[str]:
     return [out.getvalue(), "\n"]
 
 
+#: Where a read tells what it did to a file or what looks wrong in it: ``tell(kind, text)``, ``kind``
+#: ``"note"`` or ``"warning"`` (the commands print it on stderr).
+Tell = Callable[[str, str], None]
+
+
 @dataclass(frozen=True)
 class ReadOptions:
     """What a user says about a file that its columns do not: the sign of its current
     (``current_sign`` -1: positive on charge, as Arbin, Neware and BioLogic log it) and the cell
     temperature where it gives none (``temperature_c``: no column, or an empty field before any
-    was measured; after one the last measured holds, as ``ekf_node`` does)."""
+    was measured; after one the last measured holds, as ``ekf_node`` does); and where the read's
+    notes and warnings go (``tell``; None: nowhere)."""
 
     current_sign: float = 1.0
     temperature_c: float | None = None
+    tell: Tell | None = field(default=None, compare=False, repr=False)
+
+    def note(self, text: str | None) -> None:
+        """Tell ``text`` as a note (None: nothing to tell)."""
+        if text is not None and self.tell is not None:
+            self.tell("note", text)
+
+    def warn(self, text: str | None) -> None:
+        """Tell ``text`` as a warning (None: nothing to tell)."""
+        if text is not None and self.tell is not None:
+            self.tell("warning", text)
 
     def required(self, columns: tuple[str, ...]) -> tuple[str, ...]:
         """The columns a file must have when read so: no temperature where one is given."""
@@ -127,27 +160,76 @@ AS_WRITTEN = ReadOptions()
 
 
 class AsTold:
-    """Parsed rows of a file, block by block in file order, in the core's convention: the current's
-    sign turned by ``options``; a temperature column of ``options.temperature_c`` where the file
-    has none, else each empty temperature field the last measured one (``options.temperature_c``
-    before any; left empty without it, so the screen skips the row). ``filled`` counts the fields
-    taken so; ``names`` are the columns of the blocks it returns."""
+    """Parsed rows of a file, block by block in file order, in the core's convention: a step's own
+    time joined into one running time (:class:`~.cycler_columns.StepClock`, where the time column
+    is one beside a step index); the current's sign turned by ``options``; a temperature column
+    of ``options.temperature_c`` where the file has none, else each empty temperature field the
+    last measured one (``options.temperature_c`` before any; left empty without it, so the screen
+    skips the row). ``filled`` counts the fields taken so; ``names`` are the columns of the blocks
+    it returns. A state column's texts are read by ``codes``; after the last block :meth:`finish`
+    says whether they sign the current (an unsigned Maccor ``Amps``), which :meth:`resign` then
+    does to every block again (``cells``: the header cell of each column, for the notes)."""
 
-    def __init__(self, names: tuple[str, ...], options: ReadOptions) -> None:
+    def __init__(
+        self,
+        names: tuple[str, ...],
+        options: ReadOptions,
+        cells: dict[str, str] | None = None,
+        path: str = "",
+    ) -> None:
         self.options = options
         self.appended = options.temperature_c is not None and "temperature_c" not in names
         self.names = names + (("temperature_c",) if self.appended else ())
         self.last_c = math.nan if options.temperature_c is None else options.temperature_c
         self.filled = 0
+        self.cells, self.path = cells or {name: name for name in names}, path
+        self.codes = StateCodes()
+        self.states = StateTally() if {"state", "current_a"} <= set(names) else None
+        stepped = {"step", "time_s"} <= set(names) and restarts_per_step(self.cells["time_s"])
+        self.clock = StepClock() if stepped else None
+
+    @classmethod
+    def of(cls, columns: list[Column], header: list[str], options: ReadOptions, path) -> AsTold:
+        """The reading of a file whose header ``header`` gave ``columns``."""
+        return cls(
+            tuple(c.name for c in columns), options, {c.name: header[c.index] for c in columns}, str(path)
+        )
 
     def __call__(self, block: np.ndarray) -> np.ndarray:
         if self.appended:
             block = np.column_stack([block, np.full(len(block), self.last_c)])
             self.filled += len(block)
+        if self.clock is not None:
+            t = self.names.index("time_s")
+            block[:, t] = self.clock(block[:, t], block[:, self.names.index("step")])
+        if self.states is not None:
+            current, state = block[:, self.names.index("current_a")], block[:, self.names.index("state")]
+            self.states.add(current, state, self.options.current_sign)
         if self.options.current_sign != 1.0:
             block[:, self.names.index("current_a")] *= self.options.current_sign
         if not self.appended and "temperature_c" in self.names:
             self._hold_temperatures(block[:, self.names.index("temperature_c")])
+        return block
+
+    def finish(self, restarts: int) -> bool:
+        """Tell what the read did (steps joined, records cut at ``restarts`` of the time, the current
+        signed by the state) and whether every block must be signed by its state (:meth:`resign`);
+        a state that cannot sign an unsigned current stops with ``FileFormatError``."""
+        self.options.note(self.clock.note(self.cells) if self.clock is not None else None)
+        self.options.warn(restart_note(restarts, self.cells))
+        if self.states is None:
+            return False
+        signs = states_sign(self.states, self.codes, self.cells, self.path)
+        if signs:
+            self.options.note(state_note(self.states, self.cells, self.options.current_sign))
+        else:
+            self.options.warn(contradiction_note(self.states, self.cells, self.options.current_sign))
+        return signs
+
+    def resign(self, block: np.ndarray) -> np.ndarray:
+        """A block of this read's rows with its current signed by its state, in place."""
+        i = self.names.index("current_a")
+        block[:, i] = signed_by_state(block[:, i], block[:, self.names.index("state")])
         return block
 
     def _hold_temperatures(self, temperature: np.ndarray) -> None:
@@ -176,17 +258,18 @@ def read_table(
         header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise FileFormatError(f"input {path}: empty file (no header row)") from None
-    columns = resolve_columns(
-        header, (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS), options.required(required), path
-    )
+    columns = resolve_columns(header, WANTED_COLUMNS, options.required(required), path)
+    told = AsTold.of(columns, header, options, path)
     rows: list[list[float]] = []
     for line_no, row in enumerate(reader, start=2 + skipped):
         if row and any(f.strip() for f in row):
-            rows.append(parse_row(row, columns, header, line_no, path, decimal_comma=delimiter != ","))
+            rows.append(parse_row(row, columns, header, line_no, path, delimiter != ",", told.codes))
     if not rows:
         raise FileFormatError(f"input {path}: no data rows")
-    told = AsTold(tuple(c.name for c in columns), options)
     data = told(in_project_units(rows, columns))
+    restarts = 0 if "cycle" in told.names else int(TimeResets().ids(data[:, told.names.index("time_s")])[-1])
+    if told.finish(restarts):
+        told.resign(data)
     values = {name: data[:, j] for j, name in enumerate(told.names)}
     return MeasurementTable(str(path), values, header_line=1 + skipped)
 
