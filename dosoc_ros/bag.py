@@ -358,15 +358,24 @@ class BagInfo:
 
 def _open_reader(path: str | Path) -> Reader:
     path = Path(path)
+    if not path.exists():
+        raise FileFormatError(f"bag {path}: no such directory (a bag is a directory holding {METADATA_FILE})")
+    if path.is_file():
+        raise FileFormatError(
+            f"bag {path}: is a file; a bag is the directory holding {METADATA_FILE} and the .mcap: give that"
+        )
     if not (path / METADATA_FILE).is_file():
         hint = " (an interrupted recording? run `dosoc bag recover`)" if any(path.glob("*.mcap")) else ""
         raise FileFormatError(f"bag {path}: no {METADATA_FILE}{hint}")
     try:
         reader = Reader(path)
         reader.open()
-    except (ReaderError, McapError) as exc:
+    except (ReaderError, McapError, ValueError, struct.error, OverflowError, MemoryError) as exc:
+        # rosbags trusts the summary's lengths and strings: a damaged one raises the others
+        # (MemoryError: a length of petabytes), which say the same as its own errors.
         raise FileFormatError(
-            f"bag {path}: cannot read ({exc}); a file cut short or damaged: `dosoc bag recover` salvages it"
+            f"bag {path}: cannot read ({exc or type(exc).__name__}); a file cut short or damaged: "
+            "`dosoc bag recover` salvages it"
         ) from exc
     except OSError as exc:
         raise FileFormatError(f"bag {path}: cannot read ({exc})") from exc
@@ -583,6 +592,40 @@ class _ChunkAt:
     data_length: int
 
 
+def _chunk_at(buf, pos: int, limit: int, exact: bool) -> _ChunkAt | None:
+    """The fields of a chunk record at ``pos`` of ``buf`` if they agree with its length and fit."""
+    body = pos + 9
+    if body + 40 > limit:
+        return None
+    (length,) = struct.unpack_from("<Q", buf, pos + 1)
+    first, last, usize, crc, clen = struct.unpack_from("<QQQII", buf, body)
+    if length < 40 or clen > 4 or 40 + clen > length or body + length > limit:
+        return None
+    compression = buf[body + 32 : body + 32 + clen]
+    if compression not in _COMPRESSIONS:
+        return None
+    (dlen,) = struct.unpack_from("<Q", buf, body + 32 + clen)
+    used = 40 + clen + dlen
+    if used > length or (exact and used != length):
+        return None
+    return _ChunkAt(pos, body + length, first, last, compression.decode(), usize, crc, body + 40 + clen, dlen)
+
+
+def _chunk_data(buf, chunk: _ChunkAt) -> bytes:
+    """A chunk's records, decompressed and checked against its size and CRC; raises :class:`_DamagedError`."""
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise _DamagedError(f"it claims {chunk.uncompressed_size} uncompressed bytes")
+    data = buf[chunk.data_start : chunk.data_start + chunk.data_length]
+    data = _decompress(chunk.compression, data, chunk.uncompressed_size)
+    if len(data) != chunk.uncompressed_size:
+        raise _DamagedError(
+            f"it holds {len(data)} bytes of records, its header says {chunk.uncompressed_size}"
+        )
+    if chunk.crc and zlib.crc32(data) != chunk.crc:
+        raise _DamagedError("its CRC does not match its content")
+    return data
+
+
 @dataclass(frozen=True)
 class DamagedRange:
     """Bytes ``[start, end)`` of the source file that recovery could not use, and why."""
@@ -656,9 +699,12 @@ def _topic_from_records(channel: Channel, schema: Schema) -> BagTopic:
 
 
 class _Salvage:
-    """Copies every intact chunk of a (possibly damaged or truncated) MCAP file into a new one."""
+    """Copies every intact chunk of a (possibly damaged or truncated) MCAP file into a new one.
 
-    def __init__(self, buf, out: McapBagFile):
+    ``out`` may be None where only the footer and summary are read (:func:`check_bag`).
+    """
+
+    def __init__(self, buf, out: McapBagFile | None):
         self.buf = buf
         self.size = len(buf)
         self.out = out
@@ -677,6 +723,8 @@ class _Salvage:
         self.complete = False
         self.truncated = False
         self.notes: list[str] = []
+        #: Where records of a type this reader does not know were skipped.
+        self.unknown: list[int] = []
         self._loss_open = False
         self._loss_indexed = False
         self._unindexed_losses = 0
@@ -695,6 +743,11 @@ class _Salvage:
             pos = self._scan_past(-1, limit, None, "no MCAP magic at the start of the file")
         self._walk(pos, limit)
         self._close_loss()
+        if self.unknown and self.statistics is not None and self.lost()[0]:
+            self.notes.append(
+                f"the summary counts messages no chunk holds, and record(s) of unknown type were skipped "
+                f"at byte(s) {', '.join(map(str, self.unknown))} (a chunk whose opcode byte is damaged?)"
+            )
 
     def _read_footer(self) -> int:
         """Read the summary if the footer and its CRC are intact; returns where data end."""
@@ -792,6 +845,7 @@ class _Salvage:
                     break
                 pos = end
             elif opcode not in _KNOWN_OPCODES and end <= limit and self._plausible(end, limit):
+                self.unknown.append(pos)
                 pos = end  # a record type this reader does not know: skipped, as MCAP readers do
             else:
                 name = f"a {_record_name(opcode)} record"
@@ -802,38 +856,10 @@ class _Salvage:
     # Chunks.
 
     def _chunk_at(self, pos: int, limit: int, exact: bool) -> _ChunkAt | None:
-        """The fields of a chunk record at ``pos`` if they agree with its length and fit."""
-        buf = self.buf
-        body = pos + 9
-        if body + 40 > limit:
-            return None
-        (length,) = struct.unpack_from("<Q", buf, pos + 1)
-        first, last, usize, crc, clen = struct.unpack_from("<QQQII", buf, body)
-        if length < 40 or clen > 4 or 40 + clen > length or body + length > limit:
-            return None
-        compression = buf[body + 32 : body + 32 + clen]
-        if compression not in _COMPRESSIONS:
-            return None
-        (dlen,) = struct.unpack_from("<Q", buf, body + 32 + clen)
-        used = 40 + clen + dlen
-        if used > length or (exact and used != length):
-            return None
-        return _ChunkAt(
-            pos, body + length, first, last, compression.decode(), usize, crc, body + 40 + clen, dlen
-        )
+        return _chunk_at(self.buf, pos, limit, exact)
 
     def _chunk_content(self, chunk: _ChunkAt) -> list:
-        if chunk.uncompressed_size > MAX_CHUNK_BYTES:
-            raise _DamagedError(f"it claims {chunk.uncompressed_size} uncompressed bytes")
-        data = self.buf[chunk.data_start : chunk.data_start + chunk.data_length]
-        data = _decompress(chunk.compression, data, chunk.uncompressed_size)
-        if len(data) != chunk.uncompressed_size:
-            raise _DamagedError(
-                f"it holds {len(data)} bytes of records, its header says {chunk.uncompressed_size}"
-            )
-        if chunk.crc and zlib.crc32(data) != chunk.crc:
-            raise _DamagedError("its CRC does not match its content")
-        return _chunk_content(data)
+        return _chunk_content(_chunk_data(self.buf, chunk))
 
     def _keep_chunk(self, chunk: _ChunkAt, content: list) -> None:
         self._close_loss()
@@ -1126,3 +1152,251 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
         truncated=salvage.truncated,
         last_log_time_ns=out.stats.end_ns,
     )
+
+
+# --- Checking -------------------------------------------------------------------------------
+#
+# ``dosoc bag info`` reads metadata.yaml and the MCAP summary, which say nothing about damage
+# inside the data section. check_bag reads the whole file once: each record's framing, each
+# chunk decompressed and checked against its size and CRC, each message index against the
+# chunk before it, the data section CRC where the writer kept one, and the message counts
+# against the summary's statistics and metadata.yaml. It parses no message (only the framing
+# and fixed fields of each record inside a chunk).
+
+
+_MESSAGE = int(Opcode.MESSAGE)  # a plain int: compared once per message
+_RECORD_LENGTH = struct.Struct("<Q").unpack_from
+#: A message record's channel id, sequence and log time.
+_MESSAGE_FIELDS = struct.Struct("<HIQ").unpack_from
+
+
+@dataclass(frozen=True)
+class BagFault:
+    """One fault :func:`check_bag` found in a bag's ``.mcap``."""
+
+    #: Byte offset in the ``.mcap`` of the record at fault.
+    offset: int
+    #: Messages read (in intact chunks) before it.
+    messages_before: int
+    reason: str
+    #: Whether ``dosoc bag recover`` writes a mended bag (it leaves one with intact chunks alone).
+    recoverable: bool = True
+
+
+@dataclass(frozen=True)
+class BagCheck:
+    """What :func:`check_bag` read in a bag's ``.mcap`` and the faults it found, in file order."""
+
+    source: Path
+    chunks: int
+    messages: int
+    faults: tuple[BagFault, ...]
+
+    @property
+    def intact(self) -> bool:
+        return not self.faults
+
+    @property
+    def recoverable(self) -> bool:
+        return any(f.recoverable for f in self.faults)
+
+
+def _message_entries(data: bytes) -> dict[int, list[tuple[int, int]]]:
+    """Per channel id, the ``(log time, offset)`` of each message in a chunk's decompressed records
+    (what its message index should list), read from the framing and fixed fields only."""
+    entries: dict[int, list[tuple[int, int]]] = {}
+    pos, size = 0, len(data)
+    record_length, message_fields = _RECORD_LENGTH, _MESSAGE_FIELDS  # one loop turn per message
+    while pos + 9 <= size:
+        (length,) = record_length(data, pos + 1)
+        if data[pos] == _MESSAGE:
+            if length < 22 or pos + 9 + length > size:
+                raise _DamagedError("a message record in it is cut short")
+            channel, _, log_time = message_fields(data, pos + 9)
+            entries.setdefault(channel, []).append((log_time, pos))
+        pos += 9 + length
+    if pos != size:
+        raise _DamagedError(f"a record in it runs past its end (at byte {pos} of {size})")
+    return entries
+
+
+class _Check:
+    """One pass over an MCAP file's records, collecting :class:`BagFault` s."""
+
+    def __init__(self, buf):
+        self.buf = buf
+        self.size = len(buf)
+        self.faults: list[BagFault] = []
+        self.chunks = 0
+        self.messages = 0
+        self.per_channel: Counter[int] = Counter()
+        self.statistics: Statistics | None = None
+        self._chunk_start = 0
+        self._chunk_entries: dict[int, list[tuple[int, int]]] | None = None
+
+    def fault(self, offset: int, reason: str, recoverable: bool = True) -> None:
+        self.faults.append(BagFault(offset, self.messages, reason, recoverable))
+
+    def run(self) -> None:
+        if self.buf[: len(MCAP_MAGIC)] != MCAP_MAGIC:
+            self.fault(0, "no MCAP magic at the start of the file")
+        summary = _Salvage(self.buf, None)
+        limit = summary._read_footer()  # the same footer and summary checks as recovery
+        for span in summary.damaged:
+            self.fault(span.start, span.reason)
+        if not (summary.complete or summary.damaged):
+            self.fault(self.size, "the file has no footer (a recording cut short)")
+        self.statistics = summary.statistics
+        self._walk(len(MCAP_MAGIC), limit)
+        if not self.faults:
+            self._compare_statistics(limit)
+        self.faults.sort(key=lambda f: f.offset)
+
+    def _walk(self, pos: int, limit: int) -> None:
+        buf = self.buf
+        while pos < limit:
+            if pos + len(MCAP_MAGIC) == self.size and buf[pos:] == MCAP_MAGIC:
+                return  # the closing magic, where the footer was unusable
+            (length,) = struct.unpack_from("<Q", buf, pos + 1) if pos + 9 <= limit else (limit,)
+            end = pos + 9 + length
+            opcode = buf[pos]
+            if end > limit:
+                self.fault(
+                    pos,
+                    f"a {_record_name(opcode)} record runs past the data section (a damaged length); "
+                    "the rest of the file was not checked",
+                )
+                return
+            if opcode == Opcode.CHUNK:
+                self._check_chunk(pos, end)
+            elif opcode == Opcode.MESSAGE_INDEX:
+                self._check_index(pos, end)
+            elif opcode == Opcode.MESSAGE:
+                self._count_loose_message(pos, length)
+            elif opcode == Opcode.DATA_END:
+                self._check_data_crc(pos, end)
+            elif opcode not in _KNOWN_OPCODES:
+                self.fault(
+                    pos,
+                    f"a record of {_record_name(opcode)}, which no writer of bags makes (a damaged byte?); "
+                    "MCAP readers, `dosoc bag recover` too, skip it",
+                    recoverable=False,
+                )
+            else:
+                self._check_record(pos, opcode, end)
+            pos = end
+
+    def _count_loose_message(self, pos: int, length: int) -> None:
+        """A message outside any chunk (an unchunked file)."""
+        if length < 22:
+            self.fault(pos, "a message record shorter than its fixed fields")
+            return
+        self.messages += 1
+        self.per_channel[struct.unpack_from("<H", self.buf, pos + 9)[0]] += 1
+
+    def _check_chunk(self, pos: int, end: int) -> None:
+        self._chunk_start, self._chunk_entries = pos, None
+        self.chunks += 1
+        chunk = _chunk_at(self.buf, pos, end, exact=False)
+        if chunk is None:
+            self.fault(pos, f"chunk {self.chunks}: its header fields disagree with its length")
+            return
+        try:
+            entries = _message_entries(_chunk_data(self.buf, chunk))
+        except _DamagedError as exc:
+            self.fault(pos, f"chunk {self.chunks}: {exc}")
+            return
+        self._chunk_entries = entries
+        times = [t for listed in entries.values() for t in (min(listed)[0], max(listed)[0])]
+        if times and (chunk.message_start_time, chunk.message_end_time) != (min(times), max(times)):
+            self.fault(
+                pos,
+                f"chunk {self.chunks}: its time range is not its messages' (an indexed reader skips them)",
+            )
+        for channel, listed in entries.items():
+            self.messages += len(listed)
+            self.per_channel[channel] += len(listed)
+
+    def _check_record(self, pos: int, opcode: int, end: int) -> None:
+        """Any other record (header, schema, metadata, ...: few) read by the mcap library's class."""
+        try:
+            _parse_record(opcode, self.buf[pos + 9 : end])
+        except _DamagedError as exc:
+            self.fault(pos, str(exc))
+
+    def _check_index(self, pos: int, end: int) -> None:
+        """A message index must list exactly the messages of its channel in the chunk before it."""
+        if end - pos < 9 + 6:
+            self.fault(pos, "a message index record shorter than its fields")
+            return
+        channel, records_length = struct.unpack_from("<HI", self.buf, pos + 9)
+        if records_length % 16 or 6 + records_length > end - pos - 9:
+            self.fault(pos, "a message index record whose length disagrees with its entries")
+            return
+        if self._chunk_entries is None:
+            return  # its chunk is damaged (already a fault) or there is none
+        listed = sorted(struct.iter_unpack("<QQ", self.buf[pos + 15 : pos + 15 + records_length]))
+        held = sorted(self._chunk_entries.get(channel, []))
+        if listed != held:
+            what = (
+                f"lists {len(listed)} messages, the chunk holds {len(held)}"
+                if len(listed) != len(held)
+                else "gives log times or offsets its chunk's messages do not have"
+            )
+            self.fault(
+                pos,
+                f"the message index of channel {channel} after chunk {self.chunks} "
+                f"(at byte {self._chunk_start}) {what}",
+            )
+
+    def _check_data_crc(self, pos: int, end: int) -> None:
+        if end - pos < 9 + 4:
+            self.fault(pos, "a data end record shorter than its fields")
+            return
+        (crc,) = struct.unpack_from("<I", self.buf, pos + 9)
+        with memoryview(self.buf) as view:
+            actual = zlib.crc32(view[:pos]) if crc else crc
+        if actual != crc:
+            self.fault(pos, "the data section fails its CRC (damage outside the chunks' content)")
+
+    def _compare_statistics(self, summary_start: int) -> None:
+        stats = self.statistics
+        if stats is None:
+            return
+        counted = {c: n for c, n in self.per_channel.items() if n}
+        claimed = {c: n for c, n in stats.channel_message_counts.items() if n}
+        if (stats.message_count, stats.chunk_count, claimed) != (self.messages, self.chunks, counted):
+            self.fault(
+                summary_start,
+                f"the summary's statistics count {stats.message_count} messages in {stats.chunk_count} "
+                f"chunk(s), the file holds {self.messages} in {self.chunks}",
+                recoverable=False,
+            )
+
+
+def check_bag(path: str | Path) -> BagCheck:
+    """Read a bag's whole ``.mcap`` and report every fault that can be found without decoding messages.
+
+    Checks each record's framing, each chunk's size and CRC, each message index against its
+    chunk, the data section, summary and footer, and the message counts against the summary
+    statistics and ``metadata.yaml``. A full pass over the file, since damage inside a chunk shows
+    nowhere else: each chunk is decompressed and each record's framing walked in Python (about
+    250 000 messages a second, so an hour at 1 kHz takes some 15 s); :func:`bag_info`, which
+    reads the metadata and summary only, stays cheap for code that needs counts and topics.
+    """
+    path = Path(path)
+    source = _mcap_file(path)
+    with source.open("rb") as handle:
+        if os.fstat(handle.fileno()).st_size == 0:
+            return BagCheck(source, 0, 0, (BagFault(0, 0, "an empty file", recoverable=False),))
+        with mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+            check = _Check(buf)
+            check.run()
+    expected = sum(_metadata_counts(path).values())
+    if not check.faults and (path / METADATA_FILE).is_file() and expected != check.messages:
+        check.fault(
+            0,
+            f"{METADATA_FILE} counts {expected} messages, the .mcap holds {check.messages}",
+            recoverable=False,
+        )
+    return BagCheck(source, check.chunks, check.messages, tuple(check.faults))

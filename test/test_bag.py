@@ -179,12 +179,14 @@ def test_header_stamps_are_read_from_cdr_in_either_byte_order():
 BATCH = 25
 
 
-def _chunked_bag(path, n_batches: int, per_batch: int = BATCH, *, close: bool = False) -> list[int]:
+def _chunked_bag(
+    path, n_batches: int, per_batch: int = BATCH, *, close: bool = False, compress: bool = True
+) -> list[int]:
     """A bag with one chunk per batch; returns the file size before each batch's chunk.
 
     ``close=False`` abandons it like a killed recorder (no summary, no metadata.yaml).
     """
-    writer = bag.BagWriter(path, flush_interval_s=3600.0)
+    writer = bag.BagWriter(path, flush_interval_s=3600.0, compress=compress)
     writer.add_topic(bag.BagTopic.of_type("/battery/measurement", BATTERY, [qos(QosReliability.RELIABLE)]))
     mcap_file = path / f"{path.name}_0.mcap"
     writer._stream.flush()
@@ -403,6 +405,7 @@ def test_cli_info_recover_and_errors(two_topic_bag, tmp_path, capsys):
 
     assert dosoc(["bag", "info", str(two_topic_bag)]) == 0
     out = capsys.readouterr().out
+    assert "check:    complete and intact (" in out and "132 messages read" in out
     assert (
         "/battery/measurement  sensor_msgs/msg/BatteryState  120 msgs  [reliable, volatile, unknown]" in out
     )
@@ -491,3 +494,101 @@ def test_a_closed_bag_cut_short_counts_its_losses_from_its_metadata(tmp_path):
     report = bag.recover_bag(path)
     assert report.lost_exact and report.lost
     assert {t: report.counts[t] + report.lost[t] for t in expected} == expected
+
+
+# --- Checking (dosoc bag info) ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("compress", [True, False], ids=["zstd", "uncompressed"])
+def test_info_says_a_corrupted_chunk_is_damaged_where_and_that_recover_salvages_it(
+    tmp_path, capsys, compress
+):
+    """Not truncated: every record and the summary are in place, so the metadata and summary
+    read fine; only reading the chunk itself shows it (its CRC)."""
+    from dosoc_ros.cli import main as dosoc
+
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=4, close=True, compress=compress)
+    mcap_file = path / "run_0.mcap"
+    for k in range(3):  # a few bytes inside chunk 3's (compressed or plain) records
+        _flip(mcap_file, sizes[2] + 9 + _chunk_length(mcap_file, sizes[2]) // 2 + k)
+    assert bag.bag_info(path).counts == {"/battery/measurement": 4 * BATCH}  # what the metadata says
+    assert dosoc(["bag", "info", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert "intact" not in captured.out and "complete" not in captured.out
+    assert f"check:    DAMAGED (1 fault(s) in {mcap_file}" in captured.out
+    err = captured.err.splitlines()
+    assert err[0] == f"dosoc bag: error: {mcap_file} is damaged:"
+    assert err[1].startswith(f"  byte {sizes[2]} (after {2 * BATCH} messages): chunk 3: ")
+    assert ("CRC" if compress else "CRC does not match") in err[1] or "zstd" in err[1]
+    assert err[2].startswith(f"  `dosoc bag recover {path}` salvages it into a new bag")
+    report = bag.recover_bag(path)  # what the hint promises
+    assert (report.chunks, report.chunks_skipped, report.messages) == (3, 1, 3 * BATCH)
+    assert bag.check_bag(report.output).intact
+
+
+def test_check_finds_a_damaged_message_index_and_wrong_metadata_counts(tmp_path, capsys):
+    from dosoc_ros.cli import main as dosoc
+
+    path = tmp_path / "run"
+    sizes = _chunked_bag(path, n_batches=3, close=True)
+    mcap_file = path / "run_0.mcap"
+    index = sizes[0] + 9 + _chunk_length(mcap_file, sizes[0])  # the message index after chunk 1
+    assert mcap_file.read_bytes()[index] == 0x07
+    _flip(mcap_file, index + 9 + 6 + 16 * 3 + 1)  # the log time of its fourth entry
+    (fault,) = bag.check_bag(path).faults
+    assert (fault.offset, fault.messages_before, fault.recoverable) == (index, BATCH, True)
+    assert "message index" in fault.reason and "log times or offsets" in fault.reason
+
+    other = tmp_path / "other"
+    _chunked_bag(other, n_batches=3, close=True)
+    meta = other / "metadata.yaml"
+    meta.write_text(
+        meta.read_text().replace(f"message_count: {3 * BATCH}", f"message_count: {3 * BATCH + 1}")
+    )
+    (fault,) = bag.check_bag(other).faults
+    assert (
+        not fault.recoverable
+        and f"counts {3 * BATCH + 1} messages, the .mcap holds {3 * BATCH}" in fault.reason
+    )
+    assert dosoc(["bag", "info", str(other)]) == 2
+    assert "`dosoc bag recover` does not mend this" in capsys.readouterr().err
+    assert bag.recover_bag(other).was_complete  # as said: recover leaves it alone
+
+
+def test_check_passes_intact_bags_and_agrees_with_recover_on_any_flipped_byte(tmp_path, two_topic_bag):
+    from dosoc_ros.paths import bags_dir
+
+    intact = bag.check_bag(two_topic_bag)
+    assert intact.intact and intact.messages == 132 and intact.source == two_topic_bag / "run_0.mcap"
+    shipped = bag.check_bag(bags_dir() / "nasa_B0005")
+    assert shipped.intact and shipped.messages == bag.bag_info(bags_dir() / "nasa_B0005").message_count
+    source = tmp_path / "src"
+    sizes = _chunked_bag(source, n_batches=4, close=True)
+    pristine, metadata = (source / "src_0.mcap").read_bytes(), (source / "metadata.yaml").read_bytes()
+    checked = 0
+    for n, offset in enumerate(_fuzz_offsets(sizes, len(pristine))[::3]):  # a third: seconds, not tens
+        path = tmp_path / f"flip{n}"
+        path.mkdir()
+        damaged = bytearray(pristine)
+        damaged[offset] ^= 0xFF
+        (path / "src_0.mcap").write_bytes(bytes(damaged))
+        (path / "metadata.yaml").write_bytes(metadata)
+        try:
+            bag.bag_info(path)
+        except FileFormatError as exc:  # the metadata or summary: info stops there, naming recover
+            assert "dosoc bag recover" in str(exc) or "no metadata" in str(exc), offset
+            continue
+        check = bag.check_bag(path)
+        report = bag.recover_bag(path, tmp_path / f"out{n}")
+        assert check.intact == report.was_complete, (offset, check.faults, report.damaged, report.notes)
+        assert not check.recoverable or report.output is not None, offset
+        checked += 1
+    assert checked > 20
+
+
+def test_a_path_that_is_no_bag_directory_is_named_as_such(tmp_path, two_topic_bag):
+    with pytest.raises(FileFormatError, match="no such directory"):
+        bag.bag_info(tmp_path / "missing")
+    with pytest.raises(FileFormatError, match="is a file; a bag is the directory"):
+        bag.bag_info(two_topic_bag / "metadata.yaml")

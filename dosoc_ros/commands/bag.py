@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import sys
 from pathlib import Path
 
 from dosoc_ros import bag
@@ -73,7 +74,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="bag directory to write (default: <bag>_recovered beside the bag); must not exist",
     )
     r.set_defaults(func=run_recover)
-    i = which.add_parser("info", help="topics, types, QoS, counts and time span of a bag")
+    i = which.add_parser(
+        "info",
+        help="topics, types, QoS, counts and time span of a bag, and a check of its whole .mcap",
+        description="Prints what the bag's metadata says, then reads the whole .mcap once to check it: "
+        "each record's framing, each chunk's size and CRC, the message indexes, summary and footer, and "
+        "the message counts. Exit status 2, naming where (byte offset, messages before it) and what, "
+        "if the bag is cut short or damaged.",
+    )
     i.add_argument("bag", help="bag directory")
     i.set_defaults(func=run_info)
 
@@ -203,6 +211,8 @@ def _qos_text(topic: bag.BagTopic) -> str:
 
 
 def run_info(args: argparse.Namespace) -> int:
+    """Print the bag's metadata, then check its whole .mcap (:func:`~dosoc_ros.bag.check_bag`):
+    a bag whose chunks fail their checks is said damaged (exit status 2), never complete."""
     info = bag.bag_info(args.bag)
     start = _dt.datetime.fromtimestamp(info.start_ns / 1e9, _dt.UTC).isoformat()
     print(f"bag:      {info.path}")
@@ -211,4 +221,32 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"messages: {info.message_count}")
     for topic in info.topics:
         print(f"  {topic.name}  {topic.msgtype}  {info.counts[topic.name]} msgs  [{_qos_text(topic)}]")
-    return 0
+    check = bag.check_bag(args.bag)
+    if check.intact:
+        print(
+            f"check:    complete and intact ({check.chunks} chunk(s), {check.messages} messages read; "
+            "CRCs, indexes and counts agree)"
+        )
+        return 0
+    print(f"check:    DAMAGED ({len(check.faults)} fault(s) in {check.source}, on stderr)")
+    _print_faults(args.bag, check)
+    return 2
+
+
+def _print_faults(path: str, check: bag.BagCheck) -> None:
+    print(f"dosoc bag: error: {check.source} is damaged:", file=sys.stderr)
+    for fault in check.faults:
+        print(
+            f"  byte {fault.offset} (after {fault.messages_before} messages): {fault.reason}", file=sys.stderr
+        )
+    if check.recoverable:
+        hint = (
+            f"`dosoc bag recover {path}` salvages it into a new bag: every chunk that passes its checks "
+            "is kept, damaged ones are skipped (the original is never modified)"
+        )
+    else:
+        hint = (
+            "`dosoc bag recover` does not mend this: it skips a record of unknown type as MCAP says, "
+            "and leaves a bag whose chunks read intact as it is"
+        )
+    print(f"  {hint}", file=sys.stderr)

@@ -53,7 +53,15 @@ def make_array(stamp: Time, statuses: list[DiagnosticStatus]) -> DiagnosticArray
 
 @dataclass
 class StreamCounters:
-    """Counts of one stream between two diagnostics periods and in total."""
+    """Counts of one stream between two diagnostics periods and in total.
+
+    ``received``, ``accepted`` and ``rejected`` count cell samples. With ``whole_messages`` (a
+    stream whose every message carries several cells: a pack message), a message refused as a
+    whole (malformed, of another cell count, or every cell rejected for one same reason, such as a
+    stamp running back) counts once in ``messages_rejected`` and not once per cell, so a bad
+    96-cell message is one rejection, not 96. Without it a message is one sample, and a refused
+    message is one rejected sample.
+    """
 
     received: int = 0
     accepted: int = 0
@@ -62,6 +70,9 @@ class StreamCounters:
     rejected_in_period: int = 0
     nis_sum_in_period: float = 0.0
     nis_count_in_period: int = 0
+    whole_messages: bool = False
+    messages_rejected: Counter = field(default_factory=Counter)
+    messages_rejected_in_period: int = 0
 
     def count(self, accepted: bool, reason: str | None = None, nis: float | None = None) -> None:
         """Record one received sample and its fate."""
@@ -75,6 +86,32 @@ class StreamCounters:
         else:
             self.rejected[reason or "unknown"] += 1
             self.rejected_in_period += 1
+
+    def reject_message(self, reason: str) -> None:
+        """Record one message refused as a whole: once, as a message (``whole_messages``) or as
+        its one sample."""
+        if not self.whole_messages:
+            self.count(False, reason)
+            return
+        self.messages_rejected[reason or "unknown"] += 1
+        self.messages_rejected_in_period += 1
+
+    def count_step(self, accepted: np.ndarray, reasons: list[str | None], nis: np.ndarray) -> None:
+        """Record one filter step of every cell of a message: :meth:`count_cells` when all were
+        accepted (the usual case: no further test), :meth:`reject_message` when none was and all
+        for one reason, else each cell on its own."""
+        if accepted.all():
+            self.count_cells(accepted, "", nis)
+        elif self.whole_messages and reasons.count(reasons[0]) == len(reasons) and not accepted.any():
+            self.reject_message(reasons[0])
+        else:
+            for ok, reason, value in zip(accepted, reasons, nis, strict=True):
+                self.count(bool(ok), reason, float(value) if ok else None)
+
+    @property
+    def arrived_in_period(self) -> bool:
+        """Whether any message arrived this period (counted as samples or refused whole)."""
+        return bool(self.received_in_period or self.messages_rejected_in_period)
 
     def count_cells(self, accepted: np.ndarray, reason: str, nis: np.ndarray | None = None) -> None:
         """Record one sample of every cell at once: exactly what :meth:`count` per cell records
@@ -102,7 +139,8 @@ class StreamCounters:
         return self.nis_sum_in_period / self.nis_count_in_period
 
     def period_values(self, period_s: float) -> dict[str, object]:
-        """Key values of this period, then the running totals by rejection reason."""
+        """Key values of this period, then the running totals by rejection reason (samples, then
+        with ``whole_messages`` the messages refused whole)."""
         values: dict[str, object] = {
             "rate_hz": self.received_in_period / period_s if period_s > 0 else math.nan,
             "received": self.received,
@@ -112,12 +150,19 @@ class StreamCounters:
             "nis_mean": self.nis_mean,
         }
         values.update({f"rejected: {reason}": n for reason, n in sorted(self.rejected.items())})
+        if self.whole_messages:
+            values["messages_rejected"] = sum(self.messages_rejected.values())
+            values["messages_rejected_this_period"] = self.messages_rejected_in_period
+            values.update(
+                {f"messages rejected: {reason}": n for reason, n in sorted(self.messages_rejected.items())}
+            )
         return values
 
     def next_period(self) -> None:
         """Start a new diagnostics period."""
         self.received_in_period = 0
         self.rejected_in_period = 0
+        self.messages_rejected_in_period = 0
         self.nis_sum_in_period = 0.0
         self.nis_count_in_period = 0
 

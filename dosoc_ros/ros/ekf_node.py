@@ -94,7 +94,10 @@ class EkfWork:
             capacity=CapacitySettings() if p["online_capacity"] else None,
         )
         self.profile_name = profile.name
-        self.counters = diagnostics.StreamCounters()
+        #: A pack message (several cells) refused whole counts once, not once per cell.
+        self.counters = diagnostics.StreamCounters(
+            whole_messages=pack.n_cells > 1 and p["measurement_mode"] != "cell_topics"
+        )
         self.temperature_range = TemperatureRangeMonitor(profile)
         #: Cell samples whose unmeasured temperature was taken as ``assumed_temperature_c``.
         self.temperature_assumed = 0
@@ -217,10 +220,10 @@ class EkfWork:
         try:
             meas = self._measurement(msg, cell)
         except ValueError as exc:
-            self.counters.count(False, f"malformed message ({exc})")
+            self.counters.reject_message(f"malformed message ({exc})")
             return
         if meas.n_cells != 1:
-            self.counters.count(False, CELL_COUNT_MISMATCH)
+            self.counters.reject_message(CELL_COUNT_MISMATCH)
             return
         released = self.sync.add(
             cell,
@@ -231,7 +234,7 @@ class EkfWork:
             bool(meas.full[0]),
         )
         if released is None:
-            self.counters.count(False, LATE_SAMPLE)
+            self.counters.reject_message(LATE_SAMPLE)
             return
         for sample in released:
             self._process(ekf_outputs.pack_measurement(sample), sample.present, msg.header.frame_id)
@@ -265,11 +268,7 @@ class EkfWork:
         step = self.stream.step(
             meas.stamp_ns, meas.current_a, meas.voltage_v, meas.temperature_c, meas.full, present
         )
-        if step.accepted.all():  # the usual case, counted at once (the same counts and NIS sum)
-            self.counters.count_cells(step.accepted, "", step.ekf.nis)
-        else:
-            for ok, reason, nis in zip(step.accepted, step.reasons, step.ekf.nis, strict=True):
-                self.counters.count(bool(ok), reason, float(nis) if ok else None)
+        self.counters.count_step(step.accepted, step.reasons, step.ekf.nis)
         if not step.accepted.any():
             return
         valid = self.stream.ekf_state.is_valid()
@@ -300,8 +299,8 @@ class EkfWork:
         )
 
     def _reject_all(self, reason: str) -> None:
-        for _ in range(self.stream.n_cells):
-            self.counters.count(False, reason)
+        """A (pack) message refused before the filter: one rejection, not one per cell."""
+        self.counters.reject_message(reason)
 
     def publish_diagnostics(self) -> None:
         """The filter's health this period: rates, rejections by reason, NIS, state, files."""
@@ -316,7 +315,7 @@ class EkfWork:
         values.update(diagnostics.loss_values(self.gaps))
         warning = diagnostics.loss_warning(self.gaps, self.get_parameter("loss_warn_fraction").value)
         level, message = diagnostics.with_warning(level, message, warning)
-        if self.incompatible_qos and not self.counters.received_in_period:
+        if self.incompatible_qos and not self.counters.arrived_in_period:
             level, message = diagnostics.with_warning(level, message, self.incompatible_qos)
         if self.counters.received_in_period > self.counters.rejected_in_period:  # a stale RMS says nothing
             misfit = ekf_outputs.misfit_warning(self.stream, self.get_parameter("misfit_warn_v").value)

@@ -116,12 +116,22 @@ def filter_verdict(
     the state became invalid (the next sample restarts the record)."""
     if not state_valid:
         return diagnostics.ERROR, "filter state invalid (restarting at next sample)"
-    if counters.rejected_in_period:
-        return diagnostics.WARN, f"{counters.rejected_in_period} sample(s) rejected this period"
+    if counters.rejected_in_period or counters.messages_rejected_in_period:
+        return diagnostics.WARN, f"{rejections_text(counters)} this period"
     nis_mean = counters.nis_mean
     if math.isfinite(nis_mean) and nis_mean > nis_warn:
         return diagnostics.WARN, f"mean NIS {nis_mean:.3g} above nis_warn"
     return diagnostics.OK, "filtering" if counters.accepted else "waiting for measurements"
+
+
+def rejections_text(counters: diagnostics.StreamCounters) -> str:
+    """This period's rejections, messages refused whole apart from cell samples (each in its own unit)."""
+    parts = []
+    if counters.messages_rejected_in_period:
+        parts.append(f"{counters.messages_rejected_in_period} message(s) rejected whole")
+    if counters.rejected_in_period:
+        parts.append(f"{counters.rejected_in_period} sample(s) rejected")
+    return " and ".join(parts)
 
 
 def misfit_warning(stream, misfit_warn_v: float) -> str | None:

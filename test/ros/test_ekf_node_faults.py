@@ -28,7 +28,7 @@ from dosoc_ros.data.screening import (
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import params_dir
 from dosoc_ros.ros import ekf_outputs, messages, qos, topics
-from dosoc_ros.ros.ekf_node import EkfNode
+from dosoc_ros.ros.ekf_node import CELL_COUNT_MISMATCH, EkfNode
 
 pytestmark = pytest.mark.ros
 T0_NS = 1_207_149_941_593_000_000
@@ -368,4 +368,87 @@ def test_a_publisher_whose_qos_cannot_match_is_said_in_diagnostics(ros_context):
     assert status.level == DiagnosticStatus.WARN and "set measurement_qos to match it" in status.message
     rig.executor.remove_node(loose)
     loose.destroy_node()
+    rig.close()
+
+
+def test_a_pack_message_refused_whole_counts_once_not_once_per_cell():
+    """A 96-cell message refused whole (another cell count, a stamp running back: every cell for
+    one reason) is one message rejected, apart from the cell samples rejected on their own."""
+    from dosoc_ros.ros.diagnostics import StreamCounters
+
+    n = 96
+    pack = StreamCounters(whole_messages=True)
+    pack.reject_message(CELL_COUNT_MISMATCH)
+    pack.count_step(np.zeros(n, dtype=bool), [TIME_NOT_INCREASING] * n, np.full(n, np.nan))
+    one_bad_cell = np.arange(n) != 5
+    reasons = [None if ok else VOLTAGE_OUT_OF_RANGE for ok in one_bad_cell]
+    pack.count_step(one_bad_cell, reasons, np.ones(n))
+    pack.count_step(np.ones(n, dtype=bool), [None] * n, np.ones(n))
+    mixed = [NON_FINITE] * (n - 1) + [VOLTAGE_OUT_OF_RANGE]  # none accepted, not for one reason
+    pack.count_step(np.zeros(n, dtype=bool), mixed, np.full(n, np.nan))
+    assert pack.messages_rejected == {CELL_COUNT_MISMATCH: 1, TIME_NOT_INCREASING: 1}
+    assert pack.rejected == {VOLTAGE_OUT_OF_RANGE: 2, NON_FINITE: n - 1}
+    assert (pack.received, pack.accepted) == (3 * n, 2 * n - 1)
+    values = pack.period_values(1.0)
+    assert (values["messages_rejected"], values["messages_rejected_this_period"]) == (2, 2)
+    assert values[f"messages rejected: {TIME_NOT_INCREASING}"] == 1 and values["rejected"] == n + 1
+    level, message = ekf_outputs.filter_verdict(pack, nis_warn=10.0, state_valid=True)
+    assert level == DiagnosticStatus.WARN
+    assert message == f"2 message(s) rejected whole and {n + 1} sample(s) rejected this period"
+    pack.next_period()
+    assert not pack.arrived_in_period and pack.period_values(1.0)["messages_rejected_this_period"] == 0
+
+    cell = StreamCounters()  # one cell: a message is its one sample, refused or not
+    cell.reject_message(CELL_COUNT_MISMATCH)
+    cell.count_step(np.zeros(1, dtype=bool), [TIME_NOT_INCREASING], np.full(1, np.nan))
+    assert cell.rejected == {CELL_COUNT_MISMATCH: 1, TIME_NOT_INCREASING: 1} and not cell.messages_rejected
+    assert "messages_rejected" not in cell.period_values(1.0)
+    assert ekf_outputs.filter_verdict(cell, 10.0, True)[1] == "2 sample(s) rejected this period"
+
+
+def pack_msgs(n: int, n_cells: int) -> list[BatteryState]:
+    """NASA B0005 samples as pack messages of ``n_cells`` alike cells."""
+    return [
+        messages.pack_measurement_to_msg(
+            messages.stamp_to_ns(m.header.stamp),
+            messages.current_from_ros(m.current),
+            np.full(n_cells, m.voltage),
+            np.full(n_cells, m.temperature),
+        )
+        for m in nasa_msgs(n)
+    ]
+
+
+def test_a_pack_node_counts_messages_refused_whole_once_in_diagnostics(ros_context):
+    n_cells = 4
+    good = pack_msgs(20, n_cells)
+    stamp = messages.stamp_to_ns(good[9].header.stamp)
+    short = messages.pack_measurement_to_msg(stamp + 1, 1.0, np.full(3, 3.9), np.full(3, 25.0))
+    back = good[3]  # its stamp runs back: every cell refuses it
+    heavy = messages.pack_measurement_to_msg(stamp + 2, 50.0, np.full(n_cells, 3.9), np.full(n_cells, 25.0))
+    one_cell_bad = messages.pack_measurement_to_msg(
+        stamp + 3, 1.0, np.array([3.9, 9.0, 3.9, 3.9]), np.full(n_cells, 25.0)
+    )
+    rig = Rig(ros_context, n_cells=n_cells)
+    rig.feed(good[:10], 10)
+    rig.feed([short, back, heavy, one_cell_bad], 1)  # only the last is filtered (three cells of it)
+    rig.feed(good[10:], 10)
+    counters = rig.ekf.counters
+    assert counters.messages_rejected == {
+        CELL_COUNT_MISMATCH: 1,
+        TIME_NOT_INCREASING: 1,
+        CURRENT_OUT_OF_RANGE: 1,
+    }
+    assert counters.rejected == {VOLTAGE_OUT_OF_RANGE: 1}
+    assert (counters.received, counters.accepted) == (21 * n_cells, 21 * n_cells - 1)
+
+    def totals(status) -> dict[str, str]:
+        return {kv.key: kv.value for kv in status.values}
+
+    assert spin_until(rig.executor, lambda: any(totals(s).get("messages_rejected") == "3" for s in rig.diags))
+    status = next(s for s in rig.diags if totals(s).get("messages_rejected") == "3")
+    values = totals(status)
+    assert values["rejected"] == "1" and values[f"messages rejected: {CELL_COUNT_MISMATCH}"] == "1"
+    warned = [s for s in rig.diags if "rejected whole" in s.message]
+    assert warned and all(s.level == DiagnosticStatus.WARN for s in warned)
     rig.close()
