@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 
 import pytest
 
@@ -25,3 +27,14 @@ def test_help_renders(command, capsys):
         main([*command, "--help"])
     assert exit_info.value.code == 0
     assert "usage:" in capsys.readouterr().out
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly():
+    # ``dosoc data panasonic --list | head -1``: the pipe closes before the listing is written
+    # (here before the interpreter has even imported the command).
+    code = "import sys; from dosoc_ros.cli import main; sys.exit(main(['data', 'panasonic', '--list']))"
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) in (0, 141)
+    assert "Traceback" not in err and "BrokenPipeError" not in err

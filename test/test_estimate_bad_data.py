@@ -102,11 +102,12 @@ def test_a_negated_current_is_warned_about(tmp_path, capsys):
     assert "the SOC sat at a bound for" in err
     assert "current_a must be positive on discharge" in err
     assert "--current-positive charge reads a file that counts it the other way" in err
-    # one line on the sign, one on the model's misfit that follows from it; the other says the
-    # negated cycles delivered no capacity for the next one
+    # one line on the sign, then one on the model's misfit that follows from it; the others say
+    # that no Q/R was given and that the negated cycles delivered no capacity for the next one
     lines = err.strip().splitlines()
     assert len(lines) == 3 and "2 record(s) (in_c2, in_c3) took the profile's SOH prior" in lines[0]
-    assert "the cell model misses the measured voltage by" in err
+    assert "sign looks inverted" in lines[1] and "misses the measured voltage by" in lines[2]
+    assert "the inverted current warned of above would do this; fix the sign first" in lines[2]
     flipped = tmp_path / "flipped"
     flipped.mkdir()
     assert estimate(flipped, src, "--cell", NASA_CELL, "--current-positive", "charge") == 0
@@ -225,3 +226,16 @@ def test_a_failed_run_leaves_the_old_output_and_no_spool(tmp_path, capsys):
     assert estimate(tmp_path, src, "--cell", NASA_CELL) == 2
     assert (tmp_path / "out.csv").read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv", "out.csv"]
+
+
+def test_the_default_estimator_without_a_qr_file_says_it_is_the_plain_ekf(tmp_path, capsys):
+    src = write_csv(tmp_path / "in.csv", nasa_cycles())
+    assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
+    summary = capsys.readouterr().out
+    assert "no --qr, so do_ekf ran as the plain EKF" in summary
+    assert f"--qr {Path(NASA_CELL).with_name('qr.yaml')}" in summary
+    assert (
+        estimate(tmp_path, src, "--cell", NASA_CELL, "--qr", NASA_CELL.replace("cell.yaml", "qr.yaml")) == 0
+    )
+    assert estimate(tmp_path, src, "--cell", NASA_CELL, "--estimator", "ekf") == 0
+    assert "no --qr" not in capsys.readouterr().out

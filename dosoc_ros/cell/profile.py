@@ -491,7 +491,10 @@ class CellProfile:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown and {"theta", "p0"} <= set(data):
-            raise ProfileError(f"{source}: a Q/R file (theta, p0, ...), not a cell profile; give it as --qr")
+            raise ProfileError(
+                f"{source}: a Q/R file (theta, p0, ...), not a cell profile; "
+                "it goes where a Q/R file is asked for (--qr, qr_file)"
+            )
         if unknown:
             raise ProfileError(f"{source}: unknown field(s) {unknown}; known: {sorted(known)}")
         missing = [key for key in _REQUIRED if key not in data]

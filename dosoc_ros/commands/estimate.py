@@ -193,20 +193,32 @@ class RunTally:
         self.t_min, self.t_max = min(self.t_min, temperature_c.min()), max(self.t_max, temperature_c.max())
         self.outside += int(self.profile.beyond_fit(temperature_c).sum())
 
-    def misfit_note(self) -> str | None:
+    def misfit_note(self, corrects: bool = True, sign_suspect: bool = False) -> str | None:
         """Where the model misses the measured voltage by more than :data:`MISFIT_WARN_V` RMS over
-        the run (``ekf_node``'s misfit test), what that means; None otherwise."""
+        the run (``ekf_node``'s misfit test), what that means; None otherwise. ``corrects``: the
+        estimator corrects its SOC by the voltage (Coulomb counting does not); ``sign_suspect``:
+        the current looked inverted, which alone makes such a misfit."""
         if not self.n_innovation:
             return None
         rms = math.sqrt(self.innovation_sq_v2 / self.n_innovation)
         if not rms > MISFIT_WARN_V:
             return None
+        effect = (
+            "where its voltage corrections act they move the SOC by the model's error, and soc_std may "
+            "be too narrow"
+            if corrects
+            else "counting makes no voltage corrections, but its start from the OCV reads through the model"
+        )
+        cause = (
+            "the inverted current warned of above would do this; fix the sign first"
+            if sign_suspect
+            else "dosoc identify fits a profile from records like this run's"
+        )
         return (
             f"the cell model misses the measured voltage by {1000 * rms:.0f} mV RMS over the run (above "
             f"{1000 * MISFIT_WARN_V:.0f} mV; a profile that fits its cell reads 10 to 30 mV): the profile "
             "does not describe this run (another cell, or temperatures and loads its fit does not "
-            "follow): where its voltage corrections act they move the SOC by the model's error, and "
-            "soc_std may be too narrow; dosoc identify fits a profile from records like this run's"
+            f"follow): {effect}; {cause}"
         )
 
     def temperature_note(self) -> str | None:
@@ -394,6 +406,19 @@ def causal_soh_note(records: list[tuple[str, float]]) -> str | None:
     )
 
 
+def no_qr_note(args: argparse.Namespace) -> str:
+    """For the run's summary line: that the DO-EKF without ``--qr`` is the plain EKF, and where a
+    Q/R file beside the profile is; empty where a Q/R was given or another estimator asked for."""
+    if args.qr is not None or args.estimator != DEFAULT_ESTIMATOR:
+        return ""
+    beside = Path(args.cell).with_name("qr.yaml")
+    hint = f" (one lies beside the profile: --qr {beside})" if beside.is_file() else ""
+    return (
+        f"; no --qr, so {DEFAULT_ESTIMATOR} ran as the plain EKF (default settings, the paper's starting "
+        f"noise theta0): the Q/R file fitted for the cell (dosoc train qr) gives the DO-EKF{hint}"
+    )
+
+
 def warn(text: str) -> None:
     print(f"dosoc estimate: warning: {text}", file=sys.stderr)
 
@@ -431,16 +456,17 @@ def run(args: argparse.Namespace) -> int:
         warn(note)
     if note := tally.temperature_note():
         warn(note)
-    if note := tally.misfit_note():
-        warn(note)
-    if note := tally.sign_note():
+    sign = tally.sign_note()
+    if sign:
+        warn(sign)
+    if note := tally.misfit_note(args.estimator != "coulomb", sign is not None):
         warn(note)
     if fallbacks := getattr(pipeline.residual, "fallbacks", 0):
         warn(
             f"the residual model gave {fallbacks} non-finite or out-of-bound correction(s); those samples "
             "carry the estimator's SOC"
         )
-    print(f"dosoc estimate: {n_rows} rows, {len(cut.records)} record(s) -> {args.output}")
+    print(f"dosoc estimate: {n_rows} rows, {len(cut.records)} record(s) -> {args.output}{no_qr_note(args)}")
     if cut.screen.n_rejected > n_rows * MOST_ROWS:
         print(
             f"dosoc estimate: error: {cut.screen.n_rejected} of {n_rows} rows were rejected "

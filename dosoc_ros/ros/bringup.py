@@ -43,6 +43,7 @@ from rclpy.parameter import Parameter
 
 from dosoc_ros import bag
 from dosoc_ros.estimation.soc_report import make_report, plot_report
+from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import resolve
 from dosoc_ros.ros import messages, topics
 from dosoc_ros.ros.bag_player_node import BagPlayerNode
@@ -216,6 +217,11 @@ def main(argv: list[str] | None = None) -> int:
     split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     args = build_parser().parse_args(argv[:split])
     record = Path(args.record or f"out/bringup_{_dt.datetime.now():%Y_%m_%d-%H_%M_%S}")
+    try:
+        bag.bag_info(resolve(args.bag))  # before any node starts or the record directory is made
+    except FileFormatError as exc:
+        print(f"bringup: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     context = Context()
     try:
         rclpy.init(args=["bringup", *argv[split:]], context=context)

@@ -13,6 +13,7 @@ set``): once the context is down, whatever spin raised counts as that signal.
 
 from __future__ import annotations
 
+import difflib
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -53,6 +54,7 @@ def run_node(
     try:
         made = make_node()
         nodes = [made] if isinstance(made, Node) else list(made)
+        warn_unknown_overrides(nodes)
         for node in nodes:
             executor.add_node(node)
         done = until(nodes[0]) if until is not None else None
@@ -76,6 +78,31 @@ def run_node(
         executor.shutdown()
         rclpy.try_shutdown()
     return code
+
+
+def unknown_overrides(nodes: Sequence[Node]) -> dict[str, list[str]]:
+    """Parameters given (``-p``, a params file section that reached the process) that no node of
+    the process declares, each with the declared names it may have meant. rclpy ignores them
+    silently, so a misspelt ``-p nsi_warn:=3`` would run with the default.
+
+    rclpy keeps the overrides in ``Node._parameter_overrides`` only (read here, never changed).
+    """
+    declared = sorted({name for node in nodes for name in node.list_parameters([], 0).names})
+    given = {name for node in nodes for name in getattr(node, "_parameter_overrides", {})}
+    return {
+        name: difflib.get_close_matches(name, declared, n=3)
+        for name in sorted(given)
+        if not any(node.has_parameter(name) for node in nodes)
+    }
+
+
+def warn_unknown_overrides(nodes: Sequence[Node]) -> None:
+    """One WARN per parameter no node of the process has (:func:`unknown_overrides`)."""
+    for name, close in unknown_overrides(nodes).items():
+        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        nodes[0].get_logger().warning(
+            f"parameter {name} was given but this node has none by that name: ignored{hint}"
+        )
 
 
 def _refused(name: str, exc: BaseException) -> int:

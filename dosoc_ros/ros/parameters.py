@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -78,8 +79,27 @@ def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict[str, object]:
 
     node.add_on_set_parameters_callback(validate)
     for spec in specs:
-        node.declare_parameter(spec.name, spec.declared_value(), spec.descriptor())
+        try:
+            node.declare_parameter(spec.name, spec.declared_value(), spec.descriptor())
+        except InvalidParameterTypeException as exc:
+            raise ParameterTypeError(f"{exc}; {_type_hint(spec)}") from None
     return {s.name: _value(node, s) for s in specs}
+
+
+class ParameterTypeError(ParameterException):
+    """A parameter given as another type than its declared one, with what to write instead."""
+
+    def __init__(self, message: str) -> None:
+        Exception.__init__(self, message)
+
+
+def _type_hint(spec: ParamSpec) -> str:
+    """What to write: an integer given for a double is the usual slip (``-p reinit_gap_s:=600``),
+    which ROS does not convert."""
+    if isinstance(spec.default, float):
+        return f"{spec.name} is a double: write it with a decimal point (600.0, not 600)"
+    kind = "a string array" if isinstance(spec.default, tuple) else f"a {type(spec.default).__name__}"
+    return f"{spec.name} takes {kind}, like its default {spec.default!r}"
 
 
 def _value(node: Node, spec: ParamSpec) -> object:

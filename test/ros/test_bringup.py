@@ -95,3 +95,11 @@ def test_the_shipped_panasonic_bag_through_the_nodes_gives_the_benchmark_figures
     methods = bench["records"]["pan18650pf_25C_US06"]["methods"]
     for name in ("DO-EKF", "DO-EKFRes"):
         assert float(rows[name]) == pytest.approx(methods[name]["rmse_pct"], abs=1e-3), name
+
+
+def test_bringup_refuses_a_bag_that_is_not_there_before_starting_anything(ros_domain, tmp_path):
+    record = tmp_path / "run"
+    result = bringup(ros_domain, "--bag", str(tmp_path / "nasa_B005"), "--record", str(record))
+    assert result.returncode == 2
+    assert "nasa_B005: no such directory" in result.stderr
+    assert not record.exists()

@@ -15,7 +15,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from dosoc_ros.files import FileFormatError
-from dosoc_ros.ros.node_main import run_node
+from dosoc_ros.ros.node_main import run_node, unknown_overrides
+from dosoc_ros.ros.parameters import ParamSpec, declare_parameters
 
 pytestmark = pytest.mark.ros
 
@@ -85,3 +86,33 @@ def test_unparsable_ros_arguments_are_one_line_and_exit_1(own_domain, capsys):
     assert run_node("probe_node", lambda: Probe(lambda node: None), ["--ros-args", "-p", "broken"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("probe_node: error: ") and err.count("\n") == 1
+
+
+class Declaring(Probe):
+    """A probe with two parameters declared the project's way (``declare_parameters``)."""
+
+    def __init__(self, action):
+        super().__init__(action)
+        declare_parameters(
+            self,
+            [ParamSpec("reinit_gap_s", 600.0, "a double"), ParamSpec("nis_warn", 3.0, "a double")],
+        )
+
+
+def test_an_integer_for_a_double_says_to_write_the_decimal_point(own_domain, capsys):
+    args = ["--ros-args", "-p", "reinit_gap_s:=600"]
+    assert run_node("probe_node", lambda: Declaring(lambda node: None), args) == 1
+    err = capsys.readouterr().err
+    assert "reinit_gap_s is a double: write it with a decimal point (600.0, not 600)" in err
+    assert err.count("\n") == 1
+
+
+def test_a_misspelt_parameter_is_named_with_what_it_may_mean(own_domain):
+    rclpy.init(args=["--ros-args", "-p", "nsi_warn:=3.0", "-p", "nis_warn:=2.0"])
+    try:
+        node = Declaring(lambda node: None)
+        assert unknown_overrides([node]) == {"nsi_warn": ["nis_warn"]}
+        assert node.get_parameter("nis_warn").value == 2.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
