@@ -134,7 +134,7 @@ def test_bad_parameters_are_refused_with_a_reason(ros_context, tmp_path):
         player(ros_context, path, pace="fast")
     with pytest.raises(InvalidParameterValueException, match="bag is required"):
         BagPlayerNode(context=ros_context)
-    with pytest.raises(FileFormatError, match="no metadata"):
+    with pytest.raises(FileFormatError, match="missing: no such directory"):
         player(ros_context, tmp_path / "missing")
     with pytest.raises(InvalidParameterValueException, match="rate"):
         player(ros_context, path, rate=-1.0)
