@@ -133,4 +133,7 @@ def test_a_qr_file_given_as_a_profile_is_named_as_one(capsys):
 
     assert main(["profile", "check", str(params_dir() / "nasa" / "qr.yaml")]) == 2
     err = capsys.readouterr().err
-    assert "a Q/R file (theta, p0, ...), not a cell profile; it goes where a Q/R file is asked for" in err and "unknown" not in err
+    assert (
+        "a Q/R file (theta, p0, ...), not a cell profile; it goes where a Q/R file is asked for" in err
+        and "unknown" not in err
+    )

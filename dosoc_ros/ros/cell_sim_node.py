@@ -6,13 +6,17 @@ unmeasured fields NaN) stamped with the sample time, plus the truth on
 comes from :mod:`dosoc_ros.data.simulation_setup`. A timer on the node clock (so
 ``use_sim_time`` works) publishes every sample that is due, the playback clock running
 ``rate_factor`` times faster, at most ``max_burst`` per tick; a stamp is the node-clock time
-of the first tick plus the sample's time in the data.
+of the first tick plus the sample's time in the data. Playing starts once
+``battery/measurement`` has ``wait_for_subscribers`` matched subscriptions and every topic of
+``wait_for_topics`` a subscriber in the graph, then ``WAIT_SETTLE_S`` more so that their
+publishers in other processes have matched them too (``wait_timeout_s`` at most, 0: no limit).
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 from rclpy.node import Node
 from rclpy.task import Future
@@ -26,6 +30,10 @@ from dosoc_ros.ros.node_main import run_node
 from dosoc_ros.ros.parameters import declare_parameters
 
 PARAMETERS = node_parameters.CELL_SIM_NODE
+#: After every ``wait_for_topics`` topic has a subscriber in this node's view of the graph, how
+#: long to wait before playing: the other processes' publishers match those subscribers a moment
+#: after (a one-process estimator publishes its EKF topics only while they are matched).
+WAIT_SETTLE_S = 0.5
 
 
 class CellSimNode(Node):
@@ -50,6 +58,10 @@ class CellSimNode(Node):
         if isinstance(self.source, SyntheticSource) and p["current_source"] == "command":
             self.create_subscription(Float64, topics.CURRENT_COMMAND, self.on_command, qos.command_qos())
         self.start_ns: int | None = None
+        self.wait_topics = [self.resolve_topic_name(t) for t in p["wait_for_topics"] or ()]
+        timeout_s = p["wait_timeout_s"]
+        self.wait_deadline = time.monotonic() + timeout_s if timeout_s > 0 else None
+        self.ready_since: float | None = None
         self.published = 0
         self.published_in_period = 0
         self.finished = False
@@ -71,7 +83,7 @@ class CellSimNode(Node):
         """Publish the samples that are due on the playback clock (at most ``max_burst``)."""
         now_ns = self.get_clock().now().nanoseconds
         if self.start_ns is None:
-            if self._subscribers() < self.params["wait_for_subscribers"]:
+            if not self._ready_to_start():
                 return
             self.start_ns = now_ns
         play_s = (now_ns - self.start_ns) * 1e-9 * self.params["rate_factor"]
@@ -83,6 +95,29 @@ class CellSimNode(Node):
             if due > play_s:
                 return
             self.publish_sample(self.source.take())
+
+    def _ready_to_start(self) -> bool:
+        """Whether the subscribers waited for are there, or ``wait_timeout_s`` has passed."""
+        missing = [t for t in self.wait_topics if self.count_subscribers(t) < 1]
+        ready = self._subscribers() >= self.params["wait_for_subscribers"] and not missing
+        now = time.monotonic()
+        if not ready:
+            self.ready_since = None
+        elif not self.wait_topics:
+            return True
+        elif self.ready_since is None:
+            self.ready_since = now
+        elif now - self.ready_since >= WAIT_SETTLE_S:
+            return True
+        if self.wait_deadline is None or now < self.wait_deadline:
+            return False
+        if not ready:
+            self.get_logger().warning(
+                f"starting after wait_timeout_s {self.params['wait_timeout_s']:g} s with "
+                f"{self._subscribers()} of {self.params['wait_for_subscribers']} measurement subscriber(s)"
+                + (f"; no subscriber on {', '.join(missing)}" if missing else "")
+            )
+        return True
 
     def _subscribers(self) -> int:
         """Subscribers of the measurement topic (cell_topics: the fewest of any cell's topic)."""

@@ -149,6 +149,19 @@ CELL_SIM_NODE = [
         low=0,
         high=1000,
     ),
+    ParamSpec(
+        "wait_for_topics",
+        (),
+        "start only once each of these topics also has a subscriber, and 0.5 s later (relative names "
+        "resolve in the namespace), e.g. battery/state: a recorder subscribes to it once residual_node is up",
+    ),
+    ParamSpec(
+        "wait_timeout_s",
+        0.0,
+        "longest wait for those subscribers, then start anyway with a warning, s; 0: no limit",
+        low=0.0,
+        high=86400.0,
+    ),
     ParamSpec("diagnostics_period_s", 1.0, "period of the /diagnostics status, s", low=0.01, high=3600.0),
     HARDWARE_ID,
 ]

@@ -56,6 +56,39 @@ def test_synthetic_cell_follows_the_current_command(ros_context):
         n.destroy_node()
 
 
+def test_playback_waits_for_a_subscriber_on_each_wait_for_topic(ros_context):
+    """``wait_for_topics``: nothing is published until every listed topic has a subscriber (as a
+    recorder's on battery/state shows that residual_node is up); ``wait_timeout_s`` ends the wait."""
+    sim = CellSimNode(
+        context=ros_context,
+        parameter_overrides=overrides(
+            last_cycle=1, rate_factor=1e6, timer_rate_hz=100.0, wait_for_topics=["battery/state"]
+        ),
+    )
+    probe = rclpy.create_node("probe", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    executor.add_node(sim)
+    got = Collector(probe, {topics.MEASUREMENT: BatteryState})
+    assert spin_until(executor, lambda: sim.measurement_pub.get_subscription_count() >= 1)
+    assert not spin_until(executor, lambda: sim.published > 0, timeout_s=1.0)
+    assert got.count(topics.MEASUREMENT) == 0
+    probe.create_subscription(BatteryState, topics.STATE, lambda _m: None, qos.stream_qos())
+    assert spin_until(executor, lambda: sim.finished, timeout_s=20)
+    assert spin_until(executor, lambda: got.count(topics.MEASUREMENT) == sim.published)
+    timed = CellSimNode(
+        context=ros_context,
+        parameter_overrides=overrides(
+            last_cycle=1, rate_factor=1e6, wait_for_topics=["nobody/listens"], wait_timeout_s=0.5
+        ),
+    )
+    executor.add_node(timed)
+    assert spin_until(executor, lambda: timed.finished, timeout_s=20)
+    for n in (sim, timed, probe):
+        executor.remove_node(n)
+        n.destroy_node()
+
+
 def test_nasa_source_selects_cycles_and_separates_records():
     src = NasaSource("B0006", first_cycle=3, last_cycle=4, record_gap_s=3600.0)
     assert [r.meta["cycle"] for r in src.records] == [3, 4]
