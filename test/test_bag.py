@@ -406,6 +406,8 @@ def test_cli_info_recover_and_errors(two_topic_bag, tmp_path, capsys):
     assert dosoc(["bag", "info", str(two_topic_bag)]) == 0
     out = capsys.readouterr().out
     assert "check:    complete and intact (" in out and "132 messages read" in out
+    assert dosoc(["bag", "info", str(two_topic_bag), "--no-check"]) == 0
+    assert "check:    skipped (--no-check)" in capsys.readouterr().out
     assert (
         "/battery/measurement  sensor_msgs/msg/BatteryState  120 msgs  [reliable, volatile, unknown]" in out
     )

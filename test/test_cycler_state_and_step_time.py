@@ -86,7 +86,9 @@ def test_an_unsigned_current_is_signed_by_the_state_column(tmp_path, canonical, 
         assert code == 0, name
         np.testing.assert_array_equal(got, want, err_msg=name)
         err = capsys.readouterr().err
-        assert "dosoc estimate: note: current column Amps has no sign (never negative)" in err, name
+        assert (
+            "dosoc estimate: note: current column Amps has no sign (its charge rows are not negative)" in err
+        ), name
         assert ("--current-positive charge does not apply" in err) == (name == "option"), name
 
 
@@ -109,6 +111,27 @@ def test_a_state_that_signs_nothing_on_a_flowing_row_is_refused_naming_it(tmp_pa
     line = one_line_error(capsys)
     assert "column State says ['O'] on 2 row(s) where current flows" in line
     assert "Amps has no sign" in line
+
+
+def test_a_stray_negative_row_leaves_an_unsigned_current_unsigned(tmp_path, canonical, capsys):
+    cols, want = canonical
+    amps = np.abs(cols["current_a"])
+    amps[5] = -0.002  # a rest row's noise, below -1 mA
+    code, _, got = _run(tmp_path, "stray", _maccor(cols, amps=amps))
+    assert code == 0
+    # the charge rows are charge (read as discharge they would move the SOC by points, not by
+    # the stray row's 2 mA for a second)
+    np.testing.assert_allclose(got, want, atol=1e-4, rtol=0.0)
+    assert "Amps has no sign" in capsys.readouterr().err
+
+
+def test_an_empty_state_on_a_flowing_row_is_refused_naming_it(tmp_path, canonical, capsys):
+    cols, _ = canonical
+    states = _states(cols["current_a"])
+    states[200] = ""
+    code, _, _ = _run(tmp_path, "blank", _maccor(cols, states=states))
+    assert code == 2
+    assert "column State is empty on 1 row(s) where current flows" in one_line_error(capsys)
 
 
 def test_a_signed_current_is_not_flipped_by_the_state(tmp_path, canonical, capsys):
@@ -168,12 +191,12 @@ def test_a_per_step_time_beside_a_step_index_runs_on_as_one_time(tmp_path, canon
         ("clock", _neware(cols, clock=True), True),
         ("arbin_step", _neware(cols, time="Step_Time(s)", step="Step_Index"), True),
         ("total", _neware(cols, **{"Total Time": [repr(float(t)) for t in cols["time_s"]]}), False),
-        (
+        (  # a bare Time over a date-time (often written to the second only), joined by the steps
             "realtime",
             _neware(
                 cols, Realtime=[(origin + timedelta(seconds=float(t))).isoformat() for t in cols["time_s"]]
             ),
-            False,
+            True,
         ),
         (
             "arbin",
@@ -212,6 +235,20 @@ def test_a_per_step_time_without_a_step_index_is_cut_into_records_with_a_warning
     assert "or the step index (Step, Step_Index) beside it" in captured.err
 
 
+def test_a_tests_own_time_beside_a_step_index_is_cut_where_a_second_test_is_joined_on(
+    tmp_path, canonical, capsys
+):
+    cols, _ = canonical
+    columns = _neware(cols, **{"Time": [repr(float(t)) for t in cols["time_s"]]})
+    twice = {k: v + v for k, v in columns.items()}  # the same test written twice, end to end
+    twice["Step"] = columns["Step"] + [s + max(columns["Step"]) for s in columns["Step"]]
+    code, _, _ = _run(tmp_path, "twice", twice)
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "2 record(s)" in captured.out
+    assert "restarts at each step" not in captured.err
+
+
 def test_a_step_column_of_names_tells_no_step_change(tmp_path, canonical):
     cols, _ = canonical
     columns = _neware(cols, **{"Total Time": [repr(float(t)) for t in cols["time_s"]]})
@@ -240,9 +277,9 @@ def test_the_step_clock_gives_the_same_times_however_the_file_is_blocked():
             ["DataPoint", "Cycle Index", "Step Index", "Step Type", "Time", "Total Time", "Current(A)"],
             {"time_s": "Total Time", "step": "Step Index", "current_a": "Current(A)"},
         ),
-        (  # beside a step index a date-time over a bare Time; without one, the Time as before
+        (  # a bare Time over a date-time, beside a step index too (the steps join it)
             ["Step", "Time", "Realtime", "Current(A)"],
-            {"time_s": "Realtime", "step": "Step", "current_a": "Current(A)"},
+            {"time_s": "Time", "step": "Step", "current_a": "Current(A)"},
         ),
         (["Time", "Realtime", "Current(A)"], {"time_s": "Time", "current_a": "Current(A)"}),
         (  # Maccor: the test's time over the step's, the step index without a unit; State over MD

@@ -83,6 +83,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "if the bag is cut short or damaged.",
     )
     i.add_argument("bag", help="bag directory")
+    i.add_argument(
+        "--no-check", action="store_true", help="print the metadata only (the check reads the whole .mcap)"
+    )
     i.set_defaults(func=run_info)
 
 
@@ -221,6 +224,11 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"messages: {info.message_count}")
     for topic in info.topics:
         print(f"  {topic.name}  {topic.msgtype}  {info.counts[topic.name]} msgs  [{_qos_text(topic)}]")
+    files = len(list(Path(args.bag).glob("*.mcap")))
+    if args.no_check or files != 1:
+        reason = "--no-check" if args.no_check else f"{files} .mcap files: the check reads a bag of one"
+        print(f"check:    skipped ({reason})")
+        return 0
     check = bag.check_bag(args.bag)
     if check.intact:
         print(

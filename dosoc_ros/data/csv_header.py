@@ -15,9 +15,10 @@ Two cycler columns are taken besides (:mod:`.cycler_columns` reads them): a ``st
 ``State`` or ``MD``, ``C``/``D``/``R``), which signs a current the file writes unsigned, and a
 step index (``Step``, ``Step Index``, ``Step_Index``; a ``Step`` with a time unit is Maccor's
 step time). Of several time columns the one that counts the whole test is taken
-(:data:`TIME_RANKS`): ``Total Time`` over a bare ``Time`` (a step's in some Neware exports),
-beside a step index a date-time (``Realtime``) over a bare ``Time`` too, and a step's own time
-(``Step Time``) only where nothing else gives one.
+(:data:`TIME_RANKS`): ``Total Time`` over a bare ``Time`` (a step's in some Neware exports, which
+a step index beside it then joins: :class:`~.cycler_columns.StepClock`), a bare ``Time`` over a
+date-time (often written to the second only), and a step's own time (``Step Time``) only where
+nothing else gives one.
 """
 
 from __future__ import annotations
@@ -173,12 +174,11 @@ def resolve_columns(
     ``required`` one missing, two other header cells of one rank for one name (but
     :data:`FIRST_TAKEN`'s), or an unknown unit raise ``FileFormatError`` naming the header."""
     matches = [(index, _match(cell.strip(), wanted, header, path)) for index, cell in enumerate(header)]
-    stepped = any(match is not None and match[0] == "step" for _, match in matches)
     found: dict[str, list[tuple[int, int, float, float, float]]] = {}
     for index, match in matches:
         if match is not None:
             name, base, *conversion = match
-            found.setdefault(name, []).append((index, _rank(name, base, header[index], stepped), *conversion))
+            found.setdefault(name, []).append((index, _rank(name, base, header[index]), *conversion))
     for name, hits in found.items():
         best = min(rank for _, rank, *_ in hits)
         found[name] = [hit for hit in hits if hit[1] == best]
@@ -201,16 +201,15 @@ def resolve_columns(
     return [Column(name, found[name][0][0], *found[name][0][2:]) for name in wanted if name in found]
 
 
-def _rank(name: str, base: str, cell: str, stepped: bool) -> int:
+def _rank(name: str, base: str, cell: str) -> int:
     """How good a header cell is as column ``name``, lower is better: the project's name spelt
     exactly, then one of :data:`ALIASES`, then one of :data:`FALLBACK_ALIASES`; a time by
-    :data:`TIME_RANKS`, a clock over a bare ``time`` where the file has a step index (``stepped``)."""
+    :data:`TIME_RANKS`."""
     if cell.strip() == name:
         return -1
     if name != "time_s":
         return 0 if base in (*ALIASES.get(name, ()), name.rsplit("_", 1)[0], name) else 1
-    rank = next(i for i, names in enumerate(TIME_RANKS) if base in names)
-    return 3 - rank if stepped and rank in (1, 2) else rank
+    return next(i for i, names in enumerate(TIME_RANKS) if base in names)
 
 
 def restarts_per_step(cell: str) -> bool:

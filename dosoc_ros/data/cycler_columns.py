@@ -1,25 +1,25 @@
 """What a cycler's state and step columns say that its current and time columns do not.
 
 Maccor writes its current unsigned (``Amps``) beside a ``State`` (or ``MD``) column: ``C`` charge,
-``D`` discharge, ``R`` rest. Where the current column is never negative (beyond
-:data:`REST_CURRENT_A`) and the state says charge or discharge on rows where current flows, the
-state gives the sign: ``D`` positive (the core's convention), ``C`` negative, ``R`` the current
-as written (about zero). A state that is none of these (Maccor's ``O``, other) on a row where
-current flows stops the read with an error naming the column and its values: that row's sign
-cannot be known, and a guess would count its charge the wrong way for the rest of the record,
-which a BMS engineer would rather fix in the file than find in the SOC; at rest the sign does not
-matter and the current is taken as written. Where the current has signs the state changes
-nothing, and a warning says so where it contradicts them on more than
-:data:`CONTRADICTION_SHARE` of the rows where current flows. A state column with no charge or
-discharge where current flows (another logger's numeric state) is ignored.
+``D`` discharge, ``R`` rest. Where the current is written without its sign (its charge and its
+discharge rows where current flows, beyond :data:`REST_CURRENT_A`, alike never negative but for a
+stray :data:`CONTRADICTION_SHARE`), the state gives the sign: ``D`` positive (the core's
+convention), ``C`` negative, ``R`` the current as written (about zero). A state that is none of
+these (Maccor's ``O``, other) or empty on a row where current flows stops the read with an error
+naming the column and its values: that row's sign cannot be known, and a guess would count its
+charge the wrong way for the rest of the record, which a BMS engineer would rather fix in the file
+than find in the SOC; at rest the sign does not matter and the current is taken as written. Where
+the current has signs the state changes nothing, and a warning says so where it contradicts them
+on more than :data:`CONTRADICTION_SHARE` of the rows where current flows. A state column with no
+charge or discharge where current flows (another logger's numeric state) is ignored.
 
-Neware (and some Arbin) exports write a step's own time, restarting at every step, beside a
-step index. Where that is the time read (:data:`~.csv_header.TIME_RANKS`: no test time and no
-clock), the steps are joined into one running time: where the step changes and the time falls
-back, the new step starts one sample period (the median interval within steps of the file's
-first :data:`MEDIAN_ROWS` rows) after the last sample of the step before. Without a step index
-a time that falls back cuts the file into records (:class:`~.csv_table.TimeResets`), and a
-warning says how to give a continuous time.
+Neware (and some Arbin) exports write a step's own time, restarting at every step, beside a step
+index. Where that is the time read (:data:`~.csv_header.TIME_RANKS`: no test time and no clock),
+the steps are joined into one running time: where the step changes and the time falls back, the
+new step starts one sample period (the median interval within steps of the file's first
+:data:`MEDIAN_ROWS` rows) after the last sample of the step before. Without a step index a time
+that falls back cuts the file into records (:class:`~.csv_table.TimeResets`), and a warning says
+how to give a continuous time.
 """
 
 from __future__ import annotations
@@ -72,28 +72,47 @@ class StateCodes:
 @dataclass
 class StateTally:
     """Counts over a file's rows, a block at a time, that decide what its state column does: rows
-    with a current below minus :data:`REST_CURRENT_A` (the column is signed), rows in charge or
-    discharge with current flowing and those whose sign contradicts it, and flowing rows of each
-    unknown state (by code)."""
+    in charge or discharge with current flowing, those of each written below minus
+    :data:`REST_CURRENT_A` (a signed column has its charge rows so), those whose sign contradicts
+    the state, and flowing rows of each unknown state (by code) or of none (an empty field)."""
 
-    negative: int = 0
     stated: int = 0
-    against: int = 0
     charged: int = 0
+    charge_negative: int = 0
+    discharge_negative: int = 0
+    against: int = 0
+    blank: int = 0
     unknown: dict[float, int] = field(default_factory=dict)
 
     def add(self, written_a: np.ndarray, state: np.ndarray, current_sign: float) -> None:
         """Take in a block's current as the file writes it and its state codes (``current_sign``:
         the :class:`~.csv_table.ReadOptions`' sign, which the contradiction is judged after)."""
         flowing = np.abs(written_a) > REST_CURRENT_A
-        stated = flowing & ((state == CHARGE) | (state == DISCHARGE))
-        self.negative += int(np.count_nonzero(written_a < -REST_CURRENT_A))
-        self.stated += int(np.count_nonzero(stated))
-        self.against += int(np.count_nonzero(stated & (np.sign(current_sign * written_a) != state)))
-        self.charged += int(np.count_nonzero(stated & (state == CHARGE)))
+        negative = written_a < -REST_CURRENT_A
+        charge, discharge = flowing & (state == CHARGE), flowing & (state == DISCHARGE)
+        self.stated += int(np.count_nonzero(charge | discharge))
+        self.charged += int(np.count_nonzero(charge))
+        self.charge_negative += int(np.count_nonzero(charge & negative))
+        self.discharge_negative += int(np.count_nonzero(discharge & negative))
+        self.against += int(
+            np.count_nonzero((charge | discharge) & (np.sign(current_sign * written_a) != state))
+        )
+        self.blank += int(np.count_nonzero(flowing & np.isnan(state)))
         codes, counts = np.unique(state[flowing & (state >= UNKNOWN)], return_counts=True)
         for code, count in zip(codes.tolist(), counts.tolist(), strict=True):
             self.unknown[code] = self.unknown.get(code, 0) + count
+
+    @property
+    def unsigned(self) -> bool:
+        """Whether the current is written without its sign: its charge and its discharge rows alike
+        (all but :data:`CONTRADICTION_SHARE` of each) never below zero. A stray negative rest or
+        noise row does not make it signed; a signed column has its charge rows negative."""
+        discharged = self.stated - self.charged
+        return (
+            self.stated > 0
+            and self.charge_negative <= CONTRADICTION_SHARE * self.charged
+            and self.discharge_negative <= CONTRADICTION_SHARE * discharged
+        )
 
 
 def signed_by_state(current_a: np.ndarray, state: np.ndarray) -> np.ndarray:
@@ -106,8 +125,15 @@ def states_sign(tally: StateTally, codes: StateCodes, cells: dict[str, str], pat
     """Whether the state column signs the current (the module's rule); a state that cannot be
     signed on a flowing row of an unsigned current raises ``FileFormatError`` naming the column
     and its values (``cells``: the header cell of each project column)."""
-    if not tally.stated or tally.negative:
+    if not tally.unsigned:
         return False
+    if tally.blank:
+        raise FileFormatError(
+            f"input {path}: column {cells['state']} is empty on {tally.blank} row(s) where current flows "
+            f"(|{cells['current_a']}| above {1000 * REST_CURRENT_A:g} mA), and {cells['current_a']} has no "
+            "sign, so the sign of those rows is unknown; give the current its sign (positive on "
+            "discharge), or a state of C, D or R on those rows"
+        )
     if tally.unknown:
         texts = codes.texts(list(tally.unknown))
         raise FileFormatError(
@@ -124,7 +150,8 @@ def state_note(tally: StateTally, cells: dict[str, str], current_sign: float) ->
     """What signing the current by the state did."""
     option = "; --current-positive charge does not apply to it" if current_sign != 1.0 else ""
     return (
-        f"current column {cells['current_a']} has no sign (never negative): column {cells['state']} "
+        f"current column {cells['current_a']} has no sign (its charge rows are not negative): "
+        f"column {cells['state']} "
         f"gives it, C (charge) negative and D (discharge) positive, R as written "
         f"({tally.charged} of the {tally.stated} row(s) where current flows are in charge){option}"
     )
@@ -154,6 +181,8 @@ class StepClock:
     the step index changes and the time falls back, every later time moves on by what it fell
     back plus one sample period (``period_s``: the median interval within steps of the first
     block's first :data:`MEDIAN_ROWS` rows, 0 where it has none). ``joined`` counts the restarts.
+    Only a time that falls back at half the step changes or more of the first block that has any
+    is a step's; a test's time is left as it is, so a second test joined on cuts a new record.
     The offsets add in file order, so any blocking of the file gives the same times. A time that
     does not fall back at a step change is left as it is (a test's time logged twice at the change
     is no restart), so a step of one row at 0 s followed by another at 0 s is not joined: its
@@ -165,6 +194,8 @@ class StepClock:
         self.offset_s = 0.0
         self.period_s: float | None = None
         self.joined = 0
+        #: Whether the time restarts at the steps: decided at the first block with a step change.
+        self.per_step: bool | None = None
 
     def __call__(self, time_s: np.ndarray, step: np.ndarray) -> np.ndarray:
         """The running time of a block's ``time_s`` and step index (NaN stays NaN)."""
@@ -172,8 +203,14 @@ class StepClock:
             self.period_s = median_interval(time_s[:MEDIAN_ROWS], step[:MEDIAN_ROWS])
         previous_s = _previous_finite(time_s, self.last_time_s)
         previous_step = _previous_finite(step, self.last_step)
-        restart = np.isfinite(step) & np.isfinite(previous_step) & (step != previous_step)
-        restart &= time_s < previous_s
+        change = np.isfinite(step) & np.isfinite(previous_step) & (step != previous_step)
+        restart = change & (time_s < previous_s)
+        if self.per_step is None and change.any():
+            # A test's own time beside a step index falls back at one change in many (a second test
+            # joined on), a step's time at nearly every one: only that is joined.
+            self.per_step = 2 * np.count_nonzero(restart) >= np.count_nonzero(change)
+        if not self.per_step:
+            restart[:] = False
         jumps = np.where(restart, previous_s - time_s + self.period_s, 0.0)
         offsets = np.cumsum(np.r_[self.offset_s, jumps])[1:]
         self.joined += int(np.count_nonzero(restart))
