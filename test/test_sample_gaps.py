@@ -22,6 +22,7 @@ from dosoc_ros.data.records import (
 )
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation import estimator
+from dosoc_ros.estimation.coulomb import CoulombCounter
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.estimator import MAX_SOC_VAR, widen_for_gaps
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -131,3 +132,12 @@ def test_the_nodes_stream_widens_as_the_offline_loop_does():
     np.testing.assert_allclose(std, offline.soc_std[0], rtol=0, atol=1e-12)
     saved = stream.state_dict()
     assert saved["last_current_a"] == [float(rec.current_a[-1])]
+
+
+def test_a_gap_widens_coulomb_counting_without_clipping_its_count():
+    counter = CoulombCounter(PROFILE, CONFIG)
+    counter.start(np.array([0.99]), known=True)
+    counter.counted = dataclasses.replace(counter.counted, soc=np.array([1.3]))  # counted past full
+    widen_for_gaps(counter, np.array([0.5]), np.array([24.0]), np.array([1.0]))
+    assert counter.counted.soc[0] == 1.3 and counter.state.soc[0] == 1.0
+    assert counter.counted.p00[0] > CONFIG.p0_known_soc

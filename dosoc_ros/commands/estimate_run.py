@@ -22,7 +22,7 @@ import numpy as np
 
 from dosoc_ros.commands.listing import first_names
 from dosoc_ros.data.csv_stream import CutRecords, RecordPlan, Spool
-from dosoc_ros.data.records import SequenceBatch, split_intervals, uncounted_charge_ah
+from dosoc_ros.data.records import SequenceBatch, previous_current_a, split_intervals, uncounted_charge_ah
 from dosoc_ros.estimation import estimator as est
 from dosoc_ros.estimation.capacity import RestCapacityEstimator
 from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, EkfOutput
@@ -126,6 +126,8 @@ class GroupRun:
             if pipeline.capacity is None
             else RestCapacityEstimator(pipeline.profile, first.soh, pipeline.capacity)
         )
+        if self.tracker is not None:
+            est.use_ocv_correction(self.estimator, self.tracker)  # as iterate does, before the starts
         est.start_records(self.estimator, first)
         self.features = FeatureState.zeros(len(plans)) if pipeline.residual is not None else None
         self.tail: tuple[np.ndarray, np.ndarray] | None = None
@@ -198,10 +200,9 @@ class GroupRun:
         from ``s0`` (the previous chunk's last time and current carried over)."""
         raw = np.zeros_like(time_s)
         raw[:, 1:] = np.diff(time_s, axis=-1)
-        previous = np.concatenate([current_a[:, :1], current_a[:, :-1]], axis=1)
         if s0 > 0:
             raw[:, 0] = time_s[:, 0] - self.prev_time_s
-            previous[:, 0] = self.prev_current_a
+        previous = previous_current_a(current_a, self.prev_current_a if s0 > 0 else None)
         self.prev_time_s, self.prev_current_a = time_s[:, -1].copy(), current_a[:, -1].copy()
         dt, unobserved = split_intervals(raw)
         return dt, uncounted_charge_ah(current_a, previous, unobserved)

@@ -51,6 +51,13 @@ def uncounted_charge_ah(
     return np.where(unobserved_s > 0.0, rate_a * unobserved_s, 0.0) / S_PER_H
 
 
+def previous_current_a(current_a: np.ndarray, carried: np.ndarray | None = None) -> np.ndarray:
+    """Each sample's previous current along the last axis: the one before, and at the first
+    ``carried`` (the sample before these, as a chunk of a longer run has it) or its own."""
+    first = current_a[..., :1] if carried is None else np.asarray(carried)[..., None]
+    return np.concatenate([first, current_a[..., :-1]], axis=-1)
+
+
 def _raw_intervals(time_s: np.ndarray) -> np.ndarray:
     time_s = np.asarray(time_s, dtype=np.float64)
     raw = np.zeros_like(time_s)
@@ -154,8 +161,7 @@ class SequenceBatch:
     @property
     def uncounted_ah(self) -> np.ndarray:
         """Per sample, the charge a gap before it may have moved uncounted (:func:`uncounted_charge_ah`)."""
-        previous = np.concatenate([self.current_a[:, :1], self.current_a[:, :-1]], axis=1)
-        return uncounted_charge_ah(self.current_a, previous, self.unobserved_s)
+        return uncounted_charge_ah(self.current_a, previous_current_a(self.current_a), self.unobserved_s)
 
     @property
     def known_soc0(self) -> np.ndarray:

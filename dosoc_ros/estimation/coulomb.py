@@ -11,6 +11,8 @@ not distorted.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from dosoc_ros.cell import ecm
@@ -42,6 +44,11 @@ class CoulombCounter:
     @state.setter
     def state(self, value: EkfState) -> None:
         self.counted = value.copy()
+
+    def widen_soc_variance(self, extra: np.ndarray) -> None:
+        """Add ``extra`` to every cell's SOC variance (:func:`~.estimator.widen_for_gaps`), the count
+        itself untouched: its state round trip would clip it to the SOC bounds."""
+        self.counted = replace(self.counted, p00=estimator.widened(self.counted.p00, extra))
 
     def initial_soc(
         self, voltage_v: np.ndarray, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray

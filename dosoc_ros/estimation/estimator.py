@@ -345,7 +345,9 @@ def widen_for_gaps(
     ``uncounted_ah`` (the larger current at the gap's ends over its unobserved time), so the SOC
     error of that assumption has mean square ``(uncounted_ah / Q_eff)^2 / 3``, which is added
     (the sum at most :data:`MAX_SOC_VAR`). The voltage after the gap then moves the SOC as far
-    as it says. A data-driven estimator (no profile) is left as it is.
+    as it says. A data-driven estimator (no profile) is left as it is; one whose state is not
+    its own to set back (Coulomb counting keeps its count beyond the SOC bounds) widens itself
+    (``widen_soc_variance``).
     """
     if estimator.profile is None:
         return
@@ -353,9 +355,17 @@ def widen_for_gaps(
     extra = (np.asarray(uncounted_ah) / q_eff_ah) ** 2 / 3.0
     if active is not None:
         extra = np.where(active, extra, 0.0)
+    widen = getattr(estimator, "widen_soc_variance", None)
+    if widen is not None:
+        widen(extra)
+        return
     state = estimator.state
-    p00 = np.maximum(state.p00, np.minimum(state.p00 + extra, MAX_SOC_VAR))
-    estimator.state = replace(state, p00=p00)
+    estimator.state = replace(state, p00=widened(state.p00, extra))
+
+
+def widened(p00: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """``p00 + extra``, at most :data:`MAX_SOC_VAR` (never below ``p00``)."""
+    return np.maximum(p00, np.minimum(p00 + extra, MAX_SOC_VAR))
 
 
 def use_ocv_correction(estimator: Estimator, capacity: SohTracker) -> None:

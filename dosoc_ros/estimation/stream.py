@@ -36,7 +36,7 @@ from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.pack import PackSpec
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_refused, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
-from dosoc_ros.data.records import MAX_DT_S, uncounted_charge_ah
+from dosoc_ros.data.records import MAX_DT_S, split_intervals, uncounted_charge_ah
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
 from dosoc_ros.estimation.estimator import (
@@ -300,7 +300,7 @@ class EkfStream:
     ) -> None:
         """Widen the SOC variance of the cells in ``which`` by what their gap of ``gap_s`` may have
         moved beyond the clipped interval (:func:`~dosoc_ros.estimation.estimator.widen_for_gaps`)."""
-        unobserved_s = np.where(which, gap_s - MAX_DT_S, 0.0)
+        unobserved_s = np.where(which, split_intervals(gap_s)[1], 0.0)
         uncounted_ah = uncounted_charge_ah(current_a, self.last_current_a, unobserved_s)
         for idx, _, estimator in self.groups:
             widen_for_gaps(estimator, uncounted_ah[idx], temperature_c[idx], self.soh[idx], which[idx])
@@ -507,7 +507,7 @@ class EkfStream:
         except (KeyError, TypeError, ValueError) as exc:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
         restored = EkfState(**arrays)
-        _check_restored(restored, soh)
+        _check_restored(restored, soh, last_current)
         self._restore_capacity(data.get("capacity"))
         self._set_ekf_state(restored)
         self.soh, self.record_index, self.record_discharged_ah, self.last_stamp_ns = (
@@ -552,16 +552,18 @@ class EkfStream:
 MAX_RESTORED_SOH = 2.0
 
 
-def _check_restored(state: EkfState, soh: np.ndarray) -> None:
+def _check_restored(state: EkfState, soh: np.ndarray, last_current_a: np.ndarray) -> None:
     """Refuse a saved state no filter could have written: it would steer the filter off at once.
 
     The SOC must lie in [0, 1], the covariance be finite and positive definite (``p00 > 0``,
-    ``det > 0``), and the SOH in (0, 2]; the message names the first offending cell and value.
+    ``det > 0``), the SOH in (0, 2] and the last current finite (a gap's widening reads it); the
+    message names the first offending cell and value.
     """
     checks = (
         ("SOC", state.soc, np.isfinite(state.soc) & (state.soc >= 0.0) & (state.soc <= 1.0), "within [0, 1]"),
         ("V_rc", state.vrc_v, np.isfinite(state.vrc_v), "finite"),
         ("SOH", soh, np.isfinite(soh) & (soh > 0.0) & (soh <= MAX_RESTORED_SOH), "in (0, 2]"),
+        ("last_current_a", last_current_a, np.isfinite(last_current_a), "finite"),
     )
     for name, values, ok, rule in checks:
         if not ok.all():
