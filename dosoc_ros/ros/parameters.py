@@ -82,7 +82,7 @@ def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict[str, object]:
         try:
             node.declare_parameter(spec.name, spec.declared_value(), spec.descriptor())
         except InvalidParameterTypeException as exc:
-            raise ParameterTypeError(f"{exc}; {_type_hint(spec)}") from None
+            raise ParameterTypeError(type_error_message(spec, str(exc))) from None
     return {s.name: _value(node, s) for s in specs}
 
 
@@ -93,13 +93,24 @@ class ParameterTypeError(ParameterException):
         Exception.__init__(self, message)
 
 
-def _type_hint(spec: ParamSpec) -> str:
-    """What to write: an integer given for a double is the usual slip (``-p reinit_gap_s:=600``),
-    which ROS does not convert."""
-    if isinstance(spec.default, float):
-        return f"{spec.name} is a double: write it with a decimal point (600.0, not 600)"
-    kind = "a string array" if isinstance(spec.default, tuple) else f"a {type(spec.default).__name__}"
-    return f"{spec.name} takes {kind}, like its default {spec.default!r}"
+#: How a value of each declared type is written on the command line.
+_WRITTEN = {
+    float: "a double, with a decimal point (600.0, not 600)",
+    bool: "a bool (true or false)",
+    int: "an integer (5, not 5.0)",
+    str: "a string",
+    tuple: 'a string array (-p "NAME:=[a, b]")',
+}
+
+
+def type_error_message(spec: ParamSpec, message: str) -> str:
+    """rclpy's type error (``Trying to set parameter 'x' to '600' of type 'INTEGER', expecting type
+    'DOUBLE': x``) without its repeated name, and how this parameter's type is written: an
+    integer for a double is the usual slip (``-p reinit_gap_s:=600``), which ROS does not convert."""
+    suffix = f": {spec.name}"
+    message = message[: -len(suffix)] if message.endswith(suffix) else message
+    kind = bool if isinstance(spec.default, bool) else type(spec.default)
+    return f"{message}; {spec.name} takes {_WRITTEN[kind].replace('NAME', spec.name)}"
 
 
 def _value(node: Node, spec: ParamSpec) -> object:
