@@ -70,7 +70,8 @@ class CellSimNode(Node):
         self.played = Future()
         self.timer = self.create_timer(1.0 / p["timer_rate_hz"], self.on_tick)
         self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics)
-        self.get_logger().info(f"simulating a cell ({p['source']}) on {self.measurement_pub.topic_name}")
+        cells = "a cell" if p["n_cells"] == 1 else f"a pack of {p['n_cells']} cells"
+        self.get_logger().info(f"simulating {cells} ({p['source']}) on {self.measurement_pub.topic_name}")
 
     def on_command(self, msg: Float64) -> None:
         """Current command in the BatteryState sign (negative on discharge)."""
