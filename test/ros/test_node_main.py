@@ -103,7 +103,8 @@ def test_an_integer_for_a_double_says_to_write_the_decimal_point(own_domain, cap
     args = ["--ros-args", "-p", "reinit_gap_s:=600"]
     assert run_node("probe_node", lambda: Declaring(lambda node: None), args) == 1
     err = capsys.readouterr().err
-    assert "expecting type 'DOUBLE'; reinit_gap_s takes a double, with a decimal point (600.0, not 600)" in err
+    hint = "reinit_gap_s takes a double, with a decimal point (600.0, not 600)"
+    assert f"expecting type 'DOUBLE'; {hint}" in err
     assert err.count("\n") == 1
 
 
