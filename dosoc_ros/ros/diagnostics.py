@@ -153,6 +153,10 @@ class StreamCounters:
         if self.whole_messages:
             values["messages_rejected"] = sum(self.messages_rejected.values())
             values["messages_rejected_this_period"] = self.messages_rejected_in_period
+            # rate_hz counts cell samples: a pack whose every message is refused would read 0 Hz.
+            values["messages_rejected_rate_hz"] = (
+                self.messages_rejected_in_period / period_s if period_s > 0 else math.nan
+            )
             values.update(
                 {f"messages rejected: {reason}": n for reason, n in sorted(self.messages_rejected.items())}
             )

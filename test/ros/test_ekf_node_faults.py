@@ -389,8 +389,9 @@ def test_a_pack_message_refused_whole_counts_once_not_once_per_cell():
     assert pack.messages_rejected == {CELL_COUNT_MISMATCH: 1, TIME_NOT_INCREASING: 1}
     assert pack.rejected == {VOLTAGE_OUT_OF_RANGE: 2, NON_FINITE: n - 1}
     assert (pack.received, pack.accepted) == (3 * n, 2 * n - 1)
-    values = pack.period_values(1.0)
+    values = pack.period_values(2.0)
     assert (values["messages_rejected"], values["messages_rejected_this_period"]) == (2, 2)
+    assert values["messages_rejected_rate_hz"] == 1.0 and values["rate_hz"] == 3 * n / 2.0
     assert values[f"messages rejected: {TIME_NOT_INCREASING}"] == 1 and values["rejected"] == n + 1
     level, message = ekf_outputs.filter_verdict(pack, nis_warn=10.0, state_valid=True)
     assert level == DiagnosticStatus.WARN
