@@ -22,7 +22,13 @@ import numpy as np
 
 from dosoc_ros.commands.listing import first_names
 from dosoc_ros.data.csv_stream import CutRecords, RecordPlan, Spool
-from dosoc_ros.data.records import SequenceBatch, previous_current_a, split_intervals, uncounted_charge_ah
+from dosoc_ros.data.records import (
+    SequenceBatch,
+    previous_current_a,
+    raw_intervals,
+    split_intervals,
+    uncounted_charge_ah,
+)
 from dosoc_ros.estimation import estimator as est
 from dosoc_ros.estimation.capacity import RestCapacityEstimator
 from dosoc_ros.estimation.estimator import OUTPUT_FIELDS, EkfOutput
@@ -198,11 +204,9 @@ class GroupRun:
     def _intervals(self, time_s: np.ndarray, current_a: np.ndarray, s0: int) -> tuple[np.ndarray, np.ndarray]:
         """``sample_intervals`` and ``SequenceBatch.uncounted_ah`` of the whole batch, for steps
         from ``s0`` (the previous chunk's last time and current carried over)."""
-        raw = np.zeros_like(time_s)
-        raw[:, 1:] = np.diff(time_s, axis=-1)
-        if s0 > 0:
-            raw[:, 0] = time_s[:, 0] - self.prev_time_s
-        previous = previous_current_a(current_a, self.prev_current_a if s0 > 0 else None)
+        carried = s0 > 0
+        raw = raw_intervals(time_s, self.prev_time_s if carried else None)
+        previous = previous_current_a(current_a, self.prev_current_a if carried else None)
         self.prev_time_s, self.prev_current_a = time_s[:, -1].copy(), current_a[:, -1].copy()
         dt, unobserved = split_intervals(raw)
         return dt, uncounted_charge_ah(current_a, previous, unobserved)

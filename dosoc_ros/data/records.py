@@ -24,14 +24,14 @@ MAX_DT_S = 60.0
 
 def sample_intervals(time_s: np.ndarray) -> np.ndarray:
     """Backward intervals along the last axis: 0 first, then ``clip(t[k] - t[k-1], 0, MAX_DT_S)``."""
-    return split_intervals(_raw_intervals(time_s))[0]
+    return split_intervals(raw_intervals(time_s))[0]
 
 
 def unobserved_intervals(time_s: np.ndarray) -> np.ndarray:
     """The part of each backward interval beyond :data:`MAX_DT_S` (0 first): time in which the
     charge moved is not counted, whose uncertainty the estimators add
     (:func:`~dosoc_ros.estimation.estimator.widen_for_gaps`)."""
-    return split_intervals(_raw_intervals(time_s))[1]
+    return split_intervals(raw_intervals(time_s))[1]
 
 
 def split_intervals(raw_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,10 +58,14 @@ def previous_current_a(current_a: np.ndarray, carried: np.ndarray | None = None)
     return np.concatenate([first, current_a[..., :-1]], axis=-1)
 
 
-def _raw_intervals(time_s: np.ndarray) -> np.ndarray:
+def raw_intervals(time_s: np.ndarray, carried_s: np.ndarray | None = None) -> np.ndarray:
+    """Backward intervals along the last axis, unclipped: at the first sample 0, or the interval
+    from ``carried_s`` (the time of the sample before these, as a chunk of a longer run has it)."""
     time_s = np.asarray(time_s, dtype=np.float64)
     raw = np.zeros_like(time_s)
     raw[..., 1:] = np.diff(time_s, axis=-1)
+    if carried_s is not None:
+        raw[..., 0] = time_s[..., 0] - carried_s
     return raw
 
 
