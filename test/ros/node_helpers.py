@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -13,7 +14,7 @@ from dosoc_ros.data.csv_table import MeasurementTable, split_records
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.data.screening import ScreenLimits
 from dosoc_ros.estimation.pipeline import Pipeline
-from dosoc_ros.ros import messages, params_file, qos
+from dosoc_ros.ros import messages, params_file, qos, topics
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -48,6 +49,22 @@ class Collector:
 
     def count(self, topic: str) -> int:
         return len(self.messages[topic])
+
+
+def collect_diagnostics(
+    probe: Node, nodes: list[Node], into: list[DiagnosticStatus], depth: int = 50
+) -> None:
+    """Append to ``into`` the /diagnostics statuses of ``nodes`` only, in arrival order.
+
+    A status from a node outside the test that shares its domain (one started by hand with a fixed
+    ``ROS_DOMAIN_ID``, which takes no domain lock) must not be read as the test's own.
+    """
+    names = tuple(n.get_fully_qualified_name() + ":" for n in nodes)
+
+    def keep(msg: DiagnosticArray) -> None:
+        into.extend(s for s in msg.status if s.name.startswith(names))
+
+    probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, keep, depth)
 
 
 def table_from_measurements(msgs: list, record_index: np.ndarray, cell: int = 0) -> MeasurementTable:

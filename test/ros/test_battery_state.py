@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Collector, overrides, spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from node_helpers import Collector, collect_diagnostics, overrides, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -49,7 +49,7 @@ def test_battery_state_health_identity_hardware_id_and_soc_std(ros_context):
     pub = probe.create_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
     got = Collector(probe, {topics.STATE: BatteryState, topics.CELL_SOC: Float64MultiArray})
     diags: list[DiagnosticStatus] = []
-    probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: diags.extend(m.status), 50)
+    collect_diagnostics(probe, [residual, ekf], diags)
     executor = SingleThreadedExecutor(context=ros_context)
     for n in (residual, ekf, probe):
         executor.add_node(n)

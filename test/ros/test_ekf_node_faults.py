@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import REPO, Collector, overrides, spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from node_helpers import REPO, Collector, collect_diagnostics, overrides, spin_until
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
@@ -68,9 +68,7 @@ class Rig:
         self.pub = self.source.create_publisher(BatteryState, topics.MEASUREMENT, qos.stream_qos())
         self.got = Collector(self.source, {topics.EKF_OUTPUT: Float64MultiArray})
         self.diags: list[DiagnosticStatus] = []
-        self.source.create_subscription(
-            DiagnosticArray, topics.DIAGNOSTICS, lambda m: self.diags.extend(m.status), qos.diagnostics_qos()
-        )
+        collect_diagnostics(self.source, [self.ekf], self.diags)
         self.executor = SingleThreadedExecutor(context=ctx)
         self.executor.add_node(self.ekf)
         self.executor.add_node(self.source)

@@ -12,8 +12,8 @@ from __future__ import annotations
 import pytest
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Collector, overrides, spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from node_helpers import Collector, collect_diagnostics, overrides, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
@@ -48,9 +48,7 @@ class Watch:
         self.node = node
         self.probe = rclpy.create_node("probe", context=ctx)
         self.diags: list[DiagnosticStatus] = []
-        self.probe.create_subscription(
-            DiagnosticArray, topics.DIAGNOSTICS, lambda m: self.diags.extend(m.status), qos.diagnostics_qos()
-        )
+        collect_diagnostics(self.probe, [node], self.diags)
         self.executor = SingleThreadedExecutor(context=ctx)
         self.executor.add_node(node)
         self.executor.add_node(self.probe)

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from faulty_residual import write_faulty_model
-from node_helpers import Collector, overrides, spin_until
+from node_helpers import Collector, collect_diagnostics, overrides, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -46,7 +46,7 @@ def test_residual_node_falls_back_counts_and_reports_error(ros_context, tmp_path
     pub = probe.create_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
     got = Collector(probe, {topics.STATE: BatteryState})
     diags: list[DiagnosticStatus] = []
-    probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: diags.extend(m.status), 10)
+    collect_diagnostics(probe, [node], diags)
     executor = SingleThreadedExecutor(context=ros_context)
     for n in (node, probe):
         executor.add_node(n)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Collector, overrides, spin_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from node_helpers import Collector, collect_diagnostics, overrides, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -43,7 +43,7 @@ def test_bad_model_falls_back_to_do_ekf_with_error(ros_context, tmp_path, model)
     pub = probe.create_publisher(Float64MultiArray, topics.EKF_OUTPUT, qos.stream_qos())
     got = Collector(probe, {topics.STATE: BatteryState})
     diags: list[DiagnosticStatus] = []
-    probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: diags.extend(m.status), 10)
+    collect_diagnostics(probe, [node], diags)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     executor.add_node(probe)
