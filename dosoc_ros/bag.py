@@ -405,18 +405,32 @@ def bag_info(path: str | Path) -> BagInfo:
 
 
 def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-    """Messages of a bag (optionally of some topics only) in log-time order."""
+    """Messages of a bag (optionally of some topics only) in log-time order.
+
+    Raises :class:`FileFormatError` after the last message read where fewer were read than the
+    bag's metadata counts on those topics (chunks no message index lists, which rosbags' indexed
+    reader skips, or a damaged file): a short read is never taken for the whole bag.
+    """
     reader = _open_reader(path)
     try:
         wanted = None if topics is None else set(topics)
         connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not connections:
             return
+        read = 0
         try:
             for conn, log_time_ns, data in reader.messages(connections=connections):
+                read += 1
                 yield BagMessage(conn.topic, conn.msgtype, log_time_ns, bytes(data))
         except (ReaderError, McapError) as exc:
             raise FileFormatError(f"bag {path}: cannot read messages ({exc})") from exc
+        expected = sum(c.msgcount for c in connections)
+        if read < expected:
+            raise FileFormatError(
+                f"bag {path}: read {read} of the {expected} messages its metadata counts on "
+                f"{', '.join(sorted({c.topic for c in connections}))}; `dosoc bag info {path}` "
+                "checks the file and says why"
+            )
     finally:
         reader.close()
 
@@ -730,6 +744,13 @@ class _Salvage:
         self._unindexed_losses = 0
         self._index_chunk = 0
         self._index_expected: dict[int, list[tuple[int, int]]] | None = None
+        #: Whether the summary holds chunk indexes: readers then find messages by message index only.
+        self.chunk_indexed = False
+        #: Channels of the last kept chunk that no message index after it has listed yet.
+        self._unlisted: set[int] = set()
+        #: Chunks holding messages no message index lists, and those messages per channel.
+        self.unlisted_chunks: list[int] = []
+        self.unlisted: Counter[int] = Counter()
 
     # The file as a whole.
 
@@ -743,6 +764,8 @@ class _Salvage:
             pos = self._scan_past(-1, limit, None, "no MCAP magic at the start of the file")
         self._walk(pos, limit)
         self._close_loss()
+        self._count_unlisted()
+        self._note_unlisted()
         if self.unknown and self.statistics is not None and self.lost()[0]:
             self.notes.append(
                 f"the summary counts messages no chunk holds, and record(s) of unknown type were skipped "
@@ -779,7 +802,7 @@ class _Salvage:
         return start
 
     def _read_summary(self, pos: int, end: int) -> None:
-        schemas, channels, statistics = {}, {}, None
+        schemas, channels, statistics, chunk_indexed = {}, {}, None, False
         while pos < end:
             if pos + 9 > end:
                 raise _DamagedError("it ends inside a record header")
@@ -787,6 +810,7 @@ class _Salvage:
             (length,) = struct.unpack_from("<Q", self.buf, pos + 1)
             if pos + 9 + length > end or opcode not in _KNOWN_OPCODES:
                 raise _DamagedError(f"a bad {_record_name(opcode)} record")
+            chunk_indexed = chunk_indexed or opcode == Opcode.CHUNK_INDEX
             if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.STATISTICS):
                 record = _parse_record(opcode, self.buf[pos + 9 : pos + 9 + length])
                 if isinstance(record, Schema):
@@ -799,6 +823,7 @@ class _Salvage:
         self.schemas.update(schemas)
         self.channels.update(channels)
         self.statistics = statistics
+        self.chunk_indexed = chunk_indexed
         self.records += 1
 
     def _walk(self, pos: int, limit: int) -> None:
@@ -863,6 +888,7 @@ class _Salvage:
 
     def _keep_chunk(self, chunk: _ChunkAt, content: list) -> None:
         self._close_loss()
+        self._count_unlisted()
         self.chunks += 1
         self.records += 1
         index: dict[int, list[tuple[int, int]]] = {}
@@ -877,6 +903,26 @@ class _Salvage:
                 "(an indexed reader could skip it): the recovered copy is correct"
             )
         self._index_chunk, self._index_expected = chunk.start, {c: sorted(e) for c, e in index.items()}
+        self._unlisted = set(index)
+
+    def _count_unlisted(self) -> None:
+        """Count the last kept chunk's messages of channels no message index listed (once read)."""
+        if self.chunk_indexed and self._unlisted:
+            self.unlisted_chunks.append(self._index_chunk)
+            for channel in self._unlisted:
+                self.unlisted[channel] += len(self._index_expected[channel])
+        self._unlisted = set()
+
+    def _note_unlisted(self) -> None:
+        """One note for every chunk whose messages of some channel no message index lists."""
+        if not self.unlisted_chunks:
+            return
+        counts = ", ".join(f"{n} on {self.channel_name(c)}" for c, n in sorted(self.unlisted.items()))
+        self.notes.append(
+            f"{len(self.unlisted_chunks)} chunk(s), the first at byte {self.unlisted_chunks[0]}, hold "
+            f"messages no message index lists ({counts}): an indexed reader, rosbags among them, skips "
+            "them; the recovered copy has indexes"
+        )
 
     def _skip_chunk(self, chunk: _ChunkAt, reason: str) -> None:
         self.skipped += 1
@@ -909,12 +955,14 @@ class _Salvage:
             self.index_lost[record.channel_id] += len(record.records)
             self._loss_indexed = True
         elif isinstance(record, MessageIndex) and self._index_expected is not None:
+            self._unlisted.discard(record.channel_id)
             if sorted(record.records) != self._index_expected.get(record.channel_id):
                 self.notes.append(
                     f"a message index of the chunk at byte {self._index_chunk} disagrees with the chunk: "
                     "the recovered copy is correct"
                 )
         elif isinstance(record, DataEnd):
+            self._count_unlisted()
             self._index_expected = None
 
     def topic(self, channel_id: int) -> BagTopic | None:
@@ -994,6 +1042,7 @@ class _Salvage:
     def _open_loss(self) -> None:
         """A damaged span begins: message index records until the next kept chunk count its losses."""
         self._close_loss()
+        self._count_unlisted()
         self._index_expected = None
         self._loss_open, self._loss_indexed = True, False
 
@@ -1233,6 +1282,14 @@ class _Check:
         self.statistics: Statistics | None = None
         self._chunk_start = 0
         self._chunk_entries: dict[int, list[tuple[int, int]]] | None = None
+        self._chunk_indexed = False
+        self._channels: dict[int, Channel] = {}
+        #: Channels of the last chunk that no message index after it has listed yet.
+        self._unlisted: set[int] = set()
+        #: ``(offset, messages before it)`` of the first chunk with unlisted messages, and their count.
+        self._first_unlisted: tuple[int, int] | None = None
+        self._unlisted_counts: Counter[int] = Counter()
+        self._unlisted_chunks = 0
 
     def fault(self, offset: int, reason: str, recoverable: bool = True) -> None:
         self.faults.append(BagFault(offset, self.messages, reason, recoverable))
@@ -1247,7 +1304,10 @@ class _Check:
         if not (summary.complete or summary.damaged):
             self.fault(self.size, "the file has no footer (a recording cut short)")
         self.statistics = summary.statistics
+        self._chunk_indexed, self._channels = summary.chunk_indexed, summary.channels
         self._walk(len(MCAP_MAGIC), limit)
+        self._count_unlisted()
+        self._fault_unlisted()
         if not self.faults:
             self._compare_statistics(limit)
         self.faults.sort(key=lambda f: f.offset)
@@ -1274,6 +1334,7 @@ class _Check:
             elif opcode == Opcode.MESSAGE:
                 self._count_loose_message(pos, length)
             elif opcode == Opcode.DATA_END:
+                self._count_unlisted()
                 self._check_data_crc(pos, end)
             elif opcode not in _KNOWN_OPCODES:
                 self.fault(
@@ -1295,6 +1356,7 @@ class _Check:
         self.per_channel[struct.unpack_from("<H", self.buf, pos + 9)[0]] += 1
 
     def _check_chunk(self, pos: int, end: int) -> None:
+        self._count_unlisted()
         self._chunk_start, self._chunk_entries = pos, None
         self.chunks += 1
         chunk = _chunk_at(self.buf, pos, end, exact=False)
@@ -1306,7 +1368,7 @@ class _Check:
         except _DamagedError as exc:
             self.fault(pos, f"chunk {self.chunks}: {exc}")
             return
-        self._chunk_entries = entries
+        self._chunk_entries, self._unlisted = entries, set(entries)
         times = [t for listed in entries.values() for t in (min(listed)[0], max(listed)[0])]
         if times and (chunk.message_start_time, chunk.message_end_time) != (min(times), max(times)):
             self.fault(
@@ -1335,6 +1397,7 @@ class _Check:
             return
         if self._chunk_entries is None:
             return  # its chunk is damaged (already a fault) or there is none
+        self._unlisted.discard(channel)
         listed = sorted(struct.iter_unpack("<QQ", self.buf[pos + 15 : pos + 15 + records_length]))
         held = sorted(self._chunk_entries.get(channel, []))
         if listed != held:
@@ -1348,6 +1411,37 @@ class _Check:
                 f"the message index of channel {channel} after chunk {self.chunks} "
                 f"(at byte {self._chunk_start}) {what}",
             )
+
+    def _count_unlisted(self) -> None:
+        """Count the last chunk's messages of channels no message index listed (once its indexes are read)."""
+        if self._chunk_indexed and self._unlisted and self._chunk_entries is not None:
+            if self._first_unlisted is None:
+                held = sum(len(e) for e in self._chunk_entries.values())
+                self._first_unlisted = (self._chunk_start, self.messages - held)
+            self._unlisted_chunks += 1
+            for channel in self._unlisted:
+                self._unlisted_counts[channel] += len(self._chunk_entries[channel])
+        self._unlisted = set()
+
+    def _fault_unlisted(self) -> None:
+        """One fault for every chunk whose messages of some channel no message index lists: the
+        summary's chunk indexes send readers to message indexes, so rosbags reads none of them."""
+        if self._first_unlisted is None:
+            return
+        offset, before = self._first_unlisted
+        counts = ", ".join(
+            f"{n} on {self._channels[c].topic if c in self._channels else f'channel {c}'}"
+            for c, n in sorted(self._unlisted_counts.items())
+        )
+        self.faults.append(
+            BagFault(
+                offset,
+                before,
+                f"{self._unlisted_chunks} chunk(s) hold messages no message index lists ({counts}): "
+                "an indexed reader, rosbags (and so dosoc) among them, skips them",
+                recoverable=True,
+            )
+        )
 
     def _check_data_crc(self, pos: int, end: int) -> None:
         if end - pos < 9 + 4:

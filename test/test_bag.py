@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import random
 import shutil
@@ -594,3 +595,51 @@ def test_a_path_that_is_no_bag_directory_is_named_as_such(tmp_path, two_topic_ba
         bag.bag_info(tmp_path / "missing")
     with pytest.raises(FileFormatError, match="is a file; a bag is the directory"):
         bag.bag_info(two_topic_bag / "metadata.yaml")
+
+
+def _rewrite_indexed(path, index_types) -> None:
+    """Rewrite a bag's .mcap with the mcap library, writing only ``index_types`` (small chunks)."""
+    from mcap.writer import CompressionType, Writer
+
+    source = next(path.glob("*.mcap"))
+    reader = make_reader(io.BytesIO(source.read_bytes()))
+    out = io.BytesIO()
+    writer = Writer(out, chunk_size=2048, index_types=index_types, compression=CompressionType.NONE)
+    writer.start(profile="ros2", library="test")
+    schemas, channels = {}, {}
+    for schema, channel, message in reader.iter_messages(log_time_order=False):
+        if schema.id not in schemas:
+            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        if channel.id not in channels:
+            channels[channel.id] = writer.register_channel(
+                channel.topic, channel.message_encoding, schemas[schema.id], channel.metadata
+            )
+        writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+    writer.finish()
+    source.write_bytes(out.getvalue())
+
+
+def test_chunks_no_message_index_lists_are_a_fault_recover_mends(tmp_path, two_topic_bag):
+    from mcap.writer import IndexType
+
+    _rewrite_indexed(two_topic_bag, IndexType.ALL & ~IndexType.MESSAGE)
+    with Reader(two_topic_bag) as reader:  # what the check guards against: rosbags reads nothing
+        assert sum(1 for _ in reader.messages()) == 0 and reader.message_count == 132
+    (fault,) = bag.check_bag(two_topic_bag).faults
+    first_chunk = next(two_topic_bag.glob("*.mcap")).read_bytes()[fault.offset]
+    assert fault.recoverable and fault.messages_before == 0 and first_chunk == 0x06
+    assert "no message index lists (120 on /battery/measurement, 12 on /diagnostics)" in fault.reason
+    with pytest.raises(FileFormatError, match="read 0 of the 132 messages its metadata counts"):
+        list(bag.read_messages(two_topic_bag))
+    report = bag.recover_bag(two_topic_bag, tmp_path / "mended")
+    assert not report.was_complete and any("no message index lists" in n for n in report.notes)
+    assert bag.check_bag(tmp_path / "mended").intact
+    assert len(list(bag.read_messages(tmp_path / "mended"))) == 132
+
+
+def test_a_bag_without_any_index_is_read_whole_and_intact(two_topic_bag):
+    from mcap.writer import IndexType
+
+    _rewrite_indexed(two_topic_bag, IndexType.NONE)  # no chunk index: readers walk the chunks
+    assert bag.check_bag(two_topic_bag).intact
+    assert len(list(bag.read_messages(two_topic_bag))) == 132
