@@ -13,7 +13,9 @@ the simulator; a NASA replay is one cell, so packs need a synthetic source or a 
 (``sim:=false``). The source is ``cell_sim_node`` (``sim``, default on) or
 ``bag_player_node`` (``play``), whose recorded absolute topics are remapped into the
 namespace. ``record:=true`` adds ``recorder_node`` writing the default topics to
-``bag_output`` (empty: a dated folder in the working directory).
+``bag_output`` (empty: a dated folder in the working directory). The source starts once the
+nodes that must hear its first sample are up: the EKF, the recorder where there is one, and
+the simulator also the residual stage (or, recording, the recorder's ``battery/state``).
 
 ``managed:=true`` runs the estimators as lifecycle nodes (``ekf_lifecycle_node``,
 ``residual_lifecycle_node``, same node names); with ``autostart`` (default on) the launch
@@ -198,18 +200,48 @@ def autostart(node: LifecycleNode) -> list:
     ]
 
 
-def sources_and_recorder(namespace, params_file, n_cells) -> list[Node]:
-    """The optional simulator, bag player and recorder."""
+def simulators(namespace, params_file, n_cells) -> list[Node]:
+    """``cell_sim_node``, which starts only once every node that must hear its first sample is up.
+
+    Its measurements need the EKF (and the recorder: ``record``); the residual stage of two
+    processes hears the EKF's first output only once it subscribes to ``battery/ekf/output``, and
+    the recorder records ``battery/state`` only once it has found and subscribed to it. So it
+    waits for those subscribers, by case: one action per case, chosen by its condition.
+    """
+    sim, record, one_process = (
+        LaunchConfiguration("sim"),
+        LaunchConfiguration("record"),
+        LaunchConfiguration("one_process"),
+    )
+    cases = [
+        (flags((sim, True), (record, True)), 2, ["battery/state"]),
+        (flags((sim, True), (record, False), (one_process, False)), 1, ["battery/ekf/output"]),
+        (flags((sim, True), (record, False), (one_process, True)), 1, []),
+    ]
     return [
         Node(
             package=PACKAGE,
             executable="cell_sim_node",
             name="cell_sim_node",
             namespace=namespace,
-            parameters=[params_file, {"n_cells": n_cells, "wait_for_subscribers": 1}],
+            parameters=[
+                params_file,
+                {"n_cells": n_cells, "wait_for_subscribers": subscribers},
+                # an empty list has no parameter type: the no-topics case leaves the default
+                *([{"wait_for_topics": topics}] if topics else []),
+            ],
             output="screen",
-            condition=IfCondition(LaunchConfiguration("sim")),
-        ),
+            condition=condition,
+        )
+        for condition, subscribers, topics in cases
+    ]
+
+
+def sources_and_recorder(namespace, params_file, n_cells) -> list[Node]:
+    """The optional simulator, bag player and recorder."""
+    record = LaunchConfiguration("record")
+    return [
+        *simulators(namespace, params_file, n_cells),
         Node(
             package=PACKAGE,
             executable="bag_player_node",
@@ -220,7 +252,11 @@ def sources_and_recorder(namespace, params_file, n_cells) -> list[Node]:
                     "bag": LaunchConfiguration("bag"),
                     "rate": ParameterValue(LaunchConfiguration("play_rate"), value_type=float),
                     "max_gap_s": 5.0,
-                    "wait_for_subscribers": 1,
+                    # the EKF, and the recorder where there is one
+                    "wait_for_subscribers": ParameterValue(
+                        PythonExpression(["2 if '", record, "'.lower() in ('true', '1') else 1"]),
+                        value_type=int,
+                    ),
                 }
             ],
             remappings=[(f"/{topic}", topic) for topic in PLAYED_TOPICS],
