@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 import random
 import shutil
@@ -14,6 +13,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader
+from unindexed_bag import rewrite_indexed
 
 from dosoc_ros import bag
 from dosoc_ros.files import FileFormatError
@@ -597,32 +597,10 @@ def test_a_path_that_is_no_bag_directory_is_named_as_such(tmp_path, two_topic_ba
         bag.bag_info(two_topic_bag / "metadata.yaml")
 
 
-def _rewrite_indexed(path, index_types) -> None:
-    """Rewrite a bag's .mcap with the mcap library, writing only ``index_types`` (small chunks)."""
-    from mcap.writer import CompressionType, Writer
-
-    source = next(path.glob("*.mcap"))
-    reader = make_reader(io.BytesIO(source.read_bytes()))
-    out = io.BytesIO()
-    writer = Writer(out, chunk_size=2048, index_types=index_types, compression=CompressionType.NONE)
-    writer.start(profile="ros2", library="test")
-    schemas, channels = {}, {}
-    for schema, channel, message in reader.iter_messages(log_time_order=False):
-        if schema.id not in schemas:
-            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
-        if channel.id not in channels:
-            channels[channel.id] = writer.register_channel(
-                channel.topic, channel.message_encoding, schemas[schema.id], channel.metadata
-            )
-        writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
-    writer.finish()
-    source.write_bytes(out.getvalue())
-
-
 def test_chunks_no_message_index_lists_are_a_fault_recover_mends(tmp_path, two_topic_bag):
     from mcap.writer import IndexType
 
-    _rewrite_indexed(two_topic_bag, IndexType.ALL & ~IndexType.MESSAGE)
+    rewrite_indexed(two_topic_bag, IndexType.ALL & ~IndexType.MESSAGE)
     with Reader(two_topic_bag) as reader:  # what the check guards against: rosbags reads nothing
         assert sum(1 for _ in reader.messages()) == 0 and reader.message_count == 132
     (fault,) = bag.check_bag(two_topic_bag).faults
@@ -640,6 +618,6 @@ def test_chunks_no_message_index_lists_are_a_fault_recover_mends(tmp_path, two_t
 def test_a_bag_without_any_index_is_read_whole_and_intact(two_topic_bag):
     from mcap.writer import IndexType
 
-    _rewrite_indexed(two_topic_bag, IndexType.NONE)  # no chunk index: readers walk the chunks
+    rewrite_indexed(two_topic_bag, IndexType.NONE)  # no chunk index: readers walk the chunks
     assert bag.check_bag(two_topic_bag).intact
     assert len(list(bag.read_messages(two_topic_bag))) == 132

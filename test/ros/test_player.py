@@ -7,12 +7,14 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from mcap.writer import IndexType
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import BatteryState
+from unindexed_bag import rewrite_indexed
 
 from dosoc_ros import bag
 from dosoc_ros.files import FileFormatError
@@ -138,3 +140,10 @@ def test_bad_parameters_are_refused_with_a_reason(ros_context, tmp_path):
         player(ros_context, tmp_path / "missing")
     with pytest.raises(InvalidParameterValueException, match="rate"):
         player(ros_context, path, rate=-1.0)
+
+
+def test_a_bag_whose_messages_no_index_lists_is_refused_not_played_short(ros_context, tmp_path):
+    path = make_bag(tmp_path / "b", n=30, spacing_s=1.0)
+    rewrite_indexed(path, IndexType.ALL & ~IndexType.MESSAGE)  # rosbags' reader finds none of them
+    with pytest.raises(FileFormatError, match="read 0 of the 30 messages its metadata counts"):
+        player(ros_context, path)
