@@ -99,7 +99,7 @@ class HoldEstimator:
             self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh), *self.soc_bounds
         )
 
-    def start(self, soc0, known=False, soh=1.0, which=None, rested=True):
+    def start(self, soc0, known=False, soh=1.0, which=None, rested=True, vrc0_v=0.0):
         soc0 = np.asarray(soc0, dtype=np.float64)
         z = np.zeros(soc0.shape)
         fresh = EkfState(soc0.copy(), z, z + 1e-4, z.copy(), z.copy())

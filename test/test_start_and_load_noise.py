@@ -9,6 +9,7 @@ import pytest
 
 from dosoc_ros.data import synthetic
 from dosoc_ros.data.records import Record, SequenceBatch
+from dosoc_ros.estimation import ekf as ekf_module
 from dosoc_ros.estimation import estimator
 from dosoc_ros.estimation.ekf import BatchEkf
 from dosoc_ros.estimation.filter_config import FilterConfig
@@ -183,3 +184,86 @@ def test_the_stream_starts_a_rested_full_cell_as_known_and_a_loaded_one_as_a_gue
         p00[case] = stream.ekf_state.p00[0]
     assert p00["full"] < 20 * config.p0_known_soc
     assert p00["loaded"] > 10 * p00["full"] and p00["mid"] > 10 * p00["full"]
+
+
+def _steady_state_samples():
+    """Samples of cells at known SOCs whose voltage is the model's in steady state (V_rc = I R1)."""
+    soc = np.array([0.3, 0.55, 0.8, 0.55])
+    current = np.array([2.0, 1.5, -1.0, 0.0])  # discharge, discharge, charge, rest
+    temperature, soh = np.full(4, 15.0), np.ones(4)
+    params = PROFILE.effective(temperature, soh)
+    voltage = (
+        PROFILE.ocv_surface.value(soc, temperature)
+        - current * (params.r0_ohm + params.r1_ohm)
+        + PROFILE.temp_coeff_v_per_c * (temperature - PROFILE.t_ref_c)
+    )
+    return soc, current, voltage, temperature, soh, params
+
+
+def test_a_start_guessed_under_load_starts_with_the_polarization_it_assumed():
+    """The filter starts where the guess read the voltage: V_rc = I R1 under load, so its first
+    innovation is nil instead of I R1 (which moved a NASA cell's SOC from 58 % to empty)."""
+    soc, current, voltage, temperature, _, params = _steady_state_samples()
+    records = [
+        Record(f"r{i}", np.arange(3.0), np.full(3, current[i]), np.full(3, voltage[i]),
+               np.full(3, temperature[i]), soc_true=np.full(3, soc[i]), soh=1.0)
+        for i in range(4)
+    ]  # fmt: skip
+    batch = SequenceBatch.from_records(records)
+    ekf = BatchEkf.from_config(PROFILE, FilterConfig())
+    first = next(estimator.iterate(ekf, batch))
+    expected = np.where(np.abs(current) > 0.1, current * params.r1_ohm, 0.0)
+    np.testing.assert_allclose(first.vrc_v, expected, atol=1e-9)
+    np.testing.assert_allclose(first.innovation_v, 0.0, atol=1e-9)
+    np.testing.assert_allclose(first.soc, soc, atol=1e-9)
+    given = SequenceBatch.from_records([dataclasses.replace(records[0], soc0=0.3)])
+    estimator.start_records(ekf, given)  # a given SOC says nothing of the polarization
+    assert ekf.state.vrc_v[0] == 0.0
+
+
+def test_a_loaded_guess_ties_its_soc_error_to_its_polarization_error():
+    config = FilterConfig()
+    ekf = BatchEkf.from_config(PROFILE, config)
+    soc0 = np.full(3, 0.5)
+    ekf.start(soc0, known=np.array([True, False, False]), rested=np.array([True, True, False]), vrc0_v=0.05)
+    s = ekf.state
+    slope = PROFILE.ocv.slope(0.5)
+    np.testing.assert_allclose(
+        s.p01, [0.0, 0.0, ekf_module.POLARIZATION_TIE * slope * config.p0_unrested_soc]
+    )
+    np.testing.assert_allclose(
+        s.p11, [config.p0[1], config.p0[1], config.p0[1] + slope**2 * config.p0_unrested_soc]
+    )
+    assert np.all(s.p00 * s.p11 - s.p01**2 > 0)  # a covariance
+
+
+def test_an_soc_held_at_its_bound_takes_the_rc_voltage_with_it():
+    """A correction the clipped SOC cannot take is not left to V_rc: with the two correlated, that
+    fed the innovation (a NASA cell guessed full under load: innovation 0.01 -> 8e5 V in 8 steps)."""
+    ekf = BatchEkf.from_config(PROFILE, FilterConfig())
+    ekf.start(np.array([0.999]), rested=False, vrc0_v=0.05)
+    v_full = float(PROFILE.ocv_surface.value(np.array([1.0]), np.array([25.0]))[0])
+    innovations = [
+        ekf.step(np.array([1.0]), np.array([v_full]), np.array([25.0]), np.ones(1), np.ones(1)).innovation_v[
+            0
+        ]
+        for _ in range(30)
+    ]
+    assert ekf.state.soc[0] <= 1.0 and np.all(np.abs(innovations) < 0.5)
+    assert abs(innovations[-1]) < abs(innovations[0]) + 0.01
+
+
+def test_the_stream_starts_a_loaded_guess_as_the_offline_loop_does():
+    """``ekf_node``'s stream: the same first SOC, V_rc and innovation as :func:`estimator.iterate`."""
+    from dosoc_ros.data.screening import ScreenLimits
+    from dosoc_ros.estimation.pipeline import Pipeline
+    from dosoc_ros.estimation.stream import EkfStream
+
+    soc, current, voltage, temperature, _, params = _steady_state_samples()
+    limits = ScreenLimits.around_ocv(PROFILE.ocv.v_min, PROFILE.ocv.v_max, 1.6, 10.0)
+    stream = EkfStream(Pipeline(PROFILE, FilterConfig()), 1, limits, 600.0)
+    stream.step(0, current[:1], voltage[:1], temperature[:1])
+    state = stream.ekf_state
+    np.testing.assert_allclose(
+        [state.soc[0], state.vrc_v[0]], [soc[0], current[0] * params.r1_ohm[0]], atol=1e-9
+    )

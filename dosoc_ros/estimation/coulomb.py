@@ -66,8 +66,10 @@ class CoulombCounter:
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
         rested: np.ndarray | bool = True,
+        vrc0_v: np.ndarray | float = 0.0,
     ) -> None:
-        """Start counting at ``soc0`` for the cells in ``which`` (default: all)."""
+        """Start counting at ``soc0`` for the cells in ``which`` (default: all), the open-loop RC
+        branch at ``vrc0_v``."""
         soc0 = np.asarray(soc0, dtype=np.float64)
         if which is not None and self.counted is not None:
             shape = self.counted.soc.shape
@@ -75,7 +77,7 @@ class CoulombCounter:
         shape = soc0.shape
         fresh = EkfState(
             soc=soc0.copy(),
-            vrc_v=np.zeros(shape),
+            vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
             p00=initial_soc_variance(self.config, known, rested) * np.ones(shape),
             p01=np.zeros(shape),
             p11=np.full(shape, self.config.p0[1]),

@@ -57,6 +57,10 @@ from dosoc_ros.scalars import SCALARS
 HYSTERESIS_PRIOR_VAR = 1.0 / 3.0
 #: Variance the hysteresis state gains per unit of ``1 - b`` (the fraction of a crossing it moves).
 HYSTERESIS_DRIFT = 0.01
+#: Correlation of a loaded start guess's SOC and V_rc errors (:meth:`BatchEkf._polarization_tie`).
+POLARIZATION_TIE = 0.9
+#: Floor of the SOC variance where the clip's projection divides by it.
+MIN_VAR = 1e-300
 
 
 #: What a :class:`BatchEkf` takes beside its profile and noise, named as :class:`FilterConfig` and
@@ -170,21 +174,26 @@ class BatchEkf:
         """Start (or restart) every filter at ``soc0``; ``known`` marks an SOC that was not guessed.
 
         A known start gets variance ``p0_known_soc``, a guess (OCV) from a rested cell ``p0[0]``,
-        a guess from a cell under load ``p0_unrested_soc``.
+        a guess from a cell under load ``p0_unrested_soc``, its error tied to that of ``V_rc``
+        (:meth:`_polarization_tie`).
         """
         soc0 = np.clip(np.asarray(soc0, dtype=np.float64), *self.soc_bounds)
         shape = soc0.shape
         p00 = initial_soc_variance(self, known, rested) * np.ones(shape)
         p22 = np.full(shape, HYSTERESIS_PRIOR_VAR if self._hyst else 0.0)
         p02 = np.zeros(shape)
+        p01, p11 = np.zeros(shape), np.full(shape, self.p0[1])
         if self._hyst:
             p00, p02 = self._hysteresis_guess(soc0, p00, np.broadcast_to(known, shape))
+        else:
+            loaded_guess = ~np.broadcast_to(known, shape) & ~np.broadcast_to(rested, shape)
+            p01, p11 = self._polarization_tie(soc0, p00, p01, p11, loaded_guess)
         self.state = EkfState(
             soc=soc0.copy(),
             vrc_v=np.broadcast_to(np.asarray(vrc0_v, dtype=np.float64), shape).copy(),
             p00=p00,
-            p01=np.zeros(shape),
-            p11=np.full(shape, self.p0[1]),
+            p01=p01,
+            p11=p11,
             gb0=np.zeros(shape),
             gb1=np.zeros(shape),
             gq0=np.zeros(shape),
@@ -199,6 +208,23 @@ class BatchEkf:
         if xp is not array_namespace(self.state.soc):
             self.state = EkfState(*(xp.asarray(getattr(self.state, f)) for f in STATE_FIELDS))
         return self.state
+
+    def _polarization_tie(self, soc0, p00, p01, p11, loaded_guess) -> tuple:
+        """``p01`` and ``p11`` of a start whose SOC was guessed from a cell under load.
+
+        Such a guess reads the voltage with an assumed polarization
+        (:func:`~dosoc_ros.estimation.estimator.assumed_polarization_v`); a polarization ``d``
+        off makes the SOC ``d / slope`` off. So the guess's SOC error is taken as all of that
+        kind: ``V_rc`` gets the variance ``slope^2 p00`` on top of ``p0[1]``, fully correlated
+        with the SOC's, and what the voltage later shows of the RC branch corrects both. On
+        the Panasonic fit records from mid-run starts (the test drives not read) the DO-EKF's mean
+        RMSE went 1.298 -> 1.155 % (-20 degC 2.25 -> 1.67 %); a correlation of 0.9 gave 1.158 %.
+        """
+        slope = np.abs(self.profile.ocv.slope(soc0))
+        return (
+            np.where(loaded_guess, POLARIZATION_TIE * slope * p00, p01),
+            np.where(loaded_guess, p11 + slope * slope * p00, p11),
+        )
 
     def _hysteresis_guess(self, soc0: np.ndarray, p00: np.ndarray, known: np.ndarray) -> tuple:
         """SOC variance and SOC-hysteresis covariance of a start whose hysteresis state is unknown.
@@ -222,15 +248,17 @@ class BatchEkf:
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
         rested: np.ndarray | bool = True,
+        vrc0_v: np.ndarray | float = 0.0,
     ) -> None:
-        """Start a record at ``soc0`` (``V_rc = 0``) for the cells in ``which`` (default: all)."""
+        """Start a record at ``soc0`` and ``V_rc = vrc0_v`` for the cells in ``which`` (default: all)."""
         previous = self.state
         if which is None or previous is None:
-            self.reset(soc0, known=known, rested=rested)
+            self.reset(soc0, vrc0_v, known=known, rested=rested)
             return
         shape = np.shape(previous.soc)
         fresh = self.reset(
             np.broadcast_to(soc0, shape),
+            np.broadcast_to(vrc0_v, shape),
             known=np.broadcast_to(known, shape),
             rested=np.broadcast_to(rested, shape),
         )
@@ -432,7 +460,13 @@ class BatchEkf:
 
     def _correct(self, soc_p, vrc_p, p00, p01, p11, k0, k1, a00, a10, a11, r, innov, xp) -> tuple:
         """The two-state update with gain ``(k0, k1)`` and ``I - K H = [[a00, k0], [a10, a11]]``:
-        SOC, V_rc and the covariance in Joseph form."""
+        SOC, V_rc and the covariance in Joseph form.
+
+        An SOC clipped to its bounds takes ``V_rc`` with it (the update projected onto the bound
+        along the covariance): the part of the correction the SOC could not take is not left to
+        ``V_rc`` alone, which where the two are correlated (a start guessed under load) would
+        feed the innovation it was meant to remove. Within the bounds nothing changes.
+        """
         lo, hi = self.soc_bounds
         b00 = a00 * p00 + k0 * p01
         b01 = a00 * p01 + k0 * p11
@@ -441,7 +475,10 @@ class BatchEkf:
         n00 = b00 * a00 + b01 * k0 + r * k0 * k0
         n01 = b00 * a10 + b01 * a11 + r * k0 * k1
         n11 = b10 * a10 + b11 * a11 + r * k1 * k1
-        return clip(soc_p + k0 * innov, lo, hi, xp), vrc_p + k1 * innov, n00, n01, n11
+        soc = soc_p + k0 * innov
+        bounded = clip(soc, lo, hi, xp)
+        vrc = vrc_p + k1 * innov - n01 / xp.maximum(n00, MIN_VAR) * (soc - bounded)
+        return bounded, vrc, n00, n01, n11
 
     def _predict_hysteresis(self, s: EkfState, a, u, current_a, xp) -> tuple:
         """The hysteresis state and its covariance entries ``(h, p02, p12, p22)`` after the step.

@@ -153,11 +153,14 @@ class Estimator(Protocol):
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
         rested: np.ndarray | bool = True,
+        vrc0_v: np.ndarray | float = 0.0,
     ) -> None:
         """Start a record at ``soc0`` for the cells in ``which`` (default: all, sizing the estimator).
 
         ``known`` marks an SOC that was given rather than guessed (it starts most certain);
         a guess from a cell that was not ``rested`` (under load) starts least certain.
+        ``vrc0_v`` is the RC voltage the start assumes (:func:`start_polarization_v`), for an
+        estimator with that state.
         """
         ...
 
@@ -221,10 +224,42 @@ def soc_from_voltage(
     the DO-EKF was 6.2 % off on average and up to 29 %, always low; with the steady-state
     polarization 4.1 % and 22 %.
     """
-    polarization = current_a * profile.effective(temperature_c, soh).r1_ohm
-    vrc = np.where(is_rested(current_a, profile.capacity_ah), 0.0, polarization)
+    vrc = assumed_polarization_v(profile, current_a, temperature_c, soh)
     soc = profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
     return soc if correction is None else correction.true_soc(soc)
+
+
+def assumed_polarization_v(
+    profile: CellProfile, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
+) -> np.ndarray:
+    """The RC voltage :func:`soc_from_voltage` reads a sample with: none at rest, the steady-state
+    ``I R1`` under load."""
+    polarization = current_a * profile.effective(temperature_c, soh).r1_ohm
+    return np.where(is_rested(current_a, profile.capacity_ah), 0.0, polarization)
+
+
+def start_polarization_v(
+    estimator: Estimator,
+    current_a: np.ndarray,
+    temperature_c: np.ndarray,
+    soh: np.ndarray,
+    guessed: np.ndarray,
+) -> np.ndarray:
+    """The RC voltage a record starts with: where its SOC was ``guessed`` from the first sample,
+    the polarization that guess assumed (:func:`assumed_polarization_v`), else none.
+
+    A guess under load reads the voltage as ``OCV - I R1 - I R0``; a filter started at ``V_rc =
+    0`` would predict ``I R1`` more voltage than it measures and, with the wide variance of that
+    guess, move the SOC by ``I R1 / slope`` at its first correction (NASA, ``R1`` 0.13 Ohm at 2
+    A: to an empty cell from 58 %). A given SOC says nothing of the polarization: a record that
+    starts with one is taken at the start of its load.
+    """
+    profile = estimator.profile
+    shape = np.shape(current_a)
+    if profile is None:
+        return np.zeros(shape)
+    vrc = assumed_polarization_v(profile, current_a, temperature_c, np.broadcast_to(soh, shape))
+    return np.where(guessed, vrc, 0.0)
 
 
 def batch_initial_soc(estimator: Estimator, batch: SequenceBatch) -> np.ndarray:
@@ -272,7 +307,10 @@ def start_records(estimator: Estimator, batch: SequenceBatch) -> None:
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     soc0 = batch_initial_soc(estimator, batch)
     known = np.isfinite(batch.known_soc0) | at_curve_end(estimator, soc0, rested)
-    estimator.start(soc0, known, batch.soh, rested=rested)
+    vrc0 = start_polarization_v(
+        estimator, batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh, ~np.isfinite(batch.known_soc0)
+    )
+    estimator.start(soc0, known, batch.soh, rested=rested, vrc0_v=vrc0)
 
 
 def iterate(

@@ -5,9 +5,10 @@ everything untouched. Records are cut from the stream: the first accepted sample
 sample after a stamp gap longer than ``reinit_gap_s``, starts a new record (the cell rested).
 A record starts at the cell's known ``soc0`` (pack file, first record only), else at the
 upper SOC bound with a known SOC when its first sample reports FULL (the charger
-terminated), else from the OCV of that sample. A new record's SOH is the cell's fixed SOH
-(pack file, or the node's ``soh``), else the charge discharged in the previous record over
-the profile capacity (:func:`dosoc_ros.cell.soh.causal_soh`, the rule of ``dosoc
+terminated), else from the OCV of that sample, as a guess under load where that sample is
+not at rest (after a stamp gap too: the gap may be a dropout under load). A new record's SOH
+is the cell's fixed SOH (pack file, or the node's ``soh``), else the charge discharged in the
+previous record over the profile capacity (:func:`dosoc_ros.cell.soh.causal_soh`, the rule of ``dosoc
 estimate``), moved by the profile's SOH forecast over the rest (the stamp gap) since that
 record (:meth:`~dosoc_ros.cell.profile.CellProfile.forecast_soh`). Intervals are clipped
 to :data:`~dosoc_ros.data.records.MAX_DT_S`, as the core clips them, and the SOC variance
@@ -47,6 +48,7 @@ from dosoc_ros.estimation.estimator import (
     EkfState,
     at_curve_end,
     is_rested,
+    start_polarization_v,
     use_ocv_correction,
     widen_for_gaps,
 )
@@ -406,17 +408,19 @@ class EkfStream:
         self.record_low_temperature_c = np.where(which, np.nan, self.record_low_temperature_c)
         given = first & np.isfinite(self.cell_soc0)
         known = given | full
-        # After a stamp gap the cell rested; a stream that starts under load gives a rough guess.
-        rested = (~first & (rest_s * NS_PER_S > self.reinit_gap_ns)) | (
-            is_rested(current_a, self.capacity_ah)
-        )
+        # A first sample under load gives a rough guess, after a stamp gap too (the gap may be a
+        # logging dropout under load, not a rest): the rule of the offline loop's rested_at_start.
+        rested = is_rested(current_a, self.capacity_ah)
         _, upper = self.soc_bounds
         for idx, _, estimator in self.groups:
             soc0 = estimator.initial_soc(voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx])
             read_known = at_curve_end(estimator, soc0, rested[idx])
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
-            estimator.start(soc0, known[idx] | read_known, self.soh[idx], which[idx], rested[idx])
+            vrc0 = start_polarization_v(
+                estimator, current_a[idx], temperature_c[idx], self.soh[idx], ~known[idx]
+            )
+            estimator.start(soc0, known[idx] | read_known, self.soh[idx], which[idx], rested[idx], vrc0)
 
     def _apply_online_soh(self) -> None:
         """Where the online capacity holds an estimate, the SOH is its (over the record's rule)."""

@@ -193,8 +193,9 @@ class MiElmEstimator:
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
         rested: np.ndarray | bool = True,
+        vrc0_v: np.ndarray | float = 0.0,
     ) -> None:
-        """Forget the feature history of the cells in ``which`` (default: all)."""
+        """Forget the feature history of the cells in ``which`` (default: all); ``vrc0_v`` is not used."""
         n = np.shape(soc0)[0] if which is None or self.features is None else len(self.soc)
         if which is None or self.features is None:
             self.features = FeatureState.zeros(n)

@@ -99,13 +99,14 @@ class SageHusaEkf:
         soh: np.ndarray | float = 1.0,
         which: np.ndarray | None = None,
         rested: np.ndarray | bool = True,
+        vrc0_v: np.ndarray | float = 0.0,
     ) -> None:
         """Start records at ``soc0`` with the configured noise at their SOH (``which``: default all).
 
         ``known`` marks starts that are known rather than guessed from the OCV (the EKF then
         starts with its small known-SOC variance).
         """
-        self.ekf.start(soc0, known, soh, which, rested)
+        self.ekf.start(soc0, known, soh, which, rested, vrc0_v)
         shape = np.shape(self.ekf.state.soc)
         start = tuple(np.broadcast_to(q, shape).copy() for q in self.config.noise.covariances(soh))
         if which is None or self.noise is None:
