@@ -63,6 +63,18 @@ def test_implausible_rows_are_dropped_counted_by_reason_and_held(tmp_path, capsy
     assert np.isfinite(out["soc"]).all()
 
 
+def test_a_clock_restart_inside_a_cycle_is_named_in_the_skip_warning(tmp_path, capsys):
+    cols = nasa_cycles(1)
+    half = len(cols["time_s"]) // 2
+    cols["time_s"][half:] -= cols["time_s"][half]  # the logger's clock restarts mid-cycle
+    assert estimate(tmp_path, write_csv(tmp_path / "in.csv", cols), "--cell", CELL) == 0
+    err = capsys.readouterr().err
+    assert "did the clock restart inside a record? A file with a cycle column is cut" in err
+    cols.pop("cycle")  # without the column, the restart starts a record: no hint
+    assert estimate(tmp_path, write_csv(tmp_path / "in2.csv", cols), "--cell", CELL) == 0
+    assert "did the clock restart" not in capsys.readouterr().err
+
+
 def test_the_limits_are_options(tmp_path, capsys):
     _, cols = scenario_columns()
     src = write_csv(tmp_path / "in.csv", cols)

@@ -46,6 +46,7 @@ from dosoc_ros.data.screening import (
     CURRENT_MAX_C,
     CURRENT_OUT_OF_RANGE,
     TEMPERATURE_RANGE_C,
+    TIME_NOT_INCREASING,
     VOLTAGE_FLOOR_OF_OCV_MIN,
     ScreenLimits,
     current_limit_a,
@@ -127,6 +128,23 @@ def screen_limits(profile: CellProfile, args: argparse.Namespace) -> ScreenLimit
     surface = profile.ocv_surface
     return ScreenLimits.around_ocv(
         surface.v_min, surface.v_max, args.voltage_margin_v, current_max, (low, high)
+    )
+
+
+#: Rows skipped as time not increasing from which the warning says what it may mean.
+TIME_FALLBACK_ROWS = 10
+
+
+def time_fallback_hint(rejected: dict[str, int]) -> str:
+    """What many rows skipped as time not increasing may mean: a clock that restarted where no
+    record starts (a file with a ``cycle`` column is cut into records by that column only)."""
+    n = rejected.get(TIME_NOT_INCREASING, 0)
+    if n < TIME_FALLBACK_ROWS:
+        return ""
+    return (
+        f"; {n} rows whose time lay below an earlier row's: did the clock restart inside a record? "
+        "A file with a cycle column is cut into records by that column alone: give each restart its "
+        "own cycle number, or leave the column out and a restart starts a record"
     )
 
 
@@ -433,7 +451,7 @@ def run(args: argparse.Namespace) -> int:
     if cut.screen.n_rejected:
         warn(
             f"skipped {cut.screen.n_rejected} row(s): {cut.screen.summary()} "
-            f"(plausible: {describe_limits(limits)})"
+            f"(plausible: {describe_limits(limits)}){time_fallback_hint(cut.screen.rejected)}"
         )
     if filled:
         source = (
