@@ -128,10 +128,17 @@ def rejections_text(counters: diagnostics.StreamCounters) -> str:
     """This period's rejections, messages refused whole apart from cell samples (each in its own unit)."""
     parts = []
     if counters.messages_rejected_in_period:
-        parts.append(f"{counters.messages_rejected_in_period} message(s) rejected whole")
+        reason = _commonest(counters.messages_rejected)
+        parts.append(f"{counters.messages_rejected_in_period} message(s) rejected whole{reason}")
     if counters.rejected_in_period:
-        parts.append(f"{counters.rejected_in_period} sample(s) rejected")
+        parts.append(f"{counters.rejected_in_period} sample(s) rejected{_commonest(counters.rejected)}")
     return " and ".join(parts)
+
+
+def _commonest(reasons) -> str:
+    """`` (most often so far: <reason>)`` from a counter of rejection reasons, so the status text says
+    what to fix (a current limit that drops a drive's peaks, a stamp running back) without its values."""
+    return f" (most often so far: {reasons.most_common(1)[0][0]})" if reasons else ""
 
 
 def misfit_warning(stream, misfit_warn_v: float) -> str | None:

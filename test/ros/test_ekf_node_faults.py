@@ -393,7 +393,10 @@ def test_a_pack_message_refused_whole_counts_once_not_once_per_cell():
     assert values[f"messages rejected: {TIME_NOT_INCREASING}"] == 1 and values["rejected"] == n + 1
     level, message = ekf_outputs.filter_verdict(pack, nis_warn=10.0, state_valid=True)
     assert level == DiagnosticStatus.WARN
-    assert message == f"2 message(s) rejected whole and {n + 1} sample(s) rejected this period"
+    assert message == (
+        f"2 message(s) rejected whole (most often so far: {CELL_COUNT_MISMATCH}) and {n + 1} sample(s) "
+        f"rejected (most often so far: {NON_FINITE}) this period"
+    )
     pack.next_period()
     assert not pack.arrived_in_period and pack.period_values(1.0)["messages_rejected_this_period"] == 0
 
@@ -402,7 +405,9 @@ def test_a_pack_message_refused_whole_counts_once_not_once_per_cell():
     cell.count_step(np.zeros(1, dtype=bool), [TIME_NOT_INCREASING], np.full(1, np.nan))
     assert cell.rejected == {CELL_COUNT_MISMATCH: 1, TIME_NOT_INCREASING: 1} and not cell.messages_rejected
     assert "messages_rejected" not in cell.period_values(1.0)
-    assert ekf_outputs.filter_verdict(cell, 10.0, True)[1] == "2 sample(s) rejected this period"
+    assert ekf_outputs.filter_verdict(cell, 10.0, True)[1] == (
+        f"2 sample(s) rejected (most often so far: {CELL_COUNT_MISMATCH}) this period"
+    )
 
 
 def pack_msgs(n: int, n_cells: int) -> list[BatteryState]:
