@@ -218,7 +218,9 @@ class BatchEkf:
         kind: ``V_rc`` gets the variance ``slope^2 p00`` on top of ``p0[1]``, fully correlated
         with the SOC's, and what the voltage later shows of the RC branch corrects both. On
         the Panasonic fit records from mid-run starts (the test drives not read) the DO-EKF's mean
-        RMSE went 1.298 -> 1.155 % (-20 degC 2.25 -> 1.67 %); a correlation of 0.9 gave 1.158 %.
+        RMSE went 1.298 -> 1.158 % (-20 degC 2.25 -> 1.69 %) at the correlation
+        :data:`POLARIZATION_TIE` 0.9; at 1 (1.155 %) an SOC held at its bound let ``V_rc`` diverge
+        before the clip's projection (:meth:`_correct`).
         """
         slope = np.abs(self.profile.ocv.slope(soc0))
         return (
