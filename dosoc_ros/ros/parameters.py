@@ -110,7 +110,9 @@ def type_error_message(spec: ParamSpec, message: str) -> str:
     suffix = f": {spec.name}"
     message = message[: -len(suffix)] if message.endswith(suffix) else message
     kind = bool if isinstance(spec.default, bool) else type(spec.default)
-    return f"{message}; {spec.name} takes {_WRITTEN[kind].replace('NAME', spec.name)}"
+    quoted = kind in (float, int, bool) and "of type 'STRING'" in message
+    unquote = ", not in quotes (a quoted value is a string)" if quoted else ""
+    return f"{message}; {spec.name} takes {_WRITTEN[kind].replace('NAME', spec.name)}{unquote}"
 
 
 def _value(node: Node, spec: ParamSpec) -> object:

@@ -106,6 +106,14 @@ def test_an_integer_for_a_double_says_to_write_the_decimal_point(own_domain, cap
     hint = "reinit_gap_s takes a double, with a decimal point (600.0, not 600)"
     assert f"expecting type 'DOUBLE'; {hint}" in err
     assert err.count("\n") == 1
+    assert (
+        run_node("probe_node", lambda: Declaring(lambda node: None), ["--ros-args", "-p", "nis_warn:='3.0'"])
+        == 1
+    )
+    assert (
+        "nis_warn takes a double, with a decimal point (600.0, not 600), not in quotes"
+        in capsys.readouterr().err
+    )
 
 
 def test_a_misspelt_parameter_is_named_with_what_it_may_mean(own_domain):
