@@ -14,11 +14,15 @@ set``): once the context is down, whatever spin raised counts as that signal.
 from __future__ import annotations
 
 import difflib
+import itertools
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -55,6 +59,7 @@ def run_node(
         made = make_node()
         nodes = [made] if isinstance(made, Node) else list(made)
         warn_unknown_overrides(nodes)
+        warn_unmatched_params_files(nodes, sys.argv if args is None else args)
         for node in nodes:
             executor.add_node(node)
         done = until(nodes[0]) if until is not None else None
@@ -102,6 +107,48 @@ def warn_unknown_overrides(nodes: Sequence[Node]) -> None:
         hint = f"; did you mean {' or '.join(close)}?" if close else ""
         nodes[0].get_logger().warning(
             f"parameter {name} was given but this node has none by that name: ignored{hint}"
+        )
+
+
+def params_file_sections(argv: Sequence[str]) -> dict[str, list[str]]:
+    """The top-level keys of each ``--params-file`` among the ROS arguments (files rcl read)."""
+    out: dict[str, list[str]] = {}
+    for flag, path in itertools.pairwise(argv):
+        if flag == "--params-file":
+            try:
+                data = yaml.safe_load(Path(path).read_text())
+            except (OSError, yaml.YAMLError):
+                continue  # rcl has refused it already, or will say why
+            out[path] = [str(k) for k in data] if isinstance(data, dict) else []
+    return out
+
+
+def section_applies(key: str, fully_qualified_name: str) -> bool:
+    """Whether a params file section ``key`` reaches a node, by ROS 2's wildcards (``/**``: any
+    namespaces, ``*``: one name); a key without a leading slash is the node's full name."""
+    pattern = ""
+    for token in key.lstrip("/").split("/"):
+        pattern += "(/[^/]+)*" if token == "**" else "/[^/]+" if token == "*" else "/" + re.escape(token)
+    return re.fullmatch(pattern, fully_qualified_name) is not None
+
+
+def unmatched_params_files(argv: Sequence[str], names: Sequence[str]) -> dict[str, list[str]]:
+    """Params files none of whose sections reaches any of the nodes ``names`` (fully qualified),
+    with their sections: ROS applies none of such a file, silently."""
+    return {
+        path: keys
+        for path, keys in params_file_sections(argv).items()
+        if not any(section_applies(k, n) for k in keys for n in names)
+    }
+
+
+def warn_unmatched_params_files(nodes: Sequence[Node], argv: Sequence[str]) -> None:
+    """One WARN per params file that holds no section for this process's nodes."""
+    names = [node.get_fully_qualified_name() for node in nodes]
+    for path, keys in unmatched_params_files(argv, names).items():
+        nodes[0].get_logger().warning(
+            f"params file {path} has no section for {', '.join(names)} (its sections: "
+            f"{', '.join(keys) or 'none'}): none of it applies; key a section /**/{nodes[0].get_name()}"
         )
 
 

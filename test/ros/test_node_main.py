@@ -125,3 +125,16 @@ def test_a_misspelt_parameter_is_named_with_what_it_may_mean(own_domain):
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_params_file_with_no_section_for_the_node_is_named(tmp_path):
+    from dosoc_ros.ros.node_main import section_applies, unmatched_params_files
+
+    assert section_applies("/**/ekf_node", "/pack2/ekf_node") and section_applies("/**", "/a/b")
+    assert section_applies("ekf_node", "/ekf_node") and not section_applies("ekf_node", "/pack2/ekf_node")
+    assert section_applies("/*/ekf_node", "/pack2/ekf_node") and not section_applies("/ekf", "/ekf_node")
+    wrong, right = tmp_path / "wrong.yaml", tmp_path / "right.yaml"
+    wrong.write_text("ekf:\n  ros__parameters:\n    nis_warn: 2.0\n")
+    right.write_text("/**/ekf_node:\n  ros__parameters:\n    nis_warn: 2.0\n")
+    argv = ["ekf_node", "--ros-args", "--params-file", str(wrong), "--params-file", str(right)]
+    assert unmatched_params_files(argv, ["/pack2/ekf_node"]) == {str(wrong): ["ekf"]}
