@@ -96,3 +96,16 @@ def test_a_soc0_column_sets_each_record_start_and_auto_capacity_is_refused(tmp_p
     assert main([*args, "--capacity-ah", "auto"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--capacity-ah auto" in err and "give the capacity in Ah" in err
+
+
+def test_a_record_counted_from_a_full_start_that_starts_under_load_is_warned_about(tmp_path, capsys):
+    columns = {k: v for k, v in cycle_columns(25.0, 1, 1).items() if k != "soc_true"}
+    assert abs(columns["current_a"][0]) < 0.05  # the test file starts rested: no warning
+    assert main(["identify", "--train", str(write_csv(tmp_path / "a.csv", columns)), "--reference-soc0", "1",
+                 "-o", str(tmp_path / "a.yaml")]) == 0  # fmt: skip
+    assert "start under load" not in capsys.readouterr().err
+    loaded = int(np.argmax(np.abs(columns["current_a"]) > 0.5)) + 50
+    cut = write_csv(tmp_path / "cut.csv", {k: v[loaded:] for k, v in columns.items()})
+    main(["identify", "--train", str(cut), "--reference-soc0", "1", "-o", str(tmp_path / "c.yaml")])
+    err = capsys.readouterr().err
+    assert "warning: 1 record(s) (cut_c1) start under load, where --reference-soc0 1 counts them from" in err

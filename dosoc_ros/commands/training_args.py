@@ -71,6 +71,14 @@ def _print_notes(notes: CsvNotes, reference_soc0: float | None, capacity_ah: flo
             f"{reference_soc0:g} (or the record's soc0) against {capacity_ah:g} Ah (times a soh column)",
             file=sys.stderr,
         )
+    if notes.loaded_starts:
+        print(
+            f"dosoc: warning: {counted(notes.loaded_starts, 'record')} start under load, where "
+            f"--reference-soc0 {reference_soc0:g} counts them from: a record that does not start at that SOC "
+            "(one cut from a longer run) shifts every reference SOC of it, and the OCV fitted to them; give "
+            "such records a soc0 or soc_true column, or leave them out",
+            file=sys.stderr,
+        )
     if notes.gaps_clipped:
         total, files = sum(notes.gaps_clipped.values()), counted(list(notes.gaps_clipped), "file")
         print(

@@ -25,6 +25,7 @@ from dosoc_ros.data.csv_table import (
 )
 from dosoc_ros.data.records import Record
 from dosoc_ros.data.reference_soc import counted_reference
+from dosoc_ros.estimation.estimator import is_rested
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.training.record_checks import check_record
 
@@ -37,6 +38,8 @@ class CsvNotes:
 
     counted: list[str] = field(default_factory=list)
     gaps_clipped: dict[str, int] = field(default_factory=dict)
+    #: Records counted from the reference SOC whose first sample is under load: no full start.
+    loaded_starts: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,11 @@ def records_from_csv(
                     "give --reference-soc0 1 if each record starts from a full charge, to count it from there"
                 )
             given_soh = table.has("soh")
+            notes.loaded_starts += [
+                r.name
+                for r in recs
+                if r.soc0 is None and not is_rested(np.asarray(r.current_a[:1]), capacity_ah).all()
+            ]
             recs = [
                 counted_reference(r, reference_soc0, capacity_ah * (r.soh if given_soh else 1.0))
                 for r in recs
