@@ -209,3 +209,22 @@ def test_records_too_short_to_fit_noise_on_are_refused(tmp_path, capsys):
         assert main([*args, "--cell", cell, "-o", str(tmp_path / "q.yaml")]) == 2
         assert f"the {kind} records hold 3 samples, fewer than the 100" in capsys.readouterr().err
     assert not (tmp_path / "q.yaml").exists()
+
+
+def test_train_qr_scores_the_fit_against_counting_from_the_same_starts(csv_data, tmp_path, capsys):
+    from dosoc_ros.data.csv_table import read_table, split_records
+    from dosoc_ros.training.counting_check import compare_with_counting
+
+    out = tmp_path / "qr.yaml"
+    assert main([*csv_data, "--epochs", "2", "-o", str(out), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    profile = synthetic.estimator_profile()
+    val = split_records(read_table(csv_data[csv_data.index("--val") + 1]), profile.capacity_ah).records
+    versus = compare_with_counting(profile, FilterConfig.load(out), val)
+    assert (
+        f"validation: the DO-EKF {100 * versus.filter_rmse:.4f} %, Coulomb counting from the same starts "
+        f"{100 * versus.counting_rmse:.4f} % (the DO-EKF worse on {versus.filter_worse} of 2 records)"
+    ) in captured.out
+    assert (
+        "counting from the validation records' starts does better" in captured.err
+    ) == versus.counting_wins

@@ -40,6 +40,7 @@ from dosoc_ros.estimation.filter_config import (
 from dosoc_ros.estimation.noise import NoiseModel
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.provenance import provenance
+from dosoc_ros.training.counting_check import compare_with_counting
 from dosoc_ros.training.datasets import TrainingData
 from dosoc_ros.training.fit_quality import MIN_FIT_SAMPLES
 from dosoc_ros.training.innovation_noise import GAINS, select_innovation_noise_gain
@@ -283,6 +284,21 @@ def run_qr(args: argparse.Namespace) -> int:
         f"(best epoch {result.best_epoch}/{result.epochs}, {result.seconds:.1f} s)"
     )
     print(f"dosoc train qr: soc_std: {result_line(calibration)}")
+    versus = compare_with_counting(profile, fitted, data.val)
+    print(
+        f"dosoc train qr: validation: the DO-EKF {100 * versus.filter_rmse:.4f} %, Coulomb counting from "
+        f"the same starts {100 * versus.counting_rmse:.4f} % (the DO-EKF worse on {versus.filter_worse} "
+        f"of {versus.records} records)"
+    )
+    if versus.counting_wins:
+        print(
+            "dosoc train qr: warning: counting from the validation records' starts does better than the "
+            "fitted filter: its voltage corrections move the SOC by the cell model's error (a profile "
+            "fitted at one temperature, or on another cell); refit the profile on records like these "
+            "(dosoc identify), or give the filter less trust in the voltage (--resolution-gate-v, "
+            "--innovation-noise-gain auto)",
+            file=sys.stderr,
+        )
     if result.found_nothing():
         print(f"dosoc train qr: warning: {nothing_found_line(result)}", file=sys.stderr)
     warn_if_uncalibrated(calibration, "dosoc train qr")
