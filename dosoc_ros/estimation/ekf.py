@@ -215,8 +215,9 @@ class BatchEkf:
         Such a guess reads the voltage with an assumed polarization
         (:func:`~dosoc_ros.estimation.estimator.assumed_polarization_v`); a polarization ``d``
         off makes the SOC ``d / slope`` off. So the guess's SOC error is taken as all of that
-        kind: ``V_rc`` gets the variance ``slope^2 p00`` on top of ``p0[1]``, fully correlated
-        with the SOC's, and what the voltage later shows of the RC branch corrects both. On
+        kind: ``V_rc`` gets the variance ``slope^2 p00`` on top of ``p0[1]``, correlated with the
+        SOC's by :data:`POLARIZATION_TIE`, and what the voltage later shows of the RC branch
+        corrects both. On
         the Panasonic fit records from mid-run starts (the test drives not read) the DO-EKF's mean
         RMSE went 1.298 -> 1.158 % (-20 degC 2.25 -> 1.69 %) at the correlation
         :data:`POLARIZATION_TIE` 0.9; at 1 (1.155 %) an SOC held at its bound let ``V_rc`` diverge
