@@ -28,7 +28,7 @@ import threading
 import time
 import zlib
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from io import BytesIO
@@ -712,6 +712,39 @@ def _topic_from_records(channel: Channel, schema: Schema) -> BagTopic:
     )
 
 
+class _UnlistedMessages:
+    """Chunks whose messages of some channel no message index lists, as a walk over the file meets
+    them: where the summary indexes the chunks (``active``), readers find a chunk's messages through
+    its message indexes alone, so rosbags' reader skips such messages."""
+
+    def __init__(self) -> None:
+        self.active = False
+        #: ``(offset, messages before it)`` of each such chunk, and their messages per channel.
+        self.chunks: list[tuple[int, int]] = []
+        self.counts: Counter[int] = Counter()
+        self._open: dict[int, int] = {}
+        self._at = (0, 0)
+
+    def chunk(self, offset: int, per_channel: dict[int, int], messages_before: int) -> None:
+        """A chunk read whole at ``offset``, holding ``per_channel`` messages; its indexes follow."""
+        self.close()
+        self._open, self._at = dict(per_channel), (offset, messages_before)
+
+    def listed(self, channel: int) -> None:
+        """A message index of the last chunk, for ``channel``."""
+        self._open.pop(channel, None)
+
+    def close(self) -> None:
+        """The last chunk's message indexes are over (a chunk, a damaged span or the data end)."""
+        if self.active and self._open:
+            self.chunks.append(self._at)
+            self.counts.update(self._open)
+        self._open = {}
+
+    def per_topic(self, name: Callable[[int], str]) -> str:
+        return ", ".join(f"{n} on {name(c)}" for c, n in sorted(self.counts.items()))
+
+
 class _Salvage:
     """Copies every intact chunk of a (possibly damaged or truncated) MCAP file into a new one.
 
@@ -744,13 +777,7 @@ class _Salvage:
         self._unindexed_losses = 0
         self._index_chunk = 0
         self._index_expected: dict[int, list[tuple[int, int]]] | None = None
-        #: Whether the summary holds chunk indexes: readers then find messages by message index only.
-        self.chunk_indexed = False
-        #: Channels of the last kept chunk that no message index after it has listed yet.
-        self._unlisted: set[int] = set()
-        #: Chunks holding messages no message index lists, and those messages per channel.
-        self.unlisted_chunks: list[int] = []
-        self.unlisted: Counter[int] = Counter()
+        self.unlisted = _UnlistedMessages()
 
     # The file as a whole.
 
@@ -764,7 +791,7 @@ class _Salvage:
             pos = self._scan_past(-1, limit, None, "no MCAP magic at the start of the file")
         self._walk(pos, limit)
         self._close_loss()
-        self._count_unlisted()
+        self.unlisted.close()
         self._note_unlisted()
         if self.unknown and self.statistics is not None and self.lost()[0]:
             self.notes.append(
@@ -823,7 +850,7 @@ class _Salvage:
         self.schemas.update(schemas)
         self.channels.update(channels)
         self.statistics = statistics
-        self.chunk_indexed = chunk_indexed
+        self.unlisted.active = chunk_indexed  # summary indexes: readers find messages by message index
         self.records += 1
 
     def _walk(self, pos: int, limit: int) -> None:
@@ -888,7 +915,6 @@ class _Salvage:
 
     def _keep_chunk(self, chunk: _ChunkAt, content: list) -> None:
         self._close_loss()
-        self._count_unlisted()
         self.chunks += 1
         self.records += 1
         index: dict[int, list[tuple[int, int]]] = {}
@@ -903,25 +929,17 @@ class _Salvage:
                 "(an indexed reader could skip it): the recovered copy is correct"
             )
         self._index_chunk, self._index_expected = chunk.start, {c: sorted(e) for c, e in index.items()}
-        self._unlisted = set(index)
-
-    def _count_unlisted(self) -> None:
-        """Count the last kept chunk's messages of channels no message index listed (once read)."""
-        if self.chunk_indexed and self._unlisted:
-            self.unlisted_chunks.append(self._index_chunk)
-            for channel in self._unlisted:
-                self.unlisted[channel] += len(self._index_expected[channel])
-        self._unlisted = set()
+        self.unlisted.chunk(chunk.start, {c: len(e) for c, e in index.items()}, 0)
 
     def _note_unlisted(self) -> None:
         """One note for every chunk whose messages of some channel no message index lists."""
-        if not self.unlisted_chunks:
+        chunks = self.unlisted.chunks
+        if not chunks:
             return
-        counts = ", ".join(f"{n} on {self.channel_name(c)}" for c, n in sorted(self.unlisted.items()))
         self.notes.append(
-            f"{len(self.unlisted_chunks)} chunk(s), the first at byte {self.unlisted_chunks[0]}, hold "
-            f"messages no message index lists ({counts}): an indexed reader, rosbags among them, skips "
-            "them; the recovered copy has indexes"
+            f"{len(chunks)} chunk(s), the first at byte {chunks[0][0]}, hold messages no message index "
+            f"lists ({self.unlisted.per_topic(self.channel_name)}): an indexed reader, rosbags among "
+            "them, skips them; the recovered copy has indexes"
         )
 
     def _skip_chunk(self, chunk: _ChunkAt, reason: str) -> None:
@@ -955,14 +973,14 @@ class _Salvage:
             self.index_lost[record.channel_id] += len(record.records)
             self._loss_indexed = True
         elif isinstance(record, MessageIndex) and self._index_expected is not None:
-            self._unlisted.discard(record.channel_id)
+            self.unlisted.listed(record.channel_id)
             if sorted(record.records) != self._index_expected.get(record.channel_id):
                 self.notes.append(
                     f"a message index of the chunk at byte {self._index_chunk} disagrees with the chunk: "
                     "the recovered copy is correct"
                 )
         elif isinstance(record, DataEnd):
-            self._count_unlisted()
+            self.unlisted.close()
             self._index_expected = None
 
     def topic(self, channel_id: int) -> BagTopic | None:
@@ -1042,7 +1060,7 @@ class _Salvage:
     def _open_loss(self) -> None:
         """A damaged span begins: message index records until the next kept chunk count its losses."""
         self._close_loss()
-        self._count_unlisted()
+        self.unlisted.close()
         self._index_expected = None
         self._loss_open, self._loss_indexed = True, False
 
@@ -1282,14 +1300,8 @@ class _Check:
         self.statistics: Statistics | None = None
         self._chunk_start = 0
         self._chunk_entries: dict[int, list[tuple[int, int]]] | None = None
-        self._chunk_indexed = False
         self._channels: dict[int, Channel] = {}
-        #: Channels of the last chunk that no message index after it has listed yet.
-        self._unlisted: set[int] = set()
-        #: ``(offset, messages before it)`` of the first chunk with unlisted messages, and their count.
-        self._first_unlisted: tuple[int, int] | None = None
-        self._unlisted_counts: Counter[int] = Counter()
-        self._unlisted_chunks = 0
+        self.unlisted = _UnlistedMessages()
 
     def fault(self, offset: int, reason: str, recoverable: bool = True) -> None:
         self.faults.append(BagFault(offset, self.messages, reason, recoverable))
@@ -1304,9 +1316,9 @@ class _Check:
         if not (summary.complete or summary.damaged):
             self.fault(self.size, "the file has no footer (a recording cut short)")
         self.statistics = summary.statistics
-        self._chunk_indexed, self._channels = summary.chunk_indexed, summary.channels
+        self.unlisted.active, self._channels = summary.unlisted.active, summary.channels
         self._walk(len(MCAP_MAGIC), limit)
-        self._count_unlisted()
+        self.unlisted.close()
         self._fault_unlisted()
         if not self.faults:
             self._compare_statistics(limit)
@@ -1334,7 +1346,7 @@ class _Check:
             elif opcode == Opcode.MESSAGE:
                 self._count_loose_message(pos, length)
             elif opcode == Opcode.DATA_END:
-                self._count_unlisted()
+                self.unlisted.close()
                 self._check_data_crc(pos, end)
             elif opcode not in _KNOWN_OPCODES:
                 self.fault(
@@ -1356,7 +1368,7 @@ class _Check:
         self.per_channel[struct.unpack_from("<H", self.buf, pos + 9)[0]] += 1
 
     def _check_chunk(self, pos: int, end: int) -> None:
-        self._count_unlisted()
+        self.unlisted.close()
         self._chunk_start, self._chunk_entries = pos, None
         self.chunks += 1
         chunk = _chunk_at(self.buf, pos, end, exact=False)
@@ -1368,7 +1380,8 @@ class _Check:
         except _DamagedError as exc:
             self.fault(pos, f"chunk {self.chunks}: {exc}")
             return
-        self._chunk_entries, self._unlisted = entries, set(entries)
+        self._chunk_entries = entries
+        self.unlisted.chunk(pos, {c: len(e) for c, e in entries.items()}, self.messages)
         times = [t for listed in entries.values() for t in (min(listed)[0], max(listed)[0])]
         if times and (chunk.message_start_time, chunk.message_end_time) != (min(times), max(times)):
             self.fault(
@@ -1397,7 +1410,7 @@ class _Check:
             return
         if self._chunk_entries is None:
             return  # its chunk is damaged (already a fault) or there is none
-        self._unlisted.discard(channel)
+        self.unlisted.listed(channel)
         listed = sorted(struct.iter_unpack("<QQ", self.buf[pos + 15 : pos + 15 + records_length]))
         held = sorted(self._chunk_entries.get(channel, []))
         if listed != held:
@@ -1412,32 +1425,21 @@ class _Check:
                 f"(at byte {self._chunk_start}) {what}",
             )
 
-    def _count_unlisted(self) -> None:
-        """Count the last chunk's messages of channels no message index listed (once its indexes are read)."""
-        if self._chunk_indexed and self._unlisted and self._chunk_entries is not None:
-            if self._first_unlisted is None:
-                held = sum(len(e) for e in self._chunk_entries.values())
-                self._first_unlisted = (self._chunk_start, self.messages - held)
-            self._unlisted_chunks += 1
-            for channel in self._unlisted:
-                self._unlisted_counts[channel] += len(self._chunk_entries[channel])
-        self._unlisted = set()
-
     def _fault_unlisted(self) -> None:
         """One fault for every chunk whose messages of some channel no message index lists: the
         summary's chunk indexes send readers to message indexes, so rosbags reads none of them."""
-        if self._first_unlisted is None:
+        chunks = self.unlisted.chunks
+        if not chunks:
             return
-        offset, before = self._first_unlisted
-        counts = ", ".join(
-            f"{n} on {self._channels[c].topic if c in self._channels else f'channel {c}'}"
-            for c, n in sorted(self._unlisted_counts.items())
+        offset, before = chunks[0]
+        counts = self.unlisted.per_topic(
+            lambda c: self._channels[c].topic if c in self._channels else f"channel {c}"
         )
         self.faults.append(
             BagFault(
                 offset,
                 before,
-                f"{self._unlisted_chunks} chunk(s) hold messages no message index lists ({counts}): "
+                f"{len(chunks)} chunk(s) hold messages no message index lists ({counts}): "
                 "an indexed reader, rosbags (and so dosoc) among them, skips them",
                 recoverable=True,
             )
