@@ -7,6 +7,8 @@ differently from the canonical one fails here.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from test_estimate_bad_data import estimate, nasa_cycles, one_line_error
@@ -19,8 +21,8 @@ from dosoc_ros.cell.soh import (
     soh_refused,
     soh_was_measured,
 )
-from dosoc_ros.data.csv_header import parse_field
-from dosoc_ros.data.csv_table import TimeResets, read_table, split_records
+from dosoc_ros.data.csv_header import parse_field, resolve_columns
+from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, WANTED_COLUMNS, TimeResets, read_table, split_records
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import params_dir
 
@@ -99,6 +101,27 @@ def test_a_file_whose_clock_restarts_is_estimated_after_the_restart(tmp_path, ca
     assert out["soc"][n] == out["soc"][n - 1]  # the restart's first row is skipped (it could be a glitch)
     assert np.all(np.isfinite(second))
     assert np.abs(second - reference["soc"][1:]).max() < 0.05  # not one stale estimate held
+
+
+@pytest.mark.parametrize("units_row", ["", "s,A,V,degC\n"])
+def test_files_joined_with_their_headers_read_as_files_joined_without(tmp_path, capsys, units_row):
+    _, cols = scenario_columns()
+    names = {"time_s": "Time", "current_a": "Current", "voltage_v": "Voltage", "temperature_c": "Temp"}
+    one = {names[k]: cols[k] for k in names}
+    head, _, body = write_csv(tmp_path / "one.csv", one).read_text().partition("\n")
+    plain = tmp_path / "plain.csv"
+    plain.write_text(head + "\n" + units_row + body + body)
+    assert estimate(tmp_path, plain, "--cell", CELL, out="plain_out.csv") == 0
+    capsys.readouterr()
+    joined = tmp_path / "joined.csv"
+    joined.write_text(head + "\n" + units_row + body + head + "\n" + units_row + body)
+    assert estimate(tmp_path, joined, "--cell", CELL) == 0
+    err = capsys.readouterr().err
+    line = 2 + bool(units_row) + len(cols["time_s"])
+    assert f"skipped the header repeated inside the file on 1 line(s) (first at line {line})" in err
+    out, reference = read_csv(tmp_path / "out.csv"), read_csv(tmp_path / "plain_out.csv")
+    np.testing.assert_array_equal(out["soc"], reference["soc"])
+    assert read_table(joined).n_rows == 2 * len(cols["time_s"])  # the whole-file reader too
 
 
 def test_a_current_in_milliamperes_is_one_line_naming_the_unit(tmp_path, capsys):
@@ -187,12 +210,29 @@ UNIT_NAMES = {
     "temperature_c": "Temp (K)",
 }
 
+#: A BMS's log: camel case, whose-words (pack, cell, batt) and the quantity said by its unit alone.
+BMS_NAMES = {
+    "time_s": "TimeStamp",
+    "current_a": "PackCurrent",
+    "voltage_v": "Batt_V",
+    "temperature_c": "TCell",
+    "extra": "Cell_Voltage_Max",
+}
+BMS_UNIT_NAMES = {
+    "time_s": "time_ms",
+    "current_a": "I_bat (mA)",
+    "voltage_v": "VCell_mV",
+    "temperature_c": "Tbatt",
+}
+
 
 @pytest.mark.parametrize(
     ("names", "scale", "kelvin", "atol"),
     [
         (CYCLER_NAMES, {}, False, 0.0),  # the same numbers: the same estimates
         (UNIT_NAMES, {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}, True, 1e-7),
+        (BMS_NAMES, {}, False, 0.0),
+        (BMS_UNIT_NAMES, {"time_s": 1000.0, "current_a": 1000.0, "voltage_v": 1000.0}, False, 1e-7),
     ],
 )
 def test_a_cycler_header_and_its_units_are_read_as_the_project_columns(
@@ -222,6 +262,31 @@ def test_a_header_that_cannot_be_read_is_one_line_naming_it(tmp_path, capsys, na
     _, cols = scenario_columns()
     assert estimate(tmp_path, _with_header(tmp_path, cols, names), "--cell", CELL) == 2
     assert needle in one_line_error(capsys)
+
+
+def test_a_name_with_whose_words_ranks_below_the_plain_names():
+    header = [
+        "Time",
+        "Pack Voltage",
+        "Cell Voltage",
+        "Current",
+        "Ambient Temp",
+        "Batt Temp",
+        "Charge_Current",
+    ]
+    taken = {c.name: header[c.index] for c in resolve_columns(header, WANTED_COLUMNS, REQUIRED_COLUMNS, "f")}
+    assert taken == {
+        "time_s": "Time",
+        "voltage_v": "Cell Voltage",
+        "current_a": "Current",
+        "temperature_c": "Batt Temp",
+    }
+    with pytest.raises(FileFormatError, match=re.escape("column 'Pack_Current (kA)' reads as current_a")):
+        resolve_columns(["t (s)", "Pack_Current (kA)", "V", "T (C)"], WANTED_COLUMNS, REQUIRED_COLUMNS, "f")
+    for cell in ("Cell_T", "CellT"):  # whose-words make a T a temperature: no time is the cell's
+        assert (
+            resolve_columns(["t (s)", "I", "V", cell], WANTED_COLUMNS, REQUIRED_COLUMNS, "f")[-1].index == 3
+        )
 
 
 def test_missing_value_marks_and_decimal_commas_read_as_numbers(tmp_path, capsys):

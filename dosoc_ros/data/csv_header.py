@@ -5,11 +5,12 @@ optional ``soh``, ``cycle``, ``soc0``, ``soc_true``) are taken in any case (a cy
 column splits the records, as ``cycle`` does; Arbin's ``Cycle_Index`` is not taken). Other headers are
 read the way cyclers and loggers write them: any case, the unit in brackets or after an
 underscore (``Voltage(V)``, ``Current [mA]``, ``Test_Time(s)``, ``Aux_Temperature_1(C)``,
-``time_ms``), with a few common names for each quantity. A unit other than the project's is
-converted on reading (mA, mV, ms, min, h, K); a unit that is not known, two columns for one
-quantity, or a missing one stop with an error that names the header cells. A current is read
-as the file gives it: the sign is ``current_a``'s (positive on discharge), and a file counting
-discharge negative is told by the run's sign check, not by its header.
+``time_ms``), with a few common names for each quantity, and a BMS's camel case and words that say
+whose the quantity is (``PackCurrent``, ``Batt_V``, ``TCell``: :data:`QUALIFIERS`). A unit other
+than the project's is converted on reading (mA, mV, ms, min, h, K); a unit that is not known,
+two columns for one quantity, or a missing one stop with an error that names the header cells.
+A current is read as the file gives it: the sign is ``current_a``'s (positive on discharge), and
+a file counting discharge negative is told by the run's sign check, not by its header.
 
 Two cycler columns are taken besides (:mod:`.cycler_columns` reads them): a ``state`` (Maccor's
 ``State`` or ``MD``, ``C``/``D``/``R``), which signs a current the file writes unsigned, and a
@@ -18,7 +19,8 @@ step time). Of several time columns the one that counts the whole test is taken
 (:data:`TIME_RANKS`): ``Total Time`` over a bare ``Time`` (a step's in some Neware exports, which
 a step index beside it then joins: :class:`~.cycler_columns.StepClock`), a bare ``Time`` over a
 date-time (often written to the second only), and a step's own time (``Step Time``) only where
-nothing else gives one.
+nothing else gives one. The header written again inside the data (logs joined end to end) is
+skipped: :class:`RepeatedHeaders`.
 """
 
 from __future__ import annotations
@@ -41,10 +43,14 @@ NO_TEMPERATURE_HINT = (
 MISSING_TOKENS = frozenset({"", "nan", "na", "n/a", "null", "none", "-", "--"})
 #: Names (lower case, words joined by ``_``) that mean each quantity, besides the project's own:
 #: the long names cyclers and loggers write, Maccor's (``Test (Sec)``, ``Amps``, ``Volts``,
-#: ``Temp 1``), BioLogic's (``time/s``, ``Ewe/V``, ``<I>/mA``) and the symbols of a plot's axis.
+#: ``Temp 1``), BioLogic's (``time/s``, ``Ewe/V``, ``<I>/mA``), the symbols of a plot's axis and
+#: a BMS's one-word names (``VBat``, ``Ibatt``, ``Tcell``).
 ALIASES = {
     "time_s": ("time", "test_time", "elapsed_time", "total_time", "time_elapsed", "test", "prog_time", "t"),
-    "current_a": ("current", "cell_current", "battery_current", "amps", "amp", "i", "<i>"),
+    "current_a": (
+        *("current", "cell_current", "battery_current", "amps", "amp", "i", "<i>"),
+        *("curr", "ibat", "ibatt", "icell", "ipack"),
+    ),
     "voltage_v": (
         "voltage",
         "cell_voltage",
@@ -57,6 +63,7 @@ ALIASES = {
         "u",
         "v",
         "e",
+        *("volt", "vbat", "vbatt", "vcell", "vpack"),
     ),
     "temperature_c": (
         "temperature",
@@ -70,9 +77,23 @@ ALIASES = {
         "temp1",
         "t1",
         "t",
+        *("tbat", "tbatt", "tcell", "tpack"),
     ),
     "state": ("state",),
     "step": ("step", "step_index", "step_id", "step_no", "step_number", "steps"),
+}
+#: Words that say whose quantity a column is, not which (a BMS's ``Pack_Current``, ``V_cell``,
+#: ``BattTemp``): a name is read without them too, ranked below the names of :data:`ALIASES`
+#: themselves, so ``Cell Voltage`` is taken over ``Pack Voltage`` and either where it is alone.
+QUALIFIERS = frozenset(
+    {"pack", "cell", "battery", "batt", "bat", "bms", "measured", "meas", "module", "sensor"}
+)
+#: Units that name their quantity where a name says only whose it is (``Batt_V``, ``Cell_mV``,
+#: ``Pack_A``): a letter that is a unit of time or temperature too (``C``, ``K``) is left out.
+QUANTITY_UNITS = {
+    "voltage_v": ("v", "volt", "volts", "mv"),
+    "current_a": ("a", "amp", "amps", "ma"),
+    "temperature_c": ("degc", "deg c", "°c", "℃", "celsius"),
 }
 #: Names of one quantity taken only where the file has none of :data:`ALIASES` for it: an ambient
 #: temperature stands in for the cell's where the cell's is not logged.
@@ -134,6 +155,8 @@ UNITS = {
         **dict.fromkeys(("f", "degf", "deg f", "°f", "℉", "fahrenheit"), (5.0, 9.0, -160.0 / 9.0)),
     },
 }
+#: Where a name written in camel case (``PackCurrent``, ``BMSVoltage``) starts a word.
+_CAMEL_CASE = re.compile(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])")
 _UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]*)[\)\]]\s*$")
 
 
@@ -201,14 +224,16 @@ def resolve_columns(
     return [Column(name, found[name][0][0], *found[name][0][2:]) for name in wanted if name in found]
 
 
-def _rank(name: str, base: str, cell: str) -> int:
+def _rank(name: str, base: str, cell: str) -> float:
     """How good a header cell is as column ``name``, lower is better: the project's name spelt
-    exactly, then one of :data:`ALIASES`, then one of :data:`FALLBACK_ALIASES`; a time by
-    :data:`TIME_RANKS`."""
+    exactly, then one of :data:`ALIASES`, then one with :data:`QUALIFIERS` words, then one of
+    :data:`FALLBACK_ALIASES`; a time by :data:`TIME_RANKS`."""
     if cell.strip() == name:
         return -1
     if name != "time_s":
-        return 0 if base in (*ALIASES.get(name, ()), name.rsplit("_", 1)[0], name) else 1
+        if base in (*ALIASES.get(name, ()), name.rsplit("_", 1)[0], name):
+            return 0
+        return 1 if _unqualified(base) == base else 0.5
     return next(i for i, names in enumerate(TIME_RANKS) if base in names)
 
 
@@ -232,7 +257,7 @@ def _match(
     base, unit = _split_unit(cell)
     candidates = _candidates(base, unit, wanted)
     if not candidates:
-        return None
+        return _qualified_match(base, unit, wanted, cell, header, path)
     if unit is None:
         return None if base in _UNIT_REQUIRED else (candidates[0], base, 1.0, 1.0, 0.0)
     known = [(c, conversion) for c in candidates if (conversion := _conversion(c, unit)) is not None]
@@ -245,6 +270,41 @@ def _match(
         f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
         f"(known: {', '.join(UNITS[name])}); header is {header}"
     )
+
+
+def _qualified_match(
+    base: str, unit: str | None, wanted: tuple[str, ...], cell: str, header: list[str], path
+) -> tuple[str, str, float, float, float] | None:
+    """:func:`_match` of a name that says whose quantity it is (:data:`QUALIFIERS`): the rest of
+    the name (``Pack_Current``), or the unit where nothing else is left (``Batt_V``). Only a
+    voltage, a current or a temperature is so named; the name kept is the whole, for
+    :func:`_rank`."""
+    bare = _unqualified(base)
+    if bare == base:
+        return None
+    among = tuple(n for n in wanted if n in QUANTITY_UNITS)
+    if not bare:
+        named = [n for n in among if unit in QUANTITY_UNITS[n]]
+        return (named[0], base, *_conversion(named[0], unit)) if named else None
+    candidates = _candidates(bare, unit, among)
+    if not candidates:
+        return None
+    if unit is None:
+        return candidates[0], base, 1.0, 1.0, 0.0
+    conversion = _conversion(candidates[0], unit)
+    if conversion is not None:
+        return candidates[0], base, *conversion
+    if bare in _LOOSE:
+        return None
+    raise FileFormatError(
+        f"input {path}: column {cell!r} reads as {candidates[0]} in a unit {unit!r} not known "
+        f"(known: {', '.join(UNITS[candidates[0]])}); header is {header}"
+    )
+
+
+def _unqualified(base: str) -> str:
+    """A header name without its :data:`QUALIFIERS` words (``pack_current``: ``current``)."""
+    return "_".join(word for word in base.split("_") if word not in QUALIFIERS)
 
 
 def _candidates(base: str, unit: str | None, wanted: tuple[str, ...]) -> list[str]:
@@ -261,9 +321,9 @@ def _candidates(base: str, unit: str | None, wanted: tuple[str, ...]) -> list[st
 
 
 def _split_unit(cell: str) -> tuple[str, str | None]:
-    """A header cell's name (lower case, words joined by ``_``) and its unit (lower case) if it says one:
-    in brackets (``Voltage (V)``), after a ``/`` (``Ewe/V``), or as a last word after ``_`` or a
-    space that is a known unit (``time_ms``)."""
+    """A header cell's name (lower case, words joined by ``_``, camel case too) and its unit (lower
+    case) if it says one: in brackets (``Voltage (V)``), after a ``/`` (``Ewe/V``), or as a last
+    word after ``_`` or a space that is a known unit (``time_ms``)."""
     unit = None
     bracketed = _UNIT_IN_BRACKETS.match(cell)
     if bracketed:
@@ -272,12 +332,12 @@ def _split_unit(cell: str) -> tuple[str, str | None]:
         head, _, last = cell.rpartition("/")
         if head.strip() and _is_unit(last.strip().lower()):
             cell, unit = head, last.strip().lower()
-    base = re.sub(r"[\s\-]+", "_", cell.strip().lower()).strip("_")
-    if unit is None and "_" in base:
-        head, last = base.rsplit("_", 1)
-        if _is_unit(last) and head:
-            base, unit = head, last
-    return base, unit
+    name = re.sub(r"[\s\-]+", "_", cell.strip()).strip("_")
+    if unit is None and "_" in name:
+        head, last = name.rsplit("_", 1)
+        if _is_unit(last.lower()) and head:
+            name, unit = head, last.lower()
+    return _CAMEL_CASE.sub("_", name).lower(), unit
 
 
 def merge_units_row(header: list[str], row: list[str]) -> list[str] | None:
@@ -295,6 +355,50 @@ def merge_units_row(header: list[str], row: list[str]) -> list[str] | None:
         f"{cell} ({unit})" if unit and _split_unit(cell)[1] is None else cell
         for cell, unit in zip(header, units, strict=False)
     ]
+
+
+class RepeatedHeaders:
+    """The header written again inside the data, as logs joined end to end each bring their own (and
+    their units row under it, where they had one): such lines are skipped and counted, where they
+    would otherwise stop the read as a field that is no number. A line is the header again where
+    its names are the header's, cell by cell (units aside: ``Voltage`` is ``Voltage (V)``)."""
+
+    def __init__(self, header: list[str]):
+        self.header = header
+        self._names = _names(header)
+        self.lines: list[int] = []
+        self._after_header = False
+
+    def skip(self, row: list[str], line_no: int) -> bool:
+        """Whether ``row`` (at ``line_no``) is the header again, or the units row right under one."""
+        first = row[0].strip() if row else ""
+        if _is_number(first):  # a data row, read at the cost of one float()
+            self._after_header = False
+            return False
+        if _split_unit(first)[0] == self._names[0] and _names(row) == self._names:
+            self.lines.append(line_no)
+            self._after_header = True
+            return True
+        units_row = self._after_header and merge_units_row(self.header, row) is not None
+        self._after_header = False
+        return units_row
+
+    def note(self) -> str | None:
+        """What was skipped (None: nothing)."""
+        if not self.lines:
+            return None
+        return (
+            f"skipped the header repeated inside the file on {len(self.lines)} line(s) (first at line "
+            f"{self.lines[0]}): files joined end to end? where the time restarts there, a new record starts"
+        )
+
+
+def _names(row: list[str]) -> tuple[str, ...]:
+    """A row's cells as header names (:func:`_split_unit`'s), trailing empty cells dropped."""
+    cells = [cell.strip() for cell in row]
+    while cells and not cells[-1]:
+        cells.pop()
+    return tuple(_split_unit(cell)[0] for cell in cells)
 
 
 def _is_number(text: str) -> bool:

@@ -27,7 +27,14 @@ from typing import TextIO
 import numpy as np
 
 from dosoc_ros.cell.soh import soh_refused
-from dosoc_ros.data.csv_header import Column, in_project_units, integer_cycles, parse_row, resolve_columns
+from dosoc_ros.data.csv_header import (
+    Column,
+    RepeatedHeaders,
+    in_project_units,
+    integer_cycles,
+    parse_row,
+    resolve_columns,
+)
 from dosoc_ros.data.csv_table import (
     AS_WRITTEN,
     OUTPUT_COLUMNS,
@@ -203,7 +210,10 @@ def spool_table(
         names = told.names
         table = SpooledTable(str(path), names, Spool(directory / "rows.f64", len(names)))
         resets = None if "cycle" in names else TimeResets()
-        blocks = _parsed_blocks(reader, columns, header, path, 1 + skipped, delimiter != ",", told.codes)
+        repeats = RepeatedHeaders(header)
+        blocks = _parsed_blocks(
+            reader, columns, header, path, 1 + skipped, delimiter != ",", told.codes, repeats
+        )
         for parsed in blocks:
             block = told(parsed)
             start = table.rows.append(block)
@@ -213,6 +223,7 @@ def spool_table(
                 cycle_ids = resets.ids(block[:, names.index("time_s")])
             table.add_cycles(start, cycle_ids)
         table.temperatures_filled = told.filled
+        options.note(repeats.note())
     if table.n_rows == 0:
         raise FileFormatError(f"input {path}: no data rows")
     if told.finish(0 if resets is None else resets.record):
@@ -247,11 +258,13 @@ def _parsed_blocks(
     first_line: int = 1,
     decimal_comma: bool = False,
     read_state: Callable[[str], float] | None = None,
+    repeats: RepeatedHeaders | None = None,
 ) -> Iterator[np.ndarray]:
     """Blocks of up to :data:`BLOCK_ROWS` data rows ``(n, len(columns))`` in the project's units;
     blank lines are skipped, an empty, missing or marked-missing field is NaN, and a non-number
     stops with its line and column (``first_line``: the header's line in the file;
-    ``decimal_comma`` and ``read_state``: :func:`~dosoc_ros.data.csv_header.parse_row`'s)."""
+    ``decimal_comma`` and ``read_state``: :func:`~dosoc_ros.data.csv_header.parse_row`'s); the
+    header written again inside the file is skipped where ``repeats`` is given."""
     block: list[list[float]] = []
     line_no = first_line
     while True:
@@ -260,7 +273,7 @@ def _parsed_blocks(
         except StopIteration:
             break
         line_no += 1
-        if not row or all(not f.strip() for f in row):
+        if not row or all(not f.strip() for f in row) or (repeats is not None and repeats.skip(row, line_no)):
             continue
         block.append(parse_row(row, columns, header, line_no, path, decimal_comma, read_state))
         if len(block) == BLOCK_ROWS:

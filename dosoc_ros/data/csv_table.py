@@ -30,6 +30,7 @@ import numpy as np
 from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
 from dosoc_ros.data.csv_header import (
     Column,
+    RepeatedHeaders,
     in_project_units,
     integer_cycles,
     merge_units_row,
@@ -261,9 +262,11 @@ def read_table(
     columns = resolve_columns(header, WANTED_COLUMNS, options.required(required), path)
     told = AsTold.of(columns, header, options, path)
     rows: list[list[float]] = []
+    repeats = RepeatedHeaders(header)
     for line_no, row in enumerate(reader, start=2 + skipped):
-        if row and any(f.strip() for f in row):
+        if row and any(f.strip() for f in row) and not repeats.skip(row, line_no):
             rows.append(parse_row(row, columns, header, line_no, path, delimiter != ",", told.codes))
+    options.note(repeats.note())
     if not rows:
         raise FileFormatError(f"input {path}: no data rows")
     data = told(in_project_units(rows, columns))
