@@ -94,27 +94,38 @@ def test_a_full_cell_reads_one_by_default_and_the_paper_bounds_remain_available(
     assert estimator.run(BatchEkf.from_config(PROFILE, paper), batch).soc[0].max() <= 0.99
 
 
-def test_a_start_under_load_puts_its_steady_state_polarization_back():
-    """A sample under load, its voltage the model's in steady state (V_rc = I R1), gives back its
-    SOC; a rested one its OCV's; the EKF and Coulomb counting from the EKF's start guess alike."""
-    soc = np.array([0.3, 0.55, 0.8, 0.55])
+@pytest.mark.parametrize("tau_s", [29.0, 600.0])  # the synthetic profile's; a NASA-like one
+def test_a_start_under_load_puts_back_the_polarization_built_since_full(tau_s):
+    """A sample under load, its voltage the model's after a constant current since the cell was
+    full (since empty on charge), gives back its SOC; a rested one its OCV's; the EKF and Coulomb
+    counting from the EKF's start guess alike. With a long time constant the steady state ``I R1``
+    reads such a cell fuller than it is, and the EKF starts at the polarization of its guess."""
+    profile = PROFILE.replace(c1_farad=tau_s / PROFILE.r1_ohm)
+    soc = np.array([0.3, 0.9, 0.8, 0.55])
     current = np.array([2.0, 1.5, -1.0, 0.0])  # discharge, discharge, charge, rest
     temperature, soh = np.full(4, 15.0), np.full(4, 0.95)
-    params = PROFILE.effective(temperature, soh)
-    ocv = PROFILE.ocv_surface.value(soc, temperature)
-    voltage = (
-        ocv
-        - current * (params.r0_ohm + params.r1_ohm)
-        + PROFILE.temp_coeff_v_per_c * (temperature - PROFILE.t_ref_c)
+    params = profile.effective(temperature, soh)
+    under_load_s = (
+        np.where(current > 0, 1.0 - soc, soc) * params.q_eff_ah * 3600.0 / np.maximum(np.abs(current), 1e-12)
     )
-    guess = estimator.soc_from_voltage(PROFILE, voltage, current, temperature, soh)
-    np.testing.assert_allclose(guess, soc, atol=1e-9)
-    unpolarized = PROFILE.soc_at_voltage(voltage, current, temperature, soh)
+    vrc = current * params.r1_ohm * (1.0 - np.exp(-under_load_s / (params.r1_ohm * params.c1_farad)))
+    ocv = profile.ocv_surface.value(soc, temperature)
+    voltage = (
+        ocv - vrc - current * params.r0_ohm + profile.temp_coeff_v_per_c * (temperature - profile.t_ref_c)
+    )
+    guess = estimator.soc_from_voltage(profile, voltage, current, temperature, soh)
+    np.testing.assert_allclose(guess, soc, atol=1e-8)
+    unpolarized = profile.soc_at_voltage(voltage, current, temperature, soh)
     assert np.all(unpolarized[:2] < soc[:2] - 0.005) and unpolarized[2] > soc[2] + 0.005  # reads off without
+    steady = profile.soc_at_voltage(voltage, current, temperature, soh, current * params.r1_ohm)
+    assert (steady[1] > soc[1] + 0.005) == (tau_s > 100.0)  # 0.1 of a charge at 1.5 A: 475 s under load
     config = FilterConfig()
     for name in ("do_ekf", "coulomb"):
-        est = make_estimator(name, PROFILE, config)
-        np.testing.assert_allclose(est.initial_soc(voltage, current, temperature, soh), soc, atol=1e-9)
+        est = make_estimator(name, profile, config)
+        np.testing.assert_allclose(est.initial_soc(voltage, current, temperature, soh), soc, atol=1e-8)
+    ekf = make_estimator("do_ekf", profile, config)
+    vrc0 = estimator.start_polarization_v(ekf, voltage, current, temperature, soh, np.ones(4, dtype=bool))
+    np.testing.assert_allclose(vrc0, vrc, atol=1e-9)
 
 
 def test_a_rested_voltage_beyond_an_end_of_the_curve_starts_as_a_given_soc(tmp_path):
@@ -267,3 +278,37 @@ def test_the_stream_starts_a_loaded_guess_as_the_offline_loop_does():
     np.testing.assert_allclose(
         [state.soc[0], state.vrc_v[0]], [soc[0], current[0] * params.r1_ohm[0]], atol=1e-9
     )
+
+
+def _from_row(rec: Record, row: int) -> Record:
+    """``rec`` from its sample ``row`` on."""
+    arrays = ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
+    return dataclasses.replace(rec, **{k: getattr(rec, k)[row:] for k in arrays})
+
+
+def test_nasa_cycles_cut_minutes_into_their_discharge_start_where_the_cell_is(tmp_path, capsys):
+    """B0005's first cycles cut at 20 % of their rows, no SOC hint, their SOH given, with the LOBO
+    fold fitted without B0005: its RC branch (about 600 s) has built only part of ``I R1`` there,
+    and a steady-state guess read the cells 19 % fuller than they were (``dosoc estimate`` 25 %
+    RMSE per cycle; with NASA's Q/R the voltage hardly corrects a start)."""
+    from test_estimate_cli import read_csv, write_csv
+
+    from dosoc_ros.cli import main
+    from dosoc_ros.data import nasa
+    from dosoc_ros.paths import params_dir
+
+    fold = params_dir() / "nasa" / "folds" / "B0005"
+    cycles = [_from_row(r, len(r) // 5) for r in nasa.load_cell("B0005")[:5]]
+    cols = {
+        k: np.concatenate([getattr(r, k) for r in cycles])
+        for k in ("time_s", "current_a", "voltage_v", "temperature_c", "soc_true")
+    }
+    cols["cycle"] = np.concatenate([np.full(len(r), i + 1) for i, r in enumerate(cycles)])
+    cols["soh"] = np.concatenate([np.full(len(r), r.soh) for r in cycles])
+    src = write_csv(tmp_path / "cut.csv", cols)
+    args = ["estimate", str(src), "-o", str(tmp_path / "out.csv"), "--cell", str(fold / "cell.yaml")]
+    assert main([*args, "--qr", str(fold / "qr.yaml")]) == 0
+    capsys.readouterr()
+    error = read_csv(tmp_path / "out.csv")["soc_ekf"] - cols["soc_true"]
+    rmse = np.array([np.sqrt(np.mean(error[cols["cycle"] == c] ** 2)) for c in range(1, 6)])
+    assert rmse.mean() < 0.04 and rmse.max() < 0.1, rmse  # 2.8 % and 9.3 % (the first cycle, SOH 1)

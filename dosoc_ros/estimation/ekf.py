@@ -213,7 +213,7 @@ class BatchEkf:
         """``p01`` and ``p11`` of a start whose SOC was guessed from a cell under load.
 
         Such a guess reads the voltage with an assumed polarization
-        (:func:`~dosoc_ros.estimation.estimator.assumed_polarization_v`); a polarization ``d``
+        (:func:`~dosoc_ros.estimation.estimator.loaded_start`); a polarization ``d``
         off makes the SOC ``d / slope`` off. So the guess's SOC error is taken as all of that
         kind: ``V_rc`` gets the variance ``slope^2 p00`` on top of ``p0[1]``, correlated with the
         SOC's by :data:`POLARIZATION_TIE`, and what the voltage later shows of the RC branch

@@ -29,6 +29,7 @@ from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.data.records import SequenceBatch
 from dosoc_ros.estimation.ocv_correction import OcvCorrection
 from dosoc_ros.scalars import SCALARS
+from dosoc_ros.units import S_PER_H
 
 
 @dataclass
@@ -215,8 +216,8 @@ def soc_from_voltage(
     correction: OcvCorrection | None = None,
 ) -> np.ndarray:
     """SOC guessed from one sample (OCV lookup): for a rested cell (:func:`is_rested`) with no RC
-    voltage, for a cell under load with the steady-state one, ``I R1``; with the online
-    ``correction`` of the OCV curve where one is learned.
+    voltage, for a cell under load with the polarization :func:`loaded_start` assumes; with the
+    online ``correction`` of the OCV curve where one is learned.
 
     A cell found under load has usually been under it for a while, its polarization built up:
     taken as zero, it reads as missing charge. On the Panasonic fit records started at 20 % of
@@ -224,33 +225,70 @@ def soc_from_voltage(
     the DO-EKF was 6.2 % off on average and up to 29 %, always low; with the steady-state
     polarization 4.1 % and 22 %.
     """
-    vrc = assumed_polarization_v(profile, current_a, temperature_c, soh)
-    soc = profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
+    soc = loaded_start(profile, voltage_v, current_a, temperature_c, soh)[0]
     return soc if correction is None else correction.true_soc(soc)
 
 
-def assumed_polarization_v(
-    profile: CellProfile, current_a: np.ndarray, temperature_c: np.ndarray, soh: np.ndarray
-) -> np.ndarray:
-    """The RC voltage :func:`soc_from_voltage` reads a sample with: none at rest, the steady-state
-    ``I R1`` under load."""
-    polarization = current_a * profile.effective(temperature_c, soh).r1_ohm
-    return np.where(is_rested(current_a, profile.capacity_ah), 0.0, polarization)
+#: Halvings of the SOC interval [0, 1] that :func:`loaded_start` takes (to 1e-9).
+START_BISECTIONS = 30
+
+
+def loaded_start(
+    profile: CellProfile,
+    voltage_v: np.ndarray,
+    current_a: np.ndarray,
+    temperature_c: np.ndarray,
+    soh: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """SOC and RC voltage of a start read from one sample: a rested cell (:func:`is_rested`) has
+    none; a cell under load is taken as under this current since it was last full (since it was
+    last empty on charge), so its RC branch has charged for the time that took:
+    ``V_rc = I R1 (1 - exp(-t / (R1 C1)))`` with ``t = (1 - SOC) Q / I``, and the SOC is the one
+    consistent with that polarization (bisection: the model voltage rises with the SOC both ways).
+
+    Where the time constant is short beside a discharge (Panasonic's, tens of seconds) this is
+    the steady-state ``I R1``; where it is long (NASA's fit, about 600 s) a cell some minutes
+    into a discharge has built only part of it, and the steady state read it as fuller than it
+    was. The guess's SOC error on ``examples/nasa_B0005_cycles.csv`` under load at 20 % of each
+    cycle, with the LOBO profile fitted without B0005: +19.4 % mean (19.9 % RMS) with the steady
+    state, -1.2 % (2.0 % RMS) so; at 40 % 5.1 -> 2.8 % RMS, at 90 % 1.1 % both. On the Panasonic
+    fit drives (the test drives not read), from 20 % of the rows: 8.11 -> 7.80 % RMS.
+    """
+    eff = profile.effective(temperature_c, soh)
+    charge_s = eff.q_eff_ah * S_PER_H / np.maximum(np.abs(current_a), 1e-12)
+    tau_s = np.maximum(eff.r1_ohm * eff.c1_farad, 1e-12)
+    discharging = current_a > 0.0
+    steady_v = current_a * eff.r1_ohm
+    rested = is_rested(current_a, profile.capacity_ah)
+    low, high = np.zeros(np.shape(voltage_v)), np.ones(np.shape(voltage_v))
+
+    def polarization_v(soc: np.ndarray) -> np.ndarray:
+        under_load_s = np.where(discharging, 1.0 - soc, soc) * charge_s
+        return np.where(rested, 0.0, steady_v * -np.expm1(-under_load_s / tau_s))
+
+    for _ in range(START_BISECTIONS):
+        mid = 0.5 * (low + high)
+        above = profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, polarization_v(mid)) > mid
+        low, high = np.where(above, mid, low), np.where(above, high, mid)
+    soc = 0.5 * (low + high)
+    vrc = polarization_v(soc)
+    return profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc), vrc
 
 
 def start_polarization_v(
     estimator: Estimator,
+    voltage_v: np.ndarray,
     current_a: np.ndarray,
     temperature_c: np.ndarray,
     soh: np.ndarray,
     guessed: np.ndarray,
 ) -> np.ndarray:
     """The RC voltage a record starts with: where its SOC was ``guessed`` from the first sample,
-    the polarization that guess assumed (:func:`assumed_polarization_v`), else none.
+    the polarization that guess assumed (:func:`loaded_start`), else none.
 
-    A guess under load reads the voltage as ``OCV - I R1 - I R0``; a filter started at ``V_rc =
-    0`` would predict ``I R1`` more voltage than it measures and, with the wide variance of that
-    guess, move the SOC by ``I R1 / slope`` at its first correction (NASA, ``R1`` 0.13 Ohm at 2
+    A guess under load reads the voltage as ``OCV - V_rc - I R0``; a filter started at ``V_rc =
+    0`` would predict ``V_rc`` more voltage than it measures and, with the wide variance of that
+    guess, move the SOC by ``V_rc / slope`` at its first correction (NASA, ``R1`` 0.13 Ohm at 2
     A: to an empty cell from 58 %). A given SOC says nothing of the polarization: a record that
     starts with one is taken at the start of its load.
     """
@@ -258,7 +296,7 @@ def start_polarization_v(
     shape = np.shape(current_a)
     if profile is None:
         return np.zeros(shape)
-    vrc = assumed_polarization_v(profile, current_a, temperature_c, np.broadcast_to(soh, shape))
+    vrc = loaded_start(profile, voltage_v, current_a, temperature_c, np.broadcast_to(soh, shape))[1]
     return np.where(guessed, vrc, 0.0)
 
 
@@ -307,9 +345,8 @@ def start_records(estimator: Estimator, batch: SequenceBatch) -> None:
     rested = rested_at_start(estimator, batch.current_a[:, 0])
     soc0 = batch_initial_soc(estimator, batch)
     known = np.isfinite(batch.known_soc0) | at_curve_end(estimator, soc0, rested)
-    vrc0 = start_polarization_v(
-        estimator, batch.current_a[:, 0], batch.temperature_c[:, 0], batch.soh, ~np.isfinite(batch.known_soc0)
-    )
+    first = (batch.voltage_v[:, 0], batch.current_a[:, 0], batch.temperature_c[:, 0])
+    vrc0 = start_polarization_v(estimator, *first, batch.soh, ~np.isfinite(batch.known_soc0))
     estimator.start(soc0, known, batch.soh, rested=rested, vrc0_v=vrc0)
 
 

@@ -418,7 +418,7 @@ class EkfStream:
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
             vrc0 = start_polarization_v(
-                estimator, current_a[idx], temperature_c[idx], self.soh[idx], ~known[idx]
+                estimator, voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx], ~known[idx]
             )
             estimator.start(soc0, known[idx] | read_known, self.soh[idx], which[idx], rested[idx], vrc0)
 
