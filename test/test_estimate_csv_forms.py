@@ -7,6 +7,7 @@ differently from the canonical one fails here.
 
 from __future__ import annotations
 
+import functools
 import re
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 from test_estimate_bad_data import estimate, nasa_cycles, one_line_error
 from test_estimate_cli import read_csv, scenario_columns, write_csv
 
+from dosoc_ros.cell.profile import CellProfile
 from dosoc_ros.cell.soh import (
     PLAUSIBLE_SOH,
     SOH_TEMPERATURE_WINDOW_C,
@@ -23,11 +25,14 @@ from dosoc_ros.cell.soh import (
 )
 from dosoc_ros.data.csv_header import parse_field, resolve_columns
 from dosoc_ros.data.csv_table import REQUIRED_COLUMNS, WANTED_COLUMNS, TimeResets, read_table, split_records
+from dosoc_ros.data.screening import ScreenLimits
+from dosoc_ros.estimation.estimator import soc_from_voltage
 from dosoc_ros.files import FileFormatError
 from dosoc_ros.paths import params_dir
 
 CELL = str(params_dir() / "synthetic" / "cell.yaml")
-NASA_CELL = str(params_dir() / "nasa" / "cell.yaml")
+NASA_PARAMS = params_dir() / "nasa"
+NASA_CELL = str(NASA_PARAMS / "cell.yaml")
 
 
 def canonical(tmp_path, capsys) -> tuple[dict, dict]:
@@ -169,6 +174,49 @@ def test_a_cycle_after_a_partial_one_takes_the_prior_with_a_warning(tmp_path, ca
     assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
     err = capsys.readouterr().err
     assert "1 record(s) (in_c2) took the profile's SOH prior" in err and "give an soh column" in err
+
+
+def test_a_cycle_after_one_that_began_part_discharged_takes_the_prior_in_the_file_and_the_stream(
+    tmp_path, capsys
+):
+    """B0005's cycles cut at 20 % of their rows: each delivers about 0.75 of a capacity, within the
+    plausible range, but no capacity (their next cycles read 13-14 % RMSE so). The voltage at a
+    record's ends tells: it began at about 80 %. ``dosoc estimate`` and the stream alike refuse
+    it; the whole cycles (rested full to rested empty) still measure their SOH."""
+    from dosoc_ros.estimation.filter_config import FilterConfig
+    from dosoc_ros.estimation.pipeline import Pipeline
+    from dosoc_ros.estimation.stream import EkfStream
+
+    whole = nasa_cycles(3)
+    first_rows = np.r_[0, np.flatnonzero(np.diff(whole["cycle"])) + 1]
+    lengths = np.diff(np.r_[first_rows, len(whole["cycle"])])
+    cut_from = np.repeat(first_rows + lengths // 5, lengths)
+    cols = {k: v[np.arange(len(v)) >= cut_from] for k, v in whole.items()}
+    profile = CellProfile.load(NASA_CELL)
+    reader = functools.partial(soc_from_voltage, profile)
+    for data, measured in ((whole, [False, True, True]), (cols, [False, False, False])):
+        src = write_csv(tmp_path / "in.csv", data)
+        assert [
+            r.soh_measured for r in split_records(read_table(src), 2.0, read_soc=reader).records
+        ] == measured
+        assert estimate(tmp_path, src, "--cell", NASA_CELL) == 0
+        err = capsys.readouterr().err
+        assert ("2 record(s) (in_c2, in_c3) took the profile's SOH prior" in err) == (not measured[1])
+        assert "did not run from full to empty" in err or measured[1]
+        pipeline = Pipeline(profile, FilterConfig.load(NASA_PARAMS / "qr.yaml"))
+        stream = EkfStream(pipeline, 1, ScreenLimits(), 600.0)
+        starts = np.r_[0.0, np.diff(data["cycle"])] > 0
+        ends_s = np.where(np.roll(starts, -1), data["time_s"], 0.0)  # each cycle's last time
+        offset_s = np.cumsum(np.where(starts, np.roll(ends_s, 1) + 3600.0, 0.0))  # an hour's rest between
+        stamps_ns = np.round((data["time_s"] + offset_s + 1.0) * 1e9).astype(np.int64)
+        sohs = {}
+        for k, stamp in enumerate(stamps_ns.tolist()):
+            step = stream.step(
+                stamp, *(data[c][k : k + 1] for c in ("current_a", "voltage_v", "temperature_c"))
+            )
+            sohs[int(step.record_index[0])] = float(step.soh[0])
+        assert stream.soh_refused == (0 if measured[1] else 2)
+        assert abs(sohs[2] - sohs[1]) > 0.003 if measured[1] else sohs[2] == sohs[1]  # measured, or the prior
 
 
 def test_a_cycle_after_one_at_another_temperature_takes_the_prior(tmp_path, capsys):

@@ -10,6 +10,12 @@ cycle's regenerative pulses make the positive-current sum count charge twice; ei
 give an SOH far from the truth and every SOC of the record with it. So a ratio outside
 :data:`PLAUSIBLE_SOH` measures nothing: the record takes the placeholder, as a first one does.
 
+Nor does a plausible ratio make a partial record a full one: a record cut from a cell at 80 %
+(a log started mid-discharge) delivers about 0.75 of a capacity, and its next record took that as
+its SOH (B0005's cycles so cut, without an ``soh`` column: 13-14 % RMSE against 2 % with the SOH).
+Where a reader can tell (:data:`FULL_SWING_SOC`: the previous record's first SOC, given or read
+from its voltage, and its last), a record that did not run from full to empty measures nothing.
+
 Nor is it this record's capacity when the previous record ran at another temperature: a cell
 delivers far less at -10 degC than at 25 degC (its resistance reaches the cut-off early)
 without having aged, and a lab's file of tests at several temperatures, read without an
@@ -21,6 +27,8 @@ of its test; the first of this record, because that is what is known when it sta
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
@@ -41,17 +49,53 @@ PLAUSIBLE_SOH = (0.5, 1.1)
 SOH_TEMPERATURE_WINDOW_C = 5.0
 
 
+#: SOC at most at which a record ended and at least at which it began for its delivered charge to
+#: be a capacity (read from the voltage at each end, where no SOC is given).
+FULL_SWING_SOC = (0.1, 0.9)
+
+
+def full_swing(first_soc: np.ndarray | float, last_soc: np.ndarray | float) -> np.ndarray:
+    """Whether a record from ``first_soc`` to ``last_soc`` ran from full to empty
+    (:data:`FULL_SWING_SOC`); a NaN SOC (unknown) does not say it did not."""
+    empty, full = FULL_SWING_SOC
+    return ~(np.asarray(first_soc) < full) & ~(np.asarray(last_soc) > empty)
+
+
+#: SOCs read from samples' voltages, one per sample: ``(voltage_v, current_a, temperature_c, soh)
+#: -> soc`` (an estimator's start guess), what tells where a record began and ended.
+SocReader = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def ran_full_swing(
+    read_soc: SocReader | None,
+    ends: tuple[np.ndarray, np.ndarray, np.ndarray],
+    soh: float,
+    soc0: float | None,
+) -> bool:
+    """Whether a record ran from full to empty (:func:`full_swing`), from the voltage, current and
+    temperature at its first and last samples (``ends``, two of each) and its SOH: its first SOC
+    ``soc0`` where given, else read; True where nothing reads them (``read_soc`` None)."""
+    if read_soc is None:
+        return True
+    soc = read_soc(*(np.asarray(x, dtype=float) for x in ends), np.full(2, soh))
+    return bool(full_swing(soc[0] if soc0 is None else soc0, soc[1]))
+
+
 def causal_soh(
-    previous_capacity_ah: float | None, capacity_ah: float, temperature_change_c: float = 0.0
+    previous_capacity_ah: float | None,
+    capacity_ah: float,
+    temperature_change_c: float = 0.0,
+    swing: bool = True,
 ) -> float:
     """SOH of a record: the charge delivered in the previous record over the nominal capacity.
 
     The first record (no previous one, or one that delivered nothing) and a record after one
     that was no full discharge or ran at another temperature (:func:`soh_refused`;
     ``temperature_change_c``: this record's first temperature minus the previous one's lowest,
-    NaN if unknown) have SOH 1.0.
+    NaN if unknown; ``swing``: whether it ran from full to empty, :func:`full_swing`, True where
+    unknown) have SOH 1.0.
     """
-    if not soh_was_measured(previous_capacity_ah, capacity_ah, temperature_change_c):
+    if not soh_was_measured(previous_capacity_ah, capacity_ah, temperature_change_c, swing):
         return 1.0
     return previous_capacity_ah / capacity_ah
 
@@ -62,24 +106,32 @@ def _delivered(previous_capacity_ah: float | None) -> bool:
 
 
 def soh_was_measured(
-    previous_capacity_ah: float | None, capacity_ah: float, temperature_change_c: float = 0.0
+    previous_capacity_ah: float | None,
+    capacity_ah: float,
+    temperature_change_c: float = 0.0,
+    swing: bool = True,
 ) -> bool:
-    """Whether :func:`causal_soh` measures an SOH (the previous record delivered a plausible
-    capacity at this record's temperature; an unknown change passes) or gives 1.0."""
+    """Whether :func:`causal_soh` measures an SOH (the previous record ran from full to empty and
+    delivered a plausible capacity at this record's temperature; an unknown change passes) or
+    gives 1.0."""
     low, high = PLAUSIBLE_SOH
     return (
         _delivered(previous_capacity_ah)
+        and swing
         and low <= previous_capacity_ah / capacity_ah <= high
         and not abs(temperature_change_c) > SOH_TEMPERATURE_WINDOW_C
     )
 
 
 def soh_refused(
-    previous_capacity_ah: float | None, capacity_ah: float, temperature_change_c: float = 0.0
+    previous_capacity_ah: float | None,
+    capacity_ah: float,
+    temperature_change_c: float = 0.0,
+    swing: bool = True,
 ) -> bool:
-    """Whether the previous record delivered charge that is no plausible capacity (outside
-    :data:`PLAUSIBLE_SOH`) or ran at another temperature: the record then takes the placeholder,
-    and a tool should say so."""
+    """Whether the previous record delivered charge that is no capacity (it did not run from full
+    to empty, or its ratio lies outside :data:`PLAUSIBLE_SOH`) or ran at another temperature: the
+    record then takes the placeholder, and a tool should say so."""
     return _delivered(previous_capacity_ah) and not soh_was_measured(
-        previous_capacity_ah, capacity_ah, temperature_change_c
+        previous_capacity_ah, capacity_ah, temperature_change_c, swing
     )

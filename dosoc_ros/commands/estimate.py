@@ -15,6 +15,7 @@ in chunks of time steps); the output is written to a temporary file and renamed 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 import tempfile
@@ -52,6 +53,7 @@ from dosoc_ros.data.screening import (
     current_limit_a,
 )
 from dosoc_ros.estimation.capacity import CapacitySettings, RestCapacityEstimator
+from dosoc_ros.estimation.estimator import soc_from_voltage
 from dosoc_ros.estimation.pipeline import Pipeline, load_pipeline
 from dosoc_ros.estimation.registry import DEFAULT_ESTIMATOR, DESCRIPTIONS, ESTIMATORS
 from dosoc_ros.estimation.std_calibration import MISFIT_WARN_V
@@ -296,7 +298,8 @@ def estimate_file(
         raise FileFormatError(f"output {output_path}: cannot write there ({exc.strerror or exc})") from exc
     with spool_dir as tmp:
         table = spool_table(input_path, Path(tmp), options=options)
-        cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp))
+        read_soc = functools.partial(soc_from_voltage, pipeline.profile)
+        cut = cut_records(table, pipeline.profile.capacity_ah, limits, Path(tmp), read_soc)
         if not cut.records:
             cell_v = float(np.mean(pipeline.profile.ocv_v))
             raise no_rows_error(table, cut, input_path, limits, cell_v)
@@ -388,9 +391,9 @@ def soh_note(names: list[str]) -> str:
     low, high = PLAUSIBLE_SOH
     return (
         f"{counted(names, 'record')} took the profile's SOH prior: the charge the cycle before "
-        f"each delivered is no capacity (its SOH would lie outside {low:g}-{high:g}: a partial discharge; "
-        f"or it ran more than {SOH_TEMPERATURE_WINDOW_C:g} degC away: another test temperature); "
-        "give an soh column"
+        f"each delivered is no capacity (it did not run from full to empty, or its SOH would lie "
+        f"outside {low:g}-{high:g}: a partial discharge; or it ran more than "
+        f"{SOH_TEMPERATURE_WINDOW_C:g} degC away: another test temperature); give an soh column"
     )
 
 

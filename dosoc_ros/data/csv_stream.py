@@ -26,7 +26,7 @@ from typing import TextIO
 
 import numpy as np
 
-from dosoc_ros.cell.soh import soh_refused
+from dosoc_ros.cell.soh import SocReader, ran_full_swing, soh_refused
 from dosoc_ros.data.csv_header import (
     Column,
     RepeatedHeaders,
@@ -344,16 +344,21 @@ class CutRecords:
 
 
 def cut_records(
-    table: SpooledTable, capacity_ah: float, limits: ScreenLimits | None, directory: Path
+    table: SpooledTable,
+    capacity_ah: float,
+    limits: ScreenLimits | None,
+    directory: Path,
+    read_soc: SocReader | None = None,
 ) -> CutRecords:
     """Screen every row and cut one record per cycle, in order of first appearance: the rules of
-    :func:`~dosoc_ros.data.csv_table.split_records`, a block of rows at a time."""
+    :func:`~dosoc_ros.data.csv_table.split_records` (``read_soc`` its), a block of rows at a time."""
     cut = CutRecords(
         [], Spool(directory / "kept.f64", len(KEPT_COLUMNS)), SampleScreen(limits or ScreenLimits())
     )
     discharged_prev_ah: float | None = None
     previous_end_s: float | None = None
     previous_low_c: float | None = None
+    previous_swing = True
     stem = Path(table.path).stem
     for cycle, runs in table.cycles.items():
         name = stem + record_suffix(table.has("cycle"), cycle, len(table.cycles))
@@ -363,8 +368,10 @@ def cut_records(
             continue
         change_c = temperature_change_c(firsts["temperature_c"], previous_low_c)
         previous_low_c = firsts["low_temperature_c"]
-        soh, measured = record_soh(firsts["soh"], discharged_prev_ah, capacity_ah, table.path, change_c)
-        if firsts["soh"] is None and soh_refused(discharged_prev_ah, capacity_ah, change_c):
+        soh, measured = record_soh(
+            firsts["soh"], discharged_prev_ah, capacity_ah, table.path, change_c, previous_swing
+        )
+        if firsts["soh"] is None and soh_refused(discharged_prev_ah, capacity_ah, change_c, previous_swing):
             cut.soh_refused.append(name)
         elif firsts["soh"] is None and measured:
             cut.soh_causal.append((name, soh))
@@ -372,7 +379,10 @@ def cut_records(
             plan, soh, measured, firsts, rest_before_s(firsts["time_s"], previous_end_s), table.path
         )
         discharged_prev_ah = record_discharged_ah(cut.kept, plan.offset, plan.length)
-        previous_end_s = float(cut.kept.read(plan.offset + plan.length - 1, plan.offset + plan.length)[0, 0])
+        last = plan.offset + plan.length - 1
+        ends = np.vstack([cut.kept.read(plan.offset, plan.offset + 1), cut.kept.read(last, last + 1)])
+        previous_swing = ran_full_swing(read_soc, (ends[:, 2], ends[:, 1], ends[:, 3]), soh, plan.soc0)
+        previous_end_s = float(ends[1, 0])
         cut.plans.append(plan)
     return cut
 

@@ -27,7 +27,7 @@ from typing import TextIO
 
 import numpy as np
 
-from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_was_measured
+from dosoc_ros.cell.soh import SocReader, causal_soh, discharged_ah, ran_full_swing, soh_was_measured
 from dosoc_ros.data.csv_header import (
     Column,
     RepeatedHeaders,
@@ -338,8 +338,11 @@ def split_records(
     table: MeasurementTable,
     capacity_ah: float,
     limits: ScreenLimits | None = None,
+    read_soc: SocReader | None = None,
 ) -> RecordSet:
-    """Screen every row and cut the table into one record per cycle (in order of appearance)."""
+    """Screen every row and cut the table into one record per cycle (in order of appearance);
+    ``read_soc`` tells whether a record ran from full to empty, so that its delivered charge is
+    the next one's SOH (:func:`~dosoc_ros.cell.soh.ran_full_swing`; None: every record did)."""
     cycles = _cycle_ids(table)
     screen = SampleScreen(limits or ScreenLimits())
     cols = table.columns
@@ -348,6 +351,7 @@ def split_records(
     discharged_prev_ah: float | None = None
     previous_end_s: float | None = None
     previous_low_c: float | None = None
+    previous_swing = True
     gaps = 0
     for cycle in order:
         screen.reset_time()
@@ -368,8 +372,13 @@ def split_records(
         gaps += int(np.sum(np.diff(time_s) > MAX_DT_S))
         change_c = temperature_change_c(first_finite(cols["temperature_c"][keep]), previous_low_c)
         given_soh = first_finite(cols["soh"][keep]) if table.has("soh") else None
-        soh, measured = record_soh(given_soh, discharged_prev_ah, capacity_ah, table.path, change_c)
+        soh, measured = record_soh(
+            given_soh, discharged_prev_ah, capacity_ah, table.path, change_c, previous_swing
+        )
         previous_low_c = lowest_c(cols["temperature_c"][keep])
+        soc0 = first_finite(cols["soc0"][keep]) if table.has("soc0") else None
+        ends = tuple(cols[k][keep[[0, -1]]] for k in ("voltage_v", "current_a", "temperature_c"))
+        previous_swing = ran_full_swing(read_soc, ends, soh, soc0)
         rest_s = rest_before_s(time_s[0], previous_end_s)
         dt = np.clip(np.diff(time_s, prepend=time_s[0]), 0.0, MAX_DT_S)
         discharged_prev_ah = float(discharged_ah(current, dt))
@@ -385,7 +394,7 @@ def split_records(
                 soh=soh,
                 soc_true=soc_true,
                 meta={"cycle": int(cycle), "source": table.path, "soh_given": given_soh is not None},
-                soc0=first_finite(cols["soc0"][keep]) if table.has("soc0") else None,
+                soc0=soc0,
                 rest_before_s=rest_s,
                 soh_measured=measured,
             )
@@ -400,13 +409,14 @@ def record_soh(
     capacity_ah: float,
     path: str,
     temperature_change_c: float = 0.0,
+    swing: bool = True,
 ) -> tuple[float, bool]:
     """A record's SOH and whether it was measured: its first finite ``soh`` value, else the causal rule.
 
     A record whose ``soh`` fields are all empty (a cell's first cycle, whose capacity nobody
     measured yet) takes the causal rule, which marks a first record as a placeholder;
     ``temperature_change_c`` is its first temperature minus the previous record's lowest
-    (:func:`temperature_change_c`).
+    (:func:`temperature_change_c`), ``swing`` whether the previous record ran from full to empty.
     """
     if soh_value is not None:
         if not 0.0 < soh_value <= SOH_MAX:
@@ -417,8 +427,8 @@ def record_soh(
             )
         return soh_value, True
     return (
-        causal_soh(discharged_prev_ah, capacity_ah, temperature_change_c),
-        soh_was_measured(discharged_prev_ah, capacity_ah, temperature_change_c),
+        causal_soh(discharged_prev_ah, capacity_ah, temperature_change_c, swing),
+        soh_was_measured(discharged_prev_ah, capacity_ah, temperature_change_c, swing),
     )
 
 

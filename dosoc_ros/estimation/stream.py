@@ -35,7 +35,7 @@ import numpy as np
 
 from dosoc_ros.cell.ocv import clip
 from dosoc_ros.cell.pack import PackSpec
-from dosoc_ros.cell.soh import causal_soh, discharged_ah, soh_refused, soh_was_measured
+from dosoc_ros.cell.soh import causal_soh, discharged_ah, full_swing, soh_refused, soh_was_measured
 from dosoc_ros.cell.stacked_profile import profile_groups
 from dosoc_ros.data.records import MAX_DT_S, split_intervals, uncounted_charge_ah
 from dosoc_ros.data.screening import SampleScreen, ScreenLimits
@@ -48,6 +48,7 @@ from dosoc_ros.estimation.estimator import (
     EkfState,
     at_curve_end,
     is_rested,
+    soc_from_voltage,
     start_polarization_v,
     use_ocv_correction,
     widen_for_gaps,
@@ -137,6 +138,12 @@ class EkfStream:
         self.record_discharged_ah = np.zeros(n_cells)
         #: Each cell's current at its last accepted sample (a gap's charge is bounded by its ends').
         self.last_current_a = np.zeros(n_cells)
+        #: Each cell's voltage and temperature at its last accepted sample, and its record's first
+        #: SOC: whether the record ran from full to empty (:func:`~dosoc_ros.cell.soh.full_swing`),
+        #: so that its delivered charge is the next record's SOH. NaN: unknown (taken as full).
+        self.last_voltage_v = np.full(n_cells, np.nan)
+        self.last_temperature_c = np.full(n_cells, np.nan)
+        self.record_first_soc = np.full(n_cells, np.nan)
         #: Each cell's lowest temperature in its record so far (NaN before one): the next record
         #: takes no SOH from this one if it begins more than SOH_TEMPERATURE_WINDOW_C away.
         self.record_low_temperature_c = np.full(n_cells, np.nan)
@@ -227,7 +234,7 @@ class EkfStream:
         step = StreamStep(
             accepted, reasons, new_record, self.record_index.copy(), dt_s, gap_clipped, self.soh.copy(), ekf
         )
-        return self._finish(stamp_ns, current_a, temperature_c, step)
+        return self._finish(stamp_ns, current_a, voltage_v, temperature_c, step)
 
     def _continues_one(self, stamp_ns: int, reasons: list[str | None]) -> bool:
         """Whether this is the usual sample of a single cell: accepted, in the record it continues
@@ -273,17 +280,25 @@ class EkfStream:
         self.soc_std[0] = ekf.soc_std[0]
         self.record_discharged_ah[0] += max(float(current_a[0]), 0.0) * dt / S_PER_H
         self.last_current_a[0] = current_a[0]
+        self.last_voltage_v[0] = voltage_v[0]
         temperature, low = float(temperature_c[0]), float(self.record_low_temperature_c[0])
+        self.last_temperature_c[0] = temperature
         if temperature < low or low != low:  # a NaN low: the record's first finite temperature
             self.record_low_temperature_c[0] = temperature
         self.last_stamp_ns[0] = stamp_ns
         return step
 
     def _finish(
-        self, stamp_ns: int, current_a: np.ndarray, temperature_c: np.ndarray, step: StreamStep
+        self,
+        stamp_ns: int,
+        current_a: np.ndarray,
+        voltage_v: np.ndarray,
+        temperature_c: np.ndarray,
+        step: StreamStep,
     ) -> StreamStep:
         """Keep what the accepted cells of ``step`` leave behind (SOC std, the record's discharged
-        charge and lowest temperature, the last stamp); the others keep theirs. Returns ``step``."""
+        charge and lowest temperature, the last stamp and sample); the others keep theirs.
+        Returns ``step``."""
         accepted = step.accepted
         self.record_low_temperature_c = np.where(
             accepted, np.fmin(self.record_low_temperature_c, temperature_c), self.record_low_temperature_c
@@ -295,6 +310,8 @@ class EkfStream:
         )
         self.last_stamp_ns = np.where(accepted, stamp_ns, self.last_stamp_ns)
         self.last_current_a = np.where(accepted, current_a, self.last_current_a)
+        self.last_voltage_v = np.where(accepted, voltage_v, self.last_voltage_v)
+        self.last_temperature_c = np.where(accepted, temperature_c, self.last_temperature_c)
         return step
 
     def _widen(
@@ -391,7 +408,8 @@ class EkfStream:
                 for p, had in zip(self.record_discharged_ah, had_record, strict=True)
             ]
             change_c = temperature_c - self.record_low_temperature_c
-            cases = list(zip(previous, self.capacity_ah.tolist(), change_c.tolist(), strict=True))
+            swing = self._ran_full_swing().tolist()
+            cases = list(zip(previous, self.capacity_ah.tolist(), change_c.tolist(), swing, strict=True))
             soh = np.array([causal_soh(*case) for case in cases])
             measured = np.array([soh_was_measured(*case) for case in cases])
             refused = np.array([soh_refused(*case) for case in cases])
@@ -417,10 +435,21 @@ class EkfStream:
             read_known = at_curve_end(estimator, soc0, rested[idx])
             soc0 = np.where(full[idx], upper, soc0)
             soc0 = np.where(given[idx], self.cell_soc0[idx], soc0)
+            self.record_first_soc[idx] = np.where(which[idx], soc0, self.record_first_soc[idx])
             vrc0 = start_polarization_v(
                 estimator, voltage_v[idx], current_a[idx], temperature_c[idx], self.soh[idx], ~known[idx]
             )
             estimator.start(soc0, known[idx] | read_known, self.soh[idx], which[idx], rested[idx], vrc0)
+
+    def _ran_full_swing(self) -> np.ndarray:
+        """Per cell, whether its last record ran from full to empty: its first SOC and the SOC its
+        last sample reads (:func:`~dosoc_ros.estimation.estimator.soc_from_voltage`, as ``dosoc
+        estimate`` reads a file's records)."""
+        last_soc = np.full(self.n_cells, np.nan)
+        for idx, profile, _ in self.groups:
+            last = (self.last_voltage_v[idx], self.last_current_a[idx], self.last_temperature_c[idx])
+            last_soc[idx] = soc_from_voltage(profile, *last, self.soh[idx])
+        return full_swing(self.record_first_soc, last_soc)
 
     def _apply_online_soh(self) -> None:
         """Where the online capacity holds an estimate, the SOH is its (over the record's rule)."""
@@ -475,6 +504,9 @@ class EkfStream:
             "record_low_temperature_c": [float(x) for x in self.record_low_temperature_c],
             "last_stamp_ns": [int(x) for x in self.last_stamp_ns],
             "last_current_a": [float(x) for x in self.last_current_a],
+            "last_voltage_v": [float(x) for x in self.last_voltage_v],
+            "last_temperature_c": [float(x) for x in self.last_temperature_c],
+            "record_first_soc": [float(x) for x in self.record_first_soc],
             "origin_ns": self.origin_ns,
             **({} if self.capacity is None else {"capacity": [t.state_dict() for t in self.capacity]}),
         }
@@ -507,6 +539,11 @@ class EkfStream:
             low_c = self._cell_array(data.get("record_low_temperature_c", [math.nan] * self.n_cells), float)
             last = self._cell_array(data["last_stamp_ns"], int)
             last_current = self._cell_array(data.get("last_current_a", [0.0] * self.n_cells), float)
+            unknown = [math.nan] * self.n_cells
+            last_sample = [
+                self._cell_array(data.get(key, unknown), float)
+                for key in ("last_voltage_v", "last_temperature_c", "record_first_soc")
+            ]
             origin = None if data["origin_ns"] is None else int(data["origin_ns"])
         except (KeyError, TypeError, ValueError) as exc:
             raise StateMismatchError(f"state is incomplete or malformed ({exc!r})") from exc
@@ -523,6 +560,7 @@ class EkfStream:
         self.origin_ns = origin
         self.record_low_temperature_c = low_c
         self.last_current_a = last_current
+        self.last_voltage_v, self.last_temperature_c, self.record_first_soc = last_sample
         for screen, stamp in zip(self.screens, last, strict=True):
             screen.last_time_s = (stamp - origin) / NS_PER_S if stamp >= 0 and origin is not None else None
 
