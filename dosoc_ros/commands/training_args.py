@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
 from dosoc_ros.cell.profile import CellProfile
@@ -11,6 +12,7 @@ from dosoc_ros.commands.listing import counted
 from dosoc_ros.commands.read_args import add_read_arguments, read_options
 from dosoc_ros.data import nasa
 from dosoc_ros.data.records import MAX_DT_S
+from dosoc_ros.estimation.estimator import soc_from_voltage
 from dosoc_ros.training.datasets import CsvNotes, TrainingData, load_training_data
 
 
@@ -43,10 +45,13 @@ def training_data(
     capacity_known: bool = True,
 ) -> TrainingData:
     """The records of ``--dataset`` or ``--train``/``--val``, CSV SOH on ``capacity_ah`` (default:
-    the ``--cell`` profile's); ``val_required=False`` lets CSV data come without ``--val``, and
+    the ``--cell`` profile's, whose OCV also tells which records ran from full to empty);
+    ``val_required=False`` lets CSV data come without ``--val``, and
     ``capacity_known=False`` reads them to measure the capacity."""
-    if capacity_ah is None and getattr(args, "cell", None):
-        capacity_ah = CellProfile.load(args.cell).capacity_ah
+    profile = CellProfile.load(args.cell) if getattr(args, "cell", None) else None
+    if capacity_ah is None and profile is not None:
+        capacity_ah = profile.capacity_ah
+    read_soc = None if profile is None else functools.partial(soc_from_voltage, profile)
     data = load_training_data(
         args.dataset,
         args.test_cell,
@@ -57,6 +62,7 @@ def training_data(
         args.reference_soc0,
         capacity_known,
         read_options(args),
+        read_soc,
     )
     if capacity_known:  # else a first read, to measure the capacity: the second says it all
         _print_notes(data.notes, args.reference_soc0, capacity_ah)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dosoc_ros.cell.soh import SocReader
 from dosoc_ros.data import nasa, synthetic
 from dosoc_ros.data.csv_header import NO_TEMPERATURE_HINT
 from dosoc_ros.data.csv_table import (
@@ -80,19 +81,22 @@ def records_from_csv(
     notes: CsvNotes | None = None,
     capacity_known: bool = True,
     options: ReadOptions = AS_WRITTEN,
+    read_soc: SocReader | None = None,
 ) -> list[Record]:
     """Records with ``soc_true`` from CSV files: the file's column, checked against the other
     columns (:func:`~dosoc_ros.training.record_checks.check_record`; against ``capacity_ah``
     only when ``capacity_known``), or counted from ``reference_soc0`` (a record's own ``soc0``
     first) against the capacity (times the file's ``soh`` where it has one) where the file has
-    none; what ``notes`` should say of the files is added to it."""
+    none; what ``notes`` should say of the files is added to it. ``read_soc`` (a profile's OCV
+    reading) tells which records ran from full to empty, as ``dosoc estimate`` reads them
+    (:func:`~dosoc_ros.data.csv_table.split_records`)."""
     notes = CsvNotes() if notes is None else notes
     records: list[Record] = []
     for path in csv_paths(items):
         table = read_table(path, required=REQUIRED_COLUMNS, options=options)
         if not np.isfinite(table.columns["temperature_c"]).any():
             raise FileFormatError(f"input {path}: temperature_c is empty in every row; {NO_TEMPERATURE_HINT}")
-        split = split_records(table, capacity_ah)
+        split = split_records(table, capacity_ah, read_soc=read_soc)
         recs = split.records
         if split.gaps_clipped:
             notes.gaps_clipped[str(path)] = split.gaps_clipped
@@ -132,6 +136,7 @@ def load_training_data(
     reference_soc0: float | None = None,
     capacity_known: bool = True,
     options: ReadOptions = AS_WRITTEN,
+    read_soc: SocReader | None = None,
 ) -> TrainingData:
     """Resolve the ``--dataset`` / ``--train`` / ``--val`` options of the training commands.
 
@@ -163,12 +168,9 @@ def load_training_data(
         raise FileFormatError("CSV training data needs a cell profile (--cell) for its capacity")
     val_files = val_files or []
     notes = CsvNotes()
-    train = records_from_csv(train_files, capacity_ah, reference_soc0, notes, capacity_known, options)
-    val = (
-        records_from_csv(val_files, capacity_ah, reference_soc0, notes, capacity_known, options)
-        if val_files
-        else []
-    )
+    read = (reference_soc0, notes, capacity_known, options, read_soc)
+    train = records_from_csv(train_files, capacity_ah, *read)
+    val = records_from_csv(val_files, capacity_ah, *read) if val_files else []
     description = {
         "dataset": "csv",
         "train": [str(p) for p in csv_paths(train_files)],
