@@ -10,8 +10,13 @@ of a sample under load. Two guesses are compared, through the shipped DO-EKF
 
 - ``V_rc = 0``: the OCV of the voltage with the ohmic drop ``I R0`` put back, as if the cell
   had just been switched on;
-- ``V_rc = I R1``: also the steady-state polarization of that current put back
-  (:func:`~dosoc_ros.estimation.estimator.soc_from_voltage`, what the estimators do).
+- ``V_rc = I R1``: also the steady-state polarization of that current put back;
+- ``V_rc since full``: the polarization built under that current since the cell was full
+  (:func:`~dosoc_ros.estimation.estimator.loaded_start`, what the estimators do); on these
+  cells' short time constants nearly the steady state.
+
+The filter's own ``V_rc`` starts where :func:`~dosoc_ros.estimation.estimator.loaded_start`
+puts it in every row; the rows differ in the first SOC only.
 
 Printed: the mean and largest error of the first SOC, and the DO-EKF's mean SOC RMSE per
 temperature, in percent.
@@ -38,6 +43,17 @@ class UnpolarizedStartEkf(BatchEkf):
         return np.clip(soc, *self.soc_bounds)
 
 
+class SteadyStateStartEkf(BatchEkf):
+    """The DO-EKF with the first SOC from the voltage with the steady-state ``V_rc = I R1`` (none at rest)."""
+
+    def initial_soc(self, voltage_v, current_a, temperature_c, soh) -> np.ndarray:
+        r1_ohm = self.profile.effective(temperature_c, soh).r1_ohm
+        rested = estimator.is_rested(current_a, self.profile.capacity_ah)
+        vrc = np.where(rested, 0.0, current_a * r1_ohm)
+        soc = self.profile.soc_at_voltage(voltage_v, current_a, temperature_c, soh, vrc)
+        return np.clip(soc, *self.soc_bounds)
+
+
 def row(label: str, ekf: BatchEkf, batch: SequenceBatch, temps: np.ndarray) -> str:
     soc = np.clip(estimator.run(ekf, batch.forecast(ekf.profile)).soc, *ekf.soc_bounds)
     first = 100 * np.abs(soc[:, 0] - batch.soc_true[:, 0])
@@ -57,7 +73,8 @@ def main() -> int:
     print(f"| first SOC from | first SOC error, mean | largest | {heads} | RMSE, mean |")
     print("| --- " * (4 + len(panasonic.TEMPERATURES_C)) + "|")
     print(row("V_rc = 0", UnpolarizedStartEkf.from_config(profile, config), batch, temps))
-    print(row("V_rc = I R1", BatchEkf.from_config(profile, config), batch, temps))
+    print(row("V_rc = I R1", SteadyStateStartEkf.from_config(profile, config), batch, temps))
+    print(row("V_rc since full", BatchEkf.from_config(profile, config), batch, temps))
     return 0
 
 
