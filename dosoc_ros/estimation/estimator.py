@@ -249,10 +249,10 @@ def loaded_start(
     Where the time constant is short beside a discharge (Panasonic's, tens of seconds) this is
     the steady-state ``I R1``; where it is long (NASA's fit, about 600 s) a cell some minutes
     into a discharge has built only part of it, and the steady state read it as fuller than it
-    was. The guess's SOC error on ``examples/nasa_B0005_cycles.csv`` under load at 20 % of each
-    cycle, with the LOBO profile fitted without B0005: +19.4 % mean (19.9 % RMS) with the steady
-    state, -1.2 % (2.0 % RMS) so; at 40 % 5.1 -> 2.8 % RMS, at 90 % 1.1 % both. On the Panasonic
-    fit drives (the test drives not read), from 20 % of the rows: 8.11 -> 7.80 % RMS.
+    was. ``examples/nasa_B0005_cycles.csv`` cut at 20 % of each cycle, no ``soc0``, through the LOBO
+    fold fitted without B0005 (``scripts/nasa_mid_starts.py``): 24.8 % mean RMSE per cycle with
+    the steady state, 1.79 % so. On the Panasonic fit records cut at 20 %
+    (``scripts/panasonic_start_study.py``) it is the steady state's guess to the digit.
     """
     eff = profile.effective(temperature_c, soh)
     charge_s = eff.q_eff_ah * S_PER_H / np.maximum(np.abs(current_a), 1e-12)
