@@ -80,17 +80,18 @@ def test_absolute_times_are_written_back_exactly(tmp_path, capsys):
 
 def test_a_clock_restart_starts_a_record_and_a_glitch_does_not():
     time_s = np.r_[np.arange(1000.0), np.arange(500.0)]
-    np.testing.assert_array_equal(np.bincount(TimeResets().ids(time_s)), [1001, 499])
+    np.testing.assert_array_equal(np.bincount(TimeResets().ids(time_s)), [1000, 500])  # its first row too
     glitch = np.arange(1000.0)
     glitch[300] = 10.0  # one row off the clock, then the clock again
     np.testing.assert_array_equal(TimeResets().ids(glitch), np.zeros(1000))
     glitch[301] = 10.0  # the same value twice is no clock either
     np.testing.assert_array_equal(TimeResets().ids(glitch), np.zeros(1000))
-    blocks = TimeResets()  # the same ids block by block, the restart at a block boundary
-    ids = np.concatenate(
-        [blocks.ids(time_s[:1000]), blocks.ids(time_s[1000:1001]), blocks.ids(time_s[1001:])]
-    )
+    blocks = TimeResets()  # the same ids block by block, a block boundary next to the restart
+    ids = np.concatenate([blocks.ids(time_s[:999]), blocks.ids(time_s[999:1002]), blocks.ids(time_s[1002:])])
     np.testing.assert_array_equal(ids, TimeResets().ids(time_s))
+    blocks = TimeResets()  # the new clock's first row the last of a block: it stays behind
+    ids = np.concatenate([blocks.ids(time_s[:1001]), blocks.ids(time_s[1001:])])
+    np.testing.assert_array_equal(np.bincount(ids), [1001, 499])
 
 
 def test_a_file_whose_clock_restarts_is_estimated_after_the_restart(tmp_path, capsys):
@@ -102,10 +103,7 @@ def test_a_file_whose_clock_restarts_is_estimated_after_the_restart(tmp_path, ca
     out = read_csv(tmp_path / "out.csv")
     n = len(cols["time_s"])
     np.testing.assert_array_equal(out["soc"][:n], reference["soc"])
-    second = out["soc"][n + 1 :]
-    assert out["soc"][n] == out["soc"][n - 1]  # the restart's first row is skipped (it could be a glitch)
-    assert np.all(np.isfinite(second))
-    assert np.abs(second - reference["soc"][1:]).max() < 0.05  # not one stale estimate held
+    np.testing.assert_array_equal(out["soc"][n:], reference["soc"])  # the restart's first row starts it
 
 
 @pytest.mark.parametrize("units_row", ["", "s,A,V,degC\n"])
@@ -127,6 +125,25 @@ def test_files_joined_with_their_headers_read_as_files_joined_without(tmp_path, 
     out, reference = read_csv(tmp_path / "out.csv"), read_csv(tmp_path / "plain_out.csv")
     np.testing.assert_array_equal(out["soc"], reference["soc"])
     assert read_table(joined).n_rows == 2 * len(cols["time_s"])  # the whole-file reader too
+
+
+def test_cycles_whose_clock_restarts_without_a_cycle_column_keep_their_first_row_and_soc0(tmp_path, capsys):
+    """NASA cycles on each cycle's own time, one after another, no ``cycle`` column, ``soc0`` on each
+    first row: every restart starts a record at its first row, as the ``cycle`` column would."""
+    cols = nasa_cycles(3)
+    first = np.r_[True, np.diff(cols["cycle"]) != 0]
+    cols["soc0"] = np.where(first, 1.0, np.nan)
+    with_cycles = write_csv(tmp_path / "cycles.csv", cols)
+    assert estimate(tmp_path, with_cycles, "--cell", NASA_CELL, out="cycles_out.csv") == 0
+    without = write_csv(tmp_path / "restarts.csv", {k: v for k, v in cols.items() if k != "cycle"})
+    records = split_records(read_table(without), 2.0).records
+    assert [r.soc0 for r in records] == [1.0, 1.0, 1.0] and [len(r) for r in records] == list(
+        np.bincount(cols["cycle"])[1:]
+    )
+    assert estimate(tmp_path, without, "--cell", NASA_CELL) == 0
+    assert "not after an earlier row's" not in capsys.readouterr().err
+    out, reference = read_csv(tmp_path / "out.csv"), read_csv(tmp_path / "cycles_out.csv")
+    np.testing.assert_allclose(out["soc"], reference["soc"], atol=1e-9)
 
 
 def test_a_current_in_milliamperes_is_one_line_naming_the_unit(tmp_path, capsys):
@@ -331,6 +348,10 @@ def test_a_name_with_whose_words_ranks_below_the_plain_names():
     }
     with pytest.raises(FileFormatError, match=re.escape("column 'Pack_Current (kA)' reads as current_a")):
         resolve_columns(["t (s)", "Pack_Current (kA)", "V", "T (C)"], WANTED_COLUMNS, REQUIRED_COLUMNS, "f")
+    for cells, voltage in ((["Cell1_mV"], "Cell1_mV"), (["Pack Voltage (V)", "Cell_mV"], "Cell_mV")):
+        header = ["Time", *cells, "I", "T (C)"]  # a cell's number; a cell's voltage over its pack's
+        columns = resolve_columns(header, WANTED_COLUMNS, REQUIRED_COLUMNS, "f")
+        assert {c.name: header[c.index] for c in columns}["voltage_v"] == voltage
     for cell in ("Cell_T", "CellT"):  # whose-words make a T a temperature: no time is the cell's
         assert (
             resolve_columns(["t (s)", "I", "V", cell], WANTED_COLUMNS, REQUIRED_COLUMNS, "f")[-1].index == 3

@@ -138,15 +138,17 @@ TIME_FALLBACK_ROWS = 10
 
 
 def time_fallback_hint(rejected: dict[str, int]) -> str:
-    """What many rows skipped as time not increasing may mean: a clock that restarted where no
-    record starts (a file with a ``cycle`` column is cut into records by that column only)."""
+    """What many rows skipped as time not increasing may mean: stamps coarser than the sampling, or
+    a clock that restarted where no record starts (a file with a ``cycle`` column is cut into
+    records by that column only)."""
     n = rejected.get(TIME_NOT_INCREASING, 0)
     if n < TIME_FALLBACK_ROWS:
         return ""
     return (
-        f"; {n} rows whose time lay below an earlier row's: did the clock restart inside a record? "
-        "A file with a cycle column is cut into records by that column alone: give each restart its "
-        "own cycle number, or leave the column out and a restart starts a record"
+        f"; {n} rows whose time was not after an earlier row's: stamps coarser than the sampling "
+        "(whole seconds at 10 Hz) repeat a time, give them their fractions; or did the clock restart "
+        "inside a record? A file with a cycle column is cut into records by that column alone: give "
+        "each restart its own cycle number, or leave the column out and a restart starts a record"
     )
 
 

@@ -182,14 +182,18 @@ def gain_line(result: QrResult) -> str:
     )
 
 
-def nothing_found_line(result: QrResult) -> str:
-    """Why a fit that did not beat theta0 is not worth using, and what to try."""
+def nothing_found_line(result: QrResult, init: str) -> str:
+    """Why a fit that did not beat theta0 is not worth using, and what to try (``init``: the start
+    the fit already took)."""
+    options = (
+        "more --epochs, or --mid-starts" if init == "grid" else "--init grid, more --epochs, or --mid-starts"
+    )
     return (
         f"the fit lowers the validation RMSE by {100 * result.gain_over_theta0:.1f} % against theta0, "
         f"less than {100 * MIN_USEFUL_GAIN:g} % (best epoch {result.best_epoch} of {result.epochs}, theta "
         f"moved at most {result.theta_shift:.2f} in log space): the optimiser found nothing better than "
         "its start. Check the cell profile's voltage fit first (dosoc identify; a filter with a poor "
-        "model cannot be tuned), then try --init grid, more --epochs, or --mid-starts"
+        f"model cannot be tuned), then try {options}"
     )
 
 
@@ -251,6 +255,7 @@ def run_qr(args: argparse.Namespace) -> int:
     if args.innovation_noise_gain == AUTO:
         gain, scores = select_innovation_noise_gain(profile, fitted, data.val)
         fitted = dataclasses.replace(fitted, innovation_noise_gain=gain)
+        result = dataclasses.replace(result, val_rmse=scores[gain])  # the written file's figure
         gain_note = {"innovation_noise_gain_validation_rmse": {f"{g:g}": v for g, v in scores.items()}}
         print(f"dosoc train qr: innovation noise gain {gain:g} ({innovation_line(scores)})")
     else:
@@ -300,7 +305,7 @@ def run_qr(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if result.found_nothing():
-        print(f"dosoc train qr: warning: {nothing_found_line(result)}", file=sys.stderr)
+        print(f"dosoc train qr: warning: {nothing_found_line(result, args.init)}", file=sys.stderr)
     warn_if_uncalibrated(calibration, "dosoc train qr")
     return 0
 

@@ -83,11 +83,12 @@ ALIASES = {
     "step": ("step", "step_index", "step_id", "step_no", "step_number", "steps"),
 }
 #: Words that say whose quantity a column is, not which (a BMS's ``Pack_Current``, ``V_cell``,
-#: ``BattTemp``): a name is read without them too, ranked below the names of :data:`ALIASES`
-#: themselves, so ``Cell Voltage`` is taken over ``Pack Voltage`` and either where it is alone.
-QUALIFIERS = frozenset(
-    {"pack", "cell", "battery", "batt", "bat", "bms", "measured", "meas", "module", "sensor"}
-)
+#: ``BattTemp``, ``Cell1_mV``: a cell's number too): a name is read without them too, ranked below
+#: the names of :data:`ALIASES` themselves, a cell's above a pack's, so ``Cell_mV`` is taken over
+#: ``Pack Voltage`` and either where it is alone.
+CELL_QUALIFIERS = frozenset({"cell", "battery", "batt", "bat", "measured", "meas", "sensor"})
+PACK_QUALIFIERS = frozenset({"pack", "bms", "module"})
+QUALIFIERS = CELL_QUALIFIERS | PACK_QUALIFIERS
 #: Units that name their quantity where a name says only whose it is (``Batt_V``, ``Cell_mV``,
 #: ``Pack_A``): a letter that is a unit of time or temperature too (``C``, ``K``) is left out.
 QUANTITY_UNITS = {
@@ -233,7 +234,9 @@ def _rank(name: str, base: str, cell: str) -> float:
     if name != "time_s":
         if base in (*ALIASES.get(name, ()), name.rsplit("_", 1)[0], name):
             return 0
-        return 1 if _unqualified(base) == base else 0.5
+        if _unqualified(base) == base:
+            return 1
+        return 0.75 if any(word in PACK_QUALIFIERS for word in base.split("_")) else 0.5
     return next(i for i, names in enumerate(TIME_RANKS) if base in names)
 
 
@@ -303,8 +306,9 @@ def _qualified_match(
 
 
 def _unqualified(base: str) -> str:
-    """A header name without its :data:`QUALIFIERS` words (``pack_current``: ``current``)."""
-    return "_".join(word for word in base.split("_") if word not in QUALIFIERS)
+    """A header name without its :data:`QUALIFIERS` words, numbered or not (``pack_current``:
+    ``current``; ``cell1``: nothing)."""
+    return "_".join(word for word in base.split("_") if word.rstrip("0123456789") not in QUALIFIERS)
 
 
 def _candidates(base: str, unit: str | None, wanted: tuple[str, ...]) -> list[str]:

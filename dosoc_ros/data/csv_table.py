@@ -286,8 +286,10 @@ class TimeResets:
 
     A restart is taken at the second row of the new clock, later than the first: rows that fall
     back (one, or the same value repeated) and are followed by the old clock again are a glitch,
-    which the screen skips as before. So a restart costs the record its first sample (skipped as
-    not increasing).
+    which the screen skips as before. The rows of the new clock before that second one then join
+    the new record too, so that it keeps its first sample (and the ``soc0`` written there); where
+    they lay in an earlier block of rows, they stay with the record before (skipped as not
+    increasing).
     """
 
     def __init__(self) -> None:
@@ -305,9 +307,14 @@ class TimeResets:
         ):
             self.latest_s = max(self.latest_s, float(running[-1])) if len(time_s) else self.latest_s
             return ids
+        pending: list[int] = []
         for i, t in enumerate(time_s.tolist()):
             if math.isfinite(t):
+                record = self.record
                 self._row(t)
+                if self.record != record:  # the second row of a new clock: its first ones join it
+                    ids[pending] = self.record
+                pending = [*pending, i] if self.pending_s is not None else []
             ids[i] = self.record
         return ids
 
