@@ -6,7 +6,8 @@ Every cycle of the example file is cut at a fraction of its rows (a log started 
 constant-current discharge), its ``soc0`` dropped, and estimated with the LOBO fold fitted without
 B0005 (``params/nasa/folds/B0005``): once with the file's ``soh`` column (the start alone), once
 without it (the causal SOH then comes from the cut cycles before, none of which ran from full).
-Prints the mean, median and largest per-cycle RMSE of the DO-EKF SOC against ``soc_true``.
+Prints the mean, median and largest per-cycle RMSE of the DO-EKF SOC against ``soc_true``, and
+the mean of Coulomb counting from the same start (``--estimator coulomb``).
 """
 
 from __future__ import annotations
@@ -60,21 +61,23 @@ def main() -> None:
     fold = params_dir() / "nasa" / "folds" / "B0005"
     with open(args.input) as fh:
         rows = list(csv.DictReader(fh))
-    print(
-        "| cut at | soh column | mean RMSE (%) | median (%) | largest (%) |\n| --- | --- | --- | --- | --- |"
-    )
+    print("| cut at | soh column | mean RMSE (%) | median (%) | largest (%) | Coulomb, same start (%) |")
+    print("| --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as tmp:
         for fraction in FRACTIONS:
             for drop, soh in ((("soc0",), "kept"), (("soc0", "soh"), "dropped")):
                 src, out = Path(tmp) / "cut.csv", Path(tmp) / "out.csv"
                 kept = cut_file(rows, fraction, drop, src)
-                cell, qr = str(fold / "cell.yaml"), str(fold / "qr.yaml")
-                with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
-                    dosoc(["estimate", str(src), "-o", str(out), "--cell", cell, "--qr", qr])
-                rmse = per_cycle_rmse(kept, out)
+                args = ["estimate", str(src), "-o", str(out), "--cell", str(fold / "cell.yaml")]
+                rmse = {}
+                for name in ("do_ekf", "coulomb"):
+                    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+                        dosoc([*args, "--qr", str(fold / "qr.yaml"), "--estimator", name])
+                    rmse[name] = per_cycle_rmse(kept, out)
+                ekf = rmse["do_ekf"]
                 print(
-                    f"| {100 * fraction:.0f} % | {soh} | {rmse.mean():.2f} | {np.median(rmse):.2f} | "
-                    f"{rmse.max():.2f} |"
+                    f"| {100 * fraction:.0f} % | {soh} | {ekf.mean():.2f} | {np.median(ekf):.2f} | "
+                    f"{ekf.max():.2f} | {rmse['coulomb'].mean():.2f} |"
                 )
 
 
