@@ -69,6 +69,14 @@ def test_a_bad_number_after_comment_lines_names_its_line_in_the_file(tmp_path, c
     assert "line 8: column voltage_v is not a number: 'oops'" in one_line_error(capsys)
 
 
+def test_a_time_in_a_form_not_read_names_the_forms_that_are(tmp_path, capsys):
+    src = tmp_path / "us_dates.csv"
+    src.write_text("DateTime,Current,Voltage,Temp\n03/01/2024 11:59:00.9 PM,1,3.7,25\n")
+    assert estimate(tmp_path, src, "--cell", CELL) == 2
+    line = one_line_error(capsys)
+    assert "column DateTime is not a number: '03/01/2024 11:59:00.9 PM'" in line and "ISO 8601" in line
+
+
 def test_absolute_times_are_written_back_exactly(tmp_path, capsys):
     _, cols = scenario_columns()
     epoch = 1_700_000_000.25 + cols["time_s"]

@@ -119,6 +119,12 @@ TIME_RANKS = (
     FALLBACK_ALIASES["time_s"],
     STEP_TIME_ALIASES,
 )
+#: What a time field may be, for the error where one is none of them.
+TIME_FORMS_HINT = (
+    " (times read as seconds, clocks or durations H:MM:SS[.fff], or ISO 8601 dates such as "
+    "2024-03-01T12:00:09.5 or 2024-03-01 12:00:09; a date and a time in two columns, or a US "
+    "03/01/2024 11:59:00 PM, are not read: write one ISO column or an elapsed time)"
+)
 #: A time value written as a clock or a duration, ``[D-]H:MM:SS[.fff]`` (a day count may lead).
 _CLOCK = re.compile(
     r"^(?:(?P<days>\d+)(?:\s*d\s*|[-\s]))?(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2}(?:[.,]\d*)?)$"
@@ -483,9 +489,10 @@ def parse_row(
             if column.name == "step":
                 values.append(math.nan)
                 continue
+            hint = TIME_FORMS_HINT if column.name == "time_s" else ""
             raise FileFormatError(
                 f"input {path}, line {line_no}: column {header[column.index].strip()} is not a number: "
-                f"{row[column.index]!r}"
+                f"{row[column.index]!r}{hint}"
             ) from None
     return values
 
