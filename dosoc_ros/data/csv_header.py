@@ -267,13 +267,24 @@ def _match(
     candidates = _candidates(base, unit, wanted)
     if not candidates:
         return _qualified_match(base, unit, wanted, cell, header, path)
+    if unit is None and base in _UNIT_REQUIRED:
+        return None
+    return _in_unit(candidates, base, unit, base in _LOOSE, cell, header, path)
+
+
+def _in_unit(
+    candidates: list[str], base: str, unit: str | None, loose: bool, cell: str, header: list[str], path
+) -> tuple[str, str, float, float, float] | None:
+    """:func:`_match`'s answer for a name that may be any of ``candidates``: the first without a
+    unit, else the first ``unit`` belongs to; a unit of none of them means another quantity for a
+    ``loose`` name (or one without units) and stops with an error for a long one."""
     if unit is None:
-        return None if base in _UNIT_REQUIRED else (candidates[0], base, 1.0, 1.0, 0.0)
+        return candidates[0], base, 1.0, 1.0, 0.0
     known = [(c, conversion) for c in candidates if (conversion := _conversion(c, unit)) is not None]
     if known:
         return (known[0][0], base, *known[0][1])
     name = candidates[0]
-    if base in _LOOSE or name not in UNITS:
+    if loose or name not in UNITS:
         return None
     raise FileFormatError(
         f"input {path}: column {cell!r} reads as {name} in a unit {unit!r} not known "
@@ -296,19 +307,7 @@ def _qualified_match(
         named = [n for n in among if unit in QUANTITY_UNITS[n]]
         return (named[0], base, *_conversion(named[0], unit)) if named else None
     candidates = _candidates(bare, unit, among)
-    if not candidates:
-        return None
-    if unit is None:
-        return candidates[0], base, 1.0, 1.0, 0.0
-    conversion = _conversion(candidates[0], unit)
-    if conversion is not None:
-        return candidates[0], base, *conversion
-    if bare in _LOOSE:
-        return None
-    raise FileFormatError(
-        f"input {path}: column {cell!r} reads as {candidates[0]} in a unit {unit!r} not known "
-        f"(known: {', '.join(UNITS[candidates[0]])}); header is {header}"
-    )
+    return _in_unit(candidates, base, unit, bare in _LOOSE, cell, header, path) if candidates else None
 
 
 def _unqualified(base: str) -> str:

@@ -314,7 +314,10 @@ class TimeResets:
                 self._row(t)
                 if self.record != record:  # the second row of a new clock: its first ones join it
                     ids[pending] = self.record
-                pending = [*pending, i] if self.pending_s is not None else []
+                if self.pending_s is None:
+                    pending.clear()
+                else:
+                    pending.append(i)
             ids[i] = self.record
         return ids
 
